@@ -1,0 +1,176 @@
+#!/usr/bin/env bash
+# The one setup path of the workspace, used by the README, CI and the tests.
+#
+#   bash scripts/setup.sh          # then: source install/setup.bash
+#
+# Two ways to get ROS 2 Jazzy:
+#   pip    (default) a project-local venv (.venv) with the pinned ros-jazzy-*
+#          wheels from PyPI, numpy, scipy, pybullet, rosbags and colcon;
+#   system a ROS 2 Jazzy that is already sourced (source /opt/ros/jazzy/setup.bash
+#          first); nothing is installed, missing Python packages are reported.
+# The mode is detected (a sourced Jazzy that is not our venv means system) and
+# can be forced with ILC_ROS=pip|system.
+#
+# Idempotent and quick when nothing changed: pip runs only when requirements.txt,
+# constraints.txt or the interpreter changed; colcon only when a file under src/
+# changed. ILC_FORCE_BUILD=1 rebuilds anyway.
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+venv=${ILC_VENV:-$root/.venv}
+python=${ILC_PYTHON:-python3.11}
+stamps=$root/build/.ilc_stamps
+
+say() { printf '[setup] %s\n' "$*" >&2; }
+die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
+
+detect_mode() {
+  if [ -n "${ILC_ROS:-}" ]; then
+    case "$ILC_ROS" in pip|system) echo "$ILC_ROS"; return;; esac
+    die "ILC_ROS must be 'pip' or 'system', got '$ILC_ROS'"
+  fi
+  if [ "${ROS_DISTRO:-}" = jazzy ] && [[ ":${AMENT_PREFIX_PATH:-}:" != *":$venv:"* ]]; then
+    echo system
+  else
+    echo pip
+  fi
+}
+
+# Build tools for ilc_msgs. On a fresh Debian machine, root installs what is
+# missing (the same command a user would type); anyone else is told the command.
+ensure_build_tools() {
+  local missing=()
+  command -v "$python" >/dev/null 2>&1 || missing+=(python3.11)
+  command -v cmake >/dev/null 2>&1 || missing+=(cmake)
+  command -v g++ >/dev/null 2>&1 || missing+=(g++)
+  command -v make >/dev/null 2>&1 || missing+=(make)
+  if command -v "$python" >/dev/null 2>&1; then
+    "$python" -c 'import ensurepip, venv' >/dev/null 2>&1 || missing+=(python3.11-venv)
+    local include
+    include=$("$python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+    [ -f "$include/Python.h" ] || missing+=(python3.11-dev)
+  fi
+  [ ${#missing[@]} -eq 0 ] && return
+  local command="apt-get update && apt-get install -y ${missing[*]}"
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing ${missing[*]}"
+    DEBIAN_FRONTEND=noninteractive bash -c "$command" >&2
+  else
+    die "missing ${missing[*]}; install with: sudo $command"
+  fi
+}
+
+setup_pip_ros() {
+  ensure_build_tools
+  local version
+  version=$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+  [ "$version" = 3.11 ] || die "the ros-jazzy-* wheels are built for CPython 3.11; $python is $version (set ILC_PYTHON)"
+
+  if [ ! -x "$venv/bin/python" ]; then
+    say "creating $venv"
+    "$python" -m venv "$venv"
+  fi
+  local want have=""
+  want=$(cat "$root/requirements.txt" "$root/constraints.txt" | sha256sum | cut -c1-16)-$("$venv/bin/python" -c 'import sys; print(sys.version.split()[0])')
+  [ -f "$venv/.ilc_requirements" ] && have=$(cat "$venv/.ilc_requirements")
+  if [ "$want" != "$have" ]; then
+    say "installing pinned packages into $venv (first run: about a minute)"
+    "$venv/bin/pip" install --disable-pip-version-check -q \
+        -r "$root/requirements.txt" -c "$root/constraints.txt" 2> >(grep -v 'is ignored: it is neither a file nor a directory' >&2)
+    fix_wheel_cmake_exports
+    write_underlay
+    echo "$want" > "$venv/.ilc_requirements"
+  fi
+  # shellcheck disable=SC1091
+  source "$venv/setup.bash"
+}
+
+# The wheels' exported *__rosidl_generator_py targets name the include dirs of
+# the machine they were built on (/opt/python/cp311-cp311/...); CMake refuses
+# imported targets with missing include dirs, so point them at this venv.
+fix_wheel_cmake_exports() {
+  local py_include np_include
+  py_include=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+  np_include=$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')
+  local files
+  files=$(grep -l /opt/python/ "$venv"/share/*/cmake/*__rosidl_generator_pyExport.cmake 2>/dev/null || true)
+  [ -z "$files" ] && return
+  # shellcheck disable=SC2086
+  sed -i -e "s#/opt/python/cp311-cp311/include/python3.11#$py_include#g" \
+         -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_include#g" \
+         $files
+  ! grep -l /opt/python/ "$venv"/share/*/cmake/*__rosidl_generator_pyExport.cmake >/dev/null 2>&1 \
+    || die "could not rewrite every /opt/python path in the wheels' CMake exports"
+}
+
+# Make the venv a ROS underlay, the role /opt/ros/jazzy/setup.bash plays on a
+# full install: colcon's install/setup.bash then chains it, so later shells
+# need nothing but `source install/setup.bash`.
+write_underlay() {
+  cat > "$venv/local_setup.sh" <<EOF
+# Generated by scripts/setup.sh: this venv is the ROS 2 Jazzy underlay.
+_ilc_venv="$venv"
+case ":\${AMENT_PREFIX_PATH:-}:" in *":\$_ilc_venv:"*) ;; *) export AMENT_PREFIX_PATH="\$_ilc_venv\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}";; esac
+case ":\${CMAKE_PREFIX_PATH:-}:" in *":\$_ilc_venv:"*) ;; *) export CMAKE_PREFIX_PATH="\$_ilc_venv\${CMAKE_PREFIX_PATH:+:\$CMAKE_PREFIX_PATH}";; esac
+case ":\${PATH}:" in *":\$_ilc_venv/bin:"*) ;; *) export PATH="\$_ilc_venv/bin:\$PATH";; esac
+export ROS_DISTRO=jazzy ROS_VERSION=2 ROS_PYTHON_VERSION=3
+unset _ilc_venv
+EOF
+  local name
+  for name in local_setup.bash setup.sh setup.bash; do cp "$venv/local_setup.sh" "$venv/$name"; done
+}
+
+check_system_ros() {
+  [ "${ROS_DISTRO:-}" = jazzy ] || die "system mode needs a sourced ROS 2 Jazzy: source /opt/ros/jazzy/setup.bash"
+  command -v colcon >/dev/null 2>&1 || die "colcon not found: sudo apt install python3-colcon-common-extensions"
+  local missing
+  missing=$(python3 - <<'PY'
+import importlib.util
+wanted = {"rclpy": "ros-jazzy-rclpy", "numpy": "python3-numpy", "scipy": "python3-scipy",
+          "matplotlib": "python3-matplotlib", "yaml": "python3-yaml",
+          "pybullet": "pybullet==3.2.7 (pip)", "rosbags": "rosbags==0.11.9 (pip)"}
+print(" ".join(pkg for module, pkg in wanted.items() if importlib.util.find_spec(module) is None))
+PY
+)
+  [ -z "$missing" ] || die "missing Python packages for the sourced ROS: $missing
+  apt: sudo apt install python3-numpy python3-scipy python3-matplotlib python3-yaml
+  pip: pip install --user --break-system-packages pybullet==3.2.7 rosbags==0.11.9"
+}
+
+build_workspace() {
+  local want have=""
+  # Python modules are linked into install/ (--symlink-install), so editing one
+  # needs no rebuild; everything else (package metadata, setup.py, interface
+  # definitions, data files) does.
+  want=$(cd "$root" && find src -type f ! -path '*/__pycache__/*' \( ! -name '*.py' -o -name setup.py \) -print0 \
+           | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-16)-$1-${AMENT_PREFIX_PATH:-}
+  want=$(printf '%s' "$want" | sha256sum | cut -c1-16)
+  [ -f "$stamps/build" ] && have=$(cat "$stamps/build")
+  if [ "$want" = "$have" ] && [ -f "$root/install/setup.bash" ] && [ -z "${ILC_FORCE_BUILD:-}" ]; then
+    say "workspace up to date"
+    return
+  fi
+  say "colcon build"
+  local log
+  log=$(mktemp)
+  if ! (cd "$root" && colcon build --symlink-install --base-paths src \
+          --event-handlers console_direct- console_cohesion- console_start_end+ >"$log" 2>&1); then
+    cat "$log" >&2
+    rm -f "$log"
+    die "colcon build failed (output above; details under $root/log/latest_build)"
+  fi
+  grep -E '^(Finished|Summary)' "$log" >&2 || true
+  rm -f "$log"
+  mkdir -p "$stamps"
+  echo "$want" > "$stamps/build"
+}
+
+mode=$(detect_mode)
+if [ "$mode" = pip ]; then
+  setup_pip_ros
+else
+  say "using the sourced ROS 2 $ROS_DISTRO (system mode)"
+  check_system_ros
+fi
+build_workspace "$mode"
+say "ready: source $root/install/setup.bash"

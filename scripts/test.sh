@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The test command of the README: sets everything up (scripts/setup.sh), then
+# runs every test of the workspace. Extra arguments go to pytest, e.g.
+#   bash scripts/test.sh -k certificate -x
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+bash "$root/scripts/setup.sh"
+# colcon's setup scripts read unset variables
+set +u
+# shellcheck disable=SC1091
+source "$root/install/setup.bash"
+set -u
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+cd "$root"
+status=0
+python -m pytest "$@" || status=$?
+if [ "$status" -eq 5 ]; then
+  echo "[test] error: pytest collected no tests" >&2
+  exit 1
+fi
+exit "$status"

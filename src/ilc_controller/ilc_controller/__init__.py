@@ -1,0 +1,1 @@
+"""ilc_controller: PD control with a learned feedforward input, and the trial runner."""

@@ -1,0 +1,1 @@
+"""sim_bridge: a PyBullet simulator node for torque-controlled arms."""

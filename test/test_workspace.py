@@ -1,0 +1,153 @@
+"""The workspace as a user meets it: packages in the ament index, executables
+where `ros2 run` looks for them, and a setup script that rebuilds what changed."""
+
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ElementTree
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PACKAGES = ("ilc_msgs", "sim_bridge", "ilc_controller", "ilc_learner")
+
+# Every executable a package installs, and how to check that it starts:
+# a command line tool gets arguments and must exit 0 printing the text given;
+# a node (None) must join the ROS graph and stop cleanly on Ctrl-C.
+EXECUTABLES = {
+    "ilc_learner": {"ilc": (["--help"], "usage: ilc")},
+    "sim_bridge": {},
+    "ilc_controller": {},
+}
+
+
+def executable_path(package, name):
+    """Where `ros2 run <package> <name>` finds it: <prefix>/lib/<package>/<name>."""
+    return pathlib.Path(get_package_prefix(package)) / "lib" / package / name
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_is_in_the_ament_index_with_a_format_3_manifest(package):
+    share = pathlib.Path(get_package_share_directory(package))
+    manifest = ElementTree.parse(share / "package.xml").getroot()
+    assert manifest.get("format") == "3"
+    assert manifest.findtext("name") == package
+    build_type = manifest.find("export/build_type").text
+    assert build_type == ("ament_cmake" if package == "ilc_msgs" else "ament_python")
+
+
+@pytest.mark.parametrize("package", sorted(EXECUTABLES))
+def test_installed_executables_are_exactly_the_declared_ones(package):
+    lib = pathlib.Path(get_package_prefix(package)) / "lib" / package
+    installed = sorted(path.name for path in lib.iterdir()) if lib.is_dir() else []
+    assert installed == sorted(EXECUTABLES[package])
+
+
+@pytest.mark.parametrize("package,name", [(package, name) for package, names in EXECUTABLES.items()
+                                          for name in names])
+def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env):
+    path = executable_path(package, name)
+    assert path.is_file() and os.access(path, os.X_OK), f"{path} is not an executable file"
+    how = EXECUTABLES[package][name]
+    if how is not None:
+        arguments, expected = how
+        result = subprocess.run([str(path), *arguments], env=ros_env, capture_output=True,
+                                text=True, timeout=60)
+        assert result.returncode == 0, result.stderr
+        assert expected in result.stdout
+        return
+    check_node_joins_graph_and_stops(path, ros_env)
+
+
+def check_node_joins_graph_and_stops(path, env):
+    import rclpy
+    from rclpy.node import Node
+    process = subprocess.Popen([str(path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        probe = Node("executable_probe", context=context)
+        deadline = time.monotonic() + 30
+        others = []
+        while time.monotonic() < deadline and process.poll() is None:
+            others = [name for name in probe.get_node_names() if name != "executable_probe"]
+            if others:
+                break
+            time.sleep(0.2)
+        assert others, f"{path.name} never joined the graph"
+        process.send_signal(signal.SIGINT)
+        output, _ = process.communicate(timeout=20)
+        assert process.returncode == 0, output
+    finally:
+        if process.poll() is None:
+            process.kill()
+        context.try_shutdown()
+
+
+def run_setup(workspace, env):
+    result = subprocess.run(["bash", "scripts/setup.sh"], cwd=workspace, env=env, capture_output=True,
+                            text=True, timeout=900)
+    assert result.returncode == 0, result.stderr
+    return result.stderr
+
+
+def python_in_workspace(workspace, env, code):
+    result = subprocess.run(["bash", "-c", f"set +u; source install/setup.bash; python -c '{code}'"],
+                            cwd=workspace, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
+@pytest.mark.slow
+def test_setup_rebuilds_a_changed_message_and_works_on_a_sourced_ros(tmp_path):
+    """A message change rebuilds on the next run, an unchanged tree does not;
+    and the same script builds against an already sourced ROS (system mode),
+    here played by this venv's underlay the way /opt/ros/jazzy plays it."""
+    workspace = tmp_path / "ws"
+    (workspace / "src").mkdir(parents=True)
+    for name in ("scripts", "requirements.txt", "constraints.txt"):
+        source = ROOT / name
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, workspace / name)
+    shutil.copytree(ROOT / "src" / "ilc_msgs", workspace / "src" / "ilc_msgs")
+    venv = pathlib.Path(sys.prefix)
+    fresh_shell = {key: value for key, value in os.environ.items()
+                   if not key.startswith(("AMENT_", "CMAKE_", "COLCON_", "ROS_")) and
+                   key not in ("PYTHONPATH", "LD_LIBRARY_PATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE")}
+    fresh_shell["PATH"] = os.pathsep.join(part for part in fresh_shell["PATH"].split(os.pathsep)
+                                          if not part.startswith(str(venv)))
+
+    pip_mode = dict(fresh_shell, ILC_VENV=str(venv))
+    log = run_setup(workspace, pip_mode)
+    assert "colcon build" in log and "installing pinned packages" not in log
+    has_label = "from ilc_msgs.msg import FrequencyBand; print(hasattr(FrequencyBand(), \"label\"))"
+    assert python_in_workspace(workspace, pip_mode, has_label) == "False"
+
+    message = workspace / "src" / "ilc_msgs" / "msg" / "FrequencyBand.msg"
+    message.write_text(message.read_text() + "string label\n")
+    sourced_ros = dict(fresh_shell, ROS_DISTRO="jazzy", AMENT_PREFIX_PATH=str(venv),
+                       CMAKE_PREFIX_PATH=str(venv),
+                       PATH=os.pathsep.join([str(venv / "bin"), fresh_shell["PATH"]]))
+    log = run_setup(workspace, sourced_ros)
+    assert "system mode" in log and "colcon build" in log
+    assert python_in_workspace(workspace, sourced_ros, has_label) == "True"
+
+    log = run_setup(workspace, sourced_ros)
+    assert "workspace up to date" in log and "colcon build" not in log
+
+
+def test_a_fresh_shell_needs_only_the_install_setup_script():
+    """README: later shells only `source install/setup.bash`; the pip-installed
+    ROS underlay, the custom messages and the `ilc` command all come with it."""
+    script = ("source install/setup.bash && ilc --version && "
+              "python -c 'from ilc_msgs.msg import FeedforwardMemory; import rclpy; print(\"imports ok\")'")
+    result = subprocess.run(["env", "-i", "HOME=" + os.environ.get("HOME", "/root"), "PATH=/usr/bin:/bin",
+                             "bash", "--norc", "-c", script], cwd=ROOT, capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "ilc 0.1.0" in result.stdout and "imports ok" in result.stdout
