@@ -165,6 +165,12 @@ build_workspace() {
   echo "$want" > "$stamps/build"
 }
 
+# One setup at a time per checkout: parallel runs (several test shells, helpers)
+# would otherwise race on .venv and on colcon's build/ directory.
+mkdir -p "$root/build"
+exec 9>"$root/build/.ilc_setup.lock"
+flock 9
+
 mode=$(detect_mode)
 if [ "$mode" = pip ]; then
   setup_pip_ros

@@ -1,0 +1,53 @@
+"""What an ``ArmSimulator`` is built from, and what it returns each step."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from .disturbances import Disturbances
+
+Vector3 = Tuple[float, float, float]
+JointValues = Union[Mapping[str, float], Sequence[float]]
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulatorOptions:
+    """Everything an ``ArmSimulator`` is built from. None means the robot's default."""
+
+    robot: str = "oh_1988"                       # registry name or a URDF path
+    control_period: Optional[float] = None       # s
+    substeps: Optional[int] = None               # physics steps per control period
+    gravity: Vector3 = (0.0, 0.0, -9.81)         # m/s^2, world frame (the arms move in x-z)
+    base_position: Vector3 = (0.0, 0.0, 0.0)
+    base_orientation: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)  # x y z w
+    fixed_base: bool = True
+    initial_positions: Optional[JointValues] = None
+    effort_limits: Optional[JointValues] = None  # N m per actuated joint; None = URDF effort
+    command_timeout: float = 0.05                # s of simulation time; inf disables
+    gravity_compensation_fraction: Optional[float] = None
+    disturbances: Disturbances = Disturbances()
+    urdf_search_dirs: Tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class JointStateSample:
+    """One sample of the arm, in ``names`` order (the simulator's ``joint_names``).
+
+    ``efforts`` are what really acted: for actuated joints the motor torque u
+    after the timeout and the effort limit; for the link joints of an elastic
+    arm the spring torque k (theta - q) transmitted to the link.
+    """
+
+    time: float
+    names: Tuple[str, ...]
+    positions: np.ndarray
+    velocities: np.ndarray
+    efforts: np.ndarray
+    saturated: Tuple[str, ...] = ()
+    timed_out: Tuple[str, ...] = ()
+
+    def value(self, field: str, name: str) -> float:
+        return float(getattr(self, field)[self.names.index(name)])
