@@ -1,0 +1,154 @@
+"""The interface every update law implements, and the per-joint plumbing they share."""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import numbers
+from typing import Mapping
+
+import numpy as np
+
+from .. import filters
+from ..trial import INJECTIONS, ILCInputError, Memory, TrialData
+
+ContractionTerms = collections.namedtuple("ContractionTerms", "memory_filter learning_filter signal plant")
+ContractionTerms.__doc__ = """Per-joint pieces for the certificate:
+u_{k+1} = memory_filter[u_k] + learning_filter[signal], where ``signal`` (a TrialData field or derived error) responds to the memory as -P[u_k] and ``plant``
+says which model P that is. learning_filter None: the law is not LTI and has no frequency certificate."""
+
+# What the certificate's plant model must be, per signal the learning filter acts on.
+PLANT_CLOSED_LOOP = "w: closed loop from position reference to position (u' responds to the memory v as -w v)"
+PLANT_REFERENCE_TO_OUTPUT = "w: closed loop from the (offset) position reference to the measured position"
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateResult:
+    memory: Memory
+    diagnostics: dict
+
+
+class PerJoint:
+    """One value for all joints, or a mapping joint name -> value."""
+
+    def __init__(self, spec, what: str, convert=lambda value: value):
+        self.what = what
+        if isinstance(spec, Mapping):
+            if not spec:
+                raise ILCInputError(f"{what}: empty mapping")
+            self.mapping = {str(name): convert(value) for name, value in spec.items()}
+            self.shared = None
+        else:
+            self.mapping = None
+            self.shared = convert(spec)
+
+    def for_joint(self, joint: str):
+        if self.mapping is None:
+            return self.shared
+        if joint not in self.mapping:
+            raise ILCInputError(f"{self.what}: no value for joint {joint!r} (have {sorted(self.mapping)})")
+        return self.mapping[joint]
+
+    def groups(self, joint_names):
+        """[(value, [column indices])], joints sharing one object grouped so they filter together."""
+        grouped = {}
+        for column, joint in enumerate(joint_names):
+            value = self.for_joint(joint)
+            grouped.setdefault(id(value), (value, []))[1].append(column)
+        return list(grouped.values())
+
+    def describe(self, describe_value):
+        if self.mapping is None:
+            return describe_value(self.shared)
+        return {name: describe_value(value) for name, value in self.mapping.items()}
+
+
+def per_joint_filters(spec, what: str) -> PerJoint:
+    return PerJoint(spec, what, filters.as_filter)
+
+
+def _check_gain(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+        raise ILCInputError(f"gain must be a finite real number, got {value!r}")
+    return float(value)
+
+
+def per_joint_gains(spec, what: str) -> PerJoint:
+    def convert(value):
+        try:
+            return _check_gain(value)
+        except ILCInputError as error:
+            raise ILCInputError(f"{what}: {error}") from None
+    return PerJoint(spec, what, convert)
+
+
+def apply_per_joint(per_joint: PerJoint, series: np.ndarray, joint_names, sample_period) -> np.ndarray:
+    groups = per_joint.groups(joint_names)
+    if len(groups) == 1:  # one filter for every joint: no column gather/scatter
+        return groups[0][0].apply(series, sample_period)
+    out = np.empty_like(series)
+    for filter_object, columns in groups:
+        out[:, columns] = filter_object.apply(series[:, columns], sample_period)
+    return out
+
+
+def _describe_filter(value):
+    return value.describe()
+
+
+class UpdateLaw:
+    """u_{k+1} from trial k and memory k. Subclasses implement ``_next_values`` and
+    ``contraction_terms``; ``update`` checks the inputs and packs the next Memory."""
+
+    name = "update_law"
+    injection = "effort"
+
+    def parameters(self) -> dict:
+        return {}
+
+    def contraction_terms(self, joint: str) -> ContractionTerms:
+        raise NotImplementedError
+
+    def _next_values(self, trial: TrialData, memory: Memory):
+        raise NotImplementedError
+
+    def check_inputs(self, trial, memory) -> None:
+        if not isinstance(trial, TrialData):
+            raise ILCInputError(f"{self.name}: trial must be a TrialData, got {type(trial).__name__}")
+        if not isinstance(memory, Memory):
+            raise ILCInputError(f"{self.name}: memory must be a Memory, got {type(memory).__name__}")
+        if memory.injection != self.injection:
+            raise ILCInputError(
+                f"{self.name} injects as {self.injection!r}, memory is injected as {memory.injection!r}")
+        memory.check_matches(trial)
+
+    def update(self, trial: TrialData, memory: Memory) -> UpdateResult:
+        self.check_inputs(trial, memory)
+        values, diagnostics = self._next_values(trial, memory)
+        values = np.asarray(values, dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise ILCInputError(f"{self.name}: the update produced non-finite values (diverged input?)")
+        change = values - memory.values
+        error = trial.error
+        n_samples = trial.n_samples
+        diagnostics = dict(diagnostics)
+        diagnostics.update({
+            "law": self.name,
+            "update_rms": dict(zip(trial.joint_names, np.sqrt(np.einsum("ij,ij->j", change, change) / n_samples)
+                                   .tolist())),
+            "update_max_abs": dict(zip(trial.joint_names, np.abs(change).max(axis=0).tolist())),
+            "error_rms": dict(zip(trial.joint_names, np.sqrt(np.einsum("ij,ij->j", error, error) / n_samples)
+                                  .tolist())),
+            "applied_vs_memory_max_abs": float(np.abs(trial.feedforward - memory.values).max()),
+        })
+        next_memory = Memory(trial.joint_names, trial.sample_period, values, trial_index=trial.trial_index + 1,
+                             injection=self.injection,
+                             provenance={"law": self.name, "parameters": self.parameters(),
+                                         "from_trial": trial.trial_index})
+        return UpdateResult(next_memory, diagnostics)
+
+
+def check_injection(injection: str) -> str:
+    if injection not in INJECTIONS:
+        raise ILCInputError(f"injection must be one of {INJECTIONS}, got {injection!r}")
+    return injection

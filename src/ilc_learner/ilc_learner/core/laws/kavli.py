@@ -1,0 +1,65 @@
+"""Kavli 1992: u_{k+1} = B[u_k] + L[e_k] (eq. 3, 12), e the position error.
+
+Kavli adds the learned signal to the position reference of a closed servo (his P(z) is the
+closed loop from reference to position, eq. 4), hence the default injection
+'position_reference'; it works the same on effort with P the effort-to-position loop.
+L is typically the inverse model times the low pass B: ``inverse_model_lowpass``.
+"""
+
+from __future__ import annotations
+
+from .. import systems
+from ..trial import INJECTION_POSITION_REFERENCE, ILCInputError
+from .base import (ContractionTerms, UpdateLaw, _describe_filter, apply_per_joint, check_injection,
+                   per_joint_filters)
+
+AR_ORDER = 4
+
+
+def _ar_coefficients(a_coeffs):
+    coefficients = systems._coefficients("a_coeffs", a_coeffs)
+    if coefficients[0] == 0.0:
+        raise ILCInputError("a_coeffs: a0 must be non-zero")
+    return coefficients
+
+
+def ar_model(a_coeffs, sample_period) -> systems.DiscreteTransferFunction:
+    """P(z) = z^-1 / (a0 + a1 z^-1 + ... ), Kavli's Table 1 form (100 Hz there)."""
+    return systems.DiscreteTransferFunction([0.0, 1.0], _ar_coefficients(a_coeffs), sample_period)
+
+
+def inverse_ar_model(a_coeffs, sample_period) -> systems.FIRFilter:
+    """The exact inverse of P(z) = z^-1/A(z^-1): the anticausal FIR a0 z + a1 + a2 z^-1 + ..."""
+    return systems.FIRFilter(_ar_coefficients(a_coeffs), sample_period, origin=1)
+
+
+def inverse_model_lowpass(a_coeffs, lowpass: systems.FIRFilter) -> systems.FIRFilter:
+    """L = B P^{-1}: the inverse AR model convolved with the (zero-phase) low pass."""
+    if not isinstance(lowpass, systems.FIRFilter):
+        raise ILCInputError(f"lowpass must be a systems.FIRFilter, got {type(lowpass).__name__}")
+    return lowpass * inverse_ar_model(a_coeffs, lowpass.sample_period)
+
+
+class Kavli(UpdateLaw):
+    name = "kavli"
+
+    def __init__(self, learning_filter, memory_filter=1.0, injection: str = INJECTION_POSITION_REFERENCE):
+        self.learning_filter = per_joint_filters(learning_filter, "learning_filter")
+        self.memory_filter = per_joint_filters(memory_filter, "memory_filter")
+        self.injection = check_injection(injection)
+
+    def parameters(self):
+        return {"learning_filter": self.learning_filter.describe(_describe_filter),
+                "memory_filter": self.memory_filter.describe(_describe_filter), "injection": self.injection}
+
+    def contraction_terms(self, joint):
+        plant = ("P: closed loop from the position-reference offset to position" if self.injection ==
+                 INJECTION_POSITION_REFERENCE else "P: closed loop from feedforward effort to position")
+        return ContractionTerms(self.memory_filter.for_joint(joint), self.learning_filter.for_joint(joint),
+                                "error", plant)
+
+    def _next_values(self, trial, memory):
+        period = trial.sample_period
+        learned = apply_per_joint(self.learning_filter, trial.error, trial.joint_names, period)
+        remembered = apply_per_joint(self.memory_filter, memory.values, trial.joint_names, period)
+        return remembered + learned, {}

@@ -1,0 +1,429 @@
+"""One learning trial in simulation: plant + feedback law + injection point.
+
+``simulate_trial(loop, reference, memory)`` resets the plant to the
+repositioned initial state (exactly the same every trial, as the papers
+assume), plays the memory where ``loop.injection`` says (added to the effort,
+or to the position reference), and returns a :class:`~.trial.TrialData` on the
+reference's grid.
+
+Timing convention (all loops): at sample n (time n T) the controller reads
+the state, computes its command and holds it for [nT, (n+1)T). Sample n of
+the record holds the state *at* nT and the command computed there, so
+feedforward[n] first shows in position[n+1]. Every trial integrates one
+period past the reference's last sample (reference and memory held), so the
+effect of the last command is not lost: ``TrialRecord.states`` has
+n_samples + 1 rows and its last row is the state at n_samples * T; the
+TrialData itself has exactly the reference's samples.
+
+``command`` in the TrialData is the total signal at the injection point:
+the total effort u' + v (after saturation) for 'effort', the modified
+reference y_d + mu actually played for 'position_reference'.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Optional
+
+import numpy as np
+from scipy import signal
+from scipy.linalg import expm
+
+from .control import JointPD
+from .models.arm_1989 import Arm1989
+from .models.elastic_1992 import ElasticArm1992
+from .models.integration import integrate_step
+from .models.kavli_servo import KavliServo
+from .trajectories import Reference
+from .trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, TrialData
+
+__all__ = [
+    "TrialRecord", "Arm1989Loop", "KavliLoop", "ElasticArmLoop", "TorqueLoop",
+    "simulate_trial", "simulate_trial_record",
+]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TrialRecord:
+    """A simulated trial with what a real robot would not log."""
+
+    trial: TrialData
+    states: np.ndarray                      # (n_samples + 1, n_states), last row at t = n_samples * T
+    saturated: Optional[np.ndarray] = None  # (n_samples, n_joints) bool, where a limit clipped the command
+
+
+@dataclasses.dataclass
+class _Run:
+    position: np.ndarray
+    states: np.ndarray
+    applied: np.ndarray                      # the feedforward actually applied
+    command: np.ndarray
+    feedback: Optional[np.ndarray] = None
+    velocity: Optional[np.ndarray] = None
+    acceleration: Optional[np.ndarray] = None
+    saturated: Optional[np.ndarray] = None
+
+
+def _extend(series: np.ndarray) -> np.ndarray:
+    """Append one held sample (the step past the end of the trial)."""
+    return np.concatenate([series, series[-1:]], axis=0)
+
+
+# --- 1989: geared arm under joint PD -------------------------------------------
+def _second_order_transfer(phi, b, c, d):
+    """(num, den) in powers of z^-1 of c (zI - phi)^-1 b + d for a 2 x 2 phi.
+
+    Written out from the adjugate instead of scipy.signal.ss2tf, whose
+    difference of characteristic polynomials cancels catastrophically when
+    phi is close to the identity (400 us steps: numerator ~ 1e-9 of the
+    denominator, so 1e-7 relative error in the gain).
+    """
+    adjugate_constant = np.array([[-phi[1, 1], phi[0, 1]], [phi[1, 0], -phi[0, 0]]])
+    den = np.array([1.0, -np.trace(phi), phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]])
+    num = np.array([0.0, c @ b, c @ adjugate_constant @ b]) + d * den
+    return num, den
+
+
+def _lti_outputs(phi, b, c_rows, d_cols, w, x0):
+    """Outputs c x + d w of x[n+1] = phi x[n] + b w[n], x[0] = x0, scalar input w.
+
+    Forced part by lfilter of each output's transfer function, free part as
+    the impulse response of (phi, phi x0, c, c x0): everything runs in C.
+    """
+    impulse = np.zeros_like(w)
+    impulse[0] = 1.0
+    outputs = []
+    for c, d in zip(c_rows, d_cols):
+        num, den = _second_order_transfer(phi, b, c, d)
+        free_num, _ = _second_order_transfer(phi, phi @ x0, c, c @ x0)
+        outputs.append(signal.lfilter(num, den, w) + signal.lfilter(free_num, den, impulse))
+    return outputs
+
+
+class Arm1989Loop:
+    """The 1989 arm under the joint PD (14); the memory is added to the effort (eq. 2).
+
+    ``feedback_timing='sampled'`` (default) is the DSP: PD computed from the
+    measurements at each 400 us sample and held. ``'continuous'`` is an
+    analog PD (the w(s) of eq. 16 exactly), with reference and memory
+    interpolated linearly between samples; it needs the linear arm.
+    ``initial_jitter`` (rad, seeded) perturbs the start position per trial,
+    standing in for the paper's friction-induced non-repeatable resets.
+    """
+
+    injection = INJECTION_EFFORT
+
+    def __init__(self, arm: Optional[Arm1989] = None, pd: Optional[JointPD] = None,
+                 feedback_timing: str = "sampled", initial_jitter: float = 0.0):
+        self.arm = arm if arm is not None else Arm1989()
+        p = self.arm.parameters
+        self.pd = pd if pd is not None else JointPD(p.kp, p.kd, effort_limit=p.effort_limit,
+                                                    joint_names=self.arm.joint_names)
+        if self.pd.n_joints != self.arm.n_joints:
+            raise ILCInputError(f"pd has {self.pd.n_joints} joints, the arm {self.arm.n_joints}")
+        if feedback_timing not in ("sampled", "continuous"):
+            raise ILCInputError(f"feedback_timing must be 'sampled' or 'continuous', got {feedback_timing!r}")
+        linear = p.is_linear and self.pd.gravity is None and self.pd.effort_limit is None
+        if feedback_timing == "continuous" and not linear:
+            raise ILCInputError("continuous feedback needs the linear arm (no gravity, friction, "
+                                "quantisation or limits)")
+        self.feedback_timing = feedback_timing
+        self.linear = linear
+        self.initial_jitter = float(initial_jitter)
+        self.joint_names = self.arm.joint_names
+        self.sample_period = p.sample_period
+
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+        n = self.arm.n_joints
+        x0 = np.concatenate([reference.position[0], np.zeros(n)])
+        if self.initial_jitter:
+            x0[:n] += rng.normal(0.0, self.initial_jitter, n)
+        if self.linear:
+            return self._run_linear(reference, feedforward, x0)
+        return self._run_stepwise(reference, feedforward, x0)
+
+    def _closed_loop_matrices(self, joint: int, period: float):
+        """Per-joint discrete closed loop (phi, b, d_q, d_v) for the combined input w."""
+        kp, kd = self.pd.kp[joint], self.pd.kd[joint]
+        inertia, damping = self.arm.inertia[joint], self.arm.damping[joint]
+        if self.feedback_timing == "sampled":
+            phi, gamma = self.arm.discretize(period)
+            return phi[joint] - np.outer(gamma[joint], [kp, kd]), gamma[joint], np.zeros(2)
+        # analog PD, input w = kp q_d + kd qdot_d + v linear between samples (first-order hold):
+        # with xi = x - gamma1 w the recursion is xi+ = phi xi + (phi gamma1 + gamma0 - gamma1) w.
+        a = np.array([[0.0, 1.0], [-kp / inertia, -(damping + kd) / inertia]])
+        augmented = np.zeros((4, 4))
+        augmented[:2, :2] = a
+        augmented[1, 2] = 1.0 / inertia
+        augmented[2, 3] = 1.0
+        exponential = expm(augmented * period)
+        phi, gamma0, gamma1 = exponential[:2, :2], exponential[:2, 2], exponential[:2, 3] / period
+        return phi, phi @ gamma1 + gamma0 - gamma1, gamma1
+
+    def _run_linear(self, reference, feedforward, x0) -> _Run:
+        period = reference.sample_period
+        position_ref, velocity_ref = _extend(reference.position), _extend(reference.velocity)
+        v = _extend(feedforward)
+        w = self.pd.kp * position_ref + self.pd.kd * velocity_ref + v
+        states = np.empty((w.shape[0], 2 * self.arm.n_joints))
+        n = self.arm.n_joints
+        for j in range(n):
+            phi, b, through = self._closed_loop_matrices(j, period)
+            # deviations from the rest equilibrium (q0, 0), held by w = kp q0
+            rest_input = self.pd.kp[j] * x0[j]
+            dw = w[:, j] - rest_input
+            xi0 = np.array([0.0, x0[n + j]]) - through * dw[0]
+            q, qdot = _lti_outputs(phi, b, np.eye(2), through, dw, xi0)
+            states[:, j] = q + x0[j]
+            states[:, n + j] = qdot
+        recorded = states[:-1]
+        q, qdot = recorded[:, :n], recorded[:, n:]
+        feedback = self.pd.kp * (reference.position - q) + self.pd.kd * (reference.velocity - qdot)
+        command = feedback + feedforward
+        acceleration = (command - self.arm.damping * qdot) / self.arm.inertia
+        return _Run(q, states, feedforward.copy(), command, feedback, qdot, acceleration,
+                    np.zeros(q.shape, dtype=bool))
+
+    def _run_stepwise(self, reference, feedforward, x0) -> _Run:
+        n_samples, n = reference.n_samples, self.arm.n_joints
+        period = reference.sample_period
+        states = np.empty((n_samples + 1, 2 * n))
+        position, velocity = np.empty((n_samples, n)), np.empty((n_samples, n))
+        feedback, command = np.empty((n_samples, n)), np.empty((n_samples, n))
+        acceleration = np.empty((n_samples, n))
+        saturated = np.zeros((n_samples, n), dtype=bool)
+        q, qdot = x0[:n], x0[n:]
+        arm, pd = self.arm, self.pd
+        for k in range(n_samples):
+            q_meas, qdot_meas = arm.measure_split(q, qdot)
+            u_fb = pd.feedback(reference.position[k], reference.velocity[k], q_meas, qdot_meas, out=feedback[k])
+            u = pd.command(u_fb, feedforward[k], out=command[k])
+            states[k, :n], states[k, n:] = q, qdot
+            position[k], velocity[k] = q_meas, qdot_meas
+            saturated[k] = pd.saturated
+            acceleration[k] = arm.acceleration(q, qdot, u)
+            q, qdot = arm.step_split(q, qdot, u, period)
+        states[n_samples, :n], states[n_samples, n:] = q, qdot
+        return _Run(position, states, feedforward.copy(), command, feedback, velocity, acceleration, saturated)
+
+
+# --- Kavli 1992: closed servo, memory as a reference offset ---------------------
+class KavliLoop:
+    """Kavli's servo: the memory u is added to the programmed trajectory d (r = d + u).
+
+    ``program_period`` (s, e.g. 0.05 as on the TR4000) models the robot
+    controller's continuous-path program: the modified reference is taken
+    every program period and linearly interpolated back to 100 Hz, so the
+    offset actually played is smoothed. ``noise_std`` adds white resolver
+    noise (seeded) to the measured position. Every trial starts at rest at
+    the trajectory's first point d[0] (past outputs d[0], past inputs
+    d[0] / dc_gain), independent of the memory.
+    """
+
+    injection = INJECTION_POSITION_REFERENCE
+
+    def __init__(self, servo: Optional[KavliServo] = None, program_period: Optional[float] = None,
+                 noise_std: float = 0.0):
+        self.servo = servo if servo is not None else KavliServo()
+        self.joint_names = self.servo.joint_names
+        self.sample_period = self.servo.sample_period
+        if program_period is not None:
+            ratio = program_period / self.sample_period
+            if not np.isfinite(ratio) or ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+                raise ILCInputError(
+                    f"program_period {program_period!r} s must be a whole multiple of {self.sample_period} s")
+        self.program_period = program_period
+        self.noise_std = float(noise_std)
+
+    def _played(self, modified: np.ndarray) -> np.ndarray:
+        if self.program_period is None:
+            return modified
+        stride = int(round(self.program_period / self.sample_period))
+        index = np.arange(modified.shape[0])
+        knots = np.unique(np.append(index[::stride], index[-1]))
+        return np.interp(index, knots, modified[knots])
+
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+        d = reference.position[:, 0]
+        played = self._played(d + feedforward[:, 0])
+        response = self.servo.respond(_extend(played), rest_position=d[0])
+        measured = response[:-1] + self.servo.noise(d.shape[0], self.noise_std, rng)
+        applied = (played - d)[:, None]
+        return _Run(measured[:, None], response[:, None], applied, played[:, None])
+
+
+# --- De Luca & Ulivi 1992: elastic joints, motor PD ---------------------------------
+class ElasticArmLoop:
+    """The elastic-joint arm under the motor PD (2)-(3), integrated per control period.
+
+    injection 'position_reference' (the paper's scheme): the motor PD is fed
+    the link reference v = q_d + mu. injection 'effort': mu is added to the
+    PD's motor torque. The integrator ('rk2' = Heun, as in the paper, or
+    'rk4', with ``substeps`` per 2.5 ms period) holds the torque over the
+    period. The trial starts at rest at q_d(0) with no joint deformation
+    (theta = q, the paper's statement), unless ``initial_deformation`` puts
+    the motors at the static deflection theta = q + K_E^-1 e1(q) or
+    ``initial_state`` gives the state outright.
+    """
+
+    def __init__(self, arm: Optional[ElasticArm1992] = None, pd=None, injection: str = INJECTION_POSITION_REFERENCE,
+                 integrator: str = "rk2", substeps: int = 1, initial_deformation: bool = False,
+                 initial_state=None):
+        self.arm = arm if arm is not None else ElasticArm1992()
+        self.pd = pd if pd is not None else self.arm.motor_pd()
+        if injection not in (INJECTION_POSITION_REFERENCE, INJECTION_EFFORT):
+            raise ILCInputError(f"injection must be 'position_reference' or 'effort', got {injection!r}")
+        self.injection = injection
+        self.integrator, self.substeps = integrator, int(substeps)
+        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, self.substeps)  # validates
+        self.initial_deformation = bool(initial_deformation)
+        self.initial_state = None if initial_state is None else np.asarray(initial_state, float).copy()
+        if self.initial_state is not None and self.initial_state.shape != (8,):
+            raise ILCInputError(f"initial_state must have the 8 entries of the state layout, got {self.initial_state.shape}")
+        self.joint_names = self.arm.joint_names
+        self.sample_period = self.arm.parameters.sample_period
+
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+        n_samples, period = reference.n_samples, reference.sample_period
+        state = (self.initial_state.copy() if self.initial_state is not None
+                 else self.arm.rest_state(reference.position[0], self.initial_deformation))
+        states = np.empty((n_samples + 1, 8))
+        acceleration = np.empty((n_samples, 2))
+        torque = np.empty((n_samples, 2))
+        saturated = np.zeros((n_samples, 2), dtype=bool)
+        on_reference = self.injection == INJECTION_POSITION_REFERENCE
+        link_reference = reference.position + feedforward if on_reference else reference.position
+        feedback = np.empty((n_samples, 2))
+        limit = self.pd.effort_limit
+        for k in range(n_samples):
+            u_pd = self.pd.feedback(link_reference[k], state[2:4], state[6:8], out=feedback[k])
+            saturated[k] = self.pd.saturated
+            u = u_pd
+            if not on_reference:
+                u = u_pd + feedforward[k]
+                if limit is not None:
+                    saturated[k] = np.abs(u) > limit
+                    u = np.clip(u, -limit, limit)
+            states[k], torque[k] = state, u
+            acceleration[k] = self.arm.accelerations(state, u)[:2]
+            state = integrate_step(self.arm.derivatives, state, u, k * period, period,
+                                   self.integrator, self.substeps)
+        states[n_samples] = state
+        recorded = states[:-1]
+        command = link_reference if on_reference else torque
+        return _Run(recorded[:, 0:2], states, feedforward.copy(), command, feedback,
+                    recorded[:, 4:6], acceleration, saturated)
+
+
+# --- Oh, Bien & Suh 1988: torque-driven plants ------------------------------------
+class TorqueLoop:
+    """A continuous-time plant driven by nominal torque + memory [+ joint PD].
+
+    Used for the 1988 two-link arm (nominal = the modeled Newton-Euler torque
+    tau^N on the reference; the learned u_k is added to it) and Example 1's
+    LTV system (no nominal). ``plant.derivatives(state, effort, t)`` with
+    state [position, velocity]. ``input_hold='foh'`` (default) interpolates
+    the feedforward linearly between samples, the sampled stand-in for the
+    papers' continuous-time inputs; 'zoh' holds it. Feedback, if any, is
+    always sampled and held. The trial starts at x(0) = x^D(0), the
+    reference's first position and velocity (the paper's repositioning).
+    ``feedback_effort`` is the PD output, zeros when there is no PD.
+    """
+
+    injection = INJECTION_EFFORT
+
+    def __init__(self, plant, nominal: Optional[Callable[[Reference], np.ndarray]] = None,
+                 pd: Optional[JointPD] = None, input_hold: str = "foh", integrator: str = "rk4",
+                 substeps: int = 1, sample_period: float = 0.001):
+        if input_hold not in ("foh", "zoh"):
+            raise ILCInputError(f"input_hold must be 'foh' or 'zoh', got {input_hold!r}")
+        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, substeps)  # validates
+        self.plant, self.nominal, self.pd = plant, nominal, pd
+        self.input_hold, self.integrator, self.substeps = input_hold, integrator, int(substeps)
+        self.joint_names = tuple(plant.joint_names)
+        self.sample_period = float(sample_period)
+
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+        n_samples, n = reference.n_samples, len(self.joint_names)
+        period = reference.sample_period
+        nominal = np.zeros_like(feedforward) if self.nominal is None else np.asarray(self.nominal(reference), float)
+        if nominal.shape != feedforward.shape:
+            raise ILCInputError(f"nominal torque has shape {nominal.shape}, expected {feedforward.shape}")
+        open_loop = _extend(nominal + feedforward)
+        state = np.concatenate([reference.position[0], reference.velocity[0]])
+        states = np.empty((n_samples + 1, 2 * n))
+        feedback = np.zeros((n_samples, n))
+        command = np.empty((n_samples, n))
+        acceleration = np.empty((n_samples, n))
+        for k in range(n_samples):
+            u_fb = (self.pd.feedback(reference.position[k], reference.velocity[k], state[:n], state[n:])
+                    if self.pd is not None else np.zeros(n))
+            u = u_fb + open_loop[k]
+            states[k], feedback[k], command[k] = state, u_fb, u
+            acceleration[k] = self.plant.derivatives(state, u, k * period)[n:]
+            if self.input_hold == "foh":
+                # feedback held, feedforward on the straight line to the next sample
+                slope, t0 = (open_loop[k + 1] - open_loop[k]) / period, k * period
+                effort = (lambda t, base=u, slope=slope, t0=t0: base + slope * (t - t0))
+            else:
+                effort = u
+            state = integrate_step(self.plant.derivatives, state, effort, k * period, period,
+                                   self.integrator, self.substeps)
+        states[n_samples] = state
+        recorded = states[:-1]
+        return _Run(recorded[:, :n], states, feedforward.copy(), command, feedback,
+                    recorded[:, n:], acceleration, None)
+
+
+# --- the trial ----------------------------------------------------------------------------
+def _check_inputs(loop, reference: Reference, memory: Optional[Memory]) -> np.ndarray:
+    if not isinstance(reference, Reference):
+        raise ILCInputError(f"reference must be a trajectories.Reference, got {type(reference).__name__}")
+    if tuple(reference.joint_names) != tuple(loop.joint_names):
+        raise ILCInputError(f"reference joints {list(reference.joint_names)} do not match the plant's "
+                            f"{list(loop.joint_names)}")
+    if not np.isclose(reference.sample_period, loop.sample_period, rtol=1e-9, atol=0.0):
+        raise ILCInputError(f"reference sample period {reference.sample_period} s differs from the "
+                            f"loop's {loop.sample_period} s")
+    if memory is None:
+        return np.zeros((reference.n_samples, reference.n_joints))
+    if not isinstance(memory, Memory):
+        raise ILCInputError(f"memory must be a trial.Memory or None, got {type(memory).__name__}")
+    if memory.joint_names != reference.joint_names:
+        raise ILCInputError(f"memory joints {list(memory.joint_names)} do not match the reference's "
+                            f"{list(reference.joint_names)}")
+    if memory.n_samples != reference.n_samples:
+        raise ILCInputError(f"memory has {memory.n_samples} samples, the reference {reference.n_samples}")
+    if not np.isclose(memory.sample_period, reference.sample_period, rtol=1e-9, atol=0.0):
+        raise ILCInputError(f"memory sample period {memory.sample_period} s differs from the reference's "
+                            f"{reference.sample_period} s")
+    if memory.injection != loop.injection:
+        raise ILCInputError(f"memory is injected as {memory.injection!r}, this loop takes {loop.injection!r}")
+    return memory.values
+
+
+def simulate_trial_record(loop, reference: Reference, memory: Optional[Memory] = None, *,
+                          seed=None, trial_index: Optional[int] = None) -> TrialRecord:
+    """Run one trial; returns the TrialData plus the full state history."""
+    feedforward = _check_inputs(loop, reference, memory)
+    rng = np.random.default_rng(seed)
+    run = loop._run(reference, np.array(feedforward, dtype=float), rng)
+    if trial_index is None:
+        trial_index = memory.trial_index if memory is not None else 1
+    trial = TrialData(
+        joint_names=reference.joint_names, sample_period=reference.sample_period,
+        reference=reference.position, position=run.position, feedforward=run.applied,
+        feedback_effort=run.feedback, velocity=run.velocity, reference_velocity=reference.velocity,
+        reference_acceleration=reference.acceleration, acceleration=run.acceleration,
+        command=run.command, trial_index=int(trial_index), injection=loop.injection)
+    return TrialRecord(trial, run.states, run.saturated)
+
+
+def simulate_trial(loop, reference: Reference, memory: Optional[Memory] = None, *,
+                   seed=None, trial_index: Optional[int] = None) -> TrialData:
+    """Run one trial from the repositioned initial state and return what was recorded.
+
+    ``memory`` None plays zeros. ``seed`` seeds every random effect of the
+    loop (noise, reset jitter), so a trial is reproducible.
+    """
+    return simulate_trial_record(loop, reference, memory, seed=seed, trial_index=trial_index).trial
