@@ -3,15 +3,8 @@
 # runs every test of the workspace. Extra arguments go to pytest, e.g.
 #   bash scripts/test.sh -k certificate -x
 set -euo pipefail
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-bash "$root/scripts/setup.sh"
-# colcon's setup scripts read unset variables
-set +u
 # shellcheck disable=SC1091
-source "$root/install/setup.bash"
-set -u
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-cd "$root"
+source "$(dirname "${BASH_SOURCE[0]}")/workspace_env.sh"
 status=0
 python -m pytest "$@" || status=$?
 if [ "$status" -eq 5 ]; then

@@ -12,8 +12,14 @@ import importlib
 import sys
 
 from ilc_learner import __version__
+from ilc_learner.core.trial import ILCInputError
 
-SUBCOMMANDS = ()
+SUBCOMMANDS = (
+    ("analyze", "ilc_learner.commands.analyze",
+     "convergence certificate of a scenario's learning law on its plant models"),
+    ("simulate", "ilc_learner.commands.simulate",
+     "run the learning iteration on the scenario's numpy plant model, error per trial"),
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,7 +42,11 @@ def main(argv=None) -> int:
     if getattr(args, "handler", None) is None:
         parser.print_help()
         return 2
-    return int(args.handler(args) or 0)
+    try:
+        return int(args.handler(args) or 0)
+    except ILCInputError as error:  # bad parameters or data: say what, no traceback
+        print(f"ilc {args.command}: error: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -153,13 +153,24 @@ class Gain(Filter):
         return {"type": "Gain", "value": self.value}
 
 
+END_POLICIES = ("pad", "hold")
+
+
 class FIR(Filter):
     """Non-causal FIR y[n] = sum_i taps[i] u[n - (i - origin)] with an edge ``padding``.
 
+    ``end``: the last ``origin`` outputs need samples past the end of the record.
+    'pad' computes them from the padding; 'hold' holds the last output computed
+    from recorded samples instead. Use 'hold' for an inverse model: its large
+    alternating taps turn any guess of the unrecorded future into a large
+    error, and a memory sample whose effect is never measured (the plant's
+    delay) would otherwise accumulate it trial after trial (Kavli's 3 s trial:
+    lifted spectral radius 6.5 with 'pad', below 1 with 'hold').
     ``sample_period`` None means taps are per sample whatever the rate.
     """
 
-    def __init__(self, taps, origin: int = 0, padding: str = DEFAULT_PADDING, sample_period=None):
+    def __init__(self, taps, origin: int = 0, padding: str = DEFAULT_PADDING, sample_period=None,
+                 end: str = "pad"):
         if isinstance(taps, systems.FIRFilter):
             origin, sample_period, taps = taps.origin, taps.sample_period, taps.taps
         self.taps = systems._coefficients("taps", taps)
@@ -167,7 +178,20 @@ class FIR(Filter):
             raise ILCInputError(f"origin must be a tap index in [0, {self.taps.size - 1}], got {origin!r}")
         self.origin = int(origin)
         self.padding = check_padding(padding)
+        if end not in END_POLICIES:
+            raise ILCInputError(f"end must be one of {END_POLICIES}, got {end!r}")
+        self.end = end
         self.sample_period = None if sample_period is None else check_sample_period(sample_period)
+
+    def _hold_end(self, out):
+        """With end='hold', repeat the last output that needs no sample past the record."""
+        if self.end == "hold" and self.origin > 0:
+            n_samples = out.shape[0]
+            if n_samples <= self.origin:
+                raise ILCInputError(f"a trial of {n_samples} samples is too short for an FIR reaching "
+                                    f"{self.origin} samples ahead")
+            out[n_samples - self.origin:] = out[n_samples - self.origin - 1]
+        return out
 
     def _check(self, period):
         if self.sample_period is not None and not np.isclose(period, self.sample_period, rtol=1e-9, atol=0):
@@ -181,7 +205,7 @@ class FIR(Filter):
         # ndimage over all columns at once in C (lfilter would loop over columns in Python).
         out = scipy.ndimage.correlate1d(padded, self.taps[::-1], axis=0, mode="constant")
         centre = length // 2
-        return out[centre: centre + series.shape[0]]
+        return self._hold_end(out[centre: centre + series.shape[0]])
 
     def _response(self, freqs, period):
         self._check(period)
@@ -211,10 +235,11 @@ class FIR(Filter):
             for out_row, source in zip(rows[outside], sources[outside]):
                 for column_index, weight in _pad_weights(int(source), n_samples, self.padding):
                     matrix[out_row, column_index] += tap * weight
-        return matrix
+        return self._hold_end(matrix)
 
     def describe(self):
-        return {"type": "FIR", "n_taps": int(self.taps.size), "origin": self.origin, "padding": self.padding}
+        return {"type": "FIR", "n_taps": int(self.taps.size), "origin": self.origin, "padding": self.padding,
+                "end": self.end}
 
 
 class TimeLead(Filter):

@@ -217,13 +217,14 @@ class KavliLoop:
     offset actually played is smoothed. ``noise_std`` adds white resolver
     noise (seeded) to the measured position. Every trial starts at rest at
     the trajectory's first point d[0] (past outputs d[0], past inputs
-    d[0] / dc_gain), independent of the memory.
+    d[0] / dc_gain), independent of the memory. ``input_delay_samples`` delays
+    what the servo sees by a transport delay the AR model does not have.
     """
 
     injection = INJECTION_POSITION_REFERENCE
 
     def __init__(self, servo: Optional[KavliServo] = None, program_period: Optional[float] = None,
-                 noise_std: float = 0.0):
+                 noise_std: float = 0.0, input_delay_samples: int = 0):
         self.servo = servo if servo is not None else KavliServo()
         self.joint_names = self.servo.joint_names
         self.sample_period = self.servo.sample_period
@@ -234,6 +235,11 @@ class KavliLoop:
                     f"program_period {program_period!r} s must be a whole multiple of {self.sample_period} s")
         self.program_period = program_period
         self.noise_std = float(noise_std)
+        if int(input_delay_samples) != input_delay_samples or input_delay_samples < 0:
+            raise ILCInputError(f"input_delay_samples must be a whole number >= 0, got {input_delay_samples!r}")
+        # a transport delay the AR models do not contain (the robot program's interface,
+        # the hydraulics): the servo sees the reference this many samples late
+        self.input_delay_samples = int(input_delay_samples)
 
     def _played(self, modified: np.ndarray) -> np.ndarray:
         if self.program_period is None:
@@ -246,7 +252,8 @@ class KavliLoop:
     def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
         d = reference.position[:, 0]
         played = self._played(d + feedforward[:, 0])
-        response = self.servo.respond(_extend(played), rest_position=d[0])
+        delayed = np.concatenate([np.full(self.input_delay_samples, played[0]), played])[:played.size]
+        response = self.servo.respond(_extend(delayed), rest_position=d[0])
         measured = response[:-1] + self.servo.noise(d.shape[0], self.noise_std, rng)
         applied = (played - d)[:, None]
         return _Run(measured[:, None], response[:, None], applied, played[:, None])
