@@ -40,6 +40,7 @@ def all_filters(padding):
         "zero_phase_iir": filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.05, 1.0]), padding=padding),
         "cascade": filters.Cascade(filters.time_lead(0.02, padding=padding), filters.wcam(1, 2, padding=padding)),
         "sum": filters.Gain(0.5) + filters.time_lead(0.01, padding=padding),
+        "fir_end_hold": filters.FIR([0.1, 0.2, 0.4, 0.2, 0.1, 0.05], origin=2, padding=padding, end="hold"),
     }
 
 
@@ -51,6 +52,21 @@ def test_fir_apply_matches_brute_force_convolution(padding):
     np.testing.assert_allclose(fir.apply(signal, PERIOD), brute_force_fir(taps, origin, padding, signal), atol=1e-12)
     both = np.c_[signal, 2 * signal]
     np.testing.assert_allclose(fir.apply(both, PERIOD)[:, 1], 2 * fir.apply(signal, PERIOD), atol=1e-12)
+
+
+def test_end_hold_repeats_the_last_output_computed_from_recorded_samples():
+    taps, origin = np.array([333.3, -1173.4, 1596.2, -991.8, 236.7]), 1   # Kavli's inverse AR model
+    signal = RNG.standard_normal(30)
+    held = filters.FIR(taps, origin=origin, end="hold").apply(signal, PERIOD)
+    padded = filters.FIR(taps, origin=origin).apply(signal, PERIOD)
+    before = taps.size - 1 - origin                                    # the start is held (at rest) ...
+    full = np.convolve(np.r_[[signal[0]] * before, signal], taps)[before + origin:before + origin + signal.size]
+    np.testing.assert_allclose(held[:-1], full[:-1], atol=1e-9)  # ... no sample past the end is read but by the last
+    assert held[-1] == held[-2] and padded[-1] != padded[-2]
+    with pytest.raises(ILCInputError, match="too short"):
+        filters.FIR(taps, origin=4, end="hold").apply(signal[:3], PERIOD)
+    with pytest.raises(ILCInputError, match="end must be"):
+        filters.FIR(taps, origin=1, end="guess")
 
 
 @pytest.mark.parametrize("padding", filters.PADDINGS)
