@@ -92,3 +92,29 @@ def test_bad_filters_are_refused_at_construction():
 
 def test_lifted_helper_is_consistent():
     assert lifted.plant_lifted_matrix(PLANT, 5, PERIOD)[1, 0] == pytest.approx(0.3)
+
+
+def test_update_carries_the_certificate_of_the_law_on_the_given_plants():
+    names = ("joint2", "joint3")
+    loops = {name: systems.pd_closed_loop(inertia, damping, kp, kd)
+             for name, inertia, damping, kp, kd in (("joint2", 82.5, 130.0, 1037.4, 932.3),
+                                                    ("joint3", 26.0, 100.0, 1298.0, 338.25))}
+    law = DeLucaPaesanoUlivi(0.25, systems.TransferFunction([1.0], [0.008, 1.0]))
+    rng = np.random.default_rng(3)
+    effort = rng.standard_normal((200, 2))
+    trial = make_trial(rng.standard_normal((200, 2)) * 1e-3, np.zeros((200, 2)), names=names,
+                       feedback_effort=effort, trial_index=4)
+    memory = make_memory(np.zeros((200, 2)), names=names, trial_index=4)
+
+    plain = law.update(trial, memory)
+    assert plain.certificate is None
+    checked = law.update(trial, memory, plants=loops, lifted=True)
+    np.testing.assert_array_equal(checked.memory.values, plain.memory.values)   # certifying changes nothing
+    assert checked.certificate.verdict in ("converges", "converges_monotonically")
+    assert {entry.name for entry in checked.certificate.entries} == set(names)
+    # rho is 1 exactly: v[0] never reaches a recorded sample (the marginal case the summary explains)
+    assert all(entry.n_samples == 200 and entry.lifted_spectral_radius < 1.0 + 1e-9 and entry.max_contraction < 1.0
+               for entry in checked.certificate.entries)
+    delayed = {name: systems.TransferFunction(loop.num, loop.den, lead=-0.002) for name, loop in loops.items()}
+    unfiltered = DeLucaPaesanoUlivi(0.25, 1.0).update(trial, memory, plants=delayed)
+    assert unfiltered.certificate.verdict == "may_diverge"

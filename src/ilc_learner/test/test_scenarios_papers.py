@@ -94,6 +94,13 @@ def test_kavli_5hz_criterion_for_the_three_arm_positions():
         assert models[name].lifted_spectral_radius < 1.0
 
 
+def test_kavli_predicted_converged_error_on_the_extended_arm():
+    analysis = analyze(scenario("kavli_1992.yaml")).to_dict()
+    extended = next(entry for entry in analysis["joints"] if entry["model"] == "extended")
+    assert extended["residual_below_1pct_up_to_hz"] >= 0.25     # "less than 1 % ... below 0.25 Hz"
+    assert 4.0 < extended["residual_above_half_from_hz"] < 5.0   # the paper: "above 4 Hz ... more than 50 %"
+
+
 def test_kavli_learning_converges_in_a_few_cycles_to_about_one_percent():
     for position in ("centred", "retracted", "extended"):
         run = run_learning(scenario("kavli_1992.yaml", overrides=[f"plant.simulated_model={position}"]))

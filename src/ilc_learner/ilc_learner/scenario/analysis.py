@@ -55,11 +55,31 @@ class Analysis:
 
     def to_dict(self, include_curves: bool = False) -> dict:
         scenario = self.scenario
+        joints = []
+        for entry in self.entries:
+            data = entry.to_dict(include_curves)
+            data.update(residual_bands(entry, self.freqs_hz))
+            joints.append(data)
         return {"scenario": scenario.name, "description": scenario.description, "sources": list(scenario.sources),
                 "law": scenario.law.name, "sample_period": scenario.plant.sample_period,
                 "n_samples": scenario.plant.reference.n_samples, "margin": scenario.margin,
                 "verdict": self.verdict, "summary": self.summary, "lifted_note": self.lifted_note,
-                "joints": [entry.to_dict(include_curves) for entry in self.entries]}
+                "joints": joints}
+
+
+def residual_bands(entry, freqs_hz) -> dict:
+    """Where the predicted converged error e_inf / e_0 (1992 eq. 10, Kavli eq. 13) is below
+    1 % (learning nearly exact) and from where it is above 50 % (learning gives up)."""
+    ratio = getattr(entry, "error_ratio", None)
+    if ratio is None or freqs_hz is None:
+        return {"residual_below_1pct_up_to_hz": None, "residual_above_half_from_hz": None}
+    ratio = np.where(np.isfinite(ratio), ratio, np.inf)
+    above_small = np.flatnonzero(ratio >= 0.01)
+    below_up_to = None if above_small.size and above_small[0] == 0 else float(
+        freqs_hz[above_small[0] - 1] if above_small.size else freqs_hz[-1])
+    above_half = np.flatnonzero(ratio > 0.5)
+    return {"residual_below_1pct_up_to_hz": below_up_to,
+            "residual_above_half_from_hz": float(freqs_hz[above_half[0]]) if above_half.size else None}
 
 
 def _window(scenario, freqs) -> Optional[dict]:

@@ -49,7 +49,7 @@ def plot_analysis(analysis, path) -> pathlib.Path:
 
     freqs = analysis.freqs_hz
     period = plant.sample_period
-    figure, (nyquist, magnitude, bode) = pyplot.subplots(1, 3, figsize=(16, 5))
+    figure, ((nyquist, magnitude), (bode, residual)) = pyplot.subplots(2, 2, figsize=(13, 10))
     _circles(nyquist, scenario.margin)
     for joint, models in plant.certificate_models.items():
         terms = law.contraction_terms(joint)
@@ -77,6 +77,15 @@ def plot_analysis(analysis, path) -> pathlib.Path:
     bode.set_ylim(max(low, -80.0), max(high, 5.0))  # a filter's -250 dB at Nyquist would flatten the rest
     bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)", title="Bode magnitude of the filters")
     bode.legend(fontsize=7)
+
+    for entry in analysis.entries:
+        if entry.error_ratio is not None:
+            residual.plot(freqs[1:], entry.error_ratio[1:], label=f"{entry.name} [{entry.model}]")
+    residual.axhline(0.01, color="grey", linestyle=":", linewidth=1.0)
+    residual.axhline(0.5, color="grey", linestyle="--", linewidth=1.0)
+    residual.set(xscale="log", yscale="log", xlabel="frequency (Hz)", ylabel="|e_inf / e_0|",
+                 title="predicted converged error / error without learning (Kavli eq. 13)")
+    residual.legend(fontsize=7)
     figure.suptitle(f"{scenario.name}: {analysis.summary}", fontsize=8)
     return _save(figure, path)
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import collections
 import dataclasses
 import numbers
-from typing import Mapping
+from typing import Mapping, Optional
 
 import numpy as np
 
+from .. import certificate as certificates
 from .. import filters
 from ..trial import INJECTIONS, ILCInputError, Memory, TrialData
 
@@ -24,8 +25,12 @@ PLANT_REFERENCE_TO_OUTPUT = "w: closed loop from the (offset) position reference
 
 @dataclasses.dataclass(frozen=True)
 class UpdateResult:
+    """The next memory, what the update did, and (when plant models were given) the
+    certificate of the law on them, computed before the update was applied."""
+
     memory: Memory
     diagnostics: dict
+    certificate: Optional[certificates.Certificate] = None
 
 
 class PerJoint:
@@ -122,8 +127,20 @@ class UpdateLaw:
                 f"{self.name} injects as {self.injection!r}, memory is injected as {memory.injection!r}")
         memory.check_matches(trial)
 
-    def update(self, trial: TrialData, memory: Memory) -> UpdateResult:
+    def update(self, trial: TrialData, memory: Memory, plants=None, margin: float = certificates.KAVLI_MARGIN,
+               lifted: bool = False) -> UpdateResult:
+        """Memory k and trial k (aligned, in the memory's joint order) -> memory k + 1.
+
+        ``plants``: the models the certificate evaluates, as ``certificate.certify`` takes them
+        ({joint: model or {name: model}}, or one for all); ``lifted`` adds the finite-trial test
+        for this trial's length (dense N x N: keep it for short trials). A learner's divergence
+        guard reads ``result.certificate.verdict`` before it accepts ``result.memory``.
+        """
         self.check_inputs(trial, memory)
+        verdict = None
+        if plants is not None:
+            verdict = certificates.certify(self, plants, trial.sample_period, joints=trial.joint_names,
+                                           n_samples=trial.n_samples if lifted else None, margin=margin)
         values, diagnostics = self._next_values(trial, memory)
         values = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(values)):
@@ -145,7 +162,7 @@ class UpdateLaw:
                              injection=self.injection,
                              provenance={"law": self.name, "parameters": self.parameters(),
                                          "from_trial": trial.trial_index})
-        return UpdateResult(next_memory, diagnostics)
+        return UpdateResult(next_memory, diagnostics, verdict)
 
 
 def check_injection(injection: str) -> str:
