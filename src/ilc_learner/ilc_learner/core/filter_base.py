@@ -1,0 +1,120 @@
+"""The Filter contract and the filters that only combine others (gain, cascade, sum)."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .padding import check_n_samples, check_series
+from .systems import check_frequencies, check_sample_period
+from .trial import ILCInputError
+
+
+def _as_filter(obj):
+    from .filters import as_filter  # filters builds on this module
+    return as_filter(obj)
+
+
+class Filter:
+    """Base of all off-line filters (see the module docstring for the contract)."""
+
+    def apply(self, series, sample_period) -> np.ndarray:
+        series = check_series(series)
+        period = check_sample_period(sample_period)
+        flat = series[:, None] if series.ndim == 1 else series
+        out = self._apply(flat, period)
+        return out[:, 0] if series.ndim == 1 else out
+
+    def frequency_response(self, freqs_hz, sample_period) -> np.ndarray:
+        return self._response(check_frequencies(freqs_hz), check_sample_period(sample_period))
+
+    def lifted_matrix(self, n_samples, sample_period) -> np.ndarray:
+        return self._lifted(check_n_samples(n_samples), check_sample_period(sample_period))
+
+    def _lifted(self, n_samples, period):
+        # Exact for any linear apply: the image of the identity's columns.
+        return self._apply(np.eye(n_samples), period)
+
+    def describe(self) -> dict:
+        return {"type": type(self).__name__}
+
+    def __mul__(self, other):
+        if isinstance(other, numbers.Real):
+            return Cascade(Gain(other), self)
+        return Cascade(_as_filter(other), self)
+
+    def __rmul__(self, other):
+        return Cascade(self, _as_filter(other))
+
+    def __add__(self, other):
+        return ParallelSum(self, _as_filter(other))
+
+    __radd__ = __add__
+
+
+class Gain(Filter):
+    def __init__(self, value):
+        if not isinstance(value, numbers.Real) or not np.isfinite(value):
+            raise ILCInputError(f"gain must be a finite real number, got {value!r}")
+        self.value = float(value)
+
+    def _apply(self, series, period):
+        return self.value * series
+
+    def _response(self, freqs, period):
+        return np.full(freqs.shape, self.value, dtype=complex)
+
+    def _lifted(self, n_samples, period):
+        return self.value * np.eye(n_samples)
+
+    def describe(self):
+        return {"type": "Gain", "value": self.value}
+
+
+class Cascade(Filter):
+    """Apply ``filters`` one after the other; responses multiply, lifted matrices too."""
+
+    def __init__(self, *filters):
+        if not filters:
+            raise ILCInputError("Cascade needs at least one filter")
+        self.filters = tuple(_as_filter(item) for item in filters)
+
+    def _apply(self, series, period):
+        for item in self.filters:
+            series = item._apply(series, period)
+        return series
+
+    def _response(self, freqs, period):
+        response = np.ones(freqs.shape, dtype=complex)
+        for item in self.filters:
+            response = response * item._response(freqs, period)
+        return response
+
+    def _lifted(self, n_samples, period):
+        matrix = self.filters[0]._lifted(n_samples, period)
+        for item in self.filters[1:]:
+            matrix = item._lifted(n_samples, period) @ matrix
+        return matrix
+
+    def describe(self):
+        return {"type": "Cascade", "filters": [item.describe() for item in self.filters]}
+
+
+class ParallelSum(Filter):
+    def __init__(self, *filters):
+        if not filters:
+            raise ILCInputError("ParallelSum needs at least one filter")
+        self.filters = tuple(_as_filter(item) for item in filters)
+
+    def _apply(self, series, period):
+        return sum(item._apply(series, period) for item in self.filters)
+
+    def _response(self, freqs, period):
+        return sum(item._response(freqs, period) for item in self.filters)
+
+    def _lifted(self, n_samples, period):
+        return sum(item._lifted(n_samples, period) for item in self.filters)
+
+    def describe(self):
+        return {"type": "ParallelSum", "filters": [item.describe() for item in self.filters]}
