@@ -4,7 +4,6 @@ import threading
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
