@@ -21,7 +21,7 @@ PACKAGES = ("ilc_msgs", "sim_bridge", "ilc_controller", "ilc_learner")
 # a node (None) must join the ROS graph and stop cleanly on Ctrl-C.
 EXECUTABLES = {
     "ilc_learner": {"ilc": (["--help"], "usage: ilc")},
-    "sim_bridge": {},
+    "sim_bridge": {"simulator": None},
     "ilc_controller": {},
 }
 

@@ -20,5 +20,5 @@ setup(
     description="PyBullet simulator node: torque-controlled arms publishing joint states and /clock.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["simulator = sim_bridge.simulator_node:main"]},
 )

@@ -22,16 +22,23 @@ class JointSpaceDynamics:
         self._body = body
         self._scale = scale
         self._outer = np.outer(scale, scale)
+        # Most arms have no gear-scaled joint: skip the scaling (a few us a call, several calls a step).
+        self._unit_scale = bool(np.all(scale == 1.0))
+        self._zeros = [0.0] * len(scale)
 
     def mass_matrix(self, positions: np.ndarray) -> np.ndarray:
-        bullet = self._call(p.calculateMassMatrix, self._body, list(positions * self._scale))
+        if self._unit_scale:
+            return np.array(self._call(p.calculateMassMatrix, self._body, positions.tolist()))
+        bullet = self._call(p.calculateMassMatrix, self._body, (positions * self._scale).tolist())
         return np.asarray(bullet) * self._outer
 
     def bias_torque(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
         """h(q, qd): Coriolis, centrifugal and gravity torques (inverse dynamics at qdd = 0)."""
-        zeros = [0.0] * len(positions)
-        bullet = self._call(p.calculateInverseDynamics, self._body, list(positions * self._scale),
-                            list(velocities * self._scale), zeros)
+        if self._unit_scale:
+            return np.array(self._call(p.calculateInverseDynamics, self._body, positions.tolist(),
+                                       velocities.tolist(), self._zeros))
+        bullet = self._call(p.calculateInverseDynamics, self._body, (positions * self._scale).tolist(),
+                            (velocities * self._scale).tolist(), self._zeros)
         return np.asarray(bullet) * self._scale
 
     def implicit_torque(self, positions, velocities, torque, armature, slope, physics_step,
@@ -45,8 +52,9 @@ class JointSpaceDynamics:
         tau - (A + h B) qdd gives exactly the wanted qdd.
         """
         added = armature + physics_step * slope
-        inertia = self.mass_matrix(positions) + np.diag(added)
-        acceleration = np.linalg.solve(inertia, torque - self.bias_torque(positions, velocities))
+        inertia = self.mass_matrix(positions)
+        inertia.flat[::len(added) + 1] += added
+        acceleration = solve(inertia, torque - self.bias_torque(positions, velocities))
         if stick_slip is not None:
             order = published_order if published_order is not None else np.arange(len(positions))
             inverse = np.linalg.inv(inertia)
@@ -57,3 +65,15 @@ class JointSpaceDynamics:
             torque = torque + dry
             acceleration = acceleration + inverse @ dry
         return torque - added * acceleration
+
+
+def solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrix^-1 vector; a 2 x 2 (the two-joint arms, every physics step) by Cramer's rule, which
+    takes a microsecond where LAPACK's call overhead takes several. The mass matrix plus armature is
+    symmetric positive definite, so the determinant is far from zero."""
+    if matrix.shape == (2, 2):
+        (a, b), (c, d) = matrix.tolist()
+        x, y = vector.tolist()
+        determinant = a * d - b * c
+        return np.array([(d * x - b * y) / determinant, (a * y - c * x) / determinant])
+    return np.linalg.solve(matrix, vector)

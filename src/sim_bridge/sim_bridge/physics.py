@@ -170,6 +170,8 @@ class ArmSimulator:
                     raise SimulatorInputError(f"robot {spec.name}: URDF {self.urdf_path} has no joint {joint!r}")
             scale[internal.index(transmission.motor_joint)] = transmission.gear_ratio
         self._scale = scale
+        self._unit_scale = bool(np.all(scale == 1.0))
+        self._true_state_cache = None
         self._dynamics = JointSpaceDynamics(self._call, self._body, scale)
         if transmissions:
             links = [t.link_joint for t in transmissions]
@@ -202,6 +204,12 @@ class ArmSimulator:
             raise SimulatorInputError(f"effort_limits must be > 0 N m; joints {bad} have none "
                                       "(set effort in the URDF or give effort_limits)")
         self._limits = limits
+        self._negative_limits = -limits
+        self._command_indices: Dict[Tuple[str, ...], np.ndarray] = {}
+        # No elastic transmission, every joint actuated, published in PyBullet's order: step() and
+        # _sample() can skip the reordering copies.
+        self._rigid_in_order = (not transmissions and list(actuated) == list(internal)
+                                and self._unit_scale)
         self.effort_limits: Dict[str, float] = dict(zip(actuated, (float(x) for x in limits)))
 
         fraction = (spec.gravity_compensation_fraction if options.gravity_compensation_fraction is None
@@ -216,6 +224,7 @@ class ArmSimulator:
         disturbances = options.disturbances
         pub = self.joint_names
         self._sensor = SensorModel(disturbances.measurement_noise, disturbances.quantisation, pub)
+        self._sensor_is_exact = not (disturbances.measurement_noise.enabled or disturbances.quantisation.enabled)
         self._external = (ExternalTorqueProfile(disturbances.external_torque, pub)
                           if disturbances.external_torque.enabled else None)
         self._friction = FrictionModel(disturbances.friction, pub) if disturbances.friction.enabled else None
@@ -289,6 +298,12 @@ class ArmSimulator:
     def set_efforts_by_name(self, names: Sequence[str], efforts: Sequence[float],
                             stamp: Optional[float] = None) -> None:
         """Same as ``set_efforts`` from the parallel lists of a JointState-like message."""
+        try:
+            indices = self._command_indices.get(names if isinstance(names, tuple) else tuple(names))
+        except TypeError:  # unhashable names: the full checks below say what is wrong
+            indices = None
+        if indices is not None and self._set_known_names(indices, efforts, stamp):
+            return
         names = [str(name) for name in names]
         try:
             values = [float(value) for value in efforts]
@@ -317,6 +332,26 @@ class ArmSimulator:
             self._command[i] = value
             self._command_stamp[i] = float(stamp)
             self._ever[i] = True
+        if len(self._command_indices) < 64:  # a controller sends the same names every time
+            self._command_indices[tuple(names)] = np.array([self.actuated_joint_names.index(name)
+                                                            for name in names], dtype=int)
+
+    def _set_known_names(self, indices: np.ndarray, efforts: Sequence[float], stamp: Optional[float]) -> bool:
+        """The per-step path for names validated before; False: let the full checks name the problem."""
+        try:
+            values = [float(value) for value in efforts]
+        except (TypeError, ValueError):
+            return False
+        if len(values) != len(indices) or not all(map(math.isfinite, values)):
+            return False
+        if stamp is None:
+            stamp = self.time
+        elif not math.isfinite(stamp):
+            return False
+        self._command[indices] = values
+        self._command_stamp[indices] = stamp
+        self._ever[indices] = True
+        return True
 
     # ------------------------------------------------------------------ step
     @property
@@ -327,15 +362,21 @@ class ArmSimulator:
     def step(self) -> JointStateSample:
         """Advance one control period; return the measured state at its end."""
         now = self.time
-        age = now - self._command_stamp
-        stale = age > self.command_timeout * (1.0 + 1e-9) + 1e-12
-        commanded = np.where(stale, 0.0, self._command)
-        applied = np.clip(commanded, -self._limits, self._limits)
-        self._saturated = tuple(name for name, c, a in zip(self.actuated_joint_names, commanded, applied) if c != a)
-        self._timed_out = tuple(name for name, s, seen in zip(self.actuated_joint_names, stale, self._ever)
-                                if s and seen)
-        motor_torque = np.zeros(len(self._internal_names))
-        motor_torque[self._actuated] = applied
+        stale = (now - self._command_stamp) > self.command_timeout * (1.0 + 1e-9) + 1e-12
+        # The per-step fast path: name tuples only when there is something to name, and
+        # count_nonzero because ndarray.any() costs microseconds on tiny arrays.
+        any_stale = np.count_nonzero(stale)
+        commanded = np.where(stale, 0.0, self._command) if any_stale else self._command
+        applied = np.minimum(np.maximum(commanded, self._negative_limits), self._limits)
+        self._saturated = (tuple(name for name, c, a in zip(self.actuated_joint_names, commanded, applied)
+                                 if c != a) if np.count_nonzero(commanded != applied) else ())
+        self._timed_out = (tuple(name for name, s, seen in zip(self.actuated_joint_names, stale, self._ever)
+                                 if s and seen) if any_stale and np.count_nonzero(stale & self._ever) else ())
+        if self._rigid_in_order:
+            motor_torque = applied  # read only below
+        else:
+            motor_torque = np.zeros(len(self._internal_names))
+            motor_torque[self._actuated] = applied
         for substep in range(self.substeps):
             self._physics_step(motor_torque, now + substep * self.physics_time_step)
         self._step_count += 1
@@ -365,30 +406,56 @@ class ArmSimulator:
             torque = self._dynamics.implicit_torque(q, qd, torque, self._armature, slope,
                                                     self.physics_time_step, stick_slip, self._order)
         self._call(p.setJointMotorControlArray, self._body, self._indices, p.TORQUE_CONTROL,
-                   forces=list(torque / self._scale))
+                   forces=(torque / self._scale).tolist())
+        self._true_state_cache = None
         self._call(p.stepSimulation)
 
     def _read_true_state(self) -> Tuple[np.ndarray, np.ndarray]:
+        # PyBullet's state only changes in stepSimulation and resetJointState: the state read after
+        # one step is the state the next one starts from, so it is read once, not twice, per step.
+        if self._true_state_cache is not None:
+            return self._true_state_cache
         states = self._call(p.getJointStates, self._body, self._indices)
-        q = np.array([s[0] for s in states]) / self._scale
-        qd = np.array([s[1] for s in states]) / self._scale
+        q = np.array([s[0] for s in states])
+        qd = np.array([s[1] for s in states])
+        if not self._unit_scale:
+            q /= self._scale
+            qd /= self._scale
+        q.flags.writeable = False  # shared with the next step's start: nobody may edit it in place
+        qd.flags.writeable = False
+        self._true_state_cache = (q, qd)
         return q, qd
 
     def _sample(self) -> None:
         q, qd = self._read_true_state()
+        if self._rigid_in_order:
+            # Published order = PyBullet order and every joint actuated: the arrays are the sample.
+            efforts = self._applied
+            efforts.flags.writeable = False
+            self._true = JointStateSample(self.time, self.joint_names, q, qd, efforts, self._saturated,
+                                          self._timed_out)
+            self._measured = self._true if self._sensor_is_exact else self._measured_sample(q, qd, efforts)
+            return
         efforts = np.zeros(len(q))
         efforts[self._actuated] = self._applied
         if self._stiffness.size:
             # Spring torque at the end of the step (what a joint torque sensor would read).
             efforts[self._elastic_links] = self._stiffness * (q[self._elastic_motors] - q[self._elastic_links])
         positions, velocities = self._published(q), self._published(qd)
-        measured_q, measured_qd = self._sensor.measure(positions, velocities)
         published_efforts = self._published(efforts)
-        for array in (positions, velocities, measured_q, measured_qd, published_efforts):
+        for array in (positions, velocities, published_efforts):
             array.flags.writeable = False  # samples are shared: a caller must not edit them in place
         self._true = JointStateSample(self.time, self.joint_names, positions, velocities,
                                       published_efforts, self._saturated, self._timed_out)
-        self._measured = dataclasses.replace(self._true, positions=measured_q, velocities=measured_qd)
+        self._measured = (self._true if self._sensor_is_exact
+                          else self._measured_sample(positions, velocities, published_efforts))
+
+    def _measured_sample(self, positions, velocities, efforts) -> JointStateSample:
+        measured_q, measured_qd = self._sensor.measure(positions, velocities)
+        measured_q.flags.writeable = False
+        measured_qd.flags.writeable = False
+        return JointStateSample(self.time, self.joint_names, measured_q, measured_qd, efforts,
+                                self._saturated, self._timed_out)
 
     def state(self, measured: bool = True) -> JointStateSample:
         """The state after the last step: as the sensors report it, or the true one."""
@@ -424,6 +491,7 @@ class ArmSimulator:
                     q[self._internal_names.index(transmission.motor_joint)] = (
                         q[link] + gravity[link] / transmission.stiffness)
         qd = np.array([speed[name] for name in self._internal_names])
+        self._true_state_cache = None
         for index, position, velocity, scale in zip(self._indices, q, qd, self._scale):
             self._call(p.resetJointState, self._body, index, float(position * scale), float(velocity * scale))
         self._step_count = 0
