@@ -1,12 +1,11 @@
 """Every file in params/ is a ROS 2 parameter file that rcl itself accepts, and our
-ROS-free reader sees in it exactly what a node sees."""
+ROS-free reader (ilc_learner.params) sees in it exactly what a node sees."""
 
 import pathlib
 
 import pytest
 import rclpy
 from rclpy.node import Node
-from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
 from ilc_learner.params import load_parameter_file
 
@@ -30,24 +29,25 @@ def test_there_are_scenario_and_robot_files():
         assert expected in names
 
 
+def node_name_for(path) -> str:
+    """The node a file configures: its one named section, or any name for a /** file."""
+    import yaml
+    sections = [name for name in yaml.safe_load(path.read_text()) if name != "/**"]
+    return sections[0].lstrip("/") if sections else "ilc_scenario"
+
+
+# rcl's own parser, the one `--ros-args --params-file` uses, is the reference. (rclpy's
+# parameter_dict_from_yaml_file is not: it re-reads each value from its Python repr, so a
+# list [0.0, 1e-05] comes back as a string and "a: b" text as a mapping.)
 @pytest.mark.parametrize("path", FILES, ids=lambda path: str(path.relative_to(PARAMS)))
-def test_reader_agrees_with_rclpy(path):
-    ours = load_parameter_file(path)
-    theirs = {name: parameter_value_to_python(message.value)
-              for name, message in parameter_dict_from_yaml_file(str(path), use_wildcard=True).items()}
-    assert set(ours) == set(theirs)
-    for name, value in ours.items():
-        assert same(theirs[name], value), name
-
-
-@pytest.mark.parametrize("path", [path for path in FILES if path.parent == PARAMS and not path.name.startswith("sim_")],
-                         ids=lambda path: path.name)
-def test_a_node_started_with_params_file_sees_the_scenario(path, ros_domain_id):
+def test_a_node_started_with_params_file_sees_every_value(path, ros_domain_id):
+    node_name = node_name_for(path)
     context = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context, domain_id=ros_domain_id)
     try:
-        node = Node("ilc_learner", context=context, automatically_declare_parameters_from_overrides=True)
-        ours = load_parameter_file(path, node_name="ilc_learner")
+        node = Node(node_name, context=context, automatically_declare_parameters_from_overrides=True)
+        ours = load_parameter_file(path, node_name=node_name)
+        assert ours, f"{path.name} has no parameters for node {node_name!r}"
         for name, value in ours.items():
             assert same(node.get_parameter(name).value, value), name
         node.destroy_node()
