@@ -39,10 +39,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from sim_bridge.joint_state_cdr import JointStateReader
+from ilc_learner.joint_state_cdr import JointStateReader
 from sim_bridge.physics import ArmSimulator
 from sim_bridge.simulator_node import COMMAND_QOS, STATE_QOS, SimulatorNode
-from sim_bridge.state_messages import EffortCommandEncoder
+from ilc_learner.state_messages import EffortCommandEncoder
 
 ARMS = {  # robot: (what it is, kp, kd, target offset from the initial configuration in rad)
     "deluca_1989": ("De Luca 1989 (400 us; armature + damping solved in software each step)",
@@ -303,7 +303,7 @@ def echo_forever(domain_id):
 
 
 def _state_bytes(robot):
-    from sim_bridge.state_messages import JointStateEncoder
+    from ilc_learner.state_messages import JointStateEncoder
     with ArmSimulator(robot) as sim:
         return JointStateEncoder(sim.joint_names).encode(0.0, sim.state())
 

@@ -17,12 +17,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("ilc_msgs", "sim_bridge", "ilc_controller", "ilc_learner")
 
 # Every executable a package installs, and how to check that it starts:
-# a command line tool gets arguments and must exit 0 printing the text given;
-# a node (None) must join the ROS graph and stop cleanly on Ctrl-C.
+# a command line tool (arguments, text) must exit 0 printing the text;
+# a node (its node name) must join the ROS graph and stop cleanly on Ctrl-C.
 EXECUTABLES = {
     "ilc_learner": {"ilc": (["--help"], "usage: ilc")},
-    "sim_bridge": {"simulator": None},
-    "ilc_controller": {},
+    "sim_bridge": {"simulator": "sim_bridge"},
+    "ilc_controller": {"controller": "ilc_controller"},
 }
 
 
@@ -54,17 +54,17 @@ def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env):
     path = executable_path(package, name)
     assert path.is_file() and os.access(path, os.X_OK), f"{path} is not an executable file"
     how = EXECUTABLES[package][name]
-    if how is not None:
+    if not isinstance(how, str):
         arguments, expected = how
         result = subprocess.run([str(path), *arguments], env=ros_env, capture_output=True,
                                 text=True, timeout=60)
         assert result.returncode == 0, result.stderr
         assert expected in result.stdout
         return
-    check_node_joins_graph_and_stops(path, ros_env)
+    check_node_joins_graph_and_stops(path, how, ros_env)
 
 
-def check_node_joins_graph_and_stops(path, env):
+def check_node_joins_graph_and_stops(path, node_name, env):
     import rclpy
     from rclpy.node import Node
     process = subprocess.Popen([str(path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -73,14 +73,17 @@ def check_node_joins_graph_and_stops(path, env):
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
     try:
         probe = Node("executable_probe", context=context)
+        # wait for this very node: discovery data of an earlier test on the same domain id
+        # can linger for a moment, and a signal sent while the executable still imports
+        # would test Python's start-up, not the node
         deadline = time.monotonic() + 30
-        others = []
+        joined = False
         while time.monotonic() < deadline and process.poll() is None:
-            others = [name for name in probe.get_node_names() if name != "executable_probe"]
-            if others:
+            joined = node_name in probe.get_node_names()
+            if joined:
                 break
             time.sleep(0.2)
-        assert others, f"{path.name} never joined the graph"
+        assert joined, f"{path.name} never joined the graph as {node_name!r}"
         process.send_signal(signal.SIGINT)
         output, _ = process.communicate(timeout=20)
         assert process.returncode == 0, output

@@ -11,10 +11,13 @@
   <exec_depend>ilc_msgs</exec_depend>
   <exec_depend>ilc_learner</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>sim_bridge</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

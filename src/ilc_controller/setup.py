@@ -17,5 +17,5 @@ setup(
     description="Joint-space PD controller with a learned feedforward input, and the trial runner that records trial bags.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["controller = ilc_controller.controller_node:main"]},
 )

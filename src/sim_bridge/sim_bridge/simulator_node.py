@@ -61,10 +61,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from .errors import SimulatorInputError
-from .joint_state_cdr import CdrFormatError, JointStateReader
+from ilc_learner.joint_state_cdr import CdrFormatError, JointStateReader
 from .node_parameters import declare_simulator_parameters, unknown_overrides
 from .parameters import simulator_from_parameters
-from .state_messages import JointStateEncoder, serialized_clock, stamp_to_seconds
+from ilc_learner.state_messages import JointStateEncoder, serialized_clock, stamp_to_seconds
 
 NODE_NAME = "sim_bridge"
 
@@ -410,6 +410,10 @@ def main(args=None) -> int:
     except KeyboardInterrupt:
         rclpy.try_shutdown()
         return 0
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # Ctrl-C while the node was being built: rclpy shut the context down under it
     executor = make_executor(node.executor_kind, node.context)
     try:
         spin(node, executor)

@@ -21,7 +21,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from sim_bridge.errors import SimulatorInputError  # noqa: E402
 from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS, SimulatorNode  # noqa: E402
-from sim_bridge.state_messages import stamp_to_seconds, time_message  # noqa: E402
+from ilc_learner.state_messages import stamp_to_seconds, time_message  # noqa: E402
 
 G, MASS, LENGTH = 9.81, 2.0, 0.5  # Oh, Bien, Suh 1988, Table I
 OH_PERIOD = 2.5e-3

@@ -14,9 +14,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from sim_bridge.dynamics import solve  # noqa: E402
 from sim_bridge.errors import SimulatorInputError  # noqa: E402
-from sim_bridge.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter  # noqa: E402
+from ilc_learner.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter  # noqa: E402
 from sim_bridge.physics import ArmSimulator  # noqa: E402
-from sim_bridge.state_messages import EffortCommandEncoder, serialized_clock, split_seconds  # noqa: E402
+from ilc_learner.state_messages import EffortCommandEncoder, serialized_clock, split_seconds  # noqa: E402
 
 
 @pytest.mark.parametrize("names, sizes", [

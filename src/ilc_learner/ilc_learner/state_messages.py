@@ -1,8 +1,8 @@
-"""What the node sends and reads each step, without per-step message objects.
+"""What the simulator and the controller send and read each step, without per-step message objects.
 
-The node publishes a state (and /clock) every step, up to several kHz in lockstep, so both are
-serialized into buffers laid out once (see joint_state_cdr) and published as bytes; commands are
-read from the bytes of a raw subscription. Controllers may use the same classes for their side.
+In lockstep both publish every step, up to several kHz, so states, commands and /clock are
+serialized into buffers laid out once (see joint_state_cdr) and published as bytes; the other
+side reads the bytes of a raw subscription.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Sequence, Tuple
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
-from .joint_state_cdr import JointStateWriter
+from ilc_learner.joint_state_cdr import JointStateWriter
 
 NANOSECONDS = 1_000_000_000
 _CLOCK = struct.Struct("<4siI")  # encapsulation, then rosgraph_msgs/Clock = builtin_interfaces/Time

@@ -74,6 +74,7 @@ class JointStateLayout:
             raise CdrFormatError(f"{len(data)} bytes end inside a JointState") from None
         if offset > len(data):
             raise CdrFormatError(f"{len(data)} bytes end inside a JointState (needs {offset})")
+        self.end = offset  # one past the last byte of the message proper
 
     def names(self, data: bytes) -> List[str]:
         unpack = struct.Struct(self.endian + "I").unpack_from
@@ -81,7 +82,10 @@ class JointStateLayout:
         for _ in range(self.name_count):
             offset = _align(offset, 4)
             length = unpack(data, offset)[0]
-            names.append(bytes(data[offset + 4:offset + 3 + length]).decode())
+            try:
+                names.append(bytes(data[offset + 4:offset + 3 + length]).decode())
+            except UnicodeDecodeError:
+                raise CdrFormatError(f"joint name {len(names)} is not UTF-8") from None
             offset += 4 + length
         return names
 
@@ -171,3 +175,26 @@ class JointStateWriter:
                 raise ValueError(f"expected {size // 8} values, got {len(packed) // 8}")
             buffer[where] = packed
         return bytes(buffer)
+
+
+def serialize_joint_states(names: Sequence[str], stamps_ns, position=None, velocity=None,
+                           effort=None) -> List[bytes]:
+    """Many serialized JointStates with the same names, one per stamp (a whole trial for a bag).
+
+    Every message has the same layout, so the stamps and values of all samples are written into
+    one (n, size) byte table built from ``serialized_template``: about a hundred times faster
+    than serializing message objects one by one. ``position``/``velocity``/``effort``: arrays of
+    shape (n, joints), or None for an empty field.
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    n = stamps.size
+    arrays = [np.zeros((n, 0)) if values is None else np.asarray(values, dtype="<f8").reshape(n, -1)
+              for values in (position, velocity, effort)]
+    template = serialized_template(names, tuple(values.shape[1] for values in arrays))
+    table = np.tile(np.frombuffer(template, dtype=np.uint8), (n, 1))
+    sec, nanosec = np.divmod(stamps, 1_000_000_000)
+    table[:, _ENCAPSULATION:_ENCAPSULATION + 4] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
+    table[:, _ENCAPSULATION + 4:_ENCAPSULATION + 8] = nanosec.astype("<u4").view(np.uint8).reshape(n, 4)
+    for (offset, count), values in zip(JointStateLayout(template).arrays, arrays):
+        table[:, offset:offset + 8 * count] = np.ascontiguousarray(values).view(np.uint8).reshape(n, -1)
+    return [row.tobytes() for row in table]

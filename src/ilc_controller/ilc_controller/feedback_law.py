@@ -1,0 +1,84 @@
+"""The feedback loop the learning plugs into, and where the learned signal enters it.
+
+The papers keep the feedback loop as it is and add the learned signal in parallel:
+
+* effort injection (De Luca, Paesano, Ulivi 1989 Fig. 1; Oh, Bien, Suh 1988): the memory v_k is
+  added to the feedback effort, u = sat(u' + v_k);
+* position-reference injection (De Luca & Ulivi 1992 Fig. 1, mu_k; Kavli 1992's offset): the
+  memory shifts the position reference the loop tracks, u = sat(u'(q_d + mu_k)).
+
+The feedback law is the joint PD of eq. (14) of the 1989 paper (optional gravity compensation)
+or the motor-side PD of eqs. (2)/(15) of the elastic-joint paper, which feeds back motor
+variables only. No rclpy here: the node calls :meth:`FeedbackLaw.compute` once per sample.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ilc_learner.core.control import JointPD, MotorPD
+from ilc_learner.core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, INJECTIONS, ILCInputError
+
+CONTROLLER_TYPES = ("joint_pd", "motor_pd")
+
+
+class FeedbackLaw:
+    """u' and the total command for one sample, with the memory at the chosen injection point.
+
+    ``tracked`` are the joints whose positions follow the reference (the links of an elastic
+    arm); ``fed_back`` the measured joints the PD feeds back (the same joints for ``joint_pd``,
+    the motors for ``motor_pd``); ``actuated`` the joints the command goes to, pairwise.
+    """
+
+    def __init__(self, controller_type: str, tracked: Sequence[str], actuated: Sequence[str],
+                 fed_back: Sequence[str], kp, kd, injection: str = INJECTION_EFFORT,
+                 effort_limit=None, gravity: Optional[Callable] = None, stiffness=None):
+        if controller_type not in CONTROLLER_TYPES:
+            raise ILCInputError(f"controller.type must be one of {CONTROLLER_TYPES}, got {controller_type!r}")
+        if injection not in INJECTIONS:
+            raise ILCInputError(f"controller.injection must be one of {INJECTIONS}, got {injection!r}")
+        self.tracked, self.actuated, self.fed_back = tuple(tracked), tuple(actuated), tuple(fed_back)
+        n = len(self.tracked)
+        for label, names in (("actuated joints", self.actuated), ("fed-back joints", self.fed_back)):
+            if len(names) != n:
+                raise ILCInputError(f"{label} {list(names)} must pair one-to-one with the joints {list(self.tracked)}")
+        self.controller_type, self.injection = controller_type, injection
+        self.effort_limit = None if effort_limit is None else np.broadcast_to(
+            np.asarray(effort_limit, dtype=float), (n,)).copy()
+        if controller_type == "joint_pd":
+            # JointPD clips u' + v itself (JointPD.command); gravity g(q) is part of u'.
+            self._pd = JointPD(kp, kd, gravity=gravity, effort_limit=self.effort_limit, joint_names=self.tracked)
+        else:
+            if gravity is None or stiffness is None:
+                raise ILCInputError("motor_pd needs the link gravity e1(q) and the joint stiffness K_E")
+            self._pd = MotorPD(kp, kd, stiffness, gravity, effort_limit=None, joint_names=self.tracked)
+        if self._pd.n_joints != n:
+            raise ILCInputError(f"controller gains have {self._pd.n_joints} values for {n} joints")
+        self._shifted = np.empty(n)
+        self.saturated = np.zeros(n, dtype=bool)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.tracked)
+
+    def compute(self, reference_position, reference_velocity, position, velocity, fed_back_position,
+                fed_back_velocity, feedforward, feedback_out, command_out) -> None:
+        """Fill ``feedback_out`` with u' and ``command_out`` with the command actually sent."""
+        target = reference_position
+        if self.injection == INJECTION_POSITION_REFERENCE:
+            target = np.add(reference_position, feedforward, out=self._shifted)
+        if self.controller_type == "joint_pd":
+            self._pd.feedback(target, reference_velocity, position, velocity, out=feedback_out)
+            self._pd.command(feedback_out, feedforward if self.injection == INJECTION_EFFORT else None,
+                             out=command_out)
+            self.saturated = self._pd.saturated
+            return
+        self._pd.feedback(target, fed_back_position, fed_back_velocity, out=feedback_out)
+        command_out[...] = feedback_out
+        if self.injection == INJECTION_EFFORT:
+            command_out += feedforward
+        if self.effort_limit is not None:
+            np.greater(np.abs(command_out), self.effort_limit, out=self.saturated)
+            np.clip(command_out, -self.effort_limit, self.effort_limit, out=command_out)

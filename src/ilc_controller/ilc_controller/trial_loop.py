@@ -1,0 +1,133 @@
+"""One trial, sample by sample: the control step, the recording buffers and the safety checks.
+
+The node hands every joint state it receives to :meth:`TrialLoop.step`, which answers with the
+command to send (or None for a state that is not the trial's next sample). Sample n is the state
+stamped t0 + n T (t0 the stamp of the first state after the reset); as in
+``ilc_learner.core.simulation`` the row n of the record holds that state and what was computed
+from it. The loop ends after the reference's last sample; an error above the bound, a joint
+missing from the states or a skipped sample raises TrialAborted. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ilc_learner.core.trajectories import Reference
+from ilc_learner.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
+
+from .feedback_law import FeedbackLaw
+from .feedforward import MemoryChoice
+
+
+class TrialAborted(Exception):
+    """The trial cannot go on; ``str()`` is the reason recorded and announced."""
+
+
+class SilenceWatchdog:
+    """Trips when no joint state came for ``timeout`` s of wall time (steady clock)."""
+
+    def __init__(self, timeout: float, clock=time.monotonic):
+        self.timeout, self._clock = float(timeout), clock
+        self.last = clock()
+
+    def feed(self) -> None:
+        self.last = self._clock()
+
+    def expired(self) -> Optional[str]:
+        silence = self._clock() - self.last
+        if silence > self.timeout:
+            return f"watchdog: no joint_states for {silence:.3f} s (limit {self.timeout:g} s)"
+        return None
+
+
+class TrialLoop:
+    """Plays ``reference`` with the memory of ``choice`` through ``law``, recording every sample."""
+
+    def __init__(self, law: FeedbackLaw, reference: Reference, choice: MemoryChoice, trial_index: int,
+                 max_position_error: Optional[np.ndarray] = None, keep_raw_states: bool = True):
+        if reference.joint_names != law.tracked:
+            raise ValueError(f"reference joints {list(reference.joint_names)} are not the law's {list(law.tracked)}")
+        self.law, self.reference, self.choice, self.trial_index = law, reference, choice, int(trial_index)
+        self.n_samples, n_joints = reference.n_samples, law.n_joints
+        self.max_position_error = max_position_error
+        shape = (self.n_samples, n_joints)
+        self.stamps_ns = np.zeros(self.n_samples, dtype=np.int64)
+        self.position, self.velocity = np.zeros(shape), np.zeros(shape)
+        self.feedback, self.command, self.error = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.feedforward = np.ascontiguousarray(choice.values, dtype=float)
+        self.raw_states: Optional[List[bytes]] = [] if keep_raw_states else None
+        self.count = 0                       # samples done
+        self._start_ns: Optional[int] = None
+        self._period_ns = reference.sample_period * 1e9
+        self._names_seen = None
+        self._tracked_index = self._fed_back_index = None
+
+    @property
+    def finished(self) -> bool:
+        return self.count >= self.n_samples
+
+    def _index_joints(self, names: Sequence[str]) -> None:
+        missing = [name for name in self.law.tracked + self.law.fed_back if name not in names]
+        if missing:
+            raise TrialAborted(f"joint_states has no joint(s) {sorted(set(missing))}; it names {list(names)}")
+        self._tracked_index = np.array([names.index(name) for name in self.law.tracked])
+        self._fed_back_index = np.array([names.index(name) for name in self.law.fed_back])
+        self._names_seen = names
+
+    def step(self, stamp_ns: int, names: Sequence[str], positions, velocities,
+             raw: Optional[bytes] = None) -> Optional[np.ndarray]:
+        """The command row for this state (actuated joints' order), or None if it is not the next sample."""
+        if self.finished:
+            return None
+        if self._start_ns is None:
+            self._start_ns = int(stamp_ns)
+        index = int(round((stamp_ns - self._start_ns) / self._period_ns))
+        if index < self.count:
+            return None                      # a state seen already (lockstep republishes the waiting one)
+        if index > self.count:
+            raise TrialAborted(f"missed joint states: expected sample {self.count}, got sample {index} "
+                               f"(t = {(stamp_ns - self._start_ns) * 1e-9:.6f} s)")
+        if names is not self._names_seen:
+            self._index_joints(list(names))
+        positions, velocities = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
+        if positions.size != len(names) or velocities.size != len(names):
+            raise TrialAborted(f"joint_states at {stamp_ns * 1e-9:.6f} s has {len(names)} names, {positions.size} "
+                               f"positions and {velocities.size} velocities")
+        n = index
+        q, qd = positions[self._tracked_index], velocities[self._tracked_index]
+        reference_position, reference_velocity = self.reference.position[n], self.reference.velocity[n]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity")
+        self.law.compute(reference_position, reference_velocity, q, qd, positions[self._fed_back_index],
+                         velocities[self._fed_back_index], self.feedforward[n], self.feedback[n], self.command[n])
+        np.subtract(reference_position, q, out=self.error[n])
+        self.stamps_ns[n], self.position[n], self.velocity[n] = stamp_ns, q, qd
+        if self.raw_states is not None and raw is not None:
+            self.raw_states.append(raw)
+        self.count = n + 1
+        bound = self.max_position_error
+        if bound is not None and np.any(np.abs(self.error[n]) > bound):
+            joint = int(np.argmax(np.abs(self.error[n]) - bound))
+            raise TrialAborted(f"watchdog: tracking error {self.error[n, joint]:+.4f} rad of joint "
+                               f"{self.law.tracked[joint]} at t = {n * self.reference.sample_period:.4f} s exceeds "
+                               f"the bound {bound[joint]:g} rad")
+        return self.command[n]
+
+    def recording(self, outcome: str = OUTCOME_COMPLETE, abort_reason: str = "",
+                  extra_custom_data=None) -> TrialRecording:
+        """What was recorded, for the bag (rows beyond ``count`` are not written)."""
+        if outcome == OUTCOME_COMPLETE and not self.finished:
+            outcome, abort_reason = OUTCOME_ABORTED, abort_reason or f"ended after {self.count} of {self.n_samples} samples"
+        raw = self.raw_states if self.raw_states is not None and len(self.raw_states) == self.count else None
+        return TrialRecording(
+            trial_index=self.trial_index, joint_names=self.law.tracked, actuated_joint_names=self.law.actuated,
+            sample_period=self.reference.sample_period, n_samples=self.n_samples, stamps_ns=self.stamps_ns,
+            reference_position=self.reference.position, reference_velocity=self.reference.velocity,
+            position=self.position, velocity=self.velocity, feedback_effort=self.feedback,
+            feedforward=self.feedforward, command=self.command, memory=self.choice.memory,
+            injection=self.law.injection, n_recorded=self.count, joint_states_raw=raw, outcome=outcome,
+            abort_reason=abort_reason, memory_status=self.choice.status, memory_reason=self.choice.reason,
+            extra_custom_data=dict(extra_custom_data or {}))

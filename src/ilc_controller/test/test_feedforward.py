@@ -1,0 +1,61 @@
+"""Which memory a trial plays: a fitting memory re-ordered by name, anything else refused with a reason."""
+
+import math
+
+import numpy as np
+
+from ilc_controller.feedforward import NONE, PLAYED, REFUSED, choose_memory
+from ilc_learner.conversions import memory_to_msg
+from ilc_learner.core.trial import Memory
+
+JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 50
+
+
+def message(names=JOINTS, period=PERIOD, n=N, injection="effort", trial_index=3, values=None):
+    data = np.column_stack([np.full(n, 1.0 + i) for i in range(len(names))]) if values is None else values
+    return memory_to_msg(Memory(tuple(names), period, data, trial_index=trial_index, injection=injection,
+                                provenance={"law": "test", "source_trial_index": 2}))
+
+
+def choose(**kwargs):
+    return choose_memory(3, JOINTS, PERIOD, N, "effort", **kwargs)
+
+
+def test_no_learner_gives_zeros_and_says_so():
+    choice = choose(service_problem="learner service x did not answer within 1 s")
+    assert choice.status == NONE and "did not answer" in choice.reason and "zero feedforward" in choice.reason
+    assert choice.values.shape == (N, 2) and not np.any(choice.values)
+    assert choice.memory.provenance["status"] == NONE and choice.memory.trial_index == 3
+
+
+def test_a_memory_in_another_joint_order_is_reordered_by_name():
+    choice = choose(service_message=message(names=("joint3", "joint2")))
+    assert choice.status == PLAYED and choice.source == "service"
+    np.testing.assert_array_equal(choice.values[0], [2.0, 1.0])  # joint3 had 1.0, joint2 had 2.0
+    assert choice.memory.joint_names == JOINTS and choice.memory.provenance["law"] == "test"
+
+
+def test_memories_that_do_not_fit_are_refused_naming_the_problem():
+    with_nan = message()
+    data = np.array(with_nan.values.data)
+    data[N + 7] = math.nan  # joint3, sample 7: a learner's bug, not something Memory would let through
+    with_nan.values.data = data.tolist()
+    for bad, problem in ((message(names=("joint2", "joint4")), "not the trial's joints"),
+                         (message(names=("joint2",), values=np.ones((N, 1))), "not the trial's joints"),
+                         (message(period=1e-3), "sample period"),
+                         (message(n=N - 1), "49 samples"),
+                         (message(injection="position_reference"), "'position_reference' injection"),
+                         (with_nan, "non-finite")):
+        choice = choose(service_message=bad)
+        assert choice.status == REFUSED and problem in choice.reason, choice.reason
+        assert not np.any(choice.values)
+
+
+def test_a_topic_memory_counts_only_for_its_own_trial_or_any_trial_when_its_index_is_zero():
+    assert choose(topic_message=message(trial_index=2)).status == NONE
+    assert "is for trial 2" in choose(topic_message=message(trial_index=2)).reason
+    for index in (3, 0):
+        choice = choose(topic_message=message(trial_index=index))
+        assert choice.status == PLAYED and choice.source == "topic"
+    # the service wins over the topic
+    assert choose(service_message=message(trial_index=3), topic_message=message(trial_index=0)).source == "service"
