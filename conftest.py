@@ -5,39 +5,15 @@ using at the same time (claimed with a lock file, so concurrent pytest runs of
 several checkouts never cross), and discovery limited to localhost.
 """
 import contextlib
-import fcntl
 import os
 import pathlib
+import signal
+import subprocess
 import threading
 
 import pytest
 
-LOCK_DIR = pathlib.Path(os.environ.get("ILC_DOMAIN_LOCK_DIR", "/tmp/ilc_ros_domain_locks"))
-# 0 is everybody's default domain; above ~101 Fast DDS ports may reach the
-# Linux ephemeral range.
-DOMAIN_IDS = range(1, 101)
-
-
-@contextlib.contextmanager
-def claim_domain_id():
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = os.getpid() % len(DOMAIN_IDS)
-    for offset in range(len(DOMAIN_IDS)):
-        domain_id = DOMAIN_IDS[(start + offset) % len(DOMAIN_IDS)]
-        handle = open(LOCK_DIR / f"{domain_id}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield domain_id
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-            handle.close()
-        return
-    raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} are in use")
-
+from ilc_learner.ros_domain import claim_domain_id
 
 @pytest.fixture
 def ros_domain_id():
@@ -108,3 +84,49 @@ def spin(ros_context):
     yield start
     for spinner in started:
         spinner.close()
+
+
+class RosProcesses:
+    """Installed executables started the way ``ros2 run`` starts them, stopped with Ctrl-C."""
+
+    def __init__(self, env):
+        self.env = env
+        self.started = []
+
+    @staticmethod
+    def executable(package: str, name: str) -> pathlib.Path:
+        from ament_index_python.packages import get_package_prefix
+        return pathlib.Path(get_package_prefix(package)) / "lib" / package / name
+
+    def start(self, package: str, name: str, *ros_arguments) -> subprocess.Popen:
+        command = [str(self.executable(package, name))] + (["--ros-args", *ros_arguments] if ros_arguments else [])
+        process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   text=True)
+        self.started.append(process)
+        return process
+
+    @staticmethod
+    def stop(process: subprocess.Popen):
+        """Ctrl-C, then (exit code, output); killed if it does not stop within 20 s."""
+        try:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+            output, _ = process.communicate(timeout=20)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+        return process.returncode, output
+
+    def close(self):
+        for process in self.started:
+            if process.poll() is None:
+                self.stop(process)
+
+
+@pytest.fixture
+def ros_processes(ros_env):
+    """Start installed executables on this test's domain; whatever is still running is stopped after."""
+    processes = RosProcesses(ros_env)
+    yield processes
+    processes.close()

@@ -18,8 +18,6 @@ above 1 the lockstep loop could run the robot at its control period.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import fcntl
 import os
 import pathlib
 import re
@@ -42,6 +40,7 @@ from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_
                                      reference_from_parameters, settings_from_parameters)
 from ilc_controller.trial_loop import TrialLoop
 from ilc_learner.params import load_parameter_file
+from ilc_learner.ros_domain import claim_domain_id
 from sim_bridge.parameters import simulator_from_parameters
 from sim_bridge.simulator_node import SimulatorNode
 
@@ -50,27 +49,9 @@ PARAMS = ROOT / "params"
 ROBOTS = ("deluca_1989", "oh_1988", "deluca_ulivi_1992_elastic", "kuka_iiwa")
 SETUPS = ("direct", "in-process", "2-process", "2-process-tuned")
 DEFAULT_SETUPS = ("direct", "in-process", "2-process")
-LOCK_DIR = pathlib.Path(os.environ.get("ILC_DOMAIN_LOCK_DIR", "/tmp/ilc_ros_domain_locks"))
 TIMING = re.compile(r"([0-9.]+) s simulated in ([0-9.]+) s wall, bag written in ([0-9.]+) s")
 
 
-@contextlib.contextmanager
-def free_domain_id():
-    """A ROS domain nobody else uses meanwhile (the lock files the tests use)."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for domain in range(100, 0, -1):
-        handle = open(LOCK_DIR / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield domain
-        finally:
-            handle.close()
-        return
-    raise RuntimeError("no free ROS domain id")
 
 
 def file_parameters(path, node):
@@ -97,7 +78,7 @@ def direct(robot):
 
 
 def in_process(robot, executor_kind, signals, directory):
-    with free_domain_id() as domain:
+    with claim_domain_id() as domain:
         context = rclpy.context.Context()
         rclpy.init(context=context, domain_id=domain)
         nodes = []
@@ -136,7 +117,7 @@ def two_processes(robot, executor_kind, signals, directory, tuned=False):
     def executable(package, name):
         return str(pathlib.Path(get_package_prefix(package)) / "lib" / package / name)
 
-    with free_domain_id() as domain:
+    with claim_domain_id() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                    PYTHONUNBUFFERED="1", **(TUNED if tuned else {}))
         sim_extra = ["-p", "clock_publish_period:=0.01"] if tuned else []

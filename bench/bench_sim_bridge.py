@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import math
 import os
 import pathlib
@@ -43,6 +42,7 @@ from ilc_learner.joint_state_cdr import JointStateReader
 from sim_bridge.physics import ArmSimulator
 from sim_bridge.simulator_node import COMMAND_QOS, STATE_QOS, SimulatorNode
 from ilc_learner.state_messages import EffortCommandEncoder
+from ilc_learner.ros_domain import claim_domain_id
 
 ARMS = {  # robot: (what it is, kp, kd, target offset from the initial configuration in rad)
     "deluca_1989": ("De Luca 1989 (400 us; armature + damping solved in software each step)",
@@ -50,7 +50,6 @@ ARMS = {  # robot: (what it is, kp, kd, target offset from the initial configura
     "oh_1988": ("Oh 1988 (2.5 ms; plain rigid two-link arm)", (200.0, 100.0), (20.0, 10.0), 0.1),
 }
 GOAL_TWO_PROCESSES, GOAL_ONE_PROCESS = 2500.0, 15000.0
-LOCK_DIR = pathlib.Path(os.environ.get("ILC_DOMAIN_LOCK_DIR", "/tmp/ilc_ros_domain_locks"))
 FAST_DDS = {  # environment of both processes
     "default": {},
     "sync": {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"},
@@ -60,23 +59,6 @@ FAST_DDS = {  # environment of both processes
 CLOCK_EVERY_STEP, CLOCK_10_MS = 0.0, 0.01
 
 
-@contextlib.contextmanager
-def free_domain_id():
-    """A ROS_DOMAIN_ID no test is using (the tests' lock files), so the benchmark never crosses one."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for domain_id in range(101, 1, -1):
-        handle = open(LOCK_DIR / f"{domain_id}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield domain_id
-        finally:
-            handle.close()
-        return
-    raise RuntimeError("no free ROS domain id")
 
 
 @contextlib.contextmanager
@@ -344,7 +326,7 @@ def main():
          "default"),
     ]
     rows = []  # (robot, label, clock, Fast DDS, best, median, same end state, callback breakdown)
-    with free_domain_id() as domain_id:
+    with claim_domain_id() as domain_id:
         for robot in arguments.arms:
             reference = run_plain(robot, arguments.steps)[1]
             best, median, _, _ = best_of(arguments.repeats, run_plain, robot, max(arguments.steps, 20000))

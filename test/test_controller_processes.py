@@ -3,15 +3,12 @@ parameter files, with a generic raw-subscription recorder (what `ros2 bag record
 the live topics: the taped bag reads back into the same TrialData as the controller's own bags."""
 
 import pathlib
-import signal
-import subprocess
 import time
 
 import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
-from ament_index_python.packages import get_package_prefix  # noqa: E402
 from ilc_msgs.msg import FeedforwardMemory, TrialFinished  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -29,22 +26,6 @@ TOPICS = {"/joint_states": JointState, "/effort_commands": JointState, "/ilc_con
 TYPE_NAMES = {JointState: "sensor_msgs/msg/JointState", FeedforwardMemory: "ilc_msgs/msg/FeedforwardMemory",
               TrialFinished: "ilc_msgs/msg/TrialFinished"}
 LATCHED = ("/ilc_controller/memory_played", "/trial_finished")
-
-
-def start(package, executable, ros_env, *arguments):
-    path = pathlib.Path(get_package_prefix(package)) / "lib" / package / executable
-    return subprocess.Popen([str(path), "--ros-args", *arguments], env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-
-
-def stop(process):
-    try:
-        process.send_signal(signal.SIGINT)
-        output, _ = process.communicate(timeout=20)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    return process.returncode, output
 
 
 class RawRecorder:
@@ -86,9 +67,9 @@ def wait_until(predicate, timeout, what, processes=()):
 
 
 def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_as_the_same_trials(
-        ros_env, ros_context, spin, tmp_path):
-    simulator = start("sim_bridge", "simulator", ros_env, "--params-file", str(PARAMS / "sim_oh_1988.yaml"))
-    controller = start("ilc_controller", "controller", ros_env, "--params-file",
+        ros_processes, ros_context, spin, tmp_path):
+    simulator = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"))
+    controller = ros_processes.start("ilc_controller", "controller", "--params-file",
                        str(PARAMS / "controller_oh_1988.yaml"), "-p", f"trial.directory:={tmp_path / 'trials'}",
                        "-p", "learner.timeout:=0.2")
     recorder = RawRecorder(ros_context)
@@ -107,7 +88,7 @@ def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_a
         time.sleep(0.3)  # the last messages in flight
     finally:
         spinner.close()
-        results = [stop(process) for process in processes]
+        results = [ros_processes.stop(process) for process in processes]
     for code, output in results:
         assert code == 0 and "Traceback" not in output, output
     assert "zero feedforward" in results[1][1]  # no learner: said in the log

@@ -4,7 +4,6 @@ where `ros2 run` looks for them, and a setup script that rebuilds what changed."
 import os
 import pathlib
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -50,7 +49,7 @@ def test_installed_executables_are_exactly_the_declared_ones(package):
 
 @pytest.mark.parametrize("package,name", [(package, name) for package, names in EXECUTABLES.items()
                                           for name in names])
-def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env):
+def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env, ros_processes):
     path = executable_path(package, name)
     assert path.is_file() and os.access(path, os.X_OK), f"{path} is not an executable file"
     how = EXECUTABLES[package][name]
@@ -61,16 +60,11 @@ def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env):
         assert result.returncode == 0, result.stderr
         assert expected in result.stdout
         return
-    check_node_joins_graph_and_stops(path, how, ros_env)
-
-
-def check_node_joins_graph_and_stops(path, node_name, env):
+    process = ros_processes.start(package, name)
     import rclpy
     from rclpy.node import Node
-    process = subprocess.Popen([str(path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
     context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     try:
         probe = Node("executable_probe", context=context)
         # wait for this very node: discovery data of an earlier test on the same domain id
@@ -79,18 +73,15 @@ def check_node_joins_graph_and_stops(path, node_name, env):
         deadline = time.monotonic() + 30
         joined = False
         while time.monotonic() < deadline and process.poll() is None:
-            joined = node_name in probe.get_node_names()
+            joined = how in probe.get_node_names()
             if joined:
                 break
             time.sleep(0.2)
-        assert joined, f"{path.name} never joined the graph as {node_name!r}"
-        process.send_signal(signal.SIGINT)
-        output, _ = process.communicate(timeout=20)
-        assert process.returncode == 0, output
+        assert joined, f"{name} never joined the graph as {how!r}"
     finally:
-        if process.poll() is None:
-            process.kill()
         context.try_shutdown()
+    code, output = ros_processes.stop(process)
+    assert code == 0, output
 
 
 def run_setup(workspace, env):

@@ -4,7 +4,6 @@
 import math
 import pathlib
 import queue
-import signal
 import subprocess
 import time
 
@@ -12,7 +11,6 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
-from ament_index_python.packages import get_package_prefix  # noqa: E402
 from ilc_msgs.srv import ResetJoints  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -25,26 +23,6 @@ PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
 G, MASS, LENGTH = 9.81, 2.0, 0.5
 
 
-def executable():
-    return pathlib.Path(get_package_prefix("sim_bridge")) / "lib" / "sim_bridge" / "simulator"
-
-
-def start(ros_env, *ros_arguments):
-    return subprocess.Popen([str(executable()), "--ros-args", *ros_arguments], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def stop(process):
-    """Ctrl-C; returns (exit code, output)."""
-    try:
-        process.send_signal(signal.SIGINT)
-        output, _ = process.communicate(timeout=20)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    return process.returncode, output
-
-
 def oh_holding_torque(theta):
     c1, c12 = math.cos(theta[0]), math.cos(theta[0] + theta[1])
     return [-1.5 * MASS * G * LENGTH * c1 - 0.5 * MASS * G * LENGTH * c12, -0.5 * MASS * G * LENGTH * c12]
@@ -52,9 +30,9 @@ def oh_holding_torque(theta):
 
 @pytest.mark.parametrize("executor, busy_wait", [("events", False), ("single", False), ("events", True)])
 def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops_on_ctrl_c(
-        ros_env, ros_context, spin, executor, busy_wait):
-    process = start(ros_env, "--params-file", str(PARAMS / "sim_oh_1988.yaml"), "-p", f"executor:={executor}",
-                    "-p", f"busy_wait:={str(busy_wait).lower()}")
+        ros_processes, ros_context, spin, executor, busy_wait):
+    process = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"),
+                                  "-p", f"executor:={executor}", "-p", f"busy_wait:={str(busy_wait).lower()}")
     probe = Node("test_probe", context=ros_context)
     states, clock = queue.Queue(), []
     probe.create_subscription(JointState, "joint_states", states.put, STATE_QOS)
@@ -96,15 +74,16 @@ def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops
     finally:
         spinner.close()
         probe.destroy_node()
-        code, output = stop(process)
+        code, output = ros_processes.stop(process)
     assert code == 0, output
     assert "Traceback" not in output and "FATAL" not in output and "oh_1988 (lockstep" in output
 
 
 @pytest.mark.parametrize("executor", ["single", "events"])
-def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_env, ros_context, spin, executor):
-    process = start(ros_env, "--params-file", str(PARAMS / "sim_deluca_1989.yaml"), "-p", f"executor:={executor}",
-                    "-p", "stepping_mode:=realtime", "-p", "clock_publish_period:=0.01")
+def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_processes, ros_context, spin, executor):
+    process = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_deluca_1989.yaml"),
+                                  "-p", f"executor:={executor}", "-p", "stepping_mode:=realtime",
+                                  "-p", "clock_publish_period:=0.01")
     probe = Node("test_probe", context=ros_context)
     clock = []
     probe.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_seconds(m.clock)), CLOCK_QOS)
@@ -121,7 +100,7 @@ def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_env,
     finally:
         spinner.close()
         probe.destroy_node()
-        code, output = stop(process)
+        code, output = ros_processes.stop(process)
     assert code == 0, output
     assert "Traceback" not in output and "FATAL" not in output
 
@@ -132,8 +111,9 @@ def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_env,
      "joint_names = ['joint1', 'joint2'] does not match the robot's ['joint2', 'joint3']"),
     (["-p", "command_timeout:=fast"], "command_timeout must be of type DOUBLE"),
 ])
-def test_bad_start_up_logs_the_problem_and_exits_non_zero(ros_env, arguments, problem):
-    result = subprocess.run([str(executable()), "--ros-args", *arguments], env=ros_env, capture_output=True,
+def test_bad_start_up_logs_the_problem_and_exits_non_zero(ros_env, ros_processes, arguments, problem):
+    result = subprocess.run([str(ros_processes.executable("sim_bridge", "simulator")), "--ros-args", *arguments],
+                            env=ros_env, capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 1
     output = result.stdout + result.stderr
