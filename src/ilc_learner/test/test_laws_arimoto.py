@@ -3,12 +3,10 @@
 import numpy as np
 import pytest
 
-from ilc_learner.core import filters, lifted, systems
+from ilc_learner.core import filters, lifted
 from ilc_learner.core.laws import Arimoto
 from ilc_learner.core.trial import ILCInputError, Memory, TrialData
-
-PERIOD = 0.01
-PLANT = systems.DiscreteTransferFunction([0.0, 0.3, 0.1], [1.0, -0.6], PERIOD)
+from law_cases import PERIOD, PLANT
 
 
 def trial_from_error(error, feedforward, **fields):

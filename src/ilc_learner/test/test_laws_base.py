@@ -5,30 +5,8 @@ import pytest
 
 from ilc_learner.core import filters, lifted, systems
 from ilc_learner.core.laws import LAWS, DeLucaPaesanoUlivi, Kavli, UpdateResult
-from ilc_learner.core.trial import ILCInputError, Memory, TrialData
-
-PERIOD = 0.01
-
-
-def make_trial(error, feedforward, injection="effort", trial_index=0, names=None, **fields):
-    error = np.atleast_2d(np.asarray(error, dtype=float).T).T
-    names = names or tuple(f"joint_{i}" for i in range(error.shape[1]))
-    reference = np.tile(np.linspace(0, 1, error.shape[0])[:, None], (1, error.shape[1]))
-    return TrialData(tuple(names), PERIOD, reference, reference - error, feedforward, trial_index=trial_index,
-                     injection=injection, **fields)
-
-
-def make_memory(values, injection="effort", names=None, trial_index=0):
-    values = np.atleast_2d(np.asarray(values, dtype=float).T).T
-    names = names or tuple(f"joint_{i}" for i in range(values.shape[1]))
-    return Memory(tuple(names), PERIOD, values, trial_index=trial_index, injection=injection)
-
-
-def lifted_matrix(item, n_samples):
-    return filters.as_filter(item).lifted_matrix(n_samples, PERIOD)
-
-
-PLANT = systems.DiscreteTransferFunction([0.0, 0.3, 0.1], [1.0, -0.6], PERIOD)
+from ilc_learner.core.trial import ILCInputError
+from law_cases import PERIOD, PLANT, make_trial, make_memory
 
 
 def test_update_packs_the_next_memory_with_provenance():

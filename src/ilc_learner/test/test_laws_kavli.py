@@ -3,29 +3,11 @@
 import numpy as np
 import pytest
 
-from ilc_learner.core import filters, lifted, systems
+from ilc_learner.core import filters, lifted
 from ilc_learner.core.laws import Kavli, ar_model, inverse_ar_model, inverse_model_lowpass
-from ilc_learner.core.trial import ILCInputError, Memory, TrialData
+from ilc_learner.core.trial import ILCInputError
+from law_cases import PERIOD, make_trial, make_memory, lifted_matrix
 
-PERIOD = 0.01
-PLANT = systems.DiscreteTransferFunction([0.0, 0.3, 0.1], [1.0, -0.6], PERIOD)
-
-
-def make_trial(error, feedforward, injection="effort", trial_index=0, **fields):
-    error = np.asarray(error, dtype=float).reshape(len(error), -1)
-    names = tuple(f"joint_{i}" for i in range(error.shape[1]))
-    reference = np.tile(np.linspace(0, 1, error.shape[0])[:, None], (1, error.shape[1]))
-    return TrialData(names, PERIOD, reference, reference - error, feedforward, trial_index=trial_index,
-                     injection=injection, **fields)
-
-
-def make_memory(values, injection="effort"):
-    values = np.asarray(values, dtype=float).reshape(len(values), -1)
-    return Memory(tuple(f"joint_{i}" for i in range(values.shape[1])), PERIOD, values, injection=injection)
-
-
-def lifted_matrix(item, n_samples):
-    return filters.as_filter(item).lifted_matrix(n_samples, PERIOD)
 
 CENTRED = [333.3, -1173.4, 1596.2, -991.8, 236.7]
 

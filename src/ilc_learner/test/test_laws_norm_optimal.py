@@ -6,9 +6,7 @@ import pytest
 from ilc_learner.core import lifted, systems
 from ilc_learner.core.laws import NormOptimal
 from ilc_learner.core.trial import ILCInputError, Memory, TrialData
-
-PERIOD = 0.01
-PLANT = systems.DiscreteTransferFunction([0.0, 0.3, 0.1], [1.0, -0.6], PERIOD)
+from law_cases import PERIOD, PLANT
 
 
 def test_update_is_the_lifted_minimiser_and_the_error_decreases_monotonically():

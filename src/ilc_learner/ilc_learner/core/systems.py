@@ -20,20 +20,10 @@ import numbers
 import numpy as np
 import scipy.signal
 
-from .trial import ILCInputError
+from .trial import ILCInputError, check_sample_period  # noqa: F401 (systems.check_sample_period is public)
 
 # Leads/delays within this fraction of a sample of a whole number of samples count as whole.
 _SAMPLE_TOLERANCE = 1e-6
-
-
-def check_sample_period(sample_period, name: str = "sample_period") -> float:
-    try:
-        period = float(sample_period)
-    except (TypeError, ValueError):
-        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}") from None
-    if not np.isfinite(period) or period <= 0.0:
-        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}")
-    return period
 
 
 def check_frequencies(freqs_hz, name: str = "freqs_hz") -> np.ndarray:

@@ -21,7 +21,7 @@ from typing import Optional, Sequence
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
-from .trial import ILCInputError, _check_joint_names, _check_period, as_series
+from .trial import ILCInputError, SampledSeries, as_series, check_joint_names, check_sample_period
 
 __all__ = [
     "Reference",
@@ -42,7 +42,7 @@ _GRID_TOLERANCE = 1e-9
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Reference:
+class Reference(SampledSeries):
     """A joint-space reference on a fixed time grid.
 
     ``piecewise`` (optional) is one scalar scipy PPoly per joint giving
@@ -62,9 +62,9 @@ class Reference:
     piecewise: Optional[tuple] = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self):
-        names = _check_joint_names(self.joint_names)
+        names = check_joint_names(self.joint_names)
         object.__setattr__(self, "joint_names", names)
-        object.__setattr__(self, "sample_period", _check_period(self.sample_period))
+        object.__setattr__(self, "sample_period", check_sample_period(self.sample_period))
         position = as_series("reference position", self.position, len(names))
         object.__setattr__(self, "position", position)
         n_samples = position.shape[0]
@@ -83,14 +83,6 @@ class Reference:
     @property
     def n_samples(self) -> int:
         return self.position.shape[0]
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def time(self) -> np.ndarray:
-        return np.arange(self.n_samples) * self.sample_period
 
     @property
     def duration(self) -> float:
@@ -134,7 +126,7 @@ class Reference:
 
 
 def _grid(duration: float, sample_period: float, name: str = "duration") -> np.ndarray:
-    period = _check_period(sample_period)
+    period = check_sample_period(sample_period)
     duration = float(duration)
     if not np.isfinite(duration) or duration <= 0.0:
         raise ILCInputError(f"{name} must be a positive number of seconds, got {duration!r}")
@@ -148,7 +140,7 @@ def piecewise_polynomial_reference(joint_names: Sequence[str], sample_period: fl
                                    duration: float, pieces: Sequence[PPoly], unit: str = "rad",
                                    description: str = "") -> Reference:
     """Sample one scalar PPoly per joint (position vs time) on [0, duration]."""
-    names = _check_joint_names(joint_names)
+    names = check_joint_names(joint_names)
     pieces = tuple(pieces)
     if len(pieces) != len(names):
         raise ILCInputError(f"pieces: got {len(pieces)} polynomial(s) for {len(names)} joint(s)")
@@ -230,7 +222,7 @@ def back_and_forth_trapezoid(joint_names: Sequence[str], start, travel, max_velo
     the same instant. A joint whose travel is too short to reach
     ``max_velocity`` gets a triangular profile.
     """
-    names = _check_joint_names(joint_names)
+    names = check_joint_names(joint_names)
     n = len(names)
     start = _per_joint("start", start, n)
     travel = _per_joint("travel", travel, n)
@@ -301,7 +293,7 @@ def quintic_point_to_point(joint_names: Sequence[str], start, final, move_time: 
 
     De Luca & Ulivi 1992 eq. (22): zero velocity and acceleration at both ends.
     """
-    names = _check_joint_names(joint_names)
+    names = check_joint_names(joint_names)
     start = _per_joint("start", start, len(names))
     final = _per_joint("final", final, len(names))
     move_time = _positive("move_time", move_time)
@@ -378,7 +370,7 @@ def reference_from_samples(time, positions, joint_names: Sequence[str], sample_p
     least as dense as the features you want kept. The grid runs from the first
     time to the last whole period not after the last time.
     """
-    names = _check_joint_names(joint_names)
+    names = check_joint_names(joint_names)
     time = np.asarray(time, dtype=float).ravel()
     positions = as_series("positions", positions, len(names), time.shape[0])
     if time.shape[0] < 2:

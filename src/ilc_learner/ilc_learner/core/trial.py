@@ -51,14 +51,17 @@ def as_series(name: str, values, n_joints: Optional[int] = None,
     return array
 
 
-def _check_period(sample_period: float) -> float:
-    period = float(sample_period)
+def check_sample_period(sample_period, name: str = "sample_period") -> float:
+    try:
+        period = float(sample_period)
+    except (TypeError, ValueError):
+        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}") from None
     if not np.isfinite(period) or period <= 0.0:
-        raise ILCInputError(f"sample_period must be a positive number of seconds, got {sample_period!r}")
+        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}")
     return period
 
 
-def _check_joint_names(joint_names: Sequence[str]) -> tuple:
+def check_joint_names(joint_names: Sequence[str]) -> tuple:
     names = tuple(str(name) for name in joint_names)
     if not names:
         raise ILCInputError("joint_names is empty")
@@ -67,8 +70,21 @@ def _check_joint_names(joint_names: Sequence[str]) -> tuple:
     return names
 
 
+class SampledSeries:
+    """What every value on a trial's time grid has: joints, a sample period, samples."""
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Seconds from the start of the trial, sample n at n * sample_period."""
+        return np.arange(self.n_samples) * self.sample_period
+
+
 @dataclasses.dataclass(frozen=True)
-class TrialData:
+class TrialData(SampledSeries):
     """One recorded trial, aligned on the reference's time grid.
 
     ``feedback_effort`` is u', the feedback controller's own output (None where
@@ -94,9 +110,9 @@ class TrialData:
     injection: str = INJECTION_EFFORT
 
     def __post_init__(self):
-        names = _check_joint_names(self.joint_names)
+        names = check_joint_names(self.joint_names)
         object.__setattr__(self, "joint_names", names)
-        object.__setattr__(self, "sample_period", _check_period(self.sample_period))
+        object.__setattr__(self, "sample_period", check_sample_period(self.sample_period))
         if self.injection not in INJECTIONS:
             raise ILCInputError(f"injection must be one of {INJECTIONS}, got {self.injection!r}")
         n_joints = len(names)
@@ -123,14 +139,6 @@ class TrialData:
         return value
 
     @property
-    def n_joints(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def time(self) -> np.ndarray:
-        return np.arange(self.n_samples) * self.sample_period
-
-    @property
     def error(self) -> np.ndarray:
         return self.reference - self.position
 
@@ -146,7 +154,7 @@ class TrialData:
 
 
 @dataclasses.dataclass(frozen=True)
-class Memory:
+class Memory(SampledSeries):
     """A learned feedforward memory to be played on trial ``trial_index``."""
 
     joint_names: tuple
@@ -157,9 +165,9 @@ class Memory:
     provenance: Mapping = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
-        names = _check_joint_names(self.joint_names)
+        names = check_joint_names(self.joint_names)
         object.__setattr__(self, "joint_names", names)
-        object.__setattr__(self, "sample_period", _check_period(self.sample_period))
+        object.__setattr__(self, "sample_period", check_sample_period(self.sample_period))
         object.__setattr__(self, "values", as_series("memory values", self.values, len(names)))
         if self.injection not in INJECTIONS:
             raise ILCInputError(f"injection must be one of {INJECTIONS}, got {self.injection!r}")

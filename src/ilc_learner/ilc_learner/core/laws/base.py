@@ -169,3 +169,50 @@ def check_injection(injection: str) -> str:
     if injection not in INJECTIONS:
         raise ILCInputError(f"injection must be one of {INJECTIONS}, got {injection!r}")
     return injection
+
+
+class FilteredUpdate(UpdateLaw):
+    """The form the frequency-domain laws share: next memory = M[memory] + L[signal].
+
+    ``signal`` is the TrialData series the learning filter reads ('feedback_effort' for De
+    Luca-Paesano-Ulivi, 'error' for Kavli and De Luca-Ulivi); subclasses give the papers'
+    names to M and L and say which plant model P the certificate needs.
+    """
+
+    signal = "error"
+    plant = PLANT_CLOSED_LOOP
+
+    def __init__(self, memory_filter, learning_filter, names=("memory_filter", "learning_filter")):
+        self._names = names
+        self.memory_filter = per_joint_filters(memory_filter, names[0])
+        self.learning_filter = per_joint_filters(learning_filter, names[1])
+
+    def parameters(self):
+        return {self._names[0]: self.memory_filter.describe(_describe_filter),
+                self._names[1]: self.learning_filter.describe(_describe_filter)}
+
+    def contraction_terms(self, joint):
+        return ContractionTerms(self.memory_filter.for_joint(joint), self.learning_filter.for_joint(joint),
+                                self.signal, self.plant)
+
+    def _next_values(self, trial, memory):
+        signal = trial.error if self.signal == "error" else trial.require(self.signal, self.name)
+        period = trial.sample_period
+        learned = apply_per_joint(self.learning_filter, signal, trial.joint_names, period)
+        remembered = apply_per_joint(self.memory_filter, memory.values, trial.joint_names, period)
+        return remembered + learned, {}
+
+
+class AlphaBetaUpdate(FilteredUpdate):
+    """The De Luca papers' naming: memory_{k+1} = alpha[signal_k] + beta[memory_k]."""
+
+    def __init__(self, alpha, beta=1.0):
+        super().__init__(beta, alpha, names=("beta", "alpha"))
+
+    @property
+    def alpha(self) -> PerJoint:
+        return self.learning_filter
+
+    @property
+    def beta(self) -> PerJoint:
+        return self.memory_filter

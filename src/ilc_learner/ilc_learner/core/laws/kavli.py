@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from .. import systems
 from ..trial import INJECTION_POSITION_REFERENCE, ILCInputError
-from .base import (ContractionTerms, UpdateLaw, _describe_filter, apply_per_joint, check_injection,
-                   per_joint_filters)
+from .base import FilteredUpdate, check_injection
 
 AR_ORDER = 4
 
@@ -40,26 +39,15 @@ def inverse_model_lowpass(a_coeffs, lowpass: systems.FIRFilter) -> systems.FIRFi
     return lowpass * inverse_ar_model(a_coeffs, lowpass.sample_period)
 
 
-class Kavli(UpdateLaw):
+class Kavli(FilteredUpdate):
     name = "kavli"
+    signal = "error"
 
     def __init__(self, learning_filter, memory_filter=1.0, injection: str = INJECTION_POSITION_REFERENCE):
-        self.learning_filter = per_joint_filters(learning_filter, "learning_filter")
-        self.memory_filter = per_joint_filters(memory_filter, "memory_filter")
+        super().__init__(memory_filter, learning_filter)
         self.injection = check_injection(injection)
+        self.plant = ("P: closed loop from the position-reference offset to position" if self.injection ==
+                      INJECTION_POSITION_REFERENCE else "P: closed loop from feedforward effort to position")
 
     def parameters(self):
-        return {"learning_filter": self.learning_filter.describe(_describe_filter),
-                "memory_filter": self.memory_filter.describe(_describe_filter), "injection": self.injection}
-
-    def contraction_terms(self, joint):
-        plant = ("P: closed loop from the position-reference offset to position" if self.injection ==
-                 INJECTION_POSITION_REFERENCE else "P: closed loop from feedforward effort to position")
-        return ContractionTerms(self.memory_filter.for_joint(joint), self.learning_filter.for_joint(joint),
-                                "error", plant)
-
-    def _next_values(self, trial, memory):
-        period = trial.sample_period
-        learned = apply_per_joint(self.learning_filter, trial.error, trial.joint_names, period)
-        remembered = apply_per_joint(self.memory_filter, memory.values, trial.joint_names, period)
-        return remembered + learned, {}
+        return {**super().parameters(), "injection": self.injection}
