@@ -130,3 +130,26 @@ def ros_processes(ros_env):
     processes = RosProcesses(ros_env)
     yield processes
     processes.close()
+
+
+def call_idempotent_service(client, request, timeout=10.0, resend_after=2.0):
+    """The response of an idempotent service, asking again when it is slow to come: right after
+    discovery a server in another process can get the request before it has matched the
+    client's response reader, and then the answer is lost."""
+    import time
+    assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        future = client.call_async(request)
+        resend_at = min(time.monotonic() + resend_after, deadline)
+        while not future.done() and time.monotonic() < resend_at:
+            time.sleep(0.01)
+        if future.done():
+            return future.result()
+    raise AssertionError(f"no response from {client.srv_name} within {timeout} s")
+
+
+@pytest.fixture
+def call_service():
+    """call_service(client, request) -> response of an idempotent service (spin the client's node)."""
+    return call_idempotent_service

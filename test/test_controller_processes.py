@@ -66,6 +66,25 @@ def wait_until(predicate, timeout, what, processes=()):
         time.sleep(0.01)
 
 
+def request_trial(client, trial, processes):
+    """~/run_trial, asked again if unanswered: right after discovery a server can get the request
+    before it has matched our response reader, and the answer is lost."""
+    for _ in range(3):
+        future = client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 5
+        while not future.done() and time.monotonic() < deadline:
+            for process in processes:
+                assert process.poll() is None, f"a process died: {process.communicate()[0]}"
+            time.sleep(0.01)
+        if not future.done():
+            continue
+        result = future.result()
+        # an earlier, unanswered request may have started the trial already
+        assert result.success or result.message.startswith(f"trial {trial} is"), result.message
+        return
+    raise AssertionError("~/run_trial never answered")
+
+
 def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_as_the_same_trials(
         ros_processes, ros_context, spin, tmp_path):
     simulator = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"))
@@ -81,9 +100,7 @@ def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_a
         wait_until(lambda: all(node.count_publishers(topic) for topic in TOPICS if topic != "/trial_finished")
                    and client.service_is_ready(), 30, "the publishers and ~/run_trial", processes)
         for trial in (1, 2):
-            future = client.call_async(Trigger.Request())
-            wait_until(future.done, 10, "~/run_trial", processes)
-            assert future.result().success, future.result().message
+            request_trial(client, trial, processes)
             wait_until(lambda: len(recorder.finished()) >= trial, 60, f"trial {trial} to finish", processes)
         time.sleep(0.3)  # the last messages in flight
     finally:

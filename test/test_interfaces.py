@@ -96,23 +96,14 @@ class MemoryServer(Node):
         return response
 
 
-def call(client, request, timeout=10.0):
-    assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
-    done = threading.Event()
-    future = client.call_async(request)
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(timeout), f"no response from {client.srv_name}"
-    return future.result()
-
-
-def test_service_call_between_two_nodes(ros_context, spin):
+def test_service_call_between_two_nodes(ros_context, spin, call_service):
     server = MemoryServer(ros_context)
     client_node = Node("memory_client", context=ros_context)
     spin(server)
     spin(client_node)
     client = client_node.create_client(GetNextMemory, "get_next_memory")
 
-    response = call(client, GetNextMemory.Request(trial_index=5, joint_names=["joint3", "joint2"]))
+    response = call_service(client, GetNextMemory.Request(trial_index=5, joint_names=["joint3", "joint2"]))
 
     assert response.success and response.message == "memory for trial 5"
     received = memory_from_msg(response.memory)
@@ -120,7 +111,8 @@ def test_service_call_between_two_nodes(ros_context, spin):
     assert received.trial_index == 5
     np.testing.assert_array_equal(received.values, sample_memory().values[:, ::-1])
     assert response.certificate.joints[0].bands_above_one[0].high_hz == pytest.approx(8.7)
-    assert server.requests == [(5, ["joint3", "joint2"])]
+    # (asked again only if an answer was lost: every request is the same)
+    assert server.requests and all(request == (5, ["joint3", "joint2"]) for request in server.requests)
 
 
 def test_trial_finished_crosses_a_topic(ros_context, spin):

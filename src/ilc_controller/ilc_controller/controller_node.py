@@ -342,18 +342,27 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ services, timers
     def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
-        """Call when the service is ready; on_timeout if it is not ready or silent for ``timeout`` s."""
-        self._pending = (time.monotonic() + timeout, client, request, on_response, on_timeout, None)
+        """Call when the service is ready; on_timeout if it is not ready or silent for ``timeout`` s.
+
+        Both services called (the reset, the learner's memory) are idempotent, so a request left
+        unanswered for a quarter of the timeout is sent again: right after discovery a server can
+        receive a request before it has matched the client's response reader, and then the answer
+        is lost (Fast DDS), which would otherwise cost the whole trial.
+        """
+        self._pending = (time.monotonic() + timeout, client, request, on_response, on_timeout, None, 0.0,
+                         max(timeout / 4.0, 0.05))
         self._on_tick()
 
     def _on_tick(self) -> None:
         if self._pending is not None:
-            deadline, client, request, on_response, on_timeout, future = self._pending
-            if future is None and client.service_is_ready():
+            deadline, client, request, on_response, on_timeout, future, sent_at, resend_after = self._pending
+            now = time.monotonic()
+            unanswered = future is not None and not future.done() and now - sent_at > resend_after
+            if (future is None or unanswered) and now <= deadline and client.service_is_ready():
                 future = client.call_async(request)
-                self._pending = (deadline, client, request, on_response, on_timeout, future)
+                self._pending = (deadline, client, request, on_response, on_timeout, future, now, resend_after)
                 future.add_done_callback(self._on_service_answer)  # at once, not at the next tick
-            elif time.monotonic() > deadline:  # not there, or silent: a late answer is ignored
+            elif now > deadline:  # not there, or silent: a late answer is ignored
                 self._pending = None
                 on_timeout()
         if self.phase in (RUNNING, MOVING):

@@ -5,6 +5,8 @@ an ArmSimulator built from the same parameter file: the ROS loop must match it b
 
 import importlib.util
 import pathlib
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -269,3 +271,26 @@ def test_a_simulator_stepping_in_realtime_is_followed_sample_by_sample(pair):
     lockstep = direct_recording("kuka_iiwa", {})
     # not bit for bit: a command that comes late leaves the previous one acting for part of a tick
     assert np.max(np.abs(trial.position - lockstep.position)) < 0.02
+
+
+def test_an_unanswered_learner_request_is_sent_again_within_the_timeout(pair, ros_context, spin):
+    """The first request gets no answer in time (as when a response is lost right after discovery):
+    the controller asks again before learner.timeout, plays the answer to the second request and
+    ignores the late one."""
+    period, n, first = 2.5e-3, 401, threading.Event()
+
+    def slow_first(k, names):
+        if not first.is_set():
+            first.set()
+            time.sleep(0.4)  # longer than a quarter of the timeout, shorter than all of it
+        return rig.constant_memory(names, period, n, [0.5, -0.5], trial_index=k)
+
+    learner = rig.MemoryServer(ros_context, slow_first)
+    spin(learner.node)  # its own thread: the slow answer must not stall the control loop
+    _, controller = pair("oh_1988", **{"learner.timeout": 1.0})
+    finished = run_one_trial(controller)
+    assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 1
+    assert [request[0] for request in learner.requests] == [1, 1]
+    record = read_trial_bag(finished.bag_path)
+    assert record.custom_data["ilc.memory_status"] == "played"
+    np.testing.assert_array_equal(record.trial.feedforward, np.tile([0.5, -0.5], (n, 1)))

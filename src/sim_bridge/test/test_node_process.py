@@ -30,7 +30,7 @@ def oh_holding_torque(theta):
 
 @pytest.mark.parametrize("executor, busy_wait", [("events", False), ("single", False), ("events", True)])
 def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops_on_ctrl_c(
-        ros_processes, ros_context, spin, executor, busy_wait):
+        ros_processes, ros_context, spin, call_service, executor, busy_wait):
     process = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"),
                                   "-p", f"executor:={executor}", "-p", f"busy_wait:={str(busy_wait).lower()}")
     probe = Node("test_probe", context=ros_context)
@@ -60,13 +60,8 @@ def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops
         np.testing.assert_allclose(rows[:, 0], np.arange(1, 101) * 2.5e-3, atol=1e-9)
         assert np.max(np.abs(rows[:, 1:3] - theta0)) < 1e-8
         np.testing.assert_array_equal(rows[:, 3:5], np.tile(hold, (100, 1)))
-        assert reset.wait_for_service(timeout_sec=10)
-        future = reset.call_async(ResetJoints.Request(joint_names=["joint1"], positions=[0.5]))
-        deadline = time.monotonic() + 10
-        while not future.done():
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
-        assert future.result().success and list(future.result().state.position) == [0.5, -5.0 / 6.0]
+        result = call_service(reset, ResetJoints.Request(joint_names=["joint1"], positions=[0.5]))
+        assert result.success and list(result.state.position) == [0.5, -5.0 / 6.0]
         deadline = time.monotonic() + 10
         while not (clock and clock[-1] == 0.0):
             assert time.monotonic() < deadline, clock[-5:]
