@@ -177,6 +177,8 @@ def test_the_watchdog_aborts_the_trial_when_the_simulator_is_paused(pair, ros_co
     assert pause.wait_for_service(timeout_sec=10)
     try:
         finished = run_one_trial(controller)
+        # the probe hears the zero command only while its node is spun
+        rig.wait_until(lambda: commands and not any(commands[-1].effort), 5, "the zero command")
     finally:
         executor.remove_node(probe)
     assert finished.outcome == finished.OUTCOME_ABORTED
@@ -186,7 +188,6 @@ def test_the_watchdog_aborts_the_trial_when_the_simulator_is_paused(pair, ros_co
         read_trial_bag(finished.bag_path)
     record = read_trial_bag(finished.bag_path, allow_aborted=True)
     assert record.custom_data["ilc.outcome"] == "aborted" and 50 <= record.trial.n_samples < 301
-    rig.wait_until(lambda: commands and not any(commands[-1].effort), 5, "the zero command")
     probe.destroy_node()
 
 
