@@ -144,3 +144,13 @@ def test_other_services_have_the_documented_fields():
     assert list(deserialize_message(serialize_message(reset), ResetJoints.Request).positions) == [0.5]
     assert ResetJoints.Response().state.name == []
     assert FeedforwardMemory.INJECTION_POSITION_REFERENCE == 1
+
+
+def test_the_bags_and_the_nodes_pack_a_memory_into_the_same_bytes_of_meaning():
+    """One packing (ilc_learner.memory_message) for rclpy's classes and rosbags' type store:
+    a memory written to a bag deserialises in rclpy as the message a node would send."""
+    from ilc_learner.trial_bag import FEEDFORWARD_MEMORY, memory_message, typestore
+    store = typestore()
+    memory = sample_memory()
+    raw = bytes(store.serialize_cdr(memory_message(store, memory), FEEDFORWARD_MEMORY))
+    assert deserialize_message(raw, FeedforwardMemory) == memory_to_msg(memory)

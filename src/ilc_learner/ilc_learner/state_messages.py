@@ -14,16 +14,10 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 from ilc_learner.joint_state_cdr import JointStateWriter
+from ilc_learner.memory_message import split_seconds
 
-NANOSECONDS = 1_000_000_000
 _CLOCK = struct.Struct("<4siI")  # encapsulation, then rosgraph_msgs/Clock = builtin_interfaces/Time
 _LITTLE_ENDIAN_CDR = b"\x00\x01\x00\x00"
-
-
-def split_seconds(seconds: float) -> Tuple[int, int]:
-    """(sec, nanosec), the nanoseconds rounded (a float's own representation error never shows as 1 ns)."""
-    sec, nanosec = divmod(round(seconds * NANOSECONDS), NANOSECONDS)
-    return int(sec), int(nanosec)
 
 
 def time_message(seconds: float) -> Time:

@@ -13,9 +13,10 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from ilc_learner.joint_state_cdr import CdrFormatError, JointStateLayout
+from ilc_learner.memory_message import memory_from_message
 from ilc_learner.core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, TrialData
 from ilc_learner.core import trajectories
-from ilc_learner.trial_bag.schema import (_INJECTION_CODES, JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
+from ilc_learner.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
                                           OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
 
 
@@ -208,22 +209,10 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
 
 
 def _memory_from_message(message) -> Memory:
-    dims = message.values.layout.dim
-    n_joints, n_samples = (dims[0].size, dims[1].size) if len(dims) == 2 else (0, 0)
-    values = np.asarray(message.values.data, dtype=float)
-    if n_joints != len(message.joint_names) or values.size != n_joints * n_samples:
-        raise TrialBagError(f"memory_played has {len(message.joint_names)} joints and {values.size} values, "
-                            f"inconsistent with its layout {[(d.label, d.size) for d in dims]}")
-    injection = {code: name for name, code in _INJECTION_CODES.items()}.get(message.injection)
-    if injection is None:
-        raise TrialBagError(f"memory_played.injection {message.injection} is not a known injection")
-    provenance = {"law": message.provenance.law, "source_trial_index": message.provenance.source_trial_index,
-                  "source_bags": list(message.provenance.source_bags), "learner": message.provenance.learner,
-                  "parameters_digest": message.provenance.parameters_digest}
-    provenance.update({item.key: item.value for item in message.provenance.details})
-    period = message.sample_period.sec + message.sample_period.nanosec * 1e-9
-    return Memory(tuple(message.joint_names), period, values.reshape(n_joints, n_samples).T,
-                  trial_index=message.trial_index, injection=injection, provenance=provenance)
+    try:
+        return memory_from_message(message)
+    except ILCInputError as error:
+        raise TrialBagError(f"memory_played: {error}") from None
 
 
 def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,

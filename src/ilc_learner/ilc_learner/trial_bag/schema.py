@@ -8,7 +8,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from ilc_learner.core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError
+from ilc_learner.core.trial import ILCInputError
 
 
 SCHEMA = "ilc_trial_bag/1"
@@ -36,7 +36,6 @@ STREAM_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurabili
                  _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
 LATCHED_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
                   _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
-_INJECTION_CODES = {INJECTION_EFFORT: 0, INJECTION_POSITION_REFERENCE: 1}
 
 
 class TrialBagError(ILCInputError):

@@ -11,8 +11,9 @@ import numpy as np
 from rosbags.rosbag2 import Writer
 
 from ilc_learner.joint_state_cdr import serialize_joint_states
+from ilc_learner.memory_message import NANOSECONDS, build_memory_message
 from ilc_learner.core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
-from ilc_learner.trial_bag.schema import (_INJECTION_CODES, FEEDFORWARD_MEMORY, LATCHED_QOS, OUTCOME_COMPLETE, SCHEMA,
+from ilc_learner.trial_bag.schema import (FEEDFORWARD_MEMORY, LATCHED_QOS, OUTCOME_COMPLETE, SCHEMA,
                                           STORAGES, STREAM_QOS, TOPICS, TrialBagError, typestore)
 
 
@@ -48,36 +49,9 @@ class TrialRecording:
     extra_custom_data: Mapping[str, str] = dataclasses.field(default_factory=dict)
 
 
-def _stamp(store, nanoseconds: int):
-    sec, nanosec = divmod(int(nanoseconds), 1_000_000_000)
-    return store.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-
-
 def memory_message(store, memory: Memory, stamp_ns: int = 0):
-    """A Memory as the rosbags FeedforwardMemory object (joint-major values, as conversions.py packs it)."""
-    types = store.types
-    n_joints, n_samples = len(memory.joint_names), memory.n_samples
-    dims = [types["std_msgs/msg/MultiArrayDimension"](label="joint", size=n_joints, stride=n_joints * n_samples),
-            types["std_msgs/msg/MultiArrayDimension"](label="sample", size=n_samples, stride=n_samples)]
-    values = types["std_msgs/msg/Float64MultiArray"](
-        layout=types["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=0),
-        data=np.ascontiguousarray(memory.values.T, dtype=np.float64).ravel())
-    provenance = dict(memory.provenance)
-    fields = ("law", "source_trial_index", "source_bags", "learner", "parameters_digest")
-    details = [types["diagnostic_msgs/msg/KeyValue"](key=str(key), value=str(value))
-               for key, value in sorted(provenance.items()) if key not in fields]
-    period_ns = int(round(memory.sample_period * 1e9))
-    return types[FEEDFORWARD_MEMORY](
-        header=types["std_msgs/msg/Header"](stamp=_stamp(store, stamp_ns), frame_id=""),
-        trial_index=int(memory.trial_index), injection=_INJECTION_CODES[memory.injection],
-        sample_period=types["builtin_interfaces/msg/Duration"](sec=period_ns // 10 ** 9, nanosec=period_ns % 10 ** 9),
-        joint_names=list(memory.joint_names), values=values,
-        provenance=types["ilc_msgs/msg/MemoryProvenance"](
-            law=str(provenance.get("law", "")), source_trial_index=int(provenance.get("source_trial_index", 0)),
-            source_bags=[str(bag) for bag in provenance.get("source_bags", ())],
-            learner=str(provenance.get("learner", "")),
-            learned_at=_stamp(store, 0), parameters_digest=str(provenance.get("parameters_digest", "")),
-            details=details))
+    """A Memory as the rosbags FeedforwardMemory object (packed as the nodes pack it)."""
+    return build_memory_message(memory, store.types, divmod(int(stamp_ns), NANOSECONDS))
 
 
 def custom_data(recording: TrialRecording) -> Dict[str, str]:
