@@ -39,8 +39,8 @@ from ilc_controller.feedforward import zero_memory
 from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_parameters,
                                      reference_from_parameters, settings_from_parameters)
 from ilc_controller.trial_loop import TrialLoop
-from ilc_learner.params import load_parameter_file
-from ilc_learner.ros_domain import claim_domain_id
+from ilc_formats.parameter_files import load_parameter_file
+from ilc_ros.ros_domain import claim_domain_id
 from sim_bridge.parameters import simulator_from_parameters
 from sim_bridge.simulator_node import SimulatorNode
 

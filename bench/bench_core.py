@@ -19,11 +19,12 @@ import time
 import numpy as np
 import scipy.signal
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "src" / "ilc_learner"))
+for _package in ("ilc_core", "ilc_formats"):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "src" / _package))
 
-from ilc_learner.core import certificate, filters, systems  # noqa: E402
-from ilc_learner.core.laws import DeLucaPaesanoUlivi, Kavli, ar_model, inverse_model_lowpass  # noqa: E402
-from ilc_learner.core.trial import Memory, TrialData  # noqa: E402
+from ilc_core import certificate, filters, systems  # noqa: E402
+from ilc_core.laws import DeLucaPaesanoUlivi, Kavli, ar_model, inverse_model_lowpass  # noqa: E402
+from ilc_core.trial import Memory, TrialData  # noqa: E402
 
 PERIOD = 0.001
 CENTRED = [333.3, -1173.4, 1596.2, -991.8, 236.7]

@@ -38,11 +38,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from ilc_learner.joint_state_cdr import JointStateReader
+from ilc_formats.joint_state_cdr import JointStateReader
 from sim_bridge.physics import ArmSimulator
 from sim_bridge.simulator_node import COMMAND_QOS, STATE_QOS, SimulatorNode
-from ilc_learner.state_messages import EffortCommandEncoder
-from ilc_learner.ros_domain import claim_domain_id
+from ilc_ros.joint_states import EffortCommandEncoder
+from ilc_ros.ros_domain import claim_domain_id
 
 ARMS = {  # robot: (what it is, kp, kd, target offset from the initial configuration in rad)
     "deluca_1989": ("De Luca 1989 (400 us; armature + damping solved in software each step)",
@@ -285,7 +285,7 @@ def echo_forever(domain_id):
 
 
 def _state_bytes(robot):
-    from ilc_learner.state_messages import JointStateEncoder
+    from ilc_ros.joint_states import JointStateEncoder
     with ArmSimulator(robot) as sim:
         return JointStateEncoder(sim.joint_names).encode(0.0, sim.state())
 

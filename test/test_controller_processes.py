@@ -15,7 +15,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from ilc_learner.trial_bag import LATCHED_QOS, STREAM_QOS, read_trial_bag, read_trial_bags, typestore  # noqa: E402
+from ilc_core.trial_bag import LATCHED_QOS, STREAM_QOS, read_trial_bag, read_trial_bags, typestore  # noqa: E402
+from ilc_test_support import wait_until  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "params"
@@ -56,14 +57,6 @@ class RawRecorder:
                 writer.write(connections[topic], log_ns, data)
         return path
 
-
-def wait_until(predicate, timeout, what, processes=()):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        for process in processes:
-            assert process.poll() is None, f"a process died: {process.communicate()[0]}"
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.01)
 
 
 def request_trial(client, trial, processes):

@@ -10,8 +10,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from ilc_msgs.msg import (ConvergenceCertificate, FeedforwardMemory, FrequencyBand, JointCertificate,
                           TrialFinished, TrialReport)
 from ilc_msgs.srv import GetNextMemory, LearnFromBag, ResetJoints
-from ilc_learner.conversions import memory_from_msg, memory_to_msg
-from ilc_learner.core.trial import ILCInputError, Memory
+from ilc_core.memory_message import build_memory_message, memory_from_message
+from ilc_ros.messages import MESSAGE_CLASSES
+from ilc_core.trial import ILCInputError, Memory
 
 JOINTS = ("joint2", "joint3")
 
@@ -44,35 +45,35 @@ def test_every_message_round_trips_through_cdr():
     finished = TrialFinished(trial_index=3, outcome=TrialFinished.OUTCOME_ABORTED,
                              abort_reason="joint states stopped", bag_path="/tmp/trials/trial_0003",
                              memory_trial_index=3, joint_names=list(JOINTS))
-    memory = memory_to_msg(sample_memory())
+    memory = build_memory_message(sample_memory(), MESSAGE_CLASSES)
     for message in (report, finished, memory, sample_certificate()):
         assert deserialize_message(serialize_message(message), type(message)) == message
 
 
 def test_memory_message_is_joint_major_and_reorders_by_name():
     memory = sample_memory()
-    msg = memory_to_msg(memory)
+    msg = build_memory_message(memory, MESSAGE_CLASSES)
     assert [dim.label for dim in msg.values.layout.dim] == ["joint", "sample"]
     assert [dim.size for dim in msg.values.layout.dim] == [2, 6]
     # joint-major: all of joint2's samples, then joint3's
     np.testing.assert_array_equal(msg.values.data[:6], memory.values[:, 0])
     assert msg.sample_period.sec == 0 and msg.sample_period.nanosec == 400_000
 
-    back = memory_from_msg(msg)
+    back = memory_from_message(msg)
     np.testing.assert_array_equal(back.values, memory.values)
     assert back.provenance["alpha"] == "0.25" and back.provenance["law"] == "deluca_paesano_ulivi"
 
-    swapped = memory_from_msg(msg, joint_order=["joint3", "joint2"])
+    swapped = memory_from_message(msg, joint_order=["joint3", "joint2"])
     np.testing.assert_array_equal(swapped.values, memory.values[:, ::-1])
     with pytest.raises(ILCInputError, match="no joint"):
-        memory_from_msg(msg, joint_order=["joint3", "elbow"])
+        memory_from_message(msg, joint_order=["joint3", "elbow"])
 
 
 def test_memory_message_with_broken_layout_is_refused():
-    msg = memory_to_msg(sample_memory())
+    msg = build_memory_message(sample_memory(), MESSAGE_CLASSES)
     msg.values.data = msg.values.data[:-1]
     with pytest.raises(ILCInputError, match="11 values"):
-        memory_from_msg(msg)
+        memory_from_message(msg)
 
 
 class MemoryServer(Node):
@@ -86,10 +87,10 @@ class MemoryServer(Node):
     def serve(self, request, response):
         self.requests.append((request.trial_index, list(request.joint_names)))
         memory = sample_memory(trial_index=request.trial_index)
-        response.memory = memory_to_msg(memory)
+        response.memory = build_memory_message(memory, MESSAGE_CLASSES)
         if request.joint_names:
-            reordered = memory_from_msg(response.memory, joint_order=request.joint_names)
-            response.memory = memory_to_msg(reordered)
+            reordered = memory_from_message(response.memory, joint_order=request.joint_names)
+            response.memory = build_memory_message(reordered, MESSAGE_CLASSES)
         response.certificate = sample_certificate()
         response.success = True
         response.message = f"memory for trial {request.trial_index}"
@@ -106,7 +107,7 @@ def test_service_call_between_two_nodes(ros_context, spin, call_service):
     response = call_service(client, GetNextMemory.Request(trial_index=5, joint_names=["joint3", "joint2"]))
 
     assert response.success and response.message == "memory for trial 5"
-    received = memory_from_msg(response.memory)
+    received = memory_from_message(response.memory)
     assert received.joint_names == ("joint3", "joint2")
     assert received.trial_index == 5
     np.testing.assert_array_equal(received.values, sample_memory().values[:, ::-1])
@@ -147,10 +148,10 @@ def test_other_services_have_the_documented_fields():
 
 
 def test_the_bags_and_the_nodes_pack_a_memory_into_the_same_bytes_of_meaning():
-    """One packing (ilc_learner.memory_message) for rclpy's classes and rosbags' type store:
+    """One packing (ilc_core.memory_message) for rclpy's classes and rosbags' type store:
     a memory written to a bag deserialises in rclpy as the message a node would send."""
-    from ilc_learner.trial_bag import FEEDFORWARD_MEMORY, memory_message, typestore
+    from ilc_core.trial_bag import FEEDFORWARD_MEMORY, memory_message, typestore
     store = typestore()
     memory = sample_memory()
     raw = bytes(store.serialize_cdr(memory_message(store, memory), FEEDFORWARD_MEMORY))
-    assert deserialize_message(raw, FeedforwardMemory) == memory_to_msg(memory)
+    assert deserialize_message(raw, FeedforwardMemory) == build_memory_message(memory, MESSAGE_CLASSES)

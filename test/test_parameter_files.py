@@ -1,5 +1,5 @@
 """Every file in params/ is a ROS 2 parameter file that rcl itself accepts, and our
-ROS-free reader (ilc_learner.params) sees in it exactly what a node sees."""
+ROS-free reader (ilc_formats.parameter_files) sees in it exactly what a node sees."""
 
 import pathlib
 
@@ -7,7 +7,7 @@ import pytest
 import rclpy
 from rclpy.node import Node
 
-from ilc_learner.params import load_parameter_file
+from ilc_formats.parameter_files import load_parameter_file
 
 PARAMS = pathlib.Path(__file__).resolve().parents[1] / "params"
 FILES = sorted(PARAMS.rglob("*.yaml"))

@@ -13,13 +13,16 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("ilc_msgs", "sim_bridge", "ilc_controller", "ilc_learner")
+PACKAGES = ("ilc_msgs", "ilc_formats", "ilc_core", "ilc_ros", "sim_bridge", "ilc_controller", "ilc_learner")
 
 # Every executable a package installs, and how to check that it starts:
 # a command line tool (arguments, text) must exit 0 printing the text;
 # a node (its node name) must join the ROS graph and stop cleanly on Ctrl-C.
 EXECUTABLES = {
-    "ilc_learner": {"ilc": (["--help"], "usage: ilc")},
+    "ilc_formats": {},
+    "ilc_core": {"ilc": (["--help"], "usage: ilc")},
+    "ilc_ros": {},
+    "ilc_learner": {},
     "sim_bridge": {"simulator": "sim_bridge"},
     "ilc_controller": {"controller": "ilc_controller"},
 }

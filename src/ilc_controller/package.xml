@@ -9,7 +9,9 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ilc_msgs</exec_depend>
-  <exec_depend>ilc_learner</exec_depend>
+  <exec_depend>ilc_core</exec_depend>
+  <exec_depend>ilc_formats</exec_depend>
+  <exec_depend>ilc_ros</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -17,7 +19,6 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>sim_bridge</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

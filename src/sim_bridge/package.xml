@@ -9,8 +9,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ilc_msgs</exec_depend>
-  <!-- ilc_learner: the serialized JointState codec shared with the controller -->
-  <exec_depend>ilc_learner</exec_depend>
+  <exec_depend>ilc_formats</exec_depend>
+  <exec_depend>ilc_ros</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

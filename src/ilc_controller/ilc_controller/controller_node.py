@@ -18,7 +18,7 @@ Clients
   (ilc_msgs/GetNextMemory, default ilc_learner/get_next_memory).
 
 A trial: ask the learner for memory v_k (zeros after learner.timeout), reset the robot, then answer
-every joint state with a command until the reference ends, record, write the bag (ilc_learner.trial_bag)
+every joint state with a command until the reference ends, record, write the bag (ilc_core.trial_bag)
 and announce it. The memory is fetched before the reset so the arm is never left unattended between
 the reset and the first command. The logic lives in the rclpy-free modules next to this one.
 """
@@ -45,12 +45,13 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ilc_learner.conversions import duration_from_seconds, memory_to_msg
-from ilc_learner.core.trajectories import quintic_point_to_point
-from ilc_learner.params import ParameterError
-from ilc_learner.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, write_trial_bag
-from ilc_learner.joint_state_cdr import JointStateReader, JointStateWriter, read_stamp
-from ilc_learner.state_messages import EffortCommandEncoder, time_message
+from ilc_core.memory_message import build_memory_message
+from ilc_ros.messages import MESSAGE_CLASSES, duration_message, time_message
+from ilc_core.trajectories import quintic_point_to_point
+from ilc_formats.parameter_files import ParameterError
+from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, write_trial_bag
+from ilc_formats.joint_state_cdr import JointStateReader, JointStateWriter, read_stamp
+from ilc_ros.joint_states import EffortCommandEncoder
 
 from .feedforward import PLAYED, REFUSED, choose_memory, zero_memory
 from .node_parameters import declare_controller_parameters
@@ -170,7 +171,7 @@ class ControllerNode(Node):
             log.warning(f"trial {k}: {choice.reason}")
         self._choice = choice
         stamp = self.get_clock().now().to_msg()
-        self._memory_publisher.publish(memory_to_msg(choice.memory, stamp))
+        self._memory_publisher.publish(build_memory_message(choice.memory, MESSAGE_CLASSES, (stamp.sec, stamp.nanosec)))
         self._reset()
 
     def _reset(self) -> None:
@@ -316,7 +317,7 @@ class ControllerNode(Node):
                                          else TrialFinished.OUTCOME_ABORTED), abort_reason=recording.abort_reason,
                                 memory_trial_index=(recording.memory.trial_index if recording.memory_status == PLAYED
                                                     else 0),
-                                duration=duration_from_seconds(loop.count * s.sample_period))
+                                duration=duration_message(loop.count * s.sample_period))
         message.header.stamp = time_message(loop.stamps_ns[max(loop.count - 1, 0)] * 1e-9)
         self._finished_publisher.publish(message)
         self.finished.append(message)

@@ -5,7 +5,7 @@ bit (the tests compare them), and the benchmark uses it as the ceiling.
 
 from __future__ import annotations
 
-from ilc_learner.trial_bag import OUTCOME_COMPLETE
+from ilc_core.trial_bag import OUTCOME_COMPLETE
 
 from .trial_loop import TrialAborted, TrialLoop
 

@@ -18,8 +18,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ilc_learner.core.control import JointPD, MotorPD
-from ilc_learner.core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, INJECTIONS, ILCInputError
+from ilc_core.control import JointPD, MotorPD
+from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, INJECTIONS, ILCInputError
 
 CONTROLLER_TYPES = ("joint_pd", "motor_pd")
 

@@ -13,8 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ilc_learner.conversions import memory_from_msg
-from ilc_learner.core.trial import ILCInputError, Memory
+from ilc_core.memory_message import memory_from_message
+from ilc_core.trial import ILCInputError, Memory
 
 PLAYED, NONE, REFUSED = "played", "none", "refused"
 
@@ -51,7 +51,7 @@ def check_memory(message, joints: Sequence[str], sample_period: float, n_samples
     if sorted(names) != sorted(joints):
         raise MemoryRefused(f"memory joints {names} are not the trial's joints {list(joints)}")
     try:
-        memory = memory_from_msg(message, joint_order=list(joints))
+        memory = memory_from_message(message, joint_order=list(joints))
     except ILCInputError as error:
         raise MemoryRefused(str(error)) from None
     if not math.isclose(memory.sample_period, sample_period, rel_tol=1e-9, abs_tol=1e-12):

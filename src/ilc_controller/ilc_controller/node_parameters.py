@@ -9,7 +9,7 @@ from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ilc_learner.params import ParameterError
+from ilc_formats.parameter_files import ParameterError
 
 from .settings import BOOL, DOUBLE, DOUBLES, INTEGER, PARAMETERS, STRING, STRINGS
 

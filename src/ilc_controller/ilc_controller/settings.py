@@ -14,13 +14,13 @@ from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
-from ilc_learner.core import trajectories
-from ilc_learner.core.control import amp_gains_to_torque
-from ilc_learner.core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
-from ilc_learner.core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
-from ilc_learner.core.trial import INJECTIONS, ILCInputError
-from ilc_learner.params import ParameterError, Parameters
-from ilc_learner.scenario.plant_spec import build_reference
+from ilc_core import trajectories
+from ilc_core.control import amp_gains_to_torque
+from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
+from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
+from ilc_core.trial import INJECTIONS, ILCInputError
+from ilc_formats.parameter_files import ParameterError, Parameters
+from ilc_core.scenario.plant_spec import build_reference
 
 from .feedback_law import CONTROLLER_TYPES, FeedbackLaw
 
@@ -232,7 +232,7 @@ def reference_from_parameters(flat: Dict[str, Any], settings: ControllerSettings
     kind = section.string("type")
     try:
         if kind == "bag":
-            from ilc_learner.trial_bag import reference_from_bag
+            from ilc_core.trial_bag import reference_from_bag
             reference = reference_from_bag(section.string("path"), period, joints,
                                            section.string("topic") if section.has("topic") else None)
         elif kind == "deluca_1989_fig5":

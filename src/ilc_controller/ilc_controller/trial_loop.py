@@ -3,7 +3,7 @@
 The node hands every joint state it receives to :meth:`TrialLoop.step`, which answers with the
 command to send (or None for a state that is not the trial's next sample). Sample n is the state
 stamped t0 + n T (t0 the stamp of the first state after the reset); as in
-``ilc_learner.core.simulation`` the row n of the record holds that state and what was computed
+``ilc_core.simulation`` the row n of the record holds that state and what was computed
 from it. The loop ends after the reference's last sample; an error above the bound, a joint
 missing from the states or a skipped sample raises TrialAborted. No rclpy here.
 """
@@ -15,8 +15,8 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from ilc_learner.core.trajectories import Reference
-from ilc_learner.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
+from ilc_core.trajectories import Reference
+from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
 
 from .feedback_law import FeedbackLaw
 from .feedforward import MemoryChoice

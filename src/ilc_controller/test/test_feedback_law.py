@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ilc_controller.feedback_law import FeedbackLaw
-from ilc_learner.core.models.elastic_1992 import ElasticArm1992
-from ilc_learner.core.trial import ILCInputError
+from ilc_core.models.elastic_1992 import ElasticArm1992
+from ilc_core.trial import ILCInputError
 
 JOINTS = ("joint2", "joint3")
 

@@ -5,16 +5,18 @@ import math
 import numpy as np
 
 from ilc_controller.feedforward import NONE, PLAYED, REFUSED, choose_memory
-from ilc_learner.conversions import memory_to_msg
-from ilc_learner.core.trial import Memory
+from ilc_core.memory_message import build_memory_message
+from ilc_ros.messages import MESSAGE_CLASSES
+from ilc_core.trial import Memory
 
 JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 50
 
 
 def message(names=JOINTS, period=PERIOD, n=N, injection="effort", trial_index=3, values=None):
     data = np.column_stack([np.full(n, 1.0 + i) for i in range(len(names))]) if values is None else values
-    return memory_to_msg(Memory(tuple(names), period, data, trial_index=trial_index, injection=injection,
-                                provenance={"law": "test", "source_trial_index": 2}))
+    memory = Memory(tuple(names), period, data, trial_index=trial_index, injection=injection,
+                    provenance={"law": "test", "source_trial_index": 2})
+    return build_memory_message(memory, MESSAGE_CLASSES)
 
 
 def choose(**kwargs):

@@ -8,7 +8,7 @@ import pytest
 
 from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_parameters,
                                      reference_from_parameters, settings_from_parameters)
-from ilc_learner.params import ParameterError
+from ilc_formats.parameter_files import ParameterError
 
 
 def flat(**overrides):

@@ -8,8 +8,8 @@ from ilc_controller.direct import play_trial
 from ilc_controller.feedback_law import FeedbackLaw
 from ilc_controller.feedforward import zero_memory
 from ilc_controller.trial_loop import SilenceWatchdog, TrialAborted, TrialLoop
-from ilc_learner.core import trajectories
-from ilc_learner.core.trial import Memory
+from ilc_core import trajectories
+from ilc_core.trial import Memory
 from ilc_controller.feedforward import MemoryChoice
 
 JOINTS = ("joint1", "joint2")

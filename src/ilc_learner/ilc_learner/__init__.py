@@ -1,7 +1,4 @@
-"""ilc_learner: iterative learning control for ROS 2 robot arms.
-
-The mathematics lives in ``ilc_learner.core`` (no ROS imports); the node and
-the command-line tools are thin shells around it.
-"""
+"""ilc_learner: the learner node. It turns each trial's bag into the next trial's memory
+with the engine of ``ilc_core``, and serves it to the controller."""
 
 __version__ = "0.1.0"

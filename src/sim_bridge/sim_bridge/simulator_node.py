@@ -61,10 +61,11 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from .errors import SimulatorInputError
-from ilc_learner.joint_state_cdr import CdrFormatError, JointStateReader
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader
 from .node_parameters import declare_simulator_parameters, unknown_overrides
 from .parameters import simulator_from_parameters
-from ilc_learner.state_messages import JointStateEncoder, serialized_clock, stamp_to_seconds
+from ilc_formats.stamps import serialized_clock, stamp_to_seconds
+from ilc_ros.joint_states import JointStateEncoder
 
 NODE_NAME = "sim_bridge"
 

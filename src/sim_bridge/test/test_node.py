@@ -21,7 +21,9 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from sim_bridge.errors import SimulatorInputError  # noqa: E402
 from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS, SimulatorNode  # noqa: E402
-from ilc_learner.state_messages import stamp_to_seconds, time_message  # noqa: E402
+from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
+from ilc_ros.messages import time_message  # noqa: E402
+from ilc_test_support import wait_until  # noqa: E402
 
 G, MASS, LENGTH = 9.81, 2.0, 0.5  # Oh, Bien, Suh 1988, Table I
 OH_PERIOD = 2.5e-3
@@ -45,13 +47,6 @@ def oh_free_fall(theta0, times):
     solution = solve_ivp(rhs, (0.0, times[-1]), [*theta0, 0.0, 0.0], t_eval=times, rtol=1e-11, atol=1e-12)
     return solution.y[:2].T, solution.y[2:].T
 
-
-def wait_until(predicate, timeout=10.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.005)
 
 
 class Controller:

@@ -14,9 +14,10 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from sim_bridge.dynamics import solve  # noqa: E402
 from sim_bridge.errors import SimulatorInputError  # noqa: E402
-from ilc_learner.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter  # noqa: E402
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter  # noqa: E402
 from sim_bridge.physics import ArmSimulator  # noqa: E402
-from ilc_learner.state_messages import EffortCommandEncoder, serialized_clock, split_seconds  # noqa: E402
+from ilc_formats.stamps import serialized_clock, split_seconds  # noqa: E402
+from ilc_ros.joint_states import EffortCommandEncoder  # noqa: E402
 
 
 @pytest.mark.parametrize("names, sizes", [

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
-from ilc_learner.state_messages import stamp_to_seconds  # noqa: E402
+from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
 
 PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
 G, MASS, LENGTH = 9.81, 2.0, 0.5

@@ -1,0 +1,1 @@
+"""Subcommands of `ilc`, one module each (see ilc_core.cli)."""

@@ -1,0 +1,46 @@
+"""`ilc simulate PARAMS --trials K`: run the learning iteration on the scenario's numpy model."""
+
+from __future__ import annotations
+
+import sys
+
+from ilc_core.commands.common import add_scenario_arguments, fmt, print_json
+from ilc_core.scenario import load_scenario
+from ilc_core.scenario.learning_run import run_learning
+
+
+def add_arguments(parser) -> None:
+    add_scenario_arguments(parser)
+    parser.add_argument("--trials", type=int, metavar="K", help="number of trials (default: scenario.trials)")
+
+
+def run(args) -> int:
+    if args.trials is not None and args.trials < 1:
+        raise SystemExit("ilc simulate: --trials must be at least 1")
+    scenario = load_scenario(args.params, args.overrides)
+    names = scenario.plant.joint_names
+    # progress goes to stderr when stdout carries the JSON
+    out = sys.stderr if args.json else sys.stdout
+    print(f"{scenario.name}: {scenario.law.name}, {scenario.plant.reference.n_samples} samples at "
+          f"{scenario.plant.sample_period:g} s; tracking error in {scenario.plant.unit}", file=out)
+    print("trial  " + "  ".join(f"{name + ' rms':>14} {name + ' max':>14}" for name in names), file=out)
+
+    def progress(summary):
+        cells = "  ".join(f"{fmt(summary.rms[name]):>14} {fmt(summary.max_abs[name]):>14}" for name in names)
+        flag = "" if summary.within_tolerance is None else ("  within tolerance" if summary.within_tolerance else "")
+        print(f"{summary.trial:5d}  {cells}{flag}", file=out, flush=True)
+
+    result = run_learning(scenario, args.trials, on_trial=progress)
+    for name in names:
+        print(f"{name}: rms error trial {result.summaries[-1].trial} / trial 1 = "
+              f"{fmt(result.error_ratio(name))}", file=out)
+    if scenario.tolerance:
+        reached = result.trials_to_tolerance
+        print(f"tolerance {scenario.tolerance:g} ({scenario.tolerance_on}): "
+              + (f"first met on trial {reached}" if reached else "not met"), file=out)
+    if args.plot:
+        from ilc_core.scenario.plots import plot_learning
+        print(f"plot written to {plot_learning(result, args.plot)}", file=sys.stderr)
+    if args.json:
+        print_json(result.to_dict())
+    return 0

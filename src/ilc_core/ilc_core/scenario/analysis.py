@@ -1,0 +1,154 @@
+"""`ilc analyze`: the convergence certificate of a scenario's law on its plant models.
+
+Linear time-invariant laws (De Luca-Paesano-Ulivi, Kavli, reference learning, model
+inverse, Arimoto on an LTI plant) get the frequency test |beta - alpha w| over the
+plant's model set (and Kavli's amplitude/phase window when asked) plus the lifted
+finite-trial test; laws on time-varying multivariable plants (Oh-Bien-Suh, Arimoto on
+the 1988 plants) get the time-domain condition ||I - Gamma C B(t)|| < 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional
+
+import numpy as np
+
+from ilc_core import certificate, laws, time_varying
+from ilc_core.certificate import AmplitudePhaseWindow, Certificate, frequency_grid
+from ilc_formats.parameter_files import ParameterError
+
+WINDOWS = ("none", "envelope")
+
+
+@dataclasses.dataclass
+class TimeVaryingEntry:
+    """One joint-group entry of the time-domain condition, shaped like a JointCertificate."""
+
+    name: str
+    model: str
+    rho: np.ndarray
+    time: np.ndarray
+    verdict: str
+    summary: str
+
+    def to_dict(self, include_curves: bool = False) -> dict:
+        index = int(np.argmax(self.rho))
+        data = {"name": self.name, "model": self.model, "max_contraction": float(self.rho[index]),
+                "max_contraction_hz": None, "max_contraction_time_s": float(self.time[index]),
+                "bands_above_1": [], "bands_above_margin": [], "lifted_spectral_radius": None,
+                "lifted_max_singular_value": None, "verdict": self.verdict, "summary": self.summary}
+        if include_curves:
+            data["time_s"] = self.time.tolist()
+            data["contraction"] = self.rho.tolist()
+        return data
+
+
+@dataclasses.dataclass
+class Analysis:
+    scenario: object
+    entries: list
+    verdict: str
+    summary: str
+    freqs_hz: Optional[np.ndarray] = None
+    lifted_note: str = ""
+
+    def to_dict(self, include_curves: bool = False) -> dict:
+        scenario = self.scenario
+        joints = []
+        for entry in self.entries:
+            data = entry.to_dict(include_curves)
+            data.update(residual_bands(entry, self.freqs_hz))
+            joints.append(data)
+        return {"scenario": scenario.name, "description": scenario.description, "sources": list(scenario.sources),
+                "law": scenario.law.name, "sample_period": scenario.plant.sample_period,
+                "n_samples": scenario.plant.reference.n_samples, "margin": scenario.margin,
+                "verdict": self.verdict, "summary": self.summary, "lifted_note": self.lifted_note,
+                "joints": joints}
+
+
+def residual_bands(entry, freqs_hz) -> dict:
+    """Where the predicted converged error e_inf / e_0 (1992 eq. 10, Kavli eq. 13) is below
+    1 % (learning nearly exact) and from where it is above 50 % (learning gives up)."""
+    ratio = getattr(entry, "error_ratio", None)
+    if ratio is None or freqs_hz is None:
+        return {"residual_below_1pct_up_to_hz": None, "residual_above_half_from_hz": None}
+    ratio = np.where(np.isfinite(ratio), ratio, np.inf)
+    above_small = np.flatnonzero(ratio >= 0.01)
+    below_up_to = None if above_small.size and above_small[0] == 0 else float(
+        freqs_hz[above_small[0] - 1] if above_small.size else freqs_hz[-1])
+    above_half = np.flatnonzero(ratio > 0.5)
+    return {"residual_below_1pct_up_to_hz": below_up_to,
+            "residual_above_half_from_hz": float(freqs_hz[above_half[0]]) if above_half.size else None}
+
+
+def _window(scenario, freqs) -> Optional[dict]:
+    section = scenario.parameters.section("certificate")
+    kind = section.string("window", "none", choices=WINDOWS)
+    if kind == "none":
+        return None
+    gain_factor = section.number("window_gain_factor", 1.0, minimum=1.0)
+    phase_deg = section.number("window_phase_deg", 0.0, minimum=0.0)
+    windows = {}
+    for joint, models in scenario.plant.certificate_models.items():
+        envelope = AmplitudePhaseWindow.envelope(models, freqs, scenario.plant.sample_period)
+        windows[joint] = AmplitudePhaseWindow(freqs, envelope.gain_low / gain_factor, envelope.gain_high * gain_factor,
+                                              envelope.phase_low_deg - phase_deg, envelope.phase_high_deg + phase_deg)
+    return windows
+
+
+def _linear(scenario) -> Analysis:
+    plant = scenario.plant
+    freqs = frequency_grid(plant.sample_period, scenario.parameters.integer("certificate.frequency_points", 2001,
+                                                                            minimum=2))
+    n_samples = plant.reference.n_samples
+    lifted_samples = n_samples if n_samples <= scenario.max_lifted_samples else None
+    note = "" if lifted_samples else (
+        f"lifted test skipped: the trial has {n_samples} samples, more than certificate.max_lifted_samples "
+        f"= {scenario.max_lifted_samples} (dense N x N matrices)")
+    result: Certificate = certificate.certify(
+        scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=freqs, n_samples=lifted_samples,
+        margin=scenario.margin, windows=_window(scenario, freqs))
+    return Analysis(scenario, result.entries, result.verdict, result.summary, freqs, note)
+
+
+def _time_varying(scenario) -> Analysis:
+    plant, law = scenario.plant, scenario.law
+    if plant.input_matrix is None:
+        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} on this plant has no certificate")
+    m = len(plant.joint_names)
+    true_b = plant.input_matrix("true")
+    if isinstance(law, laws.OhBienSuh):
+        initial_b = np.broadcast_to(law.initial_B, true_b.shape) if law.initial_B.ndim == 2 else law.initial_B
+        gain, output, model = time_varying.pseudo_inverse(initial_b), np.eye(2 * m), "initial estimate B~_0"
+    elif isinstance(law, laws.Arimoto):
+        gains = [law.d_gain.for_joint(joint) for joint in plant.joint_names]
+        gain = np.diag(gains)
+        selected = slice(m, 2 * m) if law.output == "velocity" else slice(0, m)
+        output = np.eye(2 * m)[selected]
+        model = "true B(t)"
+    else:
+        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} needs a linear time-invariant plant "
+                             f"model for its certificate; this plant is time-varying")
+    rho = time_varying.input_space_contraction(gain, output, true_b)
+    peak = float(rho.max())
+    time = plant.reference.time
+    name = "+".join(plant.joint_names)
+    if peak < 1.0 - 1e-12:
+        verdict = "converges"
+        summary = (f"{name} [{model}]: converges: ||I - Gamma C B(t)|| <= {peak:.4g} < 1 along the trial "
+                   f"(lambda-norm contraction; not necessarily monotone)")
+    else:
+        verdict = "may_diverge"
+        summary = (f"{name} [{model}]: may diverge: ||I - Gamma C B(t)|| reaches {peak:.4g} >= 1 at "
+                   f"t = {time[int(np.argmax(rho))]:.3g} s: the update is not a contraction"
+                   + (" (the estimator refines B~ from each trial)" if isinstance(law, laws.OhBienSuh) else ""))
+    entry = TimeVaryingEntry(name, model, rho, time, verdict, summary)
+    return Analysis(scenario, [entry], verdict, summary,
+                    lifted_note="time-varying plant: lifted test not computed")
+
+
+def analyze(scenario) -> Analysis:
+    if scenario.plant.certificate_models is not None:
+        return _linear(scenario)
+    return _time_varying(scenario)

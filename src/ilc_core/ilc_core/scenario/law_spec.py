@@ -1,0 +1,107 @@
+"""Update laws from parameters (``law.type`` and its keys).
+
+    de_luca_paesano_ulivi  alpha, beta (filter sections)        v+ = alpha[u'] + beta[v]
+    kavli                  learning_filter, memory_filter       u+ = B[u] + L[e]
+    reference_learning     alpha, beta                          mu+ = alpha[e] + beta[mu]
+    arimoto                p_gain, d_gain, i_gain, output       u+ = u + Gp e + Gd e'
+    oh_bien_suh            initial_A | initial_A_model, initial_B | initial_B_model,
+                           initial_covariance, forgetting, regression, forgetting_form
+    norm_optimal           model (a certificate model name), q_weight, r_weight
+    model_inverse          model (a certificate model name), beta, learning
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilc_core import laws
+from ilc_formats.parameter_files import ParameterError, Parameters
+from ilc_core.scenario.filter_spec import build_filters
+from ilc_core.scenario.plant_spec import PlantSetup
+
+LAW_TYPES = tuple(sorted(laws.LAWS))
+
+
+def _filters(section: Parameters, name: str, plant: PlantSetup, default=None):
+    if not section.has(name):
+        if default is None:
+            raise ParameterError(f"{section.source}: parameter group {section.prefix}.{name} is required")
+        return default
+    return build_filters(section.section(name), plant.joint_names, plant.sample_period, plant.ar_models)
+
+
+def _gains(section: Parameters, name: str, plant: PlantSetup):
+    values = section.per_joint(name, len(plant.joint_names), 0.0)
+    return dict(zip(plant.joint_names, values))
+
+
+def _certificate_model(section: Parameters, plant: PlantSetup) -> dict:
+    if plant.certificate_models is None:
+        raise ParameterError(f"{section.source}: law {section.string('type')!r} needs a linear plant model, "
+                             f"which this plant.model does not provide")
+    joint_models = {}
+    for joint, models in plant.certificate_models.items():
+        name = section.string("model", next(iter(models)))
+        if name not in models:
+            raise ParameterError(f"{section.source}: {section.prefix}.model {name!r} is not one of {sorted(models)}")
+        joint_models[joint] = models[name]
+    return joint_models
+
+
+def _matrix(section: Parameters, name: str, shape) -> np.ndarray:
+    values = section.numbers(name)
+    if len(values) != int(np.prod(shape)):
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} needs {int(np.prod(shape))} values "
+                             f"(a {shape[0]} x {shape[1]} matrix, row by row), got {len(values)}")
+    return np.asarray(values).reshape(shape)
+
+
+def _oh_bien_suh(section: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
+    m = len(plant.joint_names)
+    n = 2 * m
+    if section.has("initial_A"):
+        initial_a = _matrix(section, "initial_A", (n, n))
+    else:
+        section.string("initial_A_model", choices=("double_integrator",))
+        initial_a = np.block([[np.zeros((m, m)), np.eye(m)], [np.zeros((m, m)), np.zeros((m, m))]])
+    if section.has("initial_B"):
+        initial_b = _matrix(section, "initial_B", (n, m))
+    else:
+        which = section.string("initial_B_model", choices=("modeled_inverse_inertia",))
+        if plant.input_matrix is None:
+            raise ParameterError(f"{section.source}: {section.prefix}.initial_B_model needs a plant with an inertia model")
+        initial_b = plant.input_matrix({"modeled_inverse_inertia": "modeled"}[which])
+    return laws.OhBienSuh(initial_a, initial_b, section.number("initial_covariance", 1e4, strictly_positive=True),
+                          section.per_joint("forgetting", n, 1.0),
+                          regression=section.string("regression", "absolute"),
+                          forgetting_form=section.string("forgetting_form", "paper"))
+
+
+def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
+    section = parameters.section("law")
+    kind = section.string("type", choices=LAW_TYPES)
+    injection = plant.loop.injection
+    if kind == "de_luca_paesano_ulivi":
+        law = laws.DeLucaPaesanoUlivi(_filters(section, "alpha", plant), _filters(section, "beta", plant, 1.0))
+    elif kind == "kavli":
+        law = laws.Kavli(_filters(section, "learning_filter", plant), _filters(section, "memory_filter", plant, 1.0),
+                         injection=injection)
+    elif kind == "reference_learning":
+        law = laws.ReferenceLearning(_filters(section, "alpha", plant), _filters(section, "beta", plant, 1.0))
+    elif kind == "arimoto":
+        law = laws.Arimoto(_gains(section, "p_gain", plant), _gains(section, "d_gain", plant),
+                           _gains(section, "i_gain", plant),
+                           output=section.string("output", "position", choices=("position", "velocity")),
+                           injection=injection)
+    elif kind == "oh_bien_suh":
+        law = _oh_bien_suh(section, plant)
+    elif kind == "norm_optimal":
+        law = laws.NormOptimal(_certificate_model(section, plant), section.number("q_weight", 1.0, strictly_positive=True),
+                               section.number("r_weight", 1e-3, minimum=0.0), injection=injection)
+    else:
+        law = laws.ModelInverse(_certificate_model(section, plant), _filters(section, "beta", plant, 1.0),
+                                learning=section.string("learning", "inverse"))
+    if law.injection != injection:
+        raise ParameterError(f"{parameters.source}: law {kind!r} injects its memory as {law.injection!r}, but the "
+                             f"plant's loop takes it as {injection!r} (see controller.injection)")
+    return law

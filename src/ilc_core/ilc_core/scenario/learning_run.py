@@ -1,0 +1,105 @@
+"""`ilc simulate`: iterate a scenario's law on its numpy plant for K trials.
+
+Each trial starts from the same repositioned state (the papers' assumption),
+plays the current memory, is recorded as TrialData, and the law turns it into
+the next memory. No ROS, no PyBullet: the plant is the scenario's model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Optional
+
+import numpy as np
+
+from ilc_core.simulation import simulate_trial
+from ilc_core.trial import Memory, TrialData
+
+
+@dataclasses.dataclass
+class TrialSummary:
+    trial: int
+    rms: dict
+    max_abs: dict
+    max_abs_state: Optional[float]     # max-norm of [position error, velocity error], when recorded
+    within_tolerance: Optional[bool]
+
+    def to_dict(self) -> dict:
+        data = {"trial": self.trial, "rms": self.rms, "max_abs": self.max_abs}
+        if self.max_abs_state is not None:
+            data["max_abs_state"] = self.max_abs_state
+        if self.within_tolerance is not None:
+            data["within_tolerance"] = self.within_tolerance
+        return data
+
+
+@dataclasses.dataclass
+class LearningRun:
+    scenario: object
+    summaries: list
+    errors: list                      # the error series of every trial, (n_samples, n_joints)
+    kept_trials: dict                 # trial index -> TrialData, for plots (first, a few, last)
+    final_memory: Memory
+
+    @property
+    def trials_to_tolerance(self) -> Optional[int]:
+        for summary in self.summaries:
+            if summary.within_tolerance:
+                return summary.trial
+        return None
+
+    def error_ratio(self, joint: str, norm: str = "rms") -> float:
+        """Last trial's error over the first trial's, for one joint."""
+        first, last = self.summaries[0], self.summaries[-1]
+        return getattr(last, norm)[joint] / getattr(first, norm)[joint]
+
+    def to_dict(self) -> dict:
+        scenario = self.scenario
+        return {"scenario": scenario.name, "description": scenario.description, "sources": list(scenario.sources),
+                "law": scenario.law.name, "joints": list(scenario.plant.joint_names), "unit": scenario.plant.unit,
+                "sample_period": scenario.plant.sample_period, "n_samples": scenario.plant.reference.n_samples,
+                "tolerance": scenario.tolerance or None, "tolerance_on": scenario.tolerance_on,
+                "trials_to_tolerance": self.trials_to_tolerance,
+                "trials": [summary.to_dict() for summary in self.summaries]}
+
+
+def _summary(trial: TrialData, index: int, scenario) -> TrialSummary:
+    norms = trial.error_norms()
+    state_error = None
+    if trial.velocity is not None and trial.reference_velocity is not None:
+        state_error = float(max(np.max(np.abs(trial.error)),
+                                np.max(np.abs(trial.reference_velocity - trial.velocity))))
+    within = None
+    if scenario.tolerance > 0:
+        measure = state_error if scenario.tolerance_on == "state" else max(norms["max_abs"].values())
+        within = bool(measure is not None and measure <= scenario.tolerance)
+    return TrialSummary(index, norms["rms"], norms["max_abs"], state_error, within)
+
+
+def kept_trial_indices(trials: int) -> set:
+    """Trials worth plotting: the first, the papers' favourite 3 and 6, and the last."""
+    return {index for index in (1, 2, 3, 6, trials // 2, trials) if 1 <= index <= trials}
+
+
+def run_learning(scenario, trials: Optional[int] = None,
+                 on_trial: Optional[Callable[[TrialSummary], None]] = None) -> LearningRun:
+    trials = scenario.trials if trials is None else int(trials)
+    plant = scenario.plant
+    reset = getattr(scenario.law, "reset", None)
+    if callable(reset):  # estimator state must not leak between runs
+        reset()
+    memory = Memory.zeros(plant.joint_names, plant.sample_period, plant.reference.n_samples,
+                          injection=plant.loop.injection, trial_index=1)
+    keep = kept_trial_indices(trials)
+    summaries, errors, kept = [], [], {}
+    for index in range(1, trials + 1):
+        trial = simulate_trial(plant.loop, plant.reference, memory, seed=scenario.seed + index, trial_index=index)
+        summary = _summary(trial, index, scenario)
+        summaries.append(summary)
+        errors.append(trial.error)
+        if index in keep:
+            kept[index] = trial
+        if on_trial is not None:
+            on_trial(summary)
+        memory = scenario.law.update(trial, memory).memory
+    return LearningRun(scenario, summaries, errors, kept, memory)

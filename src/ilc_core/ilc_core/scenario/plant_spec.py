@@ -1,0 +1,244 @@
+"""Plants, feedback loops and references from parameters.
+
+``plant.model`` picks one of the papers' plants; its numbers (Table 1 of 1989,
+Kavli's AR models, (16)-(19) of the elastic-joint paper, Table I of 1988) are
+parameters, so a scenario file shows every number it uses. A PlantSetup holds
+what the two commands need: the closed loop and reference that ``ilc
+simulate`` runs, and the linear models the certificate of ``ilc analyze``
+evaluates (per joint, possibly a set of models).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, Dict, Optional
+
+import numpy as np
+
+from ilc_core import systems, trajectories
+from ilc_core.control import JointPD
+from ilc_core.laws import ar_model
+from ilc_core.models.arm_1989 import Arm1989, Arm1989Parameters
+from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
+from ilc_core.models.kavli_servo import KavliServo
+from ilc_core.models.ltv_1988 import LTV1988
+from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
+from ilc_core.simulation import Arm1989Loop, ElasticArmLoop, KavliLoop, TorqueLoop
+from ilc_formats.parameter_files import ParameterError, Parameters
+
+PLANT_MODELS = ("geared_arm_1989", "kavli_ar4_servo", "elastic_arm_1992", "two_link_1988", "ltv_1988")
+REFERENCE_TYPES = ("back_and_forth_trapezoid", "quintic", "kavli_1992", "oh_1988_eq28", "oh_1988_eq20", "csv")
+
+
+@dataclasses.dataclass
+class PlantSetup:
+    joint_names: tuple
+    sample_period: float
+    loop: object
+    reference: trajectories.Reference
+    # {joint: {model name: linear model}} for the frequency certificate; None when the
+    # plant is time-varying or multivariable (then ``input_matrix`` serves the time-domain test).
+    certificate_models: Optional[Dict[str, Dict[str, object]]] = None
+    ar_models: Optional[Callable[[str], list]] = None
+    # B(t) of x' = A(t) x + B(t) u on the reference, x = [q; q'], shape (n_samples, 2 m, m)
+    input_matrix: Optional[Callable[[str], np.ndarray]] = None
+    unit: str = "rad"
+
+
+def _joint_names(parameters: Parameters, default) -> tuple:
+    names = tuple(parameters.strings("joints", list(default)))
+    if len(set(names)) != len(names) or not names:
+        raise ParameterError(f"{parameters.source}: 'joints' must be distinct names, got {list(names)}")
+    return names
+
+
+def build_reference(section: Parameters, joint_names, sample_period: float) -> trajectories.Reference:
+    kind = section.string("type", choices=REFERENCE_TYPES)
+    n = len(joint_names)
+    scale = math.pi / 180.0 if section.string("unit", "rad", choices=("rad", "deg")) == "deg" else 1.0
+    if kind == "back_and_forth_trapezoid":
+        return trajectories.back_and_forth_trapezoid(
+            joint_names, start=np.multiply(section.per_joint("start", n), scale),
+            travel=np.multiply(section.per_joint("travel", n), scale),
+            max_velocity=np.multiply(section.per_joint("max_velocity", n), scale),
+            max_acceleration=np.multiply(section.per_joint("max_acceleration", n), scale),
+            sample_period=sample_period, dwell=section.number("dwell", 0.0, minimum=0.0),
+            final_hold=section.number("final_hold", 0.0, minimum=0.0))
+    if kind == "quintic":
+        return trajectories.quintic_point_to_point(
+            joint_names, np.multiply(section.per_joint("start", n), scale),
+            np.multiply(section.per_joint("final", n), scale), section.number("move_time", strictly_positive=True),
+            section.number("duration", strictly_positive=True), sample_period)
+    if kind == "csv":
+        return trajectories.reference_from_csv(section.string("path"), sample_period, joint_names)
+    builders = {"kavli_1992": lambda: trajectories.kavli_1992_reference(
+                    sample_period, section.number("delay", 0.5, minimum=0.0),
+                    section.number("final_hold", 0.0, minimum=0.0)),
+                "oh_1988_eq28": lambda: trajectories.oh_1988_two_link_reference(sample_period),
+                "oh_1988_eq20": lambda: trajectories.oh_1988_example1_reference(sample_period)}
+    reference = builders[kind]()
+    if reference.joint_names != tuple(joint_names):
+        raise ParameterError(f"{section.source}: reference {kind!r} is defined for joints "
+                             f"{list(reference.joint_names)}, the scenario's joints are {list(joint_names)}")
+    return reference
+
+
+def _optional_per_joint(section: Parameters, name: str, n: int):
+    return tuple(section.per_joint(name, n)) if section.has(name) else None
+
+
+def _geared_arm_1989(p: Parameters) -> PlantSetup:
+    plant, controller = p.section("plant"), p.section("controller")
+    names = _joint_names(p, ("joint2", "joint3"))
+    n = len(names)
+    period = p.number("sample_period", 400e-6, strictly_positive=True)
+    if controller.has("kp"):  # torque gains given directly, N m/rad
+        kp, kd, torque_constant = controller.per_joint("kp", n), controller.per_joint("kd", n), [1.0] * n
+    else:  # Table 1: current gains (A/rad) times the motor torque constant (N m/A)
+        kp, kd = controller.per_joint("kp_amp", n), controller.per_joint("kd_amp", n)
+        torque_constant = controller.per_joint("torque_constant", n)
+    resolution = plant.section("quantisation")
+    arm = Arm1989(Arm1989Parameters(
+        joint_names=names, inertia=tuple(plant.per_joint("inertia", n)), damping=tuple(plant.per_joint("damping", n)),
+        kp_amp=tuple(kp), kd_amp=tuple(kd), torque_constant=tuple(torque_constant), sample_period=period,
+        residual_gravity=tuple(plant.per_joint("residual_gravity", n, 0.0)),
+        coulomb_friction=tuple(plant.per_joint("coulomb_friction", n, 0.0)),
+        static_friction=tuple(plant.per_joint("static_friction", n, 0.0)),
+        position_resolution=resolution.number("position", 0.0, minimum=0.0) or None,
+        velocity_resolution=resolution.number("velocity", 0.0, minimum=0.0) or None,
+        effort_limit=_optional_per_joint(controller, "effort_limit", n)))
+    loop = Arm1989Loop(arm, feedback_timing=controller.string("feedback_timing", "sampled"),
+                       initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
+    delay = p.number("certificate.unmodelled_delay", 0.0, minimum=0.0)
+    models = {}
+    for index, joint in enumerate(names):
+        num, den = arm.closed_loop_transfer(index)
+        models[joint] = {"nominal": systems.TransferFunction(num, den)}
+        if delay > 0.0:
+            models[joint][f"nominal with {delay * 1e3:g} ms delay"] = systems.TransferFunction(num, den, lead=-delay)
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
+
+
+def _delay_samples(section: Parameters, name: str, period: float) -> int:
+    seconds = section.number(name, 0.0, minimum=0.0)
+    samples = int(round(seconds / period))
+    if abs(samples * period - seconds) > 1e-9 * max(1.0, seconds):
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} = {seconds} s is not a whole number of "
+                             f"{period} s samples")
+    return samples
+
+
+def _kavli_ar4_servo(p: Parameters) -> PlantSetup:
+    plant = p.section("plant")
+    names = _joint_names(p, ("axis1",))
+    if len(names) != 1:
+        raise ParameterError(f"{p.source}: the Kavli servo is one axis, got joints {list(names)}")
+    period = p.number("sample_period", 0.01, strictly_positive=True)
+    model_names = plant.strings("models")
+    coefficients = {name: plant.numbers(f"ar.{name}", length=5) for name in model_names}
+
+    def lookup(name: str) -> list:
+        if name not in coefficients:
+            raise ParameterError(f"{p.source}: no AR model {name!r} in plant.models {model_names}")
+        return coefficients[name]
+
+    simulated = plant.string("simulated_model", model_names[0], choices=model_names)
+    servo = KavliServo(coefficients=coefficients[simulated], sample_period=period, joint_name=names[0])
+    program_period = plant.number("program_period", 0.0, minimum=0.0) or None
+    loop = KavliLoop(servo, program_period, plant.number("noise_std", 0.0, minimum=0.0),
+                     _delay_samples(plant, "unmodelled_delay", period))
+    models = {names[0]: {name: ar_model(coefficients[name], period) for name in model_names}}
+    delay = _delay_samples(p.section("certificate"), "unmodelled_delay", period)
+    if delay:
+        for name in model_names:
+            nominal = models[names[0]][name]
+            models[names[0]][f"{name} with {delay * period * 1e3:g} ms delay"] = systems.DiscreteTransferFunction(
+                nominal.num, nominal.den, period, shift=nominal.shift - delay)
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models,
+                      ar_models=lookup, unit="resolver units")
+
+
+def _elastic_arm_1992(p: Parameters) -> PlantSetup:
+    plant, controller, simulation = p.section("plant"), p.section("controller"), p.section("simulation")
+    names = _joint_names(p, ("link1", "link2"))
+    if len(names) != 2:
+        raise ParameterError(f"{p.source}: the elastic-joint arm has two links, got joints {list(names)}")
+    period = p.number("sample_period", 0.0025, strictly_positive=True)
+    arm = ElasticArm1992(ElasticArm1992Parameters(
+        a=tuple(plant.numbers("a", length=8)), stiffness=tuple(plant.numbers("stiffness", length=2)),
+        kp=tuple(controller.numbers("kp", length=2)), kd=tuple(controller.numbers("kd", length=2)),
+        sample_period=period, gravity_scale=plant.number("gravity_scale", 1.0, minimum=0.0), joint_names=names))
+    loop = ElasticArmLoop(arm, injection=controller.string("injection", "position_reference"),
+                          integrator=simulation.string("integrator", "rk2", choices=("rk2", "rk4")),
+                          substeps=simulation.integer("substeps", 1, minimum=1),
+                          initial_deformation=plant.boolean("initial_deformation", False))
+    linearisation = arm.linearise(tuple(plant.numbers("linearisation_point", [0.0, 0.0], length=2)))
+    models = {joint: {"linearised": systems.TransferFunction(*transfer)}
+              for joint, transfer in zip(names, linearisation.diagonal_transfers())}
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
+
+
+def _two_link_parameters(section: Parameters, default: TwoLink1988Parameters) -> TwoLink1988Parameters:
+    return TwoLink1988Parameters(
+        mass1=section.number("mass1", default.mass1, strictly_positive=True),
+        mass2=section.number("mass2", default.mass2, strictly_positive=True),
+        length=section.number("length", default.length, strictly_positive=True),
+        gravity=section.number("gravity", default.gravity, minimum=0.0))
+
+
+def _state_input_matrix(inverse_inertia: np.ndarray) -> np.ndarray:
+    """B(t) = [0; D^-1(theta(t))] of x = [theta; theta'], shape (n_samples, 4, 2)."""
+    n_samples, m, _ = inverse_inertia.shape
+    matrix = np.zeros((n_samples, 2 * m, m))
+    matrix[:, m:, :] = inverse_inertia
+    return matrix
+
+
+def _two_link_1988(p: Parameters) -> PlantSetup:
+    plant, controller, simulation = p.section("plant"), p.section("controller"), p.section("simulation")
+    names = _joint_names(p, ("joint1", "joint2"))
+    period = p.number("sample_period", 0.001, strictly_positive=True)
+    coriolis = plant.string("coriolis", "derived", choices=("derived", "as_printed"))
+    true_arm = TwoLinkArm1988(_two_link_parameters(plant.section("true_arm"), TwoLink1988Parameters()), coriolis)
+    modeled_arm = TwoLinkArm1988(_two_link_parameters(plant.section("modeled_arm"), TwoLink1988Parameters()), coriolis)
+    nominal_kind = controller.string("nominal_torque", "modeled", choices=("modeled", "true", "none"))
+    nominal_arm = {"modeled": modeled_arm, "true": true_arm, "none": None}[nominal_kind]
+    nominal = None if nominal_arm is None else (
+        lambda reference: nominal_arm.inverse_dynamics(reference.position, reference.velocity, reference.acceleration))
+    pd = None
+    if controller.has("kp"):
+        pd = JointPD(controller.per_joint("kp", 2), controller.per_joint("kd", 2), joint_names=names)
+    loop = TorqueLoop(true_arm, nominal=nominal, pd=pd, input_hold=simulation.string("input_hold", "foh"),
+                      integrator=simulation.string("integrator", "rk4"),
+                      substeps=simulation.integer("substeps", 1, minimum=1), sample_period=period)
+    reference = build_reference(p.section("reference"), names, period)
+    arms = {"true": true_arm, "modeled": modeled_arm}
+
+    def input_matrix(which: str) -> np.ndarray:
+        return _state_input_matrix(arms[which].input_matrix(reference.position))
+
+    return PlantSetup(names, period, loop, reference, input_matrix=input_matrix)
+
+
+def _ltv_1988(p: Parameters) -> PlantSetup:
+    simulation = p.section("simulation")
+    period = p.number("sample_period", 0.001, strictly_positive=True)
+    plant = LTV1988()
+    names = tuple(plant.joint_names)
+    loop = TorqueLoop(plant, input_hold=simulation.string("input_hold", "foh"),
+                      integrator=simulation.string("integrator", "rk4"), sample_period=period)
+    reference = build_reference(p.section("reference"), names, period)
+
+    def input_matrix(which: str) -> np.ndarray:
+        return np.broadcast_to(plant.b_matrix(), (reference.n_samples,) + plant.b_matrix().shape).copy()
+
+    return PlantSetup(names, period, loop, reference, input_matrix=input_matrix, unit="state units")
+
+
+_BUILDERS = {"geared_arm_1989": _geared_arm_1989, "kavli_ar4_servo": _kavli_ar4_servo,
+             "elastic_arm_1992": _elastic_arm_1992, "two_link_1988": _two_link_1988, "ltv_1988": _ltv_1988}
+
+
+def build_plant(parameters: Parameters) -> PlantSetup:
+    return _BUILDERS[parameters.string("plant.model", choices=PLANT_MODELS)](parameters)

@@ -1,0 +1,128 @@
+"""The pictures an engineer would draw: Nyquist of the contraction with the unit and
+margin circles, Bode of the learning filters, the error norm per trial on a log scale."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")  # files only; never needs a display
+    import matplotlib.pyplot as pyplot
+    return pyplot
+
+
+def _save(figure, path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    _pyplot().close(figure)
+    return path
+
+
+def _circles(axes, margin):
+    angle = np.linspace(0.0, 2.0 * np.pi, 361)
+    axes.plot(np.cos(angle), np.sin(angle), color="black", linewidth=1.0, label="unit circle")
+    axes.plot(margin * np.cos(angle), margin * np.sin(angle), color="grey", linestyle="--", linewidth=1.0,
+              label=f"margin {margin:.3g}")
+
+
+def plot_analysis(analysis, path) -> pathlib.Path:
+    """Nyquist of beta - alpha w, |beta - alpha w| against frequency, Bode of the filters."""
+    from ilc_core import certificate, filters
+    pyplot = _pyplot()
+    scenario = analysis.scenario
+    plant, law = scenario.plant, scenario.law
+    if analysis.freqs_hz is None:  # time-domain condition only
+        figure, axes = pyplot.subplots(1, 1, figsize=(7, 4))
+        for entry in analysis.entries:
+            axes.plot(entry.time, entry.rho, label=f"{entry.name} [{entry.model}]")
+        axes.axhline(1.0, color="black", linewidth=1.0)
+        axes.set(xlabel="time in the trial (s)", ylabel="||I - Gamma C B(t)||",
+                 title=f"{scenario.name}: contraction along the trial ({analysis.verdict.replace('_', ' ')})")
+        axes.legend()
+        return _save(figure, path)
+
+    freqs = analysis.freqs_hz
+    period = plant.sample_period
+    figure, ((nyquist, magnitude), (bode, residual)) = pyplot.subplots(2, 2, figsize=(13, 10))
+    _circles(nyquist, scenario.margin)
+    for joint, models in plant.certificate_models.items():
+        terms = law.contraction_terms(joint)
+        for model_name, model in models.items():
+            curve = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, freqs, period)
+            nyquist.plot(curve.real, curve.imag, label=f"{joint} [{model_name}]")
+    nyquist.set(xlabel="Re", ylabel="Im", title="Nyquist of beta - alpha w (memory - learning x plant)")
+    nyquist.set_aspect("equal", adjustable="datalim")
+    nyquist.legend(fontsize=7)
+
+    for entry in analysis.entries:
+        magnitude.plot(freqs[1:], entry.contraction[1:], label=f"{entry.name} [{entry.model}]")
+    magnitude.axhline(1.0, color="black", linewidth=1.0)
+    magnitude.axhline(scenario.margin, color="grey", linestyle="--", linewidth=1.0)
+    magnitude.set(xscale="log", xlabel="frequency (Hz)", ylabel="|beta - alpha w|",
+                  title=f"contraction: {analysis.verdict.replace('_', ' ')}")
+    magnitude.legend(fontsize=7)
+
+    for joint in plant.joint_names:
+        terms = law.contraction_terms(joint)
+        for label, item in (("memory (beta, B)", terms.memory_filter), ("learning (alpha, L)", terms.learning_filter)):
+            response = filters.as_filter(item).frequency_response(freqs[1:], period)
+            bode.plot(freqs[1:], 20.0 * np.log10(np.maximum(np.abs(response), 1e-12)), label=f"{joint}: {label}")
+    low, high = bode.get_ylim()
+    bode.set_ylim(max(low, -80.0), max(high, 5.0))  # a filter's -250 dB at Nyquist would flatten the rest
+    bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)", title="Bode magnitude of the filters")
+    bode.legend(fontsize=7)
+
+    for entry in analysis.entries:
+        if entry.error_ratio is not None:
+            residual.plot(freqs[1:], entry.error_ratio[1:], label=f"{entry.name} [{entry.model}]")
+    residual.axhline(0.01, color="grey", linestyle=":", linewidth=1.0)
+    residual.axhline(0.5, color="grey", linestyle="--", linewidth=1.0)
+    residual.set(xscale="log", yscale="log", xlabel="frequency (Hz)", ylabel="|e_inf / e_0|",
+                 title="predicted converged error / error without learning (Kavli eq. 13)")
+    residual.legend(fontsize=7)
+    figure.suptitle(f"{scenario.name}: {analysis.summary}", fontsize=8)
+    return _save(figure, path)
+
+
+def plot_learning(run, path) -> pathlib.Path:
+    """Error norm per trial (log scale), the error along the trial for a few trials, and
+    how the effort moves from feedback to memory on the last trial (1989 Figs. 6-10)."""
+    pyplot = _pyplot()
+    scenario = run.scenario
+    names = scenario.plant.joint_names
+    trials = [summary.trial for summary in run.summaries]
+    last = run.kept_trials[max(run.kept_trials)]
+    has_effort = last.feedback_effort is not None
+    figure, axes = pyplot.subplots(1, 3 if has_effort else 2, figsize=(16 if has_effort else 11, 4.5))
+    norms = axes[0]
+    for joint in names:
+        norms.semilogy(trials, [summary.rms[joint] for summary in run.summaries], marker="o", label=f"{joint} RMS")
+        norms.semilogy(trials, [summary.max_abs[joint] for summary in run.summaries], marker=".", linestyle="--",
+                       label=f"{joint} max |e|")
+    if scenario.tolerance:
+        norms.axhline(scenario.tolerance, color="black", linewidth=1.0, label="tolerance")
+    norms.set(xlabel="trial", ylabel=f"tracking error ({scenario.plant.unit})", title="error per trial")
+    norms.legend(fontsize=7)
+
+    errors = axes[1]
+    time = scenario.plant.reference.time
+    for index, trial in sorted(run.kept_trials.items()):
+        errors.plot(time, trial.error[:, 0], label=f"trial {index}")
+    errors.set(xlabel="time (s)", ylabel=f"{names[0]} error ({scenario.plant.unit})",
+               title=f"{names[0]}: error along the trial")
+    errors.legend(fontsize=7)
+
+    if has_effort:
+        effort = axes[2]
+        effort.plot(time, last.feedforward[:, 0], label=f"memory v (trial {last.trial_index})")
+        effort.plot(time, last.feedback_effort[:, 0], label="feedback u'")
+        effort.set(xlabel="time (s)", ylabel="effort", title=f"{names[0]}: feedback handed to the memory")
+        effort.legend(fontsize=7)
+    figure.suptitle(f"{scenario.name}: {scenario.description}", fontsize=8)
+    return _save(figure, path)

@@ -1,0 +1,202 @@
+"""Trial data and learned memories: the values every update law takes and returns.
+
+All series are arrays of shape (n_samples, n_joints) sampled at a fixed period,
+sample n at time n * sample_period from the start of the trial. Joint order is
+the order of ``joint_names``; anything that crosses a process boundary (bags,
+messages) is re-ordered by name before it gets here, so the core can rely on
+positions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+
+from ilc_formats import errors
+
+INJECTION_EFFORT = "effort"
+INJECTION_POSITION_REFERENCE = "position_reference"
+INJECTIONS = (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE)
+
+
+ILCInputError = errors.ILCInputError  # re-exported: the engine's modules raise it from here
+
+
+def as_series(name: str, values, n_joints: Optional[int] = None,
+              n_samples: Optional[int] = None) -> np.ndarray:
+    """Return ``values`` as a finite float array of shape (n_samples, n_joints).
+
+    A 1-D array is taken as one joint. Raises ILCInputError naming ``name``
+    when the shape is wrong or a value is NaN or infinite.
+    """
+    array = np.asarray(values, dtype=float)
+    if array.ndim == 1:
+        array = array[:, None]
+    if array.ndim != 2:
+        raise ILCInputError(
+            f"{name}: expected an array of shape (n_samples, n_joints), got shape {array.shape}")
+    if n_joints is not None and array.shape[1] != n_joints:
+        raise ILCInputError(
+            f"{name}: has {array.shape[1]} joint column(s), expected {n_joints}")
+    if n_samples is not None and array.shape[0] != n_samples:
+        raise ILCInputError(
+            f"{name}: has {array.shape[0]} samples, expected {n_samples}")
+    if array.shape[0] == 0:
+        raise ILCInputError(f"{name}: is empty")
+    if not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))[0]
+        raise ILCInputError(
+            f"{name}: non-finite value {array[tuple(bad)]!r} at sample {bad[0]}, joint column {bad[1]}")
+    return array
+
+
+def check_sample_period(sample_period, name: str = "sample_period") -> float:
+    try:
+        period = float(sample_period)
+    except (TypeError, ValueError):
+        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}") from None
+    if not np.isfinite(period) or period <= 0.0:
+        raise ILCInputError(f"{name} must be a positive number of seconds, got {sample_period!r}")
+    return period
+
+
+def check_joint_names(joint_names: Sequence[str]) -> tuple:
+    names = tuple(str(name) for name in joint_names)
+    if not names:
+        raise ILCInputError("joint_names is empty")
+    if len(set(names)) != len(names):
+        raise ILCInputError(f"joint_names has duplicates: {list(names)}")
+    return names
+
+
+class SampledSeries:
+    """What every value on a trial's time grid has: joints, a sample period, samples."""
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Seconds from the start of the trial, sample n at n * sample_period."""
+        return np.arange(self.n_samples) * self.sample_period
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialData(SampledSeries):
+    """One recorded trial, aligned on the reference's time grid.
+
+    ``feedback_effort`` is u', the feedback controller's own output (None where
+    the servo is a closed box, as in Kavli's robot); ``feedforward`` is the
+    learned signal that was actually applied during the trial (v_k), in the
+    place named by ``injection``. Optional series are None when not recorded;
+    a law that needs one raises ILCInputError naming it (see ``require``). ``error`` is the tracking error the learner
+    works on: reference - position (for an elastic-joint arm: link positions).
+    """
+
+    joint_names: tuple
+    sample_period: float
+    reference: np.ndarray
+    position: np.ndarray
+    feedforward: np.ndarray
+    feedback_effort: Optional[np.ndarray] = None
+    velocity: Optional[np.ndarray] = None
+    reference_velocity: Optional[np.ndarray] = None
+    reference_acceleration: Optional[np.ndarray] = None
+    acceleration: Optional[np.ndarray] = None
+    command: Optional[np.ndarray] = None
+    trial_index: int = 0
+    injection: str = INJECTION_EFFORT
+
+    def __post_init__(self):
+        names = check_joint_names(self.joint_names)
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "sample_period", check_sample_period(self.sample_period))
+        if self.injection not in INJECTIONS:
+            raise ILCInputError(f"injection must be one of {INJECTIONS}, got {self.injection!r}")
+        n_joints = len(names)
+        reference = as_series("reference", self.reference, n_joints)
+        n_samples = reference.shape[0]
+        object.__setattr__(self, "reference", reference)
+        for field in ("position", "feedforward"):
+            object.__setattr__(self, field, as_series(field, getattr(self, field), n_joints, n_samples))
+        for field in ("feedback_effort", "velocity", "reference_velocity", "reference_acceleration",
+                      "acceleration", "command"):
+            value = getattr(self, field)
+            if value is not None:
+                object.__setattr__(self, field, as_series(field, value, n_joints, n_samples))
+
+    @property
+    def n_samples(self) -> int:
+        return self.reference.shape[0]
+
+    def require(self, field: str, law: str) -> np.ndarray:
+        """Return series ``field``, or raise ILCInputError saying ``law`` needs it."""
+        value = getattr(self, field)
+        if value is None:
+            raise ILCInputError(f"{law} needs the trial's {field}, which was not recorded")
+        return value
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.reference - self.position
+
+    def error_norms(self) -> dict:
+        """Per joint RMS and max-abs tracking error, keyed by joint name."""
+        error = self.error
+        rms = np.sqrt(np.mean(error ** 2, axis=0))
+        max_abs = np.max(np.abs(error), axis=0)
+        return {
+            "rms": dict(zip(self.joint_names, rms.tolist())),
+            "max_abs": dict(zip(self.joint_names, max_abs.tolist())),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class Memory(SampledSeries):
+    """A learned feedforward memory to be played on trial ``trial_index``."""
+
+    joint_names: tuple
+    sample_period: float
+    values: np.ndarray
+    trial_index: int = 1
+    injection: str = INJECTION_EFFORT
+    provenance: Mapping = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        names = check_joint_names(self.joint_names)
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "sample_period", check_sample_period(self.sample_period))
+        object.__setattr__(self, "values", as_series("memory values", self.values, len(names)))
+        if self.injection not in INJECTIONS:
+            raise ILCInputError(f"injection must be one of {INJECTIONS}, got {self.injection!r}")
+        object.__setattr__(self, "provenance", dict(self.provenance))
+
+    @property
+    def n_samples(self) -> int:
+        return self.values.shape[0]
+
+    @classmethod
+    def zeros(cls, joint_names: Sequence[str], sample_period: float, n_samples: int,
+              injection: str = INJECTION_EFFORT, trial_index: int = 1) -> "Memory":
+        if int(n_samples) <= 0:
+            raise ILCInputError(f"n_samples must be positive, got {n_samples!r}")
+        return cls(tuple(joint_names), sample_period, np.zeros((int(n_samples), len(joint_names))),
+                   trial_index=trial_index, injection=injection, provenance={"source": "zeros"})
+
+    def check_matches(self, trial: TrialData) -> None:
+        """Raise ILCInputError unless this memory fits ``trial`` sample for sample."""
+        if self.joint_names != trial.joint_names:
+            raise ILCInputError(
+                f"memory joints {list(self.joint_names)} do not match trial joints {list(trial.joint_names)}")
+        if self.n_samples != trial.n_samples:
+            raise ILCInputError(
+                f"memory has {self.n_samples} samples, trial has {trial.n_samples}")
+        if not np.isclose(self.sample_period, trial.sample_period, rtol=1e-9, atol=0.0):
+            raise ILCInputError(
+                f"memory sample period {self.sample_period} s differs from trial's {trial.sample_period} s")
+        if self.injection != trial.injection:
+            raise ILCInputError(
+                f"memory is injected as {self.injection!r}, trial as {trial.injection!r}")

@@ -1,0 +1,60 @@
+"""Trial bags: one rosbag2 directory per trial, written and read with ``rosbags`` (no rclpy).
+
+The controller (ilc_controller) writes one bag per trial; the learner reads it back into a
+:class:`~ilc_core.trial.TrialData`. A user's own ``ros2 bag record`` of the same live
+topics is read the same way: everything is found from the topics, by time stamp and joint name.
+
+Bag layout (rosbag2 metadata version 9, MCAP by default or sqlite3; serialization cdr)
+
+  topic (role)                          type                         per trial   content
+  /joint_states                         sensor_msgs/msg/JointState   N           measured state, as received
+  /effort_commands                      sensor_msgs/msg/JointState   N           total command sent (name + effort,
+                                                                                  actuated joints)
+  /ilc_controller/reference             sensor_msgs/msg/JointState   N           q_d (position), qdot_d (velocity)
+  /ilc_controller/feedback_effort       sensor_msgs/msg/JointState   N           u', the feedback law's effort
+  /ilc_controller/applied_feedforward   sensor_msgs/msg/JointState   N           v_k as applied: in ``effort`` for
+                                                                                  effort injection, in ``position``
+                                                                                  for a position-reference memory
+  /ilc_controller/tracking_error        sensor_msgs/msg/JointState   N           q_d - q (position), qdot_d - qdot
+  /ilc_controller/memory_played         ilc_msgs/msg/FeedforwardMemory  1        the memory played, trial index and
+                                                                                  provenance (zeros when none)
+
+N is the number of reference samples (sample n at n * sample_period); every per-step message of
+sample n carries the simulation time of the state it answers in ``header.stamp``, and the bag's
+log time is that stamp too (so ``ros2 bag play`` replays at the trial's rate). The per-step
+messages of the controller are named by the trial's (tracked) joints; ``effort_commands`` by the
+actuated joints, which pair with the tracked joints by position (``ilc.actuated_joint_names``);
+``joint_states`` holds whatever the robot publishes (an elastic arm: links and motors). As in
+ilc_core.simulation, sample n holds the state at n T and what the controller computed
+from it; the TrialData's ``command`` is the total effort (effort injection) or the reference
+actually played, y_d + mu (position-reference injection). QoS offered: reliable, keep last 100,
+volatile for the per-step topics; reliable, keep last 1, transient local for memory_played.
+
+custom_data (all strings; JSON for lists): ilc.schema, ilc.trial_index, ilc.outcome
+(complete | aborted), ilc.abort_reason, ilc.joint_names, ilc.actuated_joint_names,
+ilc.sample_period (s), ilc.n_samples (planned), ilc.n_recorded, ilc.injection (effort |
+position_reference), ilc.memory_status (played | none | refused), ilc.memory_trial_index,
+ilc.memory_reason, ilc.time_source (simulation), and from the controller ilc.controller,
+ilc.reference, ilc.node. An aborted trial's bag is also named ``..._aborted``; the reader refuses
+it unless asked (``allow_aborted``).
+
+Reading a user's recording: the topics are found by their last name component (``reference``,
+``joint_states``, ...; several trials in one recording are told apart by the reference stamps
+restarting and by ``memory_played``, and a message belongs to the trial whose reference message
+of the same stamp was logged closest to it); the sample period comes from the stamps, the
+injection from which field of ``applied_feedforward`` is filled, the trial index and completeness
+from ``memory_played`` and, when recorded, ``trial_finished`` (ilc_msgs/msg/TrialFinished).
+Record with wall-clock log times (``ros2 bag record``'s default), not --use-sim-time: the
+simulation clock restarts at every reset.
+"""
+
+from ilc_core.trial_bag.reader import TrialRecord, read_trial_bag, read_trial_bags, reference_from_bag
+from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY, LATCHED_QOS,
+                                          OUTCOME_ABORTED, OUTCOME_COMPLETE, SCHEMA, STORAGES, STREAM_QOS, TOPICS,
+                                          TRIAL_FINISHED, TrialBagError, typestore)
+from ilc_core.trial_bag.writer import TrialRecording, custom_data, memory_message, write_trial_bag
+
+__all__ = ["FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
+           "OUTCOME_COMPLETE", "SCHEMA", "STORAGES", "STREAM_QOS", "TOPICS", "TRIAL_FINISHED", "TrialBagError",
+           "TrialRecord", "TrialRecording", "custom_data", "memory_message", "read_trial_bag", "read_trial_bags",
+           "reference_from_bag", "typestore", "write_trial_bag"]

@@ -1,0 +1,363 @@
+"""Read trial bags (ours or a user's own recording of the same topics) into TrialData."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+from typing import Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+import yaml
+from rosbags.highlevel import AnyReader
+
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout
+from ilc_core.memory_message import memory_from_message
+from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, TrialData
+from ilc_core import trajectories
+from ilc_core.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
+                                          OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
+
+
+@dataclasses.dataclass
+class TrialRecord:
+    """A trial read from a bag: the TrialData a law learns from, and what else the bag says."""
+
+    trial: TrialData
+    outcome: str
+    abort_reason: str
+    memory: Optional[Memory]
+    custom_data: Dict[str, str]
+    bag_path: pathlib.Path
+    n_samples_planned: Optional[int]
+    notes: List[str]
+
+
+@dataclasses.dataclass
+class _Message:
+    log_ns: int
+    message: object
+
+
+class _JointStateBlock:
+    """JointStates of one topic that share names and array sizes: stamps and values as arrays."""
+
+    def __init__(self, names, log_ns, stamp_ns, arrays):
+        self.names, self.log_ns, self.stamp_ns = list(names), np.asarray(log_ns), np.asarray(stamp_ns)
+        self.arrays = arrays  # field -> (rows, count)
+
+
+def _joint_state_layout(raw: bytes):
+    """(names, [(offset, count) of position, velocity, effort], end of the fixed part) of a
+    little-endian serialized JointState, or None for anything else (then rosbags decodes it)."""
+    try:
+        layout = JointStateLayout(raw)
+        if layout.endian != "<" or layout.end != len(raw):
+            return None
+        return layout.names(raw), layout.arrays, layout.arrays[0][0]
+    except CdrFormatError:
+        return None
+
+
+_FIELDS = ("position", "velocity", "effort")
+
+
+def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
+    """Decode many JointStates fast: messages of equal length and equal names are sliced as one table."""
+    by_length: Dict[int, list] = {}
+    for log_ns, raw in connection_raws:
+        by_length.setdefault(len(raw), []).append((log_ns, raw))
+    blocks = []
+    for length, items in by_length.items():
+        layout = _joint_state_layout(items[0][1])
+        table = np.frombuffer(b"".join(raw for _, raw in items), dtype=np.uint8).reshape(len(items), length)
+        logs = np.array([log for log, _ in items], dtype=np.int64)
+        same = np.zeros(len(items), dtype=bool)
+        if layout is not None:
+            names, arrays, fixed_end = layout
+            same = np.all(table[:, 12:fixed_end] == table[0, 12:fixed_end], axis=1)
+            rows = table[same]
+            stamps = (rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64) * 1_000_000_000
+                      + rows[:, 8:12].copy().view("<u4")[:, 0])
+            values = {field: rows[:, offset:offset + 8 * count].copy().view("<f8").reshape(len(rows), count)
+                      for field, (offset, count) in zip(_FIELDS, arrays)}
+            blocks.append(_JointStateBlock(names, logs[same], stamps, values))
+        for index in np.flatnonzero(~same):  # odd ones out: decoded one by one
+            message = reader.deserialize(items[index][1], JOINT_STATE)
+            stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+            blocks.append(_JointStateBlock(message.name, [logs[index]], [stamp], {
+                field: np.asarray(getattr(message, field), dtype=float).reshape(1, -1) for field in _FIELDS}))
+    return blocks
+
+
+def _find_topics(reader, bag: pathlib.Path, overrides: Mapping[str, str]) -> Dict[str, list]:
+    """role -> connections. A role is matched by its topic's last name component, or by ``overrides``."""
+    found: Dict[str, list] = {}
+    for role, (_, kind) in TOPICS.items():
+        if role in overrides:
+            candidates = [c for c in reader.connections if c.topic == overrides[role]]
+        else:
+            candidates = [c for c in reader.connections if c.topic.rstrip("/").rsplit("/", 1)[-1] == role]
+        wrong_type = [c for c in candidates if c.msgtype != kind]
+        if wrong_type:
+            raise TrialBagError(f"{bag}: topic {wrong_type[0].topic} is {wrong_type[0].msgtype}, expected {kind}")
+        if len({c.topic for c in candidates}) > 1:
+            raise TrialBagError(f"{bag}: several topics could be the {role} ({sorted({c.topic for c in candidates})}); "
+                                f"name one with topics={{'{role}': ...}}")
+        if candidates:
+            found[role] = candidates
+    for role in ("reference", "joint_states", "applied_feedforward"):
+        if role not in found:
+            wanted = overrides.get(role, f"a topic named .../{role}")
+            raise TrialBagError(f"{bag}: no {role} topic ({wanted}, {TOPICS[role][1]}); topics are "
+                                f"{sorted({c.topic for c in reader.connections})}")
+    return found
+
+
+def _read_messages(reader, found) -> Dict[str, list]:
+    """role -> JointState blocks, or -> [_Message] for the other types."""
+    by_id = {c.id: role for role, connections in found.items() for c in connections}
+    raws: Dict[str, list] = {role: [] for role in found}
+    wanted = [c for connections in found.values() for c in connections]
+    for connection, log_ns, raw in reader.messages(connections=wanted):
+        raws[by_id[connection.id]].append((log_ns, raw))
+    return {role: (_joint_state_blocks(reader, items) if TOPICS[role][1] == JOINT_STATE else
+                   [_Message(log, reader.deserialize(raw, TOPICS[role][1])) for log, raw in items])
+            for role, items in raws.items()}
+
+
+def _segments(reference: List[_JointStateBlock], memories: List[_Message]):
+    """(stamps, log times) of each trial in the reference stream: it restarts where the stamps go
+    back or a memory_played arrived in between."""
+    logs = np.concatenate([block.log_ns for block in reference])
+    stamps = np.concatenate([block.stamp_ns for block in reference])
+    order = np.argsort(logs, kind="stable")
+    logs, stamps = logs[order], stamps[order]
+    starts = set((np.flatnonzero(np.diff(stamps) <= 0) + 1).tolist())
+    for memory in memories:
+        index = int(np.searchsorted(logs, memory.log_ns, side="left"))
+        if 0 < index < logs.size:
+            starts.add(index)
+    edges = [0, *sorted(starts), logs.size]
+    return [(stamps[a:b], logs[a:b]) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def _sample_grid(bag, stamps: np.ndarray, given: Optional[float]):
+    """(sample period in s, stamp of sample 0, sample count) of a trial's reference stamps."""
+    if given is None:
+        if stamps.size < 2:
+            raise TrialBagError(f"{bag}: a trial of {stamps.size} sample(s) has no sample period")
+        given = round(float(np.median(np.diff(stamps)))) * 1e-9
+    period_ns = given * 1e9
+    start = int(stamps[0])
+    index = np.rint((stamps - start) / period_ns)
+    off_grid = np.abs(stamps - start - index * period_ns) > max(2.0, 1e-6 * period_ns)
+    if np.any(off_grid):
+        bad = int(np.argmax(off_grid))
+        raise TrialBagError(f"{bag}: reference stamp {stamps[bad] * 1e-9:.9f} s is not on the {given:g} s "
+                            f"sample grid starting at {start * 1e-9:.9f} s")
+    return given, start, int(index[-1]) + 1
+
+
+def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, window, reference_logs,
+            required: bool = True) -> Optional[np.ndarray]:
+    """(n, joints) array of ``field`` by joint name; None when the role is optional and has no values.
+
+    A message counts for sample n when its stamp is on the trial's grid and it was logged inside
+    the trial's ``window``; of several (the state republished by the simulator, the next trial's
+    reset state when stamps restart) the one logged closest to sample n's reference message wins.
+    """
+    period, start, n = grid
+    period_ns = period * 1e9
+    rows, samples, distances = [], [], []
+    for block in blocks:
+        data = block.arrays[field]
+        index = np.rint((block.stamp_ns - start) / period_ns)
+        keep = ((block.log_ns > window[0]) & (block.log_ns < window[1]) & (index >= 0) & (index < n)
+                & (np.abs(block.stamp_ns - start - index * period_ns) <= max(2.0, 1e-6 * period_ns)))
+        if not keep.any() or data.shape[1] == 0:
+            continue  # states of another trial, or a field this topic leaves empty
+        if data.shape[1] != len(block.names):
+            raise TrialBagError(f"{bag}: {role} has {len(block.names)} names but {data.shape[1]} {field} values")
+        missing = [name for name in names if name not in block.names]
+        if missing:
+            if not required:
+                return None
+            raise TrialBagError(f"{bag}: {role} has no joint(s) {missing} (it names {block.names})")
+        index = index[keep].astype(np.int64)
+        rows.append(data[keep][:, [block.names.index(name) for name in names]])
+        samples.append(index)
+        distances.append(np.abs(block.log_ns[keep] - reference_logs[index]))
+    if not rows and not required:
+        return None
+    values = np.full((n, len(names)), np.nan)
+    filled = np.zeros(n, dtype=bool)
+    if rows:
+        rows, samples, distances = np.concatenate(rows), np.concatenate(samples), np.concatenate(distances)
+        order = np.argsort(-distances, kind="stable")  # assigned farthest first: the closest is written last
+        values[samples[order]] = rows[order]
+        filled[samples] = True
+    if not filled.all():
+        gaps = np.flatnonzero(~filled)
+        raise TrialBagError(f"{bag}: {role} {field} is missing {gaps.size} of {n} samples (first: sample "
+                            f"{gaps[0]}, t = {gaps[0] * period:.6f} s after the trial start)")
+    if not np.all(np.isfinite(values)):
+        bad = np.argwhere(~np.isfinite(values))[0]
+        raise TrialBagError(f"{bag}: {role} {field} has a non-finite value at sample {bad[0]}, joint {names[bad[1]]}")
+    return values
+
+
+def _memory_from_message(message) -> Memory:
+    try:
+        return memory_from_message(message)
+    except ILCInputError as error:
+        raise TrialBagError(f"memory_played: {error}") from None
+
+
+def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
+                    actuated_joint_names: Optional[Sequence[str]] = None, topics: Mapping[str, str] = None,
+                    allow_aborted: bool = False) -> List[TrialRecord]:
+    """Every trial in a bag (a controller's trial bag holds one), oldest first.
+
+    ``joint_names`` orders (and selects) the joints by name; by default the reference's order.
+    Raises TrialBagError naming the problem for a corrupt bag, a missing topic or samples, NaNs,
+    or an aborted trial (unless ``allow_aborted``).
+    """
+    bag = pathlib.Path(path)
+    if not (bag / "metadata.yaml").is_file():
+        raise TrialBagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
+    try:
+        information = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            found = _find_topics(reader, bag, dict(topics or {}))
+            messages = _read_messages(reader, found)
+    except TrialBagError:
+        raise
+    except Exception as error:  # rosbags and yaml raise several kinds for damaged files
+        raise TrialBagError(f"{bag}: cannot read the bag ({type(error).__name__}: {error})") from error
+    if not any(block.log_ns.size for block in messages["reference"]):
+        raise TrialBagError(f"{bag}: the reference topic has no messages")
+    segments = _segments(messages["reference"], messages.get("memory_played", []))
+    records = []
+    for k, (stamps, logs) in enumerate(segments):
+        # A trial's messages lie between the end of the trial before and the start of the next one.
+        low = int(segments[k - 1][1][-1]) if k else -math.inf
+        high = int(segments[k + 1][1][0]) if k + 1 < len(segments) else math.inf
+        memories = [m for m in messages.get("memory_played", []) if low < m.log_ns <= logs[-1]]
+        finished = [m for m in messages.get("trial_finished", []) if logs[-1] < m.log_ns < high]
+        records.append(_record(bag, custom, stamps, logs, (low, high), messages, memories, finished, joint_names,
+                               actuated_joint_names, allow_aborted))
+    return records
+
+
+def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool = False, **options) -> TrialRecord:
+    """The one trial of a bag (or the one with ``trial_index``); see :func:`read_trial_bags`."""
+    records = read_trial_bags(path, allow_aborted=True, **options)
+    if trial_index is not None:
+        records = [r for r in records if r.trial.trial_index == int(trial_index)]
+        if not records:
+            raise TrialBagError(f"{path}: no trial {trial_index} in the bag")
+    if len(records) > 1:
+        raise TrialBagError(f"{path}: holds {len(records)} trials ({[r.trial.trial_index for r in records]}); "
+                            "pass trial_index or use read_trial_bags")
+    record = records[0]
+    if record.outcome == OUTCOME_ABORTED and not allow_aborted:
+        raise TrialBagError(f"{path}: trial {record.trial.trial_index} was aborted ({record.abort_reason}): "
+                            "not to be learned from")
+    return record
+
+
+def _record(bag, custom, stamps, logs, window, messages, memories, finished, joint_names, actuated_joint_names,
+            allow_aborted) -> TrialRecord:
+    notes: List[str] = []
+    reference_names = next(block.names for block in messages["reference"] if block.log_ns.size)
+    names = list(joint_names) if joint_names else reference_names
+    grid = _sample_grid(bag, stamps, float(custom["ilc.sample_period"]) if "ilc.sample_period" in custom else None)
+    n = grid[2]
+    memory = _memory_from_message(memories[-1].message) if memories else None
+
+    reference_logs = np.full(n, -1, dtype=np.int64)
+    reference_logs[np.rint((stamps - grid[1]) / (grid[0] * 1e9)).astype(np.int64)] = logs
+
+    def series(role, field, required=True, names=names):
+        return _series(bag, role, messages.get(role, []), field, names, grid, window, reference_logs, required)
+
+    injection = custom.get("ilc.injection") or (memory.injection if memory is not None else None)
+    if injection is None:  # a user's recording without memory_played: the filled field tells
+        filled = [block for block in messages["applied_feedforward"] if block.arrays["position"].shape[1]]
+        injection = INJECTION_POSITION_REFERENCE if filled else INJECTION_EFFORT
+    feedforward = series("applied_feedforward", "position" if injection == INJECTION_POSITION_REFERENCE else "effort")
+    actuated = (list(actuated_joint_names) if actuated_joint_names else
+                json.loads(custom["ilc.actuated_joint_names"]) if "ilc.actuated_joint_names" in custom else None)
+    reference = series("reference", "position")
+    command = None
+    if injection == INJECTION_POSITION_REFERENCE:  # TrialData.command: the reference actually played, y_d + mu
+        command = reference + feedforward
+    elif "effort_commands" in messages:
+        command = series("effort_commands", "effort", required=bool(actuated), names=actuated or names)
+        if command is None:
+            notes.append("effort_commands do not name the trial joints and no actuated_joint_names were given: "
+                         "command not read")
+    outcome = custom.get("ilc.outcome", OUTCOME_COMPLETE)
+    reason = custom.get("ilc.abort_reason", "")
+    trial_index = int(custom["ilc.trial_index"]) if "ilc.trial_index" in custom else (
+        memory.trial_index if memory is not None else 0)
+    if finished:
+        announcement = finished[0].message
+        trial_index = trial_index or int(announcement.trial_index)
+        if announcement.outcome == 1:
+            outcome, reason = OUTCOME_ABORTED, announcement.abort_reason
+    planned = int(custom["ilc.n_samples"]) if "ilc.n_samples" in custom else (
+        memory.n_samples if memory is not None else None)
+    if planned is not None and n < planned and outcome != OUTCOME_ABORTED:
+        outcome, reason = OUTCOME_ABORTED, f"recording ends after {n} of {planned} samples"
+    if outcome == OUTCOME_ABORTED and not allow_aborted:
+        raise TrialBagError(f"{bag}: trial {trial_index} was aborted ({reason}): not to be learned from")
+    try:
+        trial = TrialData(
+            joint_names=tuple(names), sample_period=grid[0], reference=reference,
+            position=series("joint_states", "position"), feedforward=feedforward,
+            feedback_effort=series("feedback_effort", "effort", required=False),
+            velocity=series("joint_states", "velocity", required=False),
+            reference_velocity=series("reference", "velocity", required=False),
+            command=command, trial_index=trial_index, injection=injection)
+    except TrialBagError:
+        raise
+    except ILCInputError as error:
+        raise TrialBagError(f"{bag}: {error}") from error
+    return TrialRecord(trial, outcome, reason, memory, custom, bag, planned, notes)
+
+
+def reference_from_bag(path, sample_period: float, joint_names: Optional[Sequence[str]] = None,
+                       topic: Optional[str] = None) -> trajectories.Reference:
+    """A user's trajectory: the first trajectory_msgs/JointTrajectory in a bag, resampled on the grid."""
+    bag = pathlib.Path(path)
+    try:
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            connections = [c for c in reader.connections if c.msgtype == JOINT_TRAJECTORY
+                           and (topic is None or c.topic == topic)]
+            if not connections:
+                raise TrialBagError(f"{bag}: no {JOINT_TRAJECTORY} topic{f' {topic}' if topic else ''}")
+            connection, _, raw = next(iter(reader.messages(connections=connections[:1])))
+            message = reader.deserialize(raw, connection.msgtype)
+    except TrialBagError:
+        raise
+    except Exception as error:
+        raise TrialBagError(f"{bag}: cannot read a trajectory ({type(error).__name__}: {error})") from error
+    names = list(message.joint_names)
+    wanted = list(joint_names) if joint_names else names
+    missing = [name for name in wanted if name not in names]
+    if missing:
+        raise TrialBagError(f"{bag}: trajectory has no joint(s) {missing}; it has {names}")
+    if not message.points:
+        raise TrialBagError(f"{bag}: trajectory on {connection.topic} has no points")
+    times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points]
+    bad = [i for i, p in enumerate(message.points) if len(p.positions) != len(names)]
+    if bad:
+        raise TrialBagError(f"{bag}: trajectory point {bad[0]} has {len(message.points[bad[0]].positions)} "
+                            f"positions for {len(names)} joints")
+    positions = np.array([[p.positions[names.index(name)] for name in wanted] for p in message.points])
+    return trajectories.reference_from_samples(times, positions, wanted, sample_period,
+                                               description=f"from {bag} ({connection.topic})")

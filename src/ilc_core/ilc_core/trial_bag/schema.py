@@ -1,0 +1,62 @@
+"""Trial bag schema: topics, message types, QoS, the type store with our messages."""
+
+from __future__ import annotations
+
+import pathlib
+
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from ilc_core.trial import ILCInputError
+
+
+SCHEMA = "ilc_trial_bag/1"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FEEDFORWARD_MEMORY = "ilc_msgs/msg/FeedforwardMemory"
+TRIAL_FINISHED = "ilc_msgs/msg/TrialFinished"
+JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
+
+# role -> (default topic in a controller bag, type); the reader matches a user's topics by role name.
+TOPICS = {
+    "joint_states": ("/joint_states", JOINT_STATE),
+    "effort_commands": ("/effort_commands", JOINT_STATE),
+    "reference": ("/ilc_controller/reference", JOINT_STATE),
+    "feedback_effort": ("/ilc_controller/feedback_effort", JOINT_STATE),
+    "applied_feedforward": ("/ilc_controller/applied_feedforward", JOINT_STATE),
+    "tracking_error": ("/ilc_controller/tracking_error", JOINT_STATE),
+    "memory_played": ("/ilc_controller/memory_played", FEEDFORWARD_MEMORY),
+    "trial_finished": ("/trial_finished", TRIAL_FINISHED),  # live only: announced after the bag is closed
+}
+STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+OUTCOME_COMPLETE, OUTCOME_ABORTED = "complete", "aborted"
+
+_INFINITE = QosTime(sec=0, nsec=0)  # rmw's "default" duration, i.e. no deadline / lifespan
+STREAM_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE, _INFINITE,
+                 _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+LATCHED_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
+                  _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+class TrialBagError(ILCInputError):
+    """A bag that is not a usable trial: unreadable, a topic missing, samples missing, aborted."""
+
+
+def _ilc_msgs_directory() -> pathlib.Path:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return pathlib.Path(get_package_share_directory("ilc_msgs")) / "msg"
+    except Exception:  # not installed (e.g. the core used from the source tree)
+        return pathlib.Path(__file__).resolve().parents[3] / "ilc_msgs" / "msg"
+
+
+def typestore():
+    """Jazzy's standard types plus every ilc_msgs message, from the installed .msg files."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for path in sorted(_ilc_msgs_directory().glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"ilc_msgs/msg/{path.stem}"))
+    if FEEDFORWARD_MEMORY not in types:
+        raise TrialBagError(f"ilc_msgs message definitions not found in {_ilc_msgs_directory()}")
+    store.register(types)
+    return store

@@ -1,1 +1,0 @@
-"""Subcommands of `ilc`, one module each (see ilc_learner.cli)."""
