@@ -2,7 +2,7 @@
 
 Run: /tmp/probe/v/bin/python bench/bench_core.py   (about a minute on two cores)
 
-* one update of DeLucaPaesanoUlivi (alpha = 0.25, zero-phase beta = 1/(1 + 0.008 s)) and of
+* one update of De Luca-Paesano-Ulivi (alpha = 0.25, zero-phase beta = 1/(1 + 0.008 s)) and of
   Kavli (27-tap 5 Hz FIR B and the 31-tap L = B P^-1) for 1, 2, 7 joints x 10^3..10^5 samples,
   against a per-joint Python loop (filtfilt per column / numpy.convolve per column);
 * a lifted certificate (Kavli law, one joint, one AR(4) model) for 500 and 2000 samples,
@@ -23,7 +23,7 @@ for _package in ("ilc_core", "ilc_formats"):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "src" / _package))
 
 from ilc_core import certificate, filters, systems  # noqa: E402
-from ilc_core.laws import DeLucaPaesanoUlivi, Kavli, ar_model, inverse_model_lowpass  # noqa: E402
+from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass  # noqa: E402
 from ilc_core.trial import Memory, TrialData  # noqa: E402
 
 PERIOD = 0.001
@@ -93,12 +93,12 @@ def reference_certificate(law, plant, n_samples, period):
 def main():
     rng = np.random.default_rng(0)
     beta = filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
-    dpu = DeLucaPaesanoUlivi(0.25, beta)
+    dpu = FilterPairLaw.de_luca_paesano_ulivi(0.25, beta)
     b, a = beta.coefficients(PERIOD)
     pad = filters._default_pad_length(b, a)
     lowpass = filters.windowed_sinc_design(50.0, 27, PERIOD)  # Kavli's 5 Hz at 100 Hz, scaled to 1 kHz
     learning = inverse_model_lowpass(CENTRED, lowpass)
-    kavli = Kavli(learning, lowpass)
+    kavli = FilterPairLaw.kavli(learning, lowpass)
 
     print(f"{'case':<34}{'engine ms':>11}{'reference ms':>14}{'speed-up':>10}")
     goal = {}
@@ -126,8 +126,8 @@ def main():
                 goal["Kavli"] = engine
 
     period = 0.01
-    kavli_100 = Kavli(inverse_model_lowpass(CENTRED, filters.windowed_sinc_design(5.0, 27, period)),
-                      filters.windowed_sinc_design(5.0, 27, period))
+    kavli_100 = FilterPairLaw.kavli(inverse_model_lowpass(CENTRED, filters.windowed_sinc_design(5.0, 27, period)),
+                                    filters.windowed_sinc_design(5.0, 27, period))
     plant = ar_model([651.5, -2301.3, 3093.2, -1871.5, 429.2], period)
     for n_samples in (500, 2000):
         result = {}

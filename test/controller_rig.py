@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from ilc_controller.controller_node import ANNOUNCE_QOS, LATCHED_QOS, ControllerNode
 from ilc_core.memory_message import build_memory_message
 from ilc_ros.messages import MESSAGE_CLASSES
-from ilc_core.trial import Memory
+from ilc_core.trial import Memory, MemoryProvenance
 from ilc_formats.parameter_files import load_parameter_file
 from sim_bridge.simulator_node import SimulatorNode
 
@@ -54,7 +54,7 @@ class MemoryServer:
 def constant_memory(joints, period, n_samples, value, trial_index=1, injection="effort"):
     values = np.tile(np.asarray(value, dtype=float), (n_samples, 1))
     memory = Memory(tuple(joints), period, values, trial_index=trial_index, injection=injection,
-                    provenance={"law": "constant_test", "source_trial_index": 0, "learner": "MemoryServer"})
+                    provenance=MemoryProvenance(law="constant_test", source_trial_index=0, learner="MemoryServer"))
     return build_memory_message(memory, MESSAGE_CLASSES)
 
 

@@ -137,7 +137,7 @@ def test_a_constant_feedforward_from_the_learner_shows_in_the_applied_command(pa
     saturated = np.any(np.abs(record.trial.command) >= [60.0, 30.0], axis=1)
     np.testing.assert_allclose((record.trial.command - record.trial.feedback_effort)[~saturated],
                                np.tile([1.5, -0.5], (np.count_nonzero(~saturated), 1)), atol=1e-12)
-    assert record.memory.provenance["law"] == "constant_test" and record.custom_data["ilc.memory_status"] == "played"
+    assert record.memory.provenance.law == "constant_test" and record.custom_data["ilc.memory_status"] == "played"
     memory = memory_from_message(rig.constant_memory(("joint2", "joint1"), period, n, [-0.5, 1.5]), list(joints))
     expected = direct_recording("oh_1988", {}, memory)
     np.testing.assert_array_equal(record.trial.position, expected.position)
@@ -153,7 +153,7 @@ def test_a_memory_that_does_not_fit_is_refused_and_the_trial_plays_zeros_saying_
     record = read_trial_bag(finished.bag_path)
     assert record.custom_data["ilc.memory_status"] == "refused"
     assert "memory has 400 samples, the trial has 401" in record.custom_data["ilc.memory_reason"]
-    assert record.memory.provenance["status"] == "refused"
+    assert record.memory.provenance.details["status"] == "refused"
     np.testing.assert_array_equal(record.trial.feedforward, 0.0)
 
 

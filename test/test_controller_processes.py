@@ -113,6 +113,6 @@ def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_a
         for field in ("reference", "position", "velocity", "feedforward", "feedback_effort", "command",
                       "reference_velocity"):
             np.testing.assert_array_equal(getattr(theirs.trial, field), getattr(mine.trial, field), err_msg=field)
-        assert theirs.memory.provenance["status"] == "none"
+        assert theirs.memory.provenance.details["status"] == "none"
     # lockstep and an exact reset: the second trial repeats the first bit for bit
     np.testing.assert_array_equal(own[0].trial.position, own[1].trial.position)

@@ -12,7 +12,7 @@ from ilc_msgs.msg import (ConvergenceCertificate, FeedforwardMemory, FrequencyBa
 from ilc_msgs.srv import GetNextMemory, LearnFromBag, ResetJoints
 from ilc_core.memory_message import build_memory_message, memory_from_message
 from ilc_ros.messages import MESSAGE_CLASSES
-from ilc_core.trial import ILCInputError, Memory
+from ilc_core.trial import ILCInputError, Memory, MemoryProvenance
 
 JOINTS = ("joint2", "joint3")
 
@@ -21,8 +21,8 @@ def sample_memory(trial_index=4):
     samples = np.arange(6, dtype=float)
     values = np.column_stack([samples * 0.5, -samples])  # distinct per joint and sample
     return Memory(JOINTS, 0.0004, values, trial_index=trial_index,
-                  provenance={"law": "deluca_paesano_ulivi", "source_trial_index": trial_index - 1,
-                              "source_bags": ["/tmp/trials/trial_0003"], "alpha": "0.25"})
+                  provenance=MemoryProvenance(law="deluca_paesano_ulivi", source_trial_index=trial_index - 1,
+                                              source_bags=("/tmp/trials/trial_0003",), details={"alpha": "0.25"}))
 
 
 def sample_certificate():
@@ -61,7 +61,7 @@ def test_memory_message_is_joint_major_and_reorders_by_name():
 
     back = memory_from_message(msg)
     np.testing.assert_array_equal(back.values, memory.values)
-    assert back.provenance["alpha"] == "0.25" and back.provenance["law"] == "deluca_paesano_ulivi"
+    assert back.provenance.details["alpha"] == "0.25" and back.provenance.law == "deluca_paesano_ulivi"
 
     swapped = memory_from_message(msg, joint_order=["joint3", "joint2"])
     np.testing.assert_array_equal(swapped.values, memory.values[:, ::-1])

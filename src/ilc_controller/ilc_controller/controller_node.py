@@ -163,7 +163,7 @@ class ControllerNode(Node):
         if choice.status == PLAYED:
             provenance = choice.memory.provenance
             log.info(f"trial {k}: playing memory of trial {choice.memory.trial_index} from the {choice.source} "
-                     f"(law {provenance.get('law') or '?'}, learned from trial {provenance.get('source_trial_index')}), "
+                     f"(law {provenance.law or '?'}, learned from trial {provenance.source_trial_index}), "
                      f"max |v| {np.max(np.abs(choice.values)):.4g}")
         elif choice.status == REFUSED:
             log.error(f"trial {k}: {choice.reason}")

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from ilc_core.memory_message import memory_from_message
-from ilc_core.trial import ILCInputError, Memory
+from ilc_core.trial import ILCInputError, Memory, MemoryProvenance
 
 PLAYED, NONE, REFUSED = "played", "none", "refused"
 
@@ -40,8 +40,8 @@ class MemoryRefused(ILCInputError):
 def zero_memory(joints: Sequence[str], sample_period: float, n_samples: int, injection: str, trial_index: int,
                 status: str, reason: str) -> MemoryChoice:
     memory = Memory.zeros(joints, sample_period, n_samples, injection=injection, trial_index=trial_index)
-    memory = dataclasses.replace(memory, provenance={"law": "", "source": "zeros", "status": status,
-                                                     "reason": reason})
+    memory = dataclasses.replace(memory, provenance=MemoryProvenance(
+        details={"source": "zeros", "status": status, "reason": reason}))
     return MemoryChoice(memory, status, reason)
 
 

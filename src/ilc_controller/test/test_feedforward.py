@@ -7,7 +7,7 @@ import numpy as np
 from ilc_controller.feedforward import NONE, PLAYED, REFUSED, choose_memory
 from ilc_core.memory_message import build_memory_message
 from ilc_ros.messages import MESSAGE_CLASSES
-from ilc_core.trial import Memory
+from ilc_core.trial import Memory, MemoryProvenance
 
 JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 50
 
@@ -15,7 +15,7 @@ JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 50
 def message(names=JOINTS, period=PERIOD, n=N, injection="effort", trial_index=3, values=None):
     data = np.column_stack([np.full(n, 1.0 + i) for i in range(len(names))]) if values is None else values
     memory = Memory(tuple(names), period, data, trial_index=trial_index, injection=injection,
-                    provenance={"law": "test", "source_trial_index": 2})
+                    provenance=MemoryProvenance(law="test", source_trial_index=2))
     return build_memory_message(memory, MESSAGE_CLASSES)
 
 
@@ -27,14 +27,14 @@ def test_no_learner_gives_zeros_and_says_so():
     choice = choose(service_problem="learner service x did not answer within 1 s")
     assert choice.status == NONE and "did not answer" in choice.reason and "zero feedforward" in choice.reason
     assert choice.values.shape == (N, 2) and not np.any(choice.values)
-    assert choice.memory.provenance["status"] == NONE and choice.memory.trial_index == 3
+    assert choice.memory.provenance.details["status"] == NONE and choice.memory.trial_index == 3
 
 
 def test_a_memory_in_another_joint_order_is_reordered_by_name():
     choice = choose(service_message=message(names=("joint3", "joint2")))
     assert choice.status == PLAYED and choice.source == "service"
     np.testing.assert_array_equal(choice.values[0], [2.0, 1.0])  # joint3 had 1.0, joint2 had 2.0
-    assert choice.memory.joint_names == JOINTS and choice.memory.provenance["law"] == "test"
+    assert choice.memory.joint_names == JOINTS and choice.memory.provenance.law == "test"
 
 
 def test_memories_that_do_not_fit_are_refused_naming_the_problem():

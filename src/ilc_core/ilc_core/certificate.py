@@ -343,31 +343,55 @@ def combine(entries) -> Certificate:
     return Certificate(list(entries), worst.verdict, worst.summary)
 
 
-def certify(law, plants, sample_period, joints=None, freqs_hz=None, n_samples=None, margin=KAVLI_MARGIN,
-            windows=None, window_interior: bool = False, plant_method: str = "zoh") -> Certificate:
-    """Certificate of ``law`` (anything with ``contraction_terms(joint)``) for each joint.
+def models_per_joint(plants, joints=None) -> dict:
+    """{joint: model or {model_name: model}} from the forms ``certify`` takes ``plants`` in.
 
-    ``plants``: {joint: model or {model_name: model}}, or one model / model set for every
-    joint in ``joints``. ``windows``: an AmplitudePhaseWindow or {joint: window}.
-    ``n_samples`` adds the lifted finite-trial test for that trial length.
+    The rule (a mapping's keys tell a per-joint mapping from a named model set):
+
+    * not a mapping: one model for every joint of ``joints``;
+    * a mapping none of whose keys is a joint of ``joints``: a named model set
+      ``{model_name: model}`` for every joint;
+    * a mapping with a key that is a joint of ``joints``: per joint, ``{joint: model or
+      {model_name: model}}``; then every joint needs its own entry (ILCInputError naming the
+      joints without a model and those with one), and keys of other joints are not used (a
+      robot-wide mapping may hold joints the law does not learn);
+    * ``joints`` None: ``plants`` must be the per-joint mapping, its keys are the joints.
     """
     if joints is None:
         if not isinstance(plants, Mapping) or not plants:
             raise ILCInputError("certify: give joints=[...] or plants as {joint_name: model}")
-        joints = list(plants)
-        per_joint = True
-    else:
-        joints = [str(joint) for joint in joints]
-        per_joint = isinstance(plants, Mapping) and all(joint in plants for joint in joints)
-    if not joints:
+        return {str(joint): models for joint, models in plants.items()}
+    joints = [str(joint) for joint in joints]
+    if not isinstance(plants, Mapping) or not any(joint in plants for joint in joints):
+        return {joint: plants for joint in joints}
+    missing = [joint for joint in joints if joint not in plants]
+    if missing:
+        have = [joint for joint in joints if joint in plants]
+        raise ILCInputError(f"certify: no plant model for joint(s) {missing}: the per-joint plants mapping has "
+                            f"models for {have} only (one model or one model set for all joints has no joint "
+                            f"names as keys)")
+    return {joint: plants[joint] for joint in joints}
+
+
+def certify(law, plants, sample_period, joints=None, freqs_hz=None, n_samples=None, margin=KAVLI_MARGIN,
+            windows=None, window_interior: bool = False, plant_method: str = "zoh") -> Certificate:
+    """Certificate of ``law`` (anything with ``contraction_terms(joint)``) for each joint.
+
+    ``plants``: {joint: model or {model_name: model}} with an entry for every joint, or one
+    model / one named model set {model_name: model} for every joint in ``joints``; see
+    ``models_per_joint`` for how the forms are told apart. ``windows``: an
+    AmplitudePhaseWindow for every joint, or {joint: window} (a joint left out has no window).
+    ``n_samples`` adds the lifted finite-trial test for that trial length.
+    """
+    joint_models = models_per_joint(plants, joints)
+    if not joint_models:
         raise ILCInputError("certify: no joints")
     entries = []
-    for joint in joints:
+    for joint, models in joint_models.items():
         terms = law.contraction_terms(joint)
         if terms.learning_filter is None:
             raise ILCInputError(f"{getattr(law, 'name', type(law).__name__)}: no linear time-invariant learning "
                                 f"filter to certify ({terms.plant})")
-        models = plants[joint] if per_joint else plants
         window = windows.get(joint) if isinstance(windows, Mapping) else windows
         entries.extend(certify_filters(joint, terms.memory_filter, terms.learning_filter, models, sample_period,
                                        freqs_hz, n_samples, margin, window, window_interior, plant_method))

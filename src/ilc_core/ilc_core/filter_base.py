@@ -1,4 +1,10 @@
-"""The Filter contract and the filters that only combine others (gain, cascade, sum)."""
+"""The Filter contract and the filters that only combine others (gain, cascade, sum).
+
+This module sits below every concrete filter (``fir_filters``, ``iir_filters`` build on it),
+so it cannot turn a plant model (a TransferFunction, an FIRFilter, ...) into a filter: that is
+``filters.as_filter``, which needs the concrete filters. Filters here combine with filters and
+real numbers (a number is a Gain); convert a model with ``filters.as_filter`` first.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +17,14 @@ from .systems import check_frequencies, check_sample_period
 from .trial import ILCInputError
 
 
-def _as_filter(obj):
-    from .filters import as_filter  # filters builds on this module
-    return as_filter(obj)
+def _as_operand(obj, combination: str) -> "Filter":
+    """``obj`` as a Filter to combine: a Filter as it is, a real number as a Gain."""
+    if isinstance(obj, Filter):
+        return obj
+    if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
+        return Gain(obj)
+    raise ILCInputError(f"{combination}: cannot combine a {type(obj).__name__} with filters; "
+                        f"make it a filter with filters.as_filter first")
 
 
 class Filter:
@@ -40,15 +51,13 @@ class Filter:
         return {"type": type(self).__name__}
 
     def __mul__(self, other):
-        if isinstance(other, numbers.Real):
-            return Cascade(Gain(other), self)
-        return Cascade(_as_filter(other), self)
+        return Cascade(_as_operand(other, "filter product"), self)
 
     def __rmul__(self, other):
-        return Cascade(self, _as_filter(other))
+        return Cascade(self, _as_operand(other, "filter product"))
 
     def __add__(self, other):
-        return ParallelSum(self, _as_filter(other))
+        return ParallelSum(self, _as_operand(other, "filter sum"))
 
     __radd__ = __add__
 
@@ -78,7 +87,7 @@ class Cascade(Filter):
     def __init__(self, *filters):
         if not filters:
             raise ILCInputError("Cascade needs at least one filter")
-        self.filters = tuple(_as_filter(item) for item in filters)
+        self.filters = tuple(_as_operand(item, "Cascade") for item in filters)
 
     def _apply(self, series, period):
         for item in self.filters:
@@ -105,7 +114,7 @@ class ParallelSum(Filter):
     def __init__(self, *filters):
         if not filters:
             raise ILCInputError("ParallelSum needs at least one filter")
-        self.filters = tuple(_as_filter(item) for item in filters)
+        self.filters = tuple(_as_operand(item, "ParallelSum") for item in filters)
 
     def _apply(self, series, period):
         return sum(item._apply(series, period) for item in self.filters)

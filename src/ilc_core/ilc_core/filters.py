@@ -26,7 +26,8 @@ n_joints), filtered along time), ``frequency_response(freqs_hz, sample_period)``
 ``lifted_matrix(n_samples, sample_period)``: the exact matrix of ``apply`` on a trial of that
 length, edges included, for the finite-trial certificate. ``a * b`` means "b, then a"
 (operator composition: lifted(a * b) = lifted(a) @ lifted(b)); ``Cascade(f1, f2)`` applies f1
-first; ``a + b`` adds outputs.
+first; ``a + b`` adds outputs. Their operands are filters or numbers: ``as_filter`` makes a
+filter of a model (a TransferFunction, DiscreteTransferFunction or FIRFilter) first.
 """
 
 from __future__ import annotations

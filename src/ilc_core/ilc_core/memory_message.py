@@ -14,13 +14,11 @@ import numpy as np
 
 from ilc_formats.stamps import NANOSECONDS, split_seconds
 
-from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory
+from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, MemoryProvenance
 
 # FeedforwardMemory.INJECTION_EFFORT / INJECTION_POSITION_REFERENCE
 INJECTION_CODES = {INJECTION_EFFORT: 0, INJECTION_POSITION_REFERENCE: 1}
 _INJECTION_NAMES = {code: name for name, code in INJECTION_CODES.items()}
-# Provenance keys that have a field of their own in MemoryProvenance; the rest go to details.
-PROVENANCE_FIELDS = ("law", "source_trial_index", "source_bags", "learner", "parameters_digest")
 
 
 def build_memory_message(memory: Memory, types: Mapping[str, type], stamp: Tuple[int, int] = (0, 0)):
@@ -31,9 +29,9 @@ def build_memory_message(memory: Memory, types: Mapping[str, type], stamp: Tuple
     values = types["std_msgs/msg/Float64MultiArray"](
         layout=types["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=0),
         data=np.ascontiguousarray(memory.values.T, dtype=np.float64).ravel())
-    provenance = dict(memory.provenance)
-    details = [types["diagnostic_msgs/msg/KeyValue"](key=str(key), value=str(value))
-               for key, value in sorted(provenance.items()) if key not in PROVENANCE_FIELDS]
+    provenance = memory.provenance
+    details = [types["diagnostic_msgs/msg/KeyValue"](key=key, value=value)
+               for key, value in sorted(provenance.details.items())]
     time = types["builtin_interfaces/msg/Time"]
     sec, nanosec = split_seconds(memory.sample_period)
     return types["ilc_msgs/msg/FeedforwardMemory"](
@@ -42,10 +40,9 @@ def build_memory_message(memory: Memory, types: Mapping[str, type], stamp: Tuple
         sample_period=types["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec),
         joint_names=list(memory.joint_names), values=values,
         provenance=types["ilc_msgs/msg/MemoryProvenance"](
-            law=str(provenance.get("law", "")), source_trial_index=int(provenance.get("source_trial_index", 0)),
-            source_bags=[str(bag) for bag in provenance.get("source_bags", ())],
-            learner=str(provenance.get("learner", "")), learned_at=time(sec=0, nanosec=0),
-            parameters_digest=str(provenance.get("parameters_digest", "")), details=details))
+            law=provenance.law, source_trial_index=provenance.source_trial_index,
+            source_bags=list(provenance.source_bags), learner=provenance.learner,
+            learned_at=time(sec=0, nanosec=0), parameters_digest=provenance.parameters_digest, details=details))
 
 
 def memory_from_message(msg, joint_order: Optional[Sequence[str]] = None) -> Memory:
@@ -80,12 +77,11 @@ def memory_from_message(msg, joint_order: Optional[Sequence[str]] = None) -> Mem
         values = values[:, columns]
         names = list(joint_order)
 
-    provenance = {"law": msg.provenance.law,
-                  "source_trial_index": msg.provenance.source_trial_index,
-                  "source_bags": list(msg.provenance.source_bags),
-                  "learner": msg.provenance.learner,
-                  "parameters_digest": msg.provenance.parameters_digest}
-    provenance.update({item.key: item.value for item in msg.provenance.details})
+    source = msg.provenance
+    provenance = MemoryProvenance(law=source.law, source_trial_index=int(source.source_trial_index),
+                                  source_bags=tuple(source.source_bags), learner=source.learner,
+                                  parameters_digest=source.parameters_digest,
+                                  details={item.key: item.value for item in source.details})
     period = msg.sample_period.sec + msg.sample_period.nanosec / NANOSECONDS
     return Memory(tuple(names), period, values, trial_index=msg.trial_index,
                   injection=_INJECTION_NAMES[msg.injection], provenance=provenance)

@@ -10,7 +10,9 @@ positions.
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping, Optional, Sequence
+import numbers
+import types
+from typing import Iterable, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -154,16 +156,67 @@ class TrialData(SampledSeries):
         }
 
 
+def _check_text(name: str, value) -> str:
+    if not isinstance(value, str):
+        raise ILCInputError(f"memory provenance: {name} must be a string, got {value!r}")
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class MemoryProvenance:
+    """Where a memory came from: the fields of ilc_msgs/MemoryProvenance, typed.
+
+    ``source_trial_index`` is the trial whose recording the memory was learned from (0 for an
+    initial memory), ``details`` everything without a field of its own (text only, as the
+    message's KeyValue pairs carry it: an update law puts its parameters there as JSON).
+    The message's ``learned_at`` is not kept: the FeedforwardMemory header stamps the memory.
+    """
+
+    law: str = ""
+    source_trial_index: int = 0
+    source_bags: Tuple[str, ...] = ()
+    learner: str = ""
+    parameters_digest: str = ""
+    details: Mapping[str, str] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("law", "learner", "parameters_digest"):
+            _check_text(name, getattr(self, name))
+        index = self.source_trial_index
+        # uint32 on the wire: refuse here what the message could not carry
+        if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < 2 ** 32:
+            raise ILCInputError(
+                f"memory provenance: source_trial_index must be a trial index >= 0, got {index!r}")
+        object.__setattr__(self, "source_trial_index", int(index))
+        # a lone path would otherwise become one bag per character
+        if isinstance(self.source_bags, str) or not isinstance(self.source_bags, Iterable):
+            raise ILCInputError(f"memory provenance: source_bags must be a sequence of paths, got {self.source_bags!r}")
+        object.__setattr__(self, "source_bags",
+                           tuple(_check_text("source_bags entry", bag) for bag in self.source_bags))
+        if not isinstance(self.details, Mapping):
+            raise ILCInputError(f"memory provenance: details must be a mapping of text to text, got {self.details!r}")
+        details = {_check_text("details key", key): _check_text(f"details[{key!r}]", value)
+                   for key, value in self.details.items()}
+        # read-only, so that a frozen provenance cannot change under a memory that shares it
+        object.__setattr__(self, "details", types.MappingProxyType(details))
+
+    def __reduce__(self):
+        # a mappingproxy cannot be pickled or deep-copied: rebuild from a plain dict
+        return (type(self), (self.law, self.source_trial_index, self.source_bags, self.learner,
+                             self.parameters_digest, dict(self.details)))
+
+
 @dataclasses.dataclass(frozen=True)
 class Memory(SampledSeries):
-    """A learned feedforward memory to be played on trial ``trial_index``."""
+    """A learned feedforward memory to be played on trial ``trial_index``, and where it came
+    from (``provenance``: the law and trial it was learned from)."""
 
     joint_names: tuple
     sample_period: float
     values: np.ndarray
     trial_index: int = 1
     injection: str = INJECTION_EFFORT
-    provenance: Mapping = dataclasses.field(default_factory=dict)
+    provenance: MemoryProvenance = dataclasses.field(default_factory=MemoryProvenance)
 
     def __post_init__(self):
         names = check_joint_names(self.joint_names)
@@ -172,7 +225,8 @@ class Memory(SampledSeries):
         object.__setattr__(self, "values", as_series("memory values", self.values, len(names)))
         if self.injection not in INJECTIONS:
             raise ILCInputError(f"injection must be one of {INJECTIONS}, got {self.injection!r}")
-        object.__setattr__(self, "provenance", dict(self.provenance))
+        if not isinstance(self.provenance, MemoryProvenance):
+            raise ILCInputError(f"provenance must be a MemoryProvenance, got {type(self.provenance).__name__}")
 
     @property
     def n_samples(self) -> int:
@@ -184,7 +238,8 @@ class Memory(SampledSeries):
         if int(n_samples) <= 0:
             raise ILCInputError(f"n_samples must be positive, got {n_samples!r}")
         return cls(tuple(joint_names), sample_period, np.zeros((int(n_samples), len(joint_names))),
-                   trial_index=trial_index, injection=injection, provenance={"source": "zeros"})
+                   trial_index=trial_index, injection=injection,
+                   provenance=MemoryProvenance(details={"source": "zeros"}))
 
     def check_matches(self, trial: TrialData) -> None:
         """Raise ILCInputError unless this memory fits ``trial`` sample for sample."""

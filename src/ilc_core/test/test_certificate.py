@@ -7,8 +7,9 @@ import pytest
 import scipy.signal
 
 from ilc_core import certificate, filters, systems
-from ilc_core.laws import DeLucaPaesanoUlivi, Kavli, ReferenceLearning, ar_model, inverse_model_lowpass
+from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass
 from ilc_core.trial import ILCInputError
+from law_cases import make_memory, make_trial
 
 # De Luca, Paesano, Ulivi 1989 Table 1: J, D, K_P [A/rad], K_D [A s/rad], K_M [Nm/A]
 TABLE_1989 = {"joint_2": (82.5, 130.0, 22.7, 20.4, 45.7), "joint_3": (26.0, 100.0, 47.2, 12.3, 27.5)}
@@ -60,7 +61,7 @@ def test_window_corners_and_envelope():
 
 
 def test_certificate_dict_is_json_ready_with_the_fields_the_cli_prints():
-    law = DeLucaPaesanoUlivi(0.25, systems.TransferFunction([1.0], [0.008, 1.0]))
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, systems.TransferFunction([1.0], [0.008, 1.0]))
     plants = {joint: {"nominal": loop_1989(joint), "with 1.6 ms delay": loop_1989(joint, 0.0016)}
               for joint in TABLE_1989}
     cert = certificate.certify(law, plants, 0.0008, n_samples=300)
@@ -100,17 +101,17 @@ def test_1989_alpha_beta_contraction_on_table_1_loops():
         assert 1.0 < certificate.contraction(1.0, 0.25, delayed, freqs, period).max() < 1.05
         # ... and beta pulls it back in.
         assert certificate.contraction(beta, 0.25, delayed, freqs, period).max() < 0.95
-    law = DeLucaPaesanoUlivi(0.25, beta)
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, beta)
     cert = certificate.certify(law, {j: loop_1989(j) for j in TABLE_1989}, 0.02, n_samples=450)  # 9 s at 20 ms
     assert cert.verdict != "may_diverge"
-    cert_no_beta = certificate.certify(DeLucaPaesanoUlivi(0.25, 1.0), {j: loop_1989(j, 0.0016) for j in TABLE_1989},
-                                       period)
+    cert_no_beta = certificate.certify(FilterPairLaw.de_luca_paesano_ulivi(0.25, 1.0),
+                                       {j: loop_1989(j, 0.0016) for j in TABLE_1989}, period)
     assert cert_no_beta.verdict == "may_diverge"
 
 
 def kavli_law(cutoff_hz):
     lowpass = filters.windowed_sinc_design(cutoff_hz, 27, 0.01)
-    return Kavli(inverse_model_lowpass(KAVLI_AR["centred"], lowpass), lowpass)
+    return FilterPairLaw.kavli(inverse_model_lowpass(KAVLI_AR["centred"], lowpass), lowpass)
 
 
 def test_kavli_criterion_for_three_arm_positions_and_windows():
@@ -231,7 +232,7 @@ def test_1992_contraction_on_the_linearised_elastic_arm():
 
 def test_reference_learning_law_certifies_against_w():
     loops, _ = elastic_two_link_loops()
-    law = ReferenceLearning({"link_1": 0.1, "link_2": 0.1}, 1.0)
+    law = FilterPairLaw.reference_learning({"link_1": 0.1, "link_2": 0.1}, 1.0)
     cert = certificate.certify(law, {"link_1": loops[0], "link_2": loops[1]}, 0.0025)
     entry = cert.entries[0]
     np.testing.assert_allclose(entry.contraction,
@@ -239,8 +240,8 @@ def test_reference_learning_law_certifies_against_w():
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda: certificate.certify(DeLucaPaesanoUlivi({"a": 0.5}), {"b": 1.0}, 0.01), "'b'"),
-    (lambda: certificate.certify(DeLucaPaesanoUlivi(0.5), 1.0, 0.01), "joints"),
+    (lambda: certificate.certify(FilterPairLaw.de_luca_paesano_ulivi({"a": 0.5}), {"b": 1.0}, 0.01), "'b'"),
+    (lambda: certificate.certify(FilterPairLaw.de_luca_paesano_ulivi(0.5), 1.0, 0.01), "joints"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, 0.01, margin=1.5), "margin"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, -0.01), "sample_period"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, 0.01, freqs_hz=[-1.0]), ">= 0"),
@@ -253,3 +254,40 @@ def test_reference_learning_law_certifies_against_w():
 def test_bad_input_is_refused_with_a_named_problem(call, message):
     with pytest.raises(ILCInputError, match=message):
         call()
+
+
+def test_a_per_joint_plant_mapping_without_a_joint_is_refused_naming_it():
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, 1.0)
+    joints = ["joint_2", "joint_3"]
+    with pytest.raises(ILCInputError, match=r"joint\(s\) \['joint_3'\].*\['joint_2'\]"):
+        certificate.certify(law, {"joint_2": loop_1989("joint_2")}, 0.02, joints=joints)
+    # the same through an update's divergence guard
+    trial_values = np.zeros((20, 2))
+    trial = make_trial(trial_values, trial_values, names=joints, feedback_effort=trial_values)
+    with pytest.raises(ILCInputError, match="joint_3"):
+        law.update(trial, make_memory(trial_values, names=joints), plants={"joint_2": loop_1989("joint_2")})
+
+
+def test_the_legitimate_plant_forms_still_certify_every_joint_against_its_own_models():
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, 1.0)
+    joints = ["joint_2", "joint_3"]
+    freqs = np.linspace(0.0, 20.0, 11)
+
+    def models(plants, joints=joints):
+        cert = certificate.certify(law, plants, 0.02, joints=joints, freqs_hz=freqs)
+        return [(entry.name, entry.model, entry.max_contraction) for entry in cert.entries]
+
+    def peak(model):
+        return float(certificate.contraction(1.0, 0.25, model, freqs, 0.02).max())
+
+    one = loop_1989("joint_2")
+    assert models(one) == [("joint_2", "model", peak(one)), ("joint_3", "model", peak(one))]
+    model_set = {"nominal": one, "delayed": loop_1989("joint_2", 0.0016)}
+    assert [entry[:2] for entry in models(model_set)] == [(joint, name) for joint in joints for name in model_set]
+    own = {joint: loop_1989(joint) for joint in joints}
+    assert models(own) == [(joint, "model", peak(own[joint])) for joint in joints]
+    named = {joint: {"nominal": loop_1989(joint)} for joint in joints}
+    assert models(named) == [(joint, "nominal", peak(own[joint])) for joint in joints]
+    # a robot-wide mapping: the joints the law does not learn are not used
+    assert models({**own, "joint_1": one}) == models(own)
+    assert models(own, joints=None) == models(own)

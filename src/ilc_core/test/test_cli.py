@@ -78,11 +78,51 @@ def test_overrides_and_variant_files_change_the_scenario(capsys):
     (["simulate", str(PARAMS / "kavli_1992.yaml"), "--set", "plant.simulated_model=sideways"], "sideways"),
     (["analyze", str(PARAMS / "deluca_paesano_ulivi_1989.yaml"), "--set", "plant.inertia=[1.0]"], "one per joint"),
     (["analyze", str(PARAMS / "kavli_1992.yaml"), "--set", "noequals"], "name=value"),
+    # arguments argparse refuses: one line too, not the usage
+    (["simulate", str(PARAMS / "deluca_paesano_ulivi_1989.yaml"), "--trials", "0"],
+     "ilc simulate: error: argument --trials: must be at least 1, got 0"),
+    (["simulate", str(PARAMS / "deluca_paesano_ulivi_1989.yaml"), "--trials", "many"], "argument --trials"),
+    (["bogus"], "invalid choice: 'bogus'"),
+    ([], "COMMAND"),
+    (["analyze"], "PARAMS"),
+    (["analyze", str(PARAMS / "kavli_1992.yaml"), "--unknown-flag"], "--unknown-flag"),
+    # files and scenario values that used to end in a traceback
+    (["analyze", str(PARAMS)], "is a directory"),
+    (["analyze", str(PARAMS / "kavli_1992.yaml"), "--plot", "certificate.bogus"], "--plot certificate.bogus: format"),
+    (["analyze", str(PARAMS / "kavli_1992.yaml"), "--set", "plant.models=[]"], "'plant.models' is empty"),
+    (["analyze", str(PARAMS / "kavli_1992.yaml"), "--set", "plant.ar.centred=[1.0, 2.0]"], "a0 .. a4"),
 ])
 def test_bad_input_is_refused_naming_the_problem(capsys, arguments, message):
     status, _, err = run_cli(capsys, *arguments)
     assert status == 2
     assert message in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+def test_unreadable_parameter_files_are_one_line_naming_the_file(capsys, tmp_path):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("scenario: [1\n")
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\xff\xfe\x00")
+    for path, message in ((broken, "not valid YAML"), (binary, "not UTF-8")):
+        status, _, err = run_cli(capsys, "analyze", path)
+        assert status == 2 and f"{path}" in err and message in err, err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_a_plot_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
+    not_a_directory = tmp_path / "file"
+    not_a_directory.write_text("")
+    status, out, err = run_cli(capsys, "simulate", PARAMS / "deluca_paesano_ulivi_1989.yaml", "--plot",
+                               not_a_directory / "trials.png")
+    assert status == 2 and "is not a directory" in err and out == ""
+
+
+def test_a_reference_without_motion_simulates_without_an_error_ratio(capsys):
+    status, out, err = run_cli(capsys, "simulate", PARAMS / "deluca_paesano_ulivi_1989.yaml", "--trials", 2,
+                               "--set", "reference.travel=[0.0, 0.0]")
+    assert status == 0, err
+    assert "trial 2 / trial 1 = nan" in out
 
 
 def test_core_and_scenarios_never_import_rclpy():

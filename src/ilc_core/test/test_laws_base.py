@@ -1,24 +1,26 @@
 """The update-law interface: memory bookkeeping, per-joint filters and refused input."""
 
+import json
+
 import numpy as np
 import pytest
 
 from ilc_core import filters, lifted, systems
-from ilc_core.laws import LAWS, DeLucaPaesanoUlivi, Kavli, UpdateResult
+from ilc_core.laws import LAWS, FilterPairLaw, UpdateResult
 from ilc_core.trial import ILCInputError
 from law_cases import PERIOD, PLANT, make_trial, make_memory
 
 
 def test_update_packs_the_next_memory_with_provenance():
-    law = DeLucaPaesanoUlivi(0.25, filters.wcam(1, 2))
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, filters.wcam(1, 2))
     memory = make_memory(np.zeros((20, 2)))
     trial = make_trial(np.zeros((20, 2)), memory.values, trial_index=4, feedback_effort=np.ones((20, 2)))
     result = law.update(trial, memory)
     assert isinstance(result, UpdateResult)
     assert result.memory.trial_index == 5
-    assert result.memory.provenance["law"] == "de_luca_paesano_ulivi"
-    assert result.memory.provenance["parameters"]["alpha"] == {"type": "Gain", "value": 0.25}
-    assert result.memory.provenance["from_trial"] == 4
+    assert result.memory.provenance.law == "de_luca_paesano_ulivi"
+    assert json.loads(result.memory.provenance.details["parameters"])["alpha"] == {"type": "Gain", "value": 0.25}
+    assert result.memory.provenance.source_trial_index == 4
     assert result.diagnostics["update_max_abs"]["joint_0"] == pytest.approx(0.25)
     assert set(LAWS) == {"de_luca_paesano_ulivi", "kavli", "reference_learning", "arimoto", "oh_bien_suh",
                          "norm_optimal", "model_inverse"}
@@ -27,12 +29,12 @@ def test_update_packs_the_next_memory_with_provenance():
 def test_per_joint_filters_equal_separate_runs_and_a_missing_joint_is_named():
     effort = np.random.default_rng(1).standard_normal((30, 2))
     names = ("shoulder", "elbow")
-    per_joint = DeLucaPaesanoUlivi({"shoulder": 0.5, "elbow": filters.wcam(1, 1)}, 1.0)
+    per_joint = FilterPairLaw.de_luca_paesano_ulivi({"shoulder": 0.5, "elbow": filters.wcam(1, 1)}, 1.0)
     trial = make_trial(np.zeros((30, 2)), np.zeros((30, 2)), names=names, feedback_effort=effort)
     result = per_joint.update(trial, make_memory(np.zeros((30, 2)), names=names)).memory.values
     np.testing.assert_allclose(result[:, 0], 0.5 * effort[:, 0])
     np.testing.assert_allclose(result[:, 1], filters.wcam(1, 1).apply(effort[:, 1], PERIOD))
-    missing = DeLucaPaesanoUlivi({"shoulder": 0.5}, 1.0)
+    missing = FilterPairLaw.de_luca_paesano_ulivi({"shoulder": 0.5}, 1.0)
     with pytest.raises(ILCInputError, match="'elbow'"):
         missing.update(trial, make_memory(np.zeros((30, 2)), names=names))
     with pytest.raises(ILCInputError, match="'wrist'"):
@@ -48,24 +50,24 @@ def test_per_joint_filters_equal_separate_runs_and_a_missing_joint_is_named():
 def test_mismatched_memory_is_refused(memory, message):
     trial = make_trial(np.zeros(20), np.zeros(20), feedback_effort=np.zeros(20))
     with pytest.raises(ILCInputError, match=message):
-        DeLucaPaesanoUlivi(0.5).update(trial, memory)
+        FilterPairLaw.de_luca_paesano_ulivi(0.5).update(trial, memory)
 
 
 def test_missing_recorded_signal_is_named():
     trial = make_trial(np.zeros(20), np.zeros(20))
     with pytest.raises(ILCInputError, match="feedback_effort"):
-        DeLucaPaesanoUlivi(0.5).update(trial, make_memory(np.zeros(20)))
+        FilterPairLaw.de_luca_paesano_ulivi(0.5).update(trial, make_memory(np.zeros(20)))
     with pytest.raises(ILCInputError, match="TrialData"):
-        Kavli(1.0).update("trial", make_memory(np.zeros(20), injection="position_reference"))
+        FilterPairLaw.kavli(1.0).update("trial", make_memory(np.zeros(20), injection="position_reference"))
 
 
 def test_bad_filters_are_refused_at_construction():
     with pytest.raises(ILCInputError, match="filter"):
-        DeLucaPaesanoUlivi("fast")
+        FilterPairLaw.de_luca_paesano_ulivi("fast")
     with pytest.raises(ILCInputError, match="alpha: empty"):
-        DeLucaPaesanoUlivi({})
+        FilterPairLaw.de_luca_paesano_ulivi({})
     with pytest.raises(ILCInputError, match="injection"):
-        Kavli(1.0, injection="torque")
+        FilterPairLaw.kavli(1.0, injection="torque")
 
 
 def test_lifted_helper_is_consistent():
@@ -77,7 +79,7 @@ def test_update_carries_the_certificate_of_the_law_on_the_given_plants():
     loops = {name: systems.pd_closed_loop(inertia, damping, kp, kd)
              for name, inertia, damping, kp, kd in (("joint2", 82.5, 130.0, 1037.4, 932.3),
                                                     ("joint3", 26.0, 100.0, 1298.0, 338.25))}
-    law = DeLucaPaesanoUlivi(0.25, systems.TransferFunction([1.0], [0.008, 1.0]))
+    law = FilterPairLaw.de_luca_paesano_ulivi(0.25, systems.TransferFunction([1.0], [0.008, 1.0]))
     rng = np.random.default_rng(3)
     effort = rng.standard_normal((200, 2))
     trial = make_trial(rng.standard_normal((200, 2)) * 1e-3, np.zeros((200, 2)), names=names,
@@ -94,5 +96,5 @@ def test_update_carries_the_certificate_of_the_law_on_the_given_plants():
     assert all(entry.n_samples == 200 and entry.lifted_spectral_radius < 1.0 + 1e-9 and entry.max_contraction < 1.0
                for entry in checked.certificate.entries)
     delayed = {name: systems.TransferFunction(loop.num, loop.den, lead=-0.002) for name, loop in loops.items()}
-    unfiltered = DeLucaPaesanoUlivi(0.25, 1.0).update(trial, memory, plants=delayed)
+    unfiltered = FilterPairLaw.de_luca_paesano_ulivi(0.25, 1.0).update(trial, memory, plants=delayed)
     assert unfiltered.certificate.verdict == "may_diverge"

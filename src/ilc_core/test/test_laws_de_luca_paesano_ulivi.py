@@ -1,9 +1,9 @@
-"""DeLucaPaesanoUlivi: iterated on a linear lifted loop, against the matrix-power prediction."""
+"""FilterPairLaw.de_luca_paesano_ulivi: iterated on a linear lifted loop, against the matrix-power prediction."""
 
 import numpy as np
 
 from ilc_core import filters, lifted, systems
-from ilc_core.laws import DeLucaPaesanoUlivi
+from ilc_core.laws import FilterPairLaw
 from law_cases import PERIOD, PLANT, make_trial, make_memory, lifted_matrix
 
 
@@ -13,7 +13,7 @@ def test_iteration_matches_lifted_prediction_and_converges_to_the_fixed_point():
     alpha, beta = 0.8, filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.03, 1.0]))
     loop = lifted.plant_lifted_matrix(PLANT, n_samples, PERIOD)  # w: u' responds to v as -w v
     drive = rng.standard_normal(n_samples)  # the y_d-driven part of u'
-    law = DeLucaPaesanoUlivi(alpha, beta)
+    law = FilterPairLaw.de_luca_paesano_ulivi(alpha, beta)
     a_matrix, b_matrix = lifted_matrix(alpha, n_samples), lifted_matrix(beta, n_samples)
     memory = make_memory(np.zeros(n_samples))
     predicted = np.zeros(n_samples)
@@ -31,6 +31,6 @@ def test_iteration_matches_lifted_prediction_and_converges_to_the_fixed_point():
 
 
 def test_contraction_terms_name_the_closed_loop():
-    terms = DeLucaPaesanoUlivi(0.25, 0.9).contraction_terms("any")
+    terms = FilterPairLaw.de_luca_paesano_ulivi(0.25, 0.9).contraction_terms("any")
     assert terms.signal == "feedback_effort" and terms.plant.startswith("w:")
     assert terms.memory_filter.value == 0.9 and terms.learning_filter.value == 0.25

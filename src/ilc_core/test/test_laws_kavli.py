@@ -1,10 +1,10 @@
-"""Kavli: u_{k+1} = B u_k + L e_k, the inverse AR model, against lifted prediction."""
+"""FilterPairLaw.kavli: u_{k+1} = B u_k + L e_k, the inverse AR model, against lifted prediction."""
 
 import numpy as np
 import pytest
 
 from ilc_core import filters, lifted
-from ilc_core.laws import Kavli, ar_model, inverse_ar_model, inverse_model_lowpass
+from ilc_core.laws import FilterPairLaw, ar_model, inverse_ar_model, inverse_model_lowpass
 from ilc_core.trial import ILCInputError
 from law_cases import PERIOD, make_trial, make_memory, lifted_matrix
 
@@ -30,7 +30,7 @@ def test_iteration_matches_lifted_prediction():
     n_samples = 80
     lowpass = filters.windowed_sinc_design(5.0, 27, PERIOD)
     learning = inverse_model_lowpass(CENTRED, lowpass)
-    law = Kavli(learning, lowpass)
+    law = FilterPairLaw.kavli(learning, lowpass)
     assert law.injection == "position_reference"
     plant = lifted.plant_lifted_matrix(ar_model([651.5, -2301.3, 3093.2, -1871.5, 429.2], PERIOD), n_samples, PERIOD)
     initial_error = np.sin(np.linspace(0, 3 * np.pi, n_samples))
@@ -48,7 +48,7 @@ def test_iteration_matches_lifted_prediction():
 
 
 def test_effort_injection_is_selectable():
-    law = Kavli(0.5, 1.0, injection="effort")
+    law = FilterPairLaw.kavli(0.5, 1.0, injection="effort")
     trial = make_trial(np.ones(10), np.zeros(10))
     np.testing.assert_allclose(law.update(trial, make_memory(np.zeros(10))).memory.values, 0.5)
     assert law.contraction_terms("j").plant.startswith("P: closed loop from feedforward effort")

@@ -1,9 +1,9 @@
-"""ReferenceLearning (De Luca-Ulivi 1992): mu_k = alpha e_k + beta mu_{k-1} on the reference."""
+"""FilterPairLaw.reference_learning (De Luca-Ulivi 1992): mu_k = alpha e_k + beta mu_{k-1} on the reference."""
 
 import numpy as np
 
 from ilc_core import filters, lifted
-from ilc_core.laws import ReferenceLearning
+from ilc_core.laws import FilterPairLaw
 from law_cases import PERIOD, PLANT, make_trial, make_memory, lifted_matrix
 
 
@@ -11,7 +11,7 @@ def test_memory_is_the_reference_offset_and_matches_lifted_prediction():
     n_samples = 50
     alpha = filters.Cascade(filters.time_lead(0.01), filters.Gain(0.5))
     beta = filters.wcam(1, 4)
-    law = ReferenceLearning(alpha, beta)
+    law = FilterPairLaw.reference_learning(alpha, beta)
     assert law.injection == "position_reference"
     loop = lifted.plant_lifted_matrix(PLANT, n_samples, PERIOD)  # reference to position
     desired = np.linspace(0, 1, n_samples) ** 2

@@ -37,10 +37,7 @@ def test_1989_continuous_pd_matches_lsim_of_w_tightly():
 def test_1989_sampled_pd_matches_dlsim_exactly_and_lsim_to_sampling_accuracy():
     scenario = scenarios.scenario("deluca1989")
     ref, arm = scenario.reference, scenario.loop.arm
-    started = time.perf_counter()
-    trial = sim.simulate_trial(scenario.loop, ref)
-    elapsed = time.perf_counter() - started
-    assert elapsed < 0.5  # 22,500 steps; ~10-30 ms measured
+    trial = sim.simulate_trial(scenario.loop, ref)  # 22,500 steps (its pace: bench/bench_core.py)
     p = arm.parameters
     for j in range(2):
         a = np.array([[0, 1], [0, -arm.damping[j] / arm.inertia[j]]])

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ilc_core.trial import Memory
+from ilc_core.trial import Memory, MemoryProvenance
 from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.trial_bag import (STREAM_QOS, TrialBagError, TrialRecording, read_trial_bag,
                                    read_trial_bags, reference_from_bag, typestore, write_trial_bag)
@@ -24,8 +24,9 @@ def recording(n=N, injection="effort", outcome="complete", n_recorded=None, tria
     rng = np.random.default_rng(seed)
     series = lambda: rng.standard_normal((n, 2))  # noqa: E731
     memory = Memory(JOINTS, PERIOD, series(), trial_index=trial_index, injection=injection,
-                    provenance={"law": "de_luca_paesano_ulivi", "source_trial_index": trial_index - 1,
-                                "source_bags": ["/bags/trial_0004"], "learner": "test", "alpha": "0.25"})
+                    provenance=MemoryProvenance(law="de_luca_paesano_ulivi", source_trial_index=trial_index - 1,
+                                                source_bags=("/bags/trial_0004",), learner="test",
+                                                details={"alpha": "0.25"}))
     return TrialRecording(trial_index, JOINTS, JOINTS, PERIOD, n, np.arange(n) * 400_000, series(), series(),
                           series(), series(), series(), memory.values, series(), memory, injection,
                           n if n_recorded is None else n_recorded, outcome=outcome,
@@ -44,7 +45,7 @@ def test_a_written_trial_reads_back_exactly_with_its_metadata(tmp_path, storage)
                             ("feedback_effort", written.feedback_effort), ("command", written.command),
                             ("reference_velocity", written.reference_velocity)):
         np.testing.assert_array_equal(getattr(trial, field), expected, err_msg=field)
-    assert record.outcome == "complete" and record.memory.provenance["alpha"] == "0.25"
+    assert record.outcome == "complete" and record.memory.provenance == written.memory.provenance
     np.testing.assert_array_equal(record.memory.values, written.memory.values)
     swapped = read_trial_bag(path, joint_names=["joint3", "joint2"]).trial
     np.testing.assert_array_equal(swapped.position, written.position[:, ::-1])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ilc_core.commands.common import add_scenario_arguments, fmt, print_json
+from ilc_core.commands.common import add_scenario_arguments, check_plot_argument, fmt, print_json
 from ilc_core.scenario import load_scenario
 from ilc_core.scenario.analysis import analyze
 
@@ -18,6 +18,7 @@ def _bands(bands) -> str:
 
 
 def run(args) -> int:
+    check_plot_argument(args.plot)
     scenario = load_scenario(args.params, args.overrides)
     analysis = analyze(scenario)
     if args.plot:

@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import sys
 
-from ilc_core.commands.common import add_scenario_arguments, fmt, print_json
+from ilc_core.commands.common import add_scenario_arguments, check_plot_argument, fmt, print_json, trial_count
 from ilc_core.scenario import load_scenario
 from ilc_core.scenario.learning_run import run_learning
 
 
 def add_arguments(parser) -> None:
     add_scenario_arguments(parser)
-    parser.add_argument("--trials", type=int, metavar="K", help="number of trials (default: scenario.trials)")
+    parser.add_argument("--trials", type=trial_count, metavar="K",
+                        help="number of trials, at least 1 (default: scenario.trials)")
 
 
 def run(args) -> int:
-    if args.trials is not None and args.trials < 1:
-        raise SystemExit("ilc simulate: --trials must be at least 1")
+    check_plot_argument(args.plot)
     scenario = load_scenario(args.params, args.overrides)
     names = scenario.plant.joint_names
     # progress goes to stderr when stdout carries the JSON

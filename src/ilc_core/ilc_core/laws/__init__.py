@@ -1,17 +1,27 @@
-"""Update laws: one interface (``base.UpdateLaw``), one class per law of the founding papers."""
+"""Update laws: one interface (``base.UpdateLaw``), one class per law of the founding papers,
+except the three papers whose laws are one filter pair M, L (``filter_pair.FilterPairLaw``,
+built by the papers' names: ``FilterPairLaw.de_luca_paesano_ulivi``, ``.kavli``,
+``.reference_learning``).
+
+``LAWS`` maps every law's name (the scenario files' ``law.type``, ``law.name``) to what builds it.
+"""
 
 from .arimoto import Arimoto
 from .base import ContractionTerms, UpdateLaw, UpdateResult
-from .de_luca_paesano_ulivi import DeLucaPaesanoUlivi
-from .kavli import Kavli, ar_model, inverse_ar_model, inverse_model_lowpass
+from .filter_pair import (DE_LUCA_PAESANO_ULIVI, KAVLI_ON_POSITION_REFERENCE, REFERENCE_LEARNING, FilterPairForm,
+                          FilterPairLaw, LearnedSignal)
+from .kavli import ar_model, inverse_ar_model, inverse_model_lowpass
 from .model_inverse import InverseModel, ModelInverse
 from .norm_optimal import NormOptimal, NormOptimalGain
 from .oh_bien_suh import OhBienSuh
-from .reference_learning import ReferenceLearning
 
-LAWS = {law.name: law for law in (DeLucaPaesanoUlivi, Kavli, ReferenceLearning, Arimoto, OhBienSuh, NormOptimal,
-                                  ModelInverse)}
+LAWS = {
+    DE_LUCA_PAESANO_ULIVI.law: FilterPairLaw.de_luca_paesano_ulivi,
+    KAVLI_ON_POSITION_REFERENCE.law: FilterPairLaw.kavli,
+    REFERENCE_LEARNING.law: FilterPairLaw.reference_learning,
+    **{law.name: law for law in (Arimoto, OhBienSuh, NormOptimal, ModelInverse)},
+}
 
-__all__ = ["Arimoto", "ContractionTerms", "DeLucaPaesanoUlivi", "InverseModel", "Kavli", "LAWS", "ModelInverse",
-           "NormOptimal", "NormOptimalGain", "OhBienSuh", "ReferenceLearning", "UpdateLaw", "UpdateResult",
-           "ar_model", "inverse_ar_model", "inverse_model_lowpass"]
+__all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "InverseModel", "LAWS",
+           "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalGain", "OhBienSuh", "UpdateLaw",
+           "UpdateResult", "ar_model", "inverse_ar_model", "inverse_model_lowpass"]

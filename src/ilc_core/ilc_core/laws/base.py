@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import hashlib
+import json
 import numbers
 from typing import Mapping, Optional
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from .. import certificate as certificates
 from .. import filters
-from ..trial import INJECTIONS, ILCInputError, Memory, TrialData
+from ..trial import INJECTIONS, ILCInputError, Memory, MemoryProvenance, TrialData
 
 ContractionTerms = collections.namedtuple("ContractionTerms", "memory_filter learning_filter signal plant")
 ContractionTerms.__doc__ = """Per-joint pieces for the certificate:
@@ -159,60 +161,33 @@ class UpdateLaw:
             "applied_vs_memory_max_abs": float(np.abs(trial.feedforward - memory.values).max()),
         })
         next_memory = Memory(trial.joint_names, trial.sample_period, values, trial_index=trial.trial_index + 1,
-                             injection=self.injection,
-                             provenance={"law": self.name, "parameters": self.parameters(),
-                                         "from_trial": trial.trial_index})
+                             injection=self.injection, provenance=self.provenance(trial))
         return UpdateResult(next_memory, diagnostics, verdict)
+
+    def provenance(self, trial: TrialData) -> MemoryProvenance:
+        """What a memory learned from ``trial`` by this law says about where it came from: the law,
+        the trial, and the law's parameters as JSON (in details, with their digest to tell runs apart)."""
+        parameters = parameters_json(self.parameters())
+        return MemoryProvenance(law=self.name, source_trial_index=trial.trial_index,
+                                parameters_digest=hashlib.sha256(parameters.encode()).hexdigest()[:16],
+                                details={"parameters": parameters})
+
+
+def _json_value(value):
+    # parameters may hold numpy scalars or arrays (gains, forgetting factors)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def parameters_json(parameters: Mapping) -> str:
+    """A law's ``parameters()`` as compact JSON text, keys sorted so equal settings give equal text."""
+    return json.dumps(parameters, sort_keys=True, separators=(",", ":"), default=_json_value)
 
 
 def check_injection(injection: str) -> str:
     if injection not in INJECTIONS:
         raise ILCInputError(f"injection must be one of {INJECTIONS}, got {injection!r}")
     return injection
-
-
-class FilteredUpdate(UpdateLaw):
-    """The form the frequency-domain laws share: next memory = M[memory] + L[signal].
-
-    ``signal`` is the TrialData series the learning filter reads ('feedback_effort' for De
-    Luca-Paesano-Ulivi, 'error' for Kavli and De Luca-Ulivi); subclasses give the papers'
-    names to M and L and say which plant model P the certificate needs.
-    """
-
-    signal = "error"
-    plant = PLANT_CLOSED_LOOP
-
-    def __init__(self, memory_filter, learning_filter, names=("memory_filter", "learning_filter")):
-        self._names = names
-        self.memory_filter = per_joint_filters(memory_filter, names[0])
-        self.learning_filter = per_joint_filters(learning_filter, names[1])
-
-    def parameters(self):
-        return {self._names[0]: self.memory_filter.describe(_describe_filter),
-                self._names[1]: self.learning_filter.describe(_describe_filter)}
-
-    def contraction_terms(self, joint):
-        return ContractionTerms(self.memory_filter.for_joint(joint), self.learning_filter.for_joint(joint),
-                                self.signal, self.plant)
-
-    def _next_values(self, trial, memory):
-        signal = trial.error if self.signal == "error" else trial.require(self.signal, self.name)
-        period = trial.sample_period
-        learned = apply_per_joint(self.learning_filter, signal, trial.joint_names, period)
-        remembered = apply_per_joint(self.memory_filter, memory.values, trial.joint_names, period)
-        return remembered + learned, {}
-
-
-class AlphaBetaUpdate(FilteredUpdate):
-    """The De Luca papers' naming: memory_{k+1} = alpha[signal_k] + beta[memory_k]."""
-
-    def __init__(self, alpha, beta=1.0):
-        super().__init__(beta, alpha, names=("beta", "alpha"))
-
-    @property
-    def alpha(self) -> PerJoint:
-        return self.learning_filter
-
-    @property
-    def beta(self) -> PerJoint:
-        return self.memory_filter

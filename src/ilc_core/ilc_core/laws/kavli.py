@@ -1,16 +1,12 @@
-"""Kavli 1992: u_{k+1} = B[u_k] + L[e_k] (eq. 3, 12), e the position error.
-
-Kavli adds the learned signal to the position reference of a closed servo (his P(z) is the
-closed loop from reference to position, eq. 4), hence the default injection
-'position_reference'; it works the same on effort with P the effort-to-position loop.
-L is typically the inverse model times the low pass B: ``inverse_model_lowpass``.
+"""Kavli 1992's models and filters: the AR plant P(z) = z^-1/A(z^-1) (Table 1), its exact
+inverse, and L = B P^-1, the learning filter of his law u_{k+1} = B[u_k] + L[e_k]
+(``filter_pair.FilterPairLaw.kavli``).
 """
 
 from __future__ import annotations
 
 from .. import systems
-from ..trial import INJECTION_POSITION_REFERENCE, ILCInputError
-from .base import FilteredUpdate, check_injection
+from ..trial import ILCInputError
 
 AR_ORDER = 4
 
@@ -37,17 +33,3 @@ def inverse_model_lowpass(a_coeffs, lowpass: systems.FIRFilter) -> systems.FIRFi
     if not isinstance(lowpass, systems.FIRFilter):
         raise ILCInputError(f"lowpass must be a systems.FIRFilter, got {type(lowpass).__name__}")
     return lowpass * inverse_ar_model(a_coeffs, lowpass.sample_period)
-
-
-class Kavli(FilteredUpdate):
-    name = "kavli"
-    signal = "error"
-
-    def __init__(self, learning_filter, memory_filter=1.0, injection: str = INJECTION_POSITION_REFERENCE):
-        super().__init__(memory_filter, learning_filter)
-        self.injection = check_injection(injection)
-        self.plant = ("P: closed loop from the position-reference offset to position" if self.injection ==
-                      INJECTION_POSITION_REFERENCE else "P: closed loop from feedforward effort to position")
-
-    def parameters(self):
-        return {**super().parameters(), "injection": self.injection}

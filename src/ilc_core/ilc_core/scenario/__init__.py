@@ -49,12 +49,26 @@ def parse_override(text: str) -> tuple:
     return key.strip(), parsed
 
 
+def _read_parameter_file(path) -> dict:
+    """load_parameter_file, with the file system's refusals (a directory, no permission, not
+    text) said as the bad input they are."""
+    if pathlib.Path(path).is_dir():
+        raise ParameterError(f"parameter file {path} is a directory")
+    try:
+        return load_parameter_file(path)
+    except OSError as error:
+        raise ParameterError(f"parameter file {path} cannot be read: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise ParameterError(f"parameter file {path} is not UTF-8 text ({error.reason} at byte {error.start})"
+                             ) from None
+
+
 def merge_parameters(paths: Sequence, overrides: Iterable[str] = ()) -> dict:
     if not paths:
         raise ParameterError("no parameter file given")
     merged: dict = {}
     for path in paths:
-        merged.update(load_parameter_file(path))
+        merged.update(_read_parameter_file(path))
     for text in overrides:
         key, value = parse_override(text)
         merged.update(flatten({key: value}, source=f"override {text!r}"))

@@ -82,12 +82,14 @@ def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
     kind = section.string("type", choices=LAW_TYPES)
     injection = plant.loop.injection
     if kind == "de_luca_paesano_ulivi":
-        law = laws.DeLucaPaesanoUlivi(_filters(section, "alpha", plant), _filters(section, "beta", plant, 1.0))
-    elif kind == "kavli":
-        law = laws.Kavli(_filters(section, "learning_filter", plant), _filters(section, "memory_filter", plant, 1.0),
-                         injection=injection)
+        law = laws.FilterPairLaw.de_luca_paesano_ulivi(_filters(section, "alpha", plant),
+                                                       _filters(section, "beta", plant, 1.0))
     elif kind == "reference_learning":
-        law = laws.ReferenceLearning(_filters(section, "alpha", plant), _filters(section, "beta", plant, 1.0))
+        law = laws.FilterPairLaw.reference_learning(_filters(section, "alpha", plant),
+                                                    _filters(section, "beta", plant, 1.0))
+    elif kind == "kavli":
+        law = laws.FilterPairLaw.kavli(_filters(section, "learning_filter", plant),
+                                       _filters(section, "memory_filter", plant, 1.0), injection=injection)
     elif kind == "arimoto":
         law = laws.Arimoto(_gains(section, "p_gain", plant), _gains(section, "d_gain", plant),
                            _gains(section, "i_gain", plant),

@@ -49,9 +49,10 @@ class LearningRun:
         return None
 
     def error_ratio(self, joint: str, norm: str = "rms") -> float:
-        """Last trial's error over the first trial's, for one joint."""
-        first, last = self.summaries[0], self.summaries[-1]
-        return getattr(last, norm)[joint] / getattr(first, norm)[joint]
+        """Last trial's error over the first trial's, for one joint (NaN when the first is zero:
+        a reference the plant tracks exactly has nothing to learn, and no ratio)."""
+        first, last = getattr(self.summaries[0], norm)[joint], getattr(self.summaries[-1], norm)[joint]
+        return last / first if first != 0.0 else float("nan")
 
     def to_dict(self) -> dict:
         scenario = self.scenario

@@ -120,6 +120,15 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
     return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
 
 
+def _coefficients(section: Parameters, name: str, count: int, what: str) -> list:
+    """A fixed-length list of numbers that is not one per joint (Parameters.numbers would say so)."""
+    values = section.numbers(name)
+    if len(values) != count:
+        raise ParameterError(f"{section.source}: parameter '{section.prefix}.{name}' needs {count} values "
+                             f"({what}), got {len(values)}")
+    return values
+
+
 def _delay_samples(section: Parameters, name: str, period: float) -> int:
     seconds = section.number(name, 0.0, minimum=0.0)
     samples = int(round(seconds / period))
@@ -136,7 +145,11 @@ def _kavli_ar4_servo(p: Parameters) -> PlantSetup:
         raise ParameterError(f"{p.source}: the Kavli servo is one axis, got joints {list(names)}")
     period = p.number("sample_period", 0.01, strictly_positive=True)
     model_names = plant.strings("models")
-    coefficients = {name: plant.numbers(f"ar.{name}", length=5) for name in model_names}
+    if not model_names:
+        raise ParameterError(f"{p.source}: parameter 'plant.models' is empty: name at least one AR model "
+                             f"(its coefficients in plant.ar.<name>)")
+    coefficients = {name: _coefficients(plant, f"ar.{name}", 5, "a0 .. a4 of the AR(4) model")
+                    for name in model_names}
 
     def lookup(name: str) -> list:
         if name not in coefficients:
@@ -166,7 +179,8 @@ def _elastic_arm_1992(p: Parameters) -> PlantSetup:
         raise ParameterError(f"{p.source}: the elastic-joint arm has two links, got joints {list(names)}")
     period = p.number("sample_period", 0.0025, strictly_positive=True)
     arm = ElasticArm1992(ElasticArm1992Parameters(
-        a=tuple(plant.numbers("a", length=8)), stiffness=tuple(plant.numbers("stiffness", length=2)),
+        a=tuple(_coefficients(plant, "a", 8, "the dynamic coefficients a1 .. a8")),
+        stiffness=tuple(plant.numbers("stiffness", length=2)),
         kp=tuple(controller.numbers("kp", length=2)), kd=tuple(controller.numbers("kd", length=2)),
         sample_period=period, gravity_scale=plant.number("gravity_scale", 1.0, minimum=0.0), joint_names=names))
     loop = ElasticArmLoop(arm, injection=controller.string("injection", "position_reference"),

@@ -7,6 +7,8 @@ import pathlib
 
 import numpy as np
 
+from ilc_core.trial import ILCInputError
+
 
 def _pyplot():
     import matplotlib
@@ -15,12 +17,34 @@ def _pyplot():
     return pyplot
 
 
-def _save(figure, path) -> pathlib.Path:
+def check_plot_file(path, what: str = "plot file") -> pathlib.Path:
+    """``path`` as a Path if a plot can be written there, else ILCInputError naming ``what`` and
+    why: the suffix names a format matplotlib writes, and the directory exists or can be made."""
+    from matplotlib.backend_bases import FigureCanvasBase
     path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    _pyplot().close(figure)
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    suffix = path.suffix[1:].lower()
+    if suffix not in formats:
+        problem = f"format {suffix!r} is not supported" if suffix else "no file suffix to tell the format"
+        raise ILCInputError(f"{what} {path}: {problem} (one of {', '.join(formats)})")
+    if path.is_dir():
+        raise ILCInputError(f"{what} {path}: is a directory")
+    existing = next(parent for parent in path.absolute().parents if parent.exists())
+    if not existing.is_dir():
+        raise ILCInputError(f"{what} {path}: {existing} is not a directory")
+    return path
+
+
+def _save(figure, path) -> pathlib.Path:
+    path = check_plot_file(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        figure.tight_layout()
+        figure.savefig(path, dpi=110)
+    except OSError as error:  # e.g. no permission: the user's path, not a bug
+        raise ILCInputError(f"plot file {path}: cannot write it: {error.strerror or error}") from None
+    finally:
+        _pyplot().close(figure)
     return path
 
 
