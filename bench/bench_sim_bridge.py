@@ -40,7 +40,8 @@ from sensor_msgs.msg import JointState
 
 from ilc_formats.joint_state_cdr import JointStateReader
 from sim_bridge.physics import ArmSimulator
-from sim_bridge.simulator_node import COMMAND_QOS, STATE_QOS, SimulatorNode
+from ilc_ros.qos import COMMAND_QOS, STATE_QOS
+from sim_bridge.simulator_node import SimulatorNode
 from ilc_ros.joint_states import EffortCommandEncoder
 from ilc_ros.ros_domain import claim_domain_id
 

@@ -4,7 +4,7 @@
 #   install/ilc_controller/lib/ilc_controller/controller --ros-args --params-file params/controller_deluca_1989.yaml
 # The keys joints, sample_period, controller.* and reference.* are those of
 # params/deluca_paesano_ulivi_1989.yaml.
-ilc_controller:
+/**/ilc_controller:
   ros__parameters:
     joints: [joint2, joint3]
     sample_period: 0.0004

@@ -2,7 +2,7 @@
 # motor PD (2)/(15) with the gains (19) on the motors motor1/motor2, the memory mu added to
 # the link position reference (Fig. 1), the quintic (22), T_c = 2.5 ms. The simulator names
 # the links joint1/joint2 (the scenario file calls them link1/link2).
-ilc_controller:
+/**/ilc_controller:
   ros__parameters:
     joints: [joint1, joint2]
     actuated_joints: [motor1, motor2]

@@ -3,7 +3,7 @@
 # after a 0.5 s delay (Fig. 9), scaled from resolver units (40,000 units of travel) to
 # 0.4 rad on the pitch joints about the simulator's initial configuration (the others hold); PD without gravity compensation,
 # feedforward added to the effort.
-ilc_controller:
+/**/ilc_controller:
   ros__parameters:
     joints: [lbr_iiwa_joint_1, lbr_iiwa_joint_2, lbr_iiwa_joint_3, lbr_iiwa_joint_4, lbr_iiwa_joint_5, lbr_iiwa_joint_6, lbr_iiwa_joint_7]
     sample_period: 0.01

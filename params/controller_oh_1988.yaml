@@ -3,7 +3,7 @@
 # learned u_k is added to the effort of a PD with the modelled gravity G(q) of (27)
 # (Table I modelled values) -- the paper's tau^N, reduced to its gravity part, plus a PD
 # that keeps the arm stable before anything is learned.
-ilc_controller:
+/**/ilc_controller:
   ros__parameters:
     joints: [joint1, joint2]
     sample_period: 0.0025

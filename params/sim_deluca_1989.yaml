@@ -3,7 +3,7 @@
 # 400 us DSP loop of the paper. 0 rad = links stretched upward.
 # Units: s, rad, rad/s, N m. Per-joint lists follow joint_names, except effort_limits
 # (actuated_joint_names). Both name lists are checked against the robot at start-up.
-sim_bridge:
+/**/sim_bridge:
   ros__parameters:
     robot: deluca_1989            # registry name (sim_bridge/robots.py) or an absolute path to a .urdf
     joint_names: [joint2, joint3]

@@ -5,7 +5,7 @@
 # 2.5 ms control period (T_c of the paper), 10 physics substeps of 250 us for the k = 29800/14210 springs.
 # Units: s, rad, rad/s, N m. Per-joint lists follow joint_names, except effort_limits
 # (actuated_joint_names). Both name lists are checked against the robot at start-up.
-sim_bridge:
+/**/sim_bridge:
   ros__parameters:
     robot: deluca_ulivi_1992_elastic            # registry name (sim_bridge/robots.py) or an absolute path to a .urdf
     joint_names: [joint1, joint2, motor1, motor2]

@@ -3,7 +3,7 @@
 # package at run time). 10 ms control period (Kavli 1992 sampled at 100 Hz), 4 physics substeps.
 # Units: s, rad, rad/s, N m. Per-joint lists follow joint_names, except effort_limits
 # (actuated_joint_names). Both name lists are checked against the robot at start-up.
-sim_bridge:
+/**/sim_bridge:
   ros__parameters:
     robot: kuka_iiwa            # registry name (sim_bridge/robots.py) or an absolute path to a .urdf
     joint_names: [lbr_iiwa_joint_1, lbr_iiwa_joint_2, lbr_iiwa_joint_3, lbr_iiwa_joint_4, lbr_iiwa_joint_5, lbr_iiwa_joint_6, lbr_iiwa_joint_7]

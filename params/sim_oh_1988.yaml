@@ -3,7 +3,7 @@
 # Angles from the horizontal, positive turns a link DOWN (gravity terms of eq. (27)).
 # Units: s, rad, rad/s, N m. Per-joint lists follow joint_names, except effort_limits
 # (actuated_joint_names). Both name lists are checked against the robot at start-up.
-sim_bridge:
+/**/sim_bridge:
   ros__parameters:
     robot: oh_1988            # registry name (sim_bridge/robots.py) or an absolute path to a .urdf
     joint_names: [joint1, joint2]

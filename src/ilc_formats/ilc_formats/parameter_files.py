@@ -12,8 +12,10 @@ came from a file (``ilc analyze``) or from a node's declared parameters.
 
 from __future__ import annotations
 
+import functools
 import math
 import pathlib
+import re
 from typing import Any, Iterable, Mapping, Optional
 
 import yaml
@@ -21,6 +23,30 @@ import yaml
 from ilc_formats.errors import ILCInputError
 
 WILDCARD = "/**"
+
+
+@functools.lru_cache(maxsize=None)
+def _section_pattern(key: str) -> "re.Pattern":
+    """rcl's rule for a section key: a fully qualified node name in which '/**' stands for any
+    number of namespace tokens (none included) and '*' for one token, or part of one."""
+    key = key if key.startswith("/") else "/" + key
+    pattern = ""
+    for part in re.split(r"(/\*\*|\*)", key):
+        if part == "/**":
+            pattern += r"(/[^/]+)*"
+        elif part == "*":
+            pattern += r"[^/]*"
+        else:
+            pattern += re.escape(part)
+    return re.compile(pattern + r"\Z")
+
+
+def section_applies(key: str, node: str) -> bool:
+    """Whether the section ``key`` of a parameter file configures the node ``node`` (its fully
+    qualified name, '/ns/name', or a bare name for the root namespace), as rcl decides it:
+    ``/**`` matches every node, ``/**/sim_bridge`` the sim_bridge of any namespace."""
+    node = node if node.startswith("/") else "/" + node
+    return bool(_section_pattern(key).match(node))
 
 
 class ParameterError(ILCInputError):
@@ -61,8 +87,9 @@ def flatten(parameters: Mapping[str, Any], source: str = "parameters", prefix: s
 def load_parameter_file(path, node_name: Optional[str] = None) -> dict:
     """Read a ROS 2 parameter file into a flat {dotted name: value} mapping.
 
-    Sections for ``/**`` apply to every node; with ``node_name`` its own
-    section is merged over them (as rcl does). Without ``node_name`` every
+    With ``node_name`` (fully qualified, or bare for the root namespace) only
+    the sections that apply to that node are merged, in file order, the way rcl
+    applies them (``/**``, ``/**/name``, ``/ns/name``, ...). Without it every
     section is merged in file order, which is what a scenario file that
     configures several nodes needs.
     """
@@ -78,7 +105,7 @@ def load_parameter_file(path, node_name: Optional[str] = None) -> dict:
         raise ParameterError(f"{source}: expected a mapping of node names to ros__parameters")
     merged: dict = {}
     for section_name, section in document.items():
-        if node_name is not None and section_name not in (WILDCARD, node_name, "/" + node_name):
+        if node_name is not None and not section_applies(str(section_name), node_name):
             continue
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
             raise ParameterError(f"{source}: section {section_name!r} has no 'ros__parameters' mapping")
@@ -102,6 +129,11 @@ class Parameters:
 
     def _key(self, name: str) -> str:
         return f"{self.prefix}.{name}" if self.prefix else name
+
+    def as_dict(self) -> dict:
+        """Every value under this section, by its full dotted name."""
+        start = self.prefix + "." if self.prefix else ""
+        return {key: value for key, value in self._flat.items() if key.startswith(start)}
 
     def section(self, name: str) -> "Parameters":
         return Parameters(self._flat, self.source, self._key(name))

@@ -355,6 +355,11 @@ class ArmSimulator:
 
     # ------------------------------------------------------------------ step
     @property
+    def initial_positions(self) -> Dict[str, float]:
+        """The start pose ``reset()`` returns to without arguments: rad per link joint."""
+        return dict(self._initial)
+
+    @property
     def time(self) -> float:
         """Simulation time in s: control steps times the control period (no drift)."""
         return self._step_count * self.time_step

@@ -33,52 +33,37 @@ Time
   rclpy 10 ms timer fires at 0.01, 0.02, ... again), tf2 buffers clear on the jump, and a duration
   measured across the reset comes out negative. With false, published time runs on across resets
   (one control period past the last state) and only the physics restarts.
-Parameters: node_parameters.py (the keys of params/sim_<robot>.yaml plus the node settings).
+Parameters: node_parameters.py (the keys of params/sim_<robot>.yaml plus the node settings); `simulator
+--help` lists them.
 """
 
 from __future__ import annotations
 
 import math
-import signal
-import sys
 import time
 from typing import Optional
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from ilc_msgs.srv import ResetJoints
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from .errors import SimulatorInputError
+from ilc_formats import topics
 from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader
-from .node_parameters import declare_simulator_parameters, unknown_overrides
-from .parameters import simulator_from_parameters
 from ilc_formats.stamps import serialized_clock, stamp_to_seconds
 from ilc_ros.joint_states import JointStateEncoder
+from ilc_ros.node_main import NodeProgram, main_for
+from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS, topic_qos
 
-NODE_NAME = "sim_bridge"
-
-# Reliable: in lockstep a lost state or command stalls the loop for good. Volatile: a late joiner must
-# not get old states replayed into its control loop (the node republishes the current state instead).
-# A reliable writer also serves best-effort readers (rclcpp SensorDataQoS), not the other way round.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = STATE_QOS
-# Depth 1: only the latest time matters. Reliable so that reliable readers match as well as the
-# best-effort ones of rclcpp/rclpy's time source.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+from .errors import SimulatorInputError
+from .node_parameters import DEFAULT_ROBOT, NODE_NAME, PARAMETERS, SIMULATOR_KEYS, values_in_force
+from .parameters import simulator_from_parameters
 
 WARNING_THROTTLE_SEC = 1.0
 DIAGNOSTICS_PERIOD_SEC = 1.0
@@ -94,29 +79,30 @@ class SimulatorNode(Node):
         try:
             self._set_up()
         except BaseException:
-            self.close()
-            self.destroy_node()
+            self.destroy_node()  # bad parameters: leave nothing half-made on the graph
             raise
 
     # ------------------------------------------------------------------ set-up
     def _set_up(self) -> None:
-        parameters, settings = declare_simulator_parameters(self)
+        values = declare_table(self, PARAMETERS, on_change=self._on_parameter_change)
         # rclpy keeps overrides for undeclared names silently; a typo in a params file should not be.
-        self.ignored_parameters = unknown_overrides(getattr(self, "_parameter_overrides", {}))
+        self.ignored_parameters = unknown_overrides(self, PARAMETERS)
         if self.ignored_parameters:
-            self.get_logger().warning(f"ignoring parameter(s) that are not sim_bridge's: "
+            self.get_logger().warning(f"ignoring parameter(s) that are not {NODE_NAME}'s: "
                                       f"{self.ignored_parameters}")
-        self._simulator, _ = simulator_from_parameters(parameters)
+        physics = {name: value for name, value in values.items() if name in SIMULATOR_KEYS}
+        physics["stepping_mode"], physics["realtime_factor"] = values["stepping_mode"], values["realtime_factor"]
+        self._simulator, _ = simulator_from_parameters(physics)
         simulator = self._simulator
-        self.stepping_mode: str = settings["stepping_mode"]
-        self.executor_kind: str = settings["executor"]
-        self.busy_wait: bool = bool(settings["busy_wait"])
+        show_values_in_force(self, PARAMETERS, values_in_force(simulator))
+        self.stepping_mode: str = values["stepping_mode"]
+        self.executor_kind: str = values["executor"]
+        self.busy_wait: bool = values["busy_wait"]
         self._lockstep = self.stepping_mode == "lockstep"
-        self._clock_publish_period = float(settings["clock_publish_period"])
-        self._restart_clock_on_reset = bool(settings["restart_clock_on_reset"])
-        self._overrun_warning_period = float(settings["overrun_warning_period"])
-        self._realtime_factor = float(settings["realtime_factor"])
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._clock_publish_period = values["clock_publish_period"]
+        self._restart_clock_on_reset = values["restart_clock_on_reset"]
+        self._overrun_warning_period = values["overrun_warning_period"]
+        self._realtime_factor = values["realtime_factor"]
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is true, but this node is the clock: its stepping "
                                       "timer runs on the steady wall clock regardless")
@@ -136,13 +122,14 @@ class SimulatorNode(Node):
         self._encoder = JointStateEncoder(simulator.joint_names)
         self._command_reader = JointStateReader()
         self._state_publisher = self.create_publisher(
-            JointState, "joint_states", STATE_QOS,
+            JointState, topics.JOINT_STATES.name, STATE_QOS,
             event_callbacks=PublisherEventCallbacks(matched=self._on_state_subscriber_matched))
-        self._clock_publisher = self.create_publisher(ClockMessage, "/clock", CLOCK_QOS)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._clock_publisher = self.create_publisher(ClockMessage, topics.CLOCK.name, CLOCK_QOS)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                              topic_qos(topics.DIAGNOSTICS))
         # raw: the bytes, read by _command_reader, instead of a JointState object per command
         self._command_subscription = self.create_subscription(
-            JointState, "effort_commands", self._on_effort_command, COMMAND_QOS, raw=True)
+            JointState, topics.EFFORT_COMMANDS.name, self._on_effort_command, COMMAND_QOS, raw=True)
         self._reset_service = self.create_service(ResetJoints, "~/reset", self._on_reset)
         self._pause_service = self.create_service(SetBool, "~/pause", self._on_pause)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -162,11 +149,10 @@ class SimulatorNode(Node):
             f"{simulator.command_timeout:g} s, effort limits {info['effort_limits']}")
         self._publish_state(force_clock=True)
 
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        for parameter in parameters:
-            if parameter.name == "clock_publish_period" and parameter.type_ == Parameter.Type.DOUBLE:
-                self._clock_publish_period = float(parameter.value)
-        return SetParametersResult(successful=True)
+    def _on_parameter_change(self, name: str, value) -> Optional[str]:
+        if name == "clock_publish_period":
+            self._clock_publish_period = value
+        return None
 
     # --------------------------------------------------------------- accessors
     @property
@@ -258,8 +244,9 @@ class SimulatorNode(Node):
         try:
             self._publish_state_now(force_clock)
         except Exception:
-            # Ctrl-C shuts the context down from rclpy's signal thread, possibly mid-callback: the
-            # publishers are gone with it. (The EventsExecutor would log anything raised as FATAL.)
+            # Whoever owns the context (a test, a program embedding the node) may shut it down while a
+            # callback runs: the publishers are gone with it. (The EventsExecutor would log anything
+            # raised here as FATAL.)
             if self.context.ok():
                 raise
 
@@ -361,70 +348,19 @@ class SimulatorNode(Node):
 
     # ---------------------------------------------------------------- shutdown
     def close(self) -> None:
-        """Close the PyBullet client (idempotent); the node itself is destroyed by destroy_node()."""
+        """Close the PyBullet client (idempotent)."""
         if self._simulator is not None:
             self._simulator.close()
 
-
-def make_executor(kind: str, context=None):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
 
 
-def spin(node: SimulatorNode, executor) -> None:
-    """Spin until shutdown (Ctrl-C). The EventsExecutor only works as a spin_once loop in the main thread."""
-    executor.add_node(node)
-    context = node.context
-    try:
-        if node.busy_wait:
-            while context.ok():
-                executor.spin_once(timeout_sec=0.0)
-        elif node.executor_kind == "events":
-            while context.ok():
-                executor.spin_once(timeout_sec=0.1)
-        else:
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # Ctrl-C shuts the context down from a signal handler, possibly in the middle of a callback
-        # whose publish then fails: that is the shutdown, not an error.
-        if context.ok():
-            raise
-
-
-def main(args=None) -> int:
-    # rclpy's own handler shuts the context down on Ctrl-C and wakes the executor. The
-    # KeyboardInterrupt Python would raise as well lands anywhere, even inside a callback, which the
-    # EventsExecutor then reports as FATAL: so Python's part of SIGINT does nothing here.
-    signal.signal(signal.SIGINT, lambda signum, frame: None)
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    try:
-        node = SimulatorNode()
-    except (SimulatorInputError, ParameterException) as error:
-        logger.fatal(f"cannot start: {error}")
-        rclpy.try_shutdown()
-        return 1
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    except Exception:
-        if rclpy.ok():
-            raise
-        return 0  # Ctrl-C while the node was being built: rclpy shut the context down under it
-    executor = make_executor(node.executor_kind, node.context)
-    try:
-        spin(node, executor)
-    finally:
-        executor.shutdown()
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+PROGRAM = NodeProgram(
+    "simulator",
+    "The PyBullet simulator node: applies effort commands, publishes sensor_msgs/JointState, /clock and\n"
+    f"/diagnostics, resets on ~/reset. Started without parameters it simulates the default robot,\n"
+    f"{DEFAULT_ROBOT} (the geared arm of De Luca, Paesano, Ulivi 1989); params/sim_<robot>.yaml choose others.",
+    (SimulatorNode,), (PARAMETERS,))
+main = main_for(PROGRAM)

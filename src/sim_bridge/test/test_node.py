@@ -19,8 +19,10 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
+from ilc_formats.errors import ILCInputError  # noqa: E402
 from sim_bridge.errors import SimulatorInputError  # noqa: E402
-from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS, SimulatorNode  # noqa: E402
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
+from sim_bridge.simulator_node import SimulatorNode  # noqa: E402
 from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
 from ilc_ros.messages import time_message  # noqa: E402
 from ilc_test_support import wait_until  # noqa: E402
@@ -328,12 +330,12 @@ def test_pause_stops_stepping_and_publishing_and_resume_restarts_the_loop(rig):
     ({"robot": "scara"}, "unknown robot 'scara'"),
     ({"stepping_mode": "fast"}, "stepping_mode"),
     ({"control_period": -1.0}, "control_period"),
-    ({"substeps": 2.5}, "substeps must be of type INTEGER"),
+    ({"substeps": 2.5}, "'substeps' (integer"),
     ({"robot": "oh_1988", "effort_limits": [1.0]}, "effort_limits"),
     ({"joint_names": ["joint1", "joint2"]}, "does not match"),
 ])
 def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, parameters, problem):
-    with pytest.raises(SimulatorInputError, match=None) as caught:
+    with pytest.raises((SimulatorInputError, ILCInputError)) as caught:
         SimulatorNode(context=ros_context, parameter_overrides=[
             Parameter(name, value=value) for name, value in parameters.items()])
     assert problem in str(caught.value)

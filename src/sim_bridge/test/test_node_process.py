@@ -16,7 +16,7 @@ from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
 from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
 
 PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
@@ -104,7 +104,7 @@ def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_proc
     (["-p", "robot:=/nowhere/arm.urdf"], "URDF file '/nowhere/arm.urdf' not found"),
     (["--params-file", str(PARAMS / "sim_oh_1988.yaml"), "-p", "robot:=deluca_1989"],
      "joint_names = ['joint1', 'joint2'] does not match the robot's ['joint2', 'joint3']"),
-    (["-p", "command_timeout:=fast"], "command_timeout must be of type DOUBLE"),
+    (["-p", "command_timeout:=fast"], "'command_timeout' must be a double"),
 ])
 def test_bad_start_up_logs_the_problem_and_exits_non_zero(ros_env, ros_processes, arguments, problem):
     result = subprocess.run([str(ros_processes.executable("sim_bridge", "simulator")), "--ros-args", *arguments],

@@ -16,7 +16,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from sim_bridge.simulator_node import CLOCK_QOS, COMMAND_QOS, STATE_QOS, SimulatorNode  # noqa: E402
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
+from sim_bridge.simulator_node import SimulatorNode  # noqa: E402
 from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
 
 OH_PERIOD = 2.5e-3
@@ -63,20 +64,38 @@ def realtime(ros_context, spin):
         recorder.node.destroy_node()
 
 
-def test_realtime_sim_time_keeps_pace_with_wall_time_and_clock_follows(realtime):
+def test_realtime_never_runs_ahead_of_the_wall_clock_and_counts_every_lost_tick(realtime):
+    """What realtime mode guarantees on a busy machine too: simulation time never runs ahead of
+    wall time, every step is one control period, and a tick the executor could not serve is
+    counted as lost, so steps + lost ticks account for the wall time. (How close to real time it
+    runs is a figure of bench/bench_sim_bridge.py, not an assertion.)"""
+    built = time.monotonic()
     simulator, recorder = realtime(robot="oh_1988")
     recorder.wait_for(lambda: len(recorder.states) > 10, what="states")
-    first_wall, first = recorder.states[-1]
+
+    def counters_after_a_step():
+        """(wall time before waiting, sim time, lost ticks) read after a step that came later."""
+        asked_at, steps = time.monotonic(), simulator.step_count
+        recorder.wait_for(lambda: simulator.step_count > steps, what="a step")
+        return asked_at, simulator.published_time, simulator.missed_tick_count
+
+    start_wall, start_sim, start_lost = counters_after_a_step()
     time.sleep(1.0)
-    last_wall, last = recorder.states[-1]
-    sim_elapsed = stamp_to_seconds(last.header.stamp) - stamp_to_seconds(first.header.stamp)
-    assert sim_elapsed == pytest.approx(last_wall - first_wall, rel=0.2)
-    states, clock = list(recorder.states), np.array(recorder.clock)  # both still growing: snapshots
-    stamps = np.array([stamp_to_seconds(m.header.stamp) for _, m in states])
-    np.testing.assert_allclose(np.diff(stamps), OH_PERIOD, rtol=1e-6)  # one period per step, none lost
-    assert np.all(np.diff(clock) > 0) and clock[-1] > 0.8
+    end_wall, end_sim, end_lost = counters_after_a_step()
+    assert simulator.published_time <= time.monotonic() - built + 2 * OH_PERIOD  # never ahead
+    accounted = (end_sim - start_sim) + (end_lost - start_lost) * OH_PERIOD
+    assert accounted >= (end_wall - start_wall) - 3 * OH_PERIOD
+    steps = np.array([stamp_to_seconds(m.header.stamp) for _, m in list(recorder.states)]) / OH_PERIOD
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # every step is one control period
+    assert np.all(np.diff(steps) > 0)  # (a reader that lags may miss a state on the wire: not asserted)
+
+
+def test_realtime_clock_follows_the_simulation_steps(realtime):
+    simulator, recorder = realtime(robot="oh_1988")
+    recorder.wait_for(lambda: len(recorder.clock) > 20, what="/clock")
+    clock = np.array(recorder.clock)  # a snapshot
+    assert np.all(np.diff(clock) > 0) and clock[-1] <= simulator.published_time + 1e-9
     np.testing.assert_allclose(clock / OH_PERIOD, np.round(clock / OH_PERIOD), atol=1e-6)  # step times
-    assert abs(clock[-1] - stamps[-1]) < 0.05
 
 
 def test_realtime_command_watchdog_drops_effort_to_zero_after_the_timeout(realtime):

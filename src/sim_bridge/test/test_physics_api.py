@@ -212,7 +212,7 @@ def test_shipped_urdf_files_are_what_the_generator_writes():
 @pytest.mark.parametrize("robot", robot_names())
 def test_parameter_file_builds_its_robot(robot):
     document = yaml.safe_load((PARAMS / f"sim_{robot}.yaml").read_text())
-    parameters = document["sim_bridge"]["ros__parameters"]
+    parameters = document["/**/sim_bridge"]["ros__parameters"]
     simulator, node = simulator_from_parameters(document)
     with simulator:
         assert simulator.spec.name == robot

@@ -1,0 +1,128 @@
+"""A node's parameter table (``ilc_formats.parameter_table``) declared on an rclpy node.
+
+Every entry is declared with a descriptor: its description, its type, read-only unless the table
+says it may change at run time, ranges for numbers and the allowed values in words. Values are
+checked by the table's own rules, so a node refuses exactly what ``ParameterTable.values``
+refuses without ROS, with the same message. ``FROM_NODE`` entries are declared by type first;
+the node re-declares them with the value in force (``show_values_in_force``), so that
+``ros2 param get`` and ``ros2 param dump`` show every value, and a dump fed back with
+``--params-file`` starts the same node.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Dict, Mapping, Optional
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ilc_formats.parameter_files import ParameterError
+from ilc_formats.parameter_table import FROM_NODE, REQUIRED, ParameterSpec, ParameterTable, ParameterType
+
+_ROS_TYPES = {
+    ParameterType.BOOL: Parameter.Type.BOOL, ParameterType.INTEGER: Parameter.Type.INTEGER,
+    ParameterType.DOUBLE: Parameter.Type.DOUBLE, ParameterType.STRING: Parameter.Type.STRING,
+    ParameterType.BOOL_ARRAY: Parameter.Type.BOOL_ARRAY, ParameterType.INTEGER_ARRAY: Parameter.Type.INTEGER_ARRAY,
+    ParameterType.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY, ParameterType.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
+    ParameterType.NUMBER_OR_LIST: Parameter.Type.DOUBLE_ARRAY,
+}
+# Numbers YAML may write as integers, and "one number or one per joint": typed by the table's checks.
+_LOOSE = (ParameterType.DOUBLE, ParameterType.DOUBLE_ARRAY, ParameterType.NUMBER_OR_LIST)
+
+# Called with a changed parameter's checked value; returns None to accept, or the reason to refuse.
+ChangeHandler = Callable[[str, Any], Optional[str]]
+
+
+def _descriptor(spec: ParameterSpec, read_only: bool) -> ParameterDescriptor:
+    extra: Dict[str, Any] = {}
+    if spec.type is ParameterType.DOUBLE and spec.minimum is not None and spec.maximum is not None:
+        extra["floating_point_range"] = [FloatingPointRange(from_value=float(spec.minimum),
+                                                            to_value=float(spec.maximum), step=0.0)]
+    if spec.type is ParameterType.INTEGER and spec.minimum is not None and spec.maximum is not None:
+        extra["integer_range"] = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+    return ParameterDescriptor(description=spec.description, read_only=read_only,
+                               additional_constraints=spec.constraints(), dynamic_typing=spec.type in _LOOSE,
+                               **extra)
+
+
+def _python_value(value: Any) -> Any:
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "typecode") else value
+
+
+def _source(node: Node) -> str:
+    return f"node {node.get_fully_qualified_name()}"
+
+
+def declare_table(node: Node, parameters: ParameterTable, on_change: Optional[ChangeHandler] = None
+                  ) -> Dict[str, Any]:
+    """Declare every entry on ``node``; return the values in force (flat dotted names), checked.
+
+    FROM_NODE entries appear only when given. A missing REQUIRED entry, a wrong type or a value out
+    of range raises ParameterError naming the node, the parameter and the problem. Entries the
+    table marks settable (read_only False) are checked again on every change, then passed to
+    ``on_change``, which may refuse with a reason.
+    """
+    source = _source(node)
+    values: Dict[str, Any] = {}
+    for spec in parameters:
+        # Without a default: by type (uninitialised), or NOT_SET for the loosely typed numbers.
+        initial = spec.default if spec.has_default else None if spec.type in _LOOSE else _ROS_TYPES[spec.type]
+        # FROM_NODE entries stay writable until show_values_in_force re-declares them.
+        read_only = spec.read_only and spec.default is not FROM_NODE
+        try:
+            node.declare_parameter(spec.name, initial, _descriptor(spec, read_only))
+            value = node.get_parameter(spec.name).value
+        except ParameterUninitializedException:
+            value = None
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise ParameterError(f"{source}: parameter {spec.name!r} ({spec.type.value}: {spec.description}): "
+                                 f"{error}") from None
+        if value is None:
+            if spec.default is REQUIRED:
+                raise ParameterError(f"{source}: parameter {spec.name!r} is required ({spec.description})")
+            continue
+        values[spec.name] = spec.check(_python_value(value), source)
+    settable = {spec.name: spec for spec in parameters if not spec.read_only}
+    if settable:
+        node.add_on_set_parameters_callback(lambda changed: _check_changes(changed, settable, source, on_change))
+    return values
+
+
+def _check_changes(changed, settable: Mapping[str, ParameterSpec], source: str,
+                   on_change: Optional[ChangeHandler]) -> SetParametersResult:
+    checked = []
+    for parameter in changed:
+        spec = settable.get(parameter.name)
+        if spec is None:
+            continue  # not ours to judge (read-only ones are refused by rclpy before this)
+        try:
+            checked.append((parameter.name, spec.check(_python_value(parameter.value), source)))
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+    for name, value in checked:
+        reason = on_change(name, value) if on_change is not None else None
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+    return SetParametersResult(successful=True)
+
+
+def show_values_in_force(node: Node, parameters: ParameterTable, values: Mapping[str, Any]) -> None:
+    """Re-declare FROM_NODE entries with the values the node derived (read-only as the table says)."""
+    for name, value in values.items():
+        spec = parameters[name]
+        if spec.default is not FROM_NODE:
+            raise ValueError(f"parameter {name} is not a FROM_NODE entry")
+        value = spec.check(_python_value(value), _source(node))
+        if node.has_parameter(name):
+            node.undeclare_parameter(name)
+        # An override (from a file or -p) wins as at the first declaration: the same value.
+        node.declare_parameter(name, value, _descriptor(spec, spec.read_only))
+
+
+def unknown_overrides(node: Node, parameters: ParameterTable) -> list:
+    """Overrides given to ``node`` (files, -p) that name none of its parameters: typos, or keys
+    of another node in a shared file section."""
+    return parameters.unknown(getattr(node, "_parameter_overrides", {}))
