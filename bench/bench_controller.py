@@ -36,8 +36,7 @@ from rclpy.parameter import Parameter
 from ilc_controller.controller_node import ControllerNode
 from ilc_controller.direct import play_trial
 from ilc_controller.feedforward import zero_memory
-from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_parameters,
-                                     reference_from_parameters, settings_from_parameters)
+from ilc_controller.settings import build_controller
 from ilc_controller.trial_loop import TrialLoop
 from ilc_formats.parameter_files import load_parameter_file
 from ilc_ros.ros_domain import claim_domain_id
@@ -59,11 +58,9 @@ def file_parameters(path, node):
 
 
 def direct(robot):
-    flat = {k: v for k, (v, _) in PARAMETERS.items() if not (isinstance(v, str) and v in UNSET_TYPES)}
-    flat.update(file_parameters(PARAMS / f"controller_{robot}.yaml", "ilc_controller"))
-    settings = settings_from_parameters(flat)
-    reference = reference_from_parameters(flat, settings)
-    loop = TrialLoop(feedback_law_from_parameters(flat, settings), reference, zero_memory(
+    built = build_controller(file_parameters(PARAMS / f"controller_{robot}.yaml", "ilc_controller"))
+    settings, reference = built.settings, built.reference
+    loop = TrialLoop(built.law, reference, zero_memory(
         settings.joints, settings.sample_period, reference.n_samples, settings.injection, 1, "none", ""), 1)
     simulator, _ = simulator_from_parameters(file_parameters(PARAMS / f"sim_{robot}.yaml", "sim_bridge"))
     try:
@@ -88,7 +85,7 @@ def in_process(robot, executor_kind, signals, directory):
             nodes.append(sim)
             overrides = file_parameters(PARAMS / f"controller_{robot}.yaml", "ilc_controller")
             overrides.update({"trial.directory": str(directory), "trial.count": 1, "trial.start_delay": 0.5,
-                              "learner.timeout": 0.2, "trial.publish_signals": signals})
+                              "learner.timeout": 0.2, "learner.fallback": "zero", "trial.publish_signals": signals})
             controller = ControllerNode(context=context, parameter_overrides=[
                 Parameter(k, value=v) for k, v in overrides.items()])
             nodes.append(controller)
@@ -129,7 +126,8 @@ def two_processes(robot, executor_kind, signals, directory, tuned=False):
             [executable("ilc_controller", "controller"), "--ros-args", "--params-file",
              str(PARAMS / f"controller_{robot}.yaml"), "-p", f"executor:={executor_kind}",
              "-p", f"trial.directory:={directory}", "-p", "trial.count:=1", "-p", "trial.start_delay:=2.0",
-             "-p", "learner.timeout:=0.2", "-p", f"trial.publish_signals:={str(signals).lower()}",
+             "-p", "learner.timeout:=0.2", "-p", "learner.fallback:=zero",
+             "-p", f"trial.publish_signals:={str(signals).lower()}",
              *controller_extra],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lines = []

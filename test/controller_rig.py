@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import pathlib
-import time
-
 import numpy as np
 from ilc_msgs.msg import FeedforwardMemory, TrialFinished
 from ilc_msgs.srv import GetNextMemory
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ilc_controller.controller_node import ANNOUNCE_QOS, LATCHED_QOS, ControllerNode
+from ilc_controller.controller_node import ControllerNode
 from ilc_core.memory_message import build_memory_message
 from ilc_ros.messages import MESSAGE_CLASSES
+from ilc_ros.qos import ANNOUNCE_QOS, LATCHED_QOS
 from ilc_core.trial import Memory, MemoryProvenance
 from ilc_formats.parameter_files import load_parameter_file
 from sim_bridge.simulator_node import SimulatorNode
@@ -37,7 +35,7 @@ class MemoryServer:
     def __init__(self, context, memory_for, namespace=""):
         self.node = Node("ilc_learner", context=context, namespace=namespace)
         self.memory_for, self.requests, self.finished = memory_for, [], []
-        self.node.create_service(GetNextMemory, "ilc_learner/get_next_memory", self._serve)
+        self.service = self.node.create_service(GetNextMemory, "ilc_learner/get_next_memory", self._serve)
         self.node.create_subscription(TrialFinished, "trial_finished", self.finished.append, ANNOUNCE_QOS)
         self.topic = self.node.create_publisher(FeedforwardMemory, "feedforward_memory", LATCHED_QOS)
 
@@ -60,10 +58,12 @@ def constant_memory(joints, period, n_samples, value, trial_index=1, injection="
 
 def make_pair(context, robot, trial_directory, namespace="", controller_overrides=None, sim_overrides=None):
     """(simulator node, controller node) for ``robot`` from the params files; the controller runs
-    no trial by itself (trial.count 0) unless overridden."""
+    no trial by itself (trial.count 0) and plays zeros after 0.3 s without a learner
+    (learner.fallback zero) unless overridden."""
     sim = SimulatorNode(context=context, namespace=namespace, parameter_overrides=parameters(
         PARAMS / f"sim_{robot}.yaml", "sim_bridge", **(sim_overrides or {})))
-    settings = {"trial.directory": str(trial_directory), "trial.start_delay": 0.0, "learner.timeout": 0.3}
+    settings = {"trial.directory": str(trial_directory), "trial.start_delay": 0.0, "learner.timeout": 0.3,
+                "learner.fallback": "zero"}
     settings.update(controller_overrides or {})
     controller = ControllerNode(context=context, namespace=namespace, parameter_overrides=parameters(
         PARAMS / f"controller_{robot}.yaml", "ilc_controller", **settings))

@@ -11,16 +11,20 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
+from ilc_msgs.msg import FeedforwardMemory, TrialFinished  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
-from ilc_controller.controller_node import SIGNAL_QOS, STATE_QOS  # noqa: E402
 from ilc_controller.direct import play_trial  # noqa: E402
 from ilc_controller.feedforward import MemoryChoice, zero_memory  # noqa: E402
-from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_parameters,  # noqa: E402
-                                     reference_from_parameters, settings_from_parameters)
-from ilc_controller.trial_loop import TrialLoop  # noqa: E402
+from ilc_controller.settings import build_controller  # noqa: E402
+from ilc_controller.trial_loop import Phase, TrialLoop  # noqa: E402
+from ilc_formats import topics  # noqa: E402
+from ilc_formats.stamps import to_nanoseconds  # noqa: E402
+from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS, STATE_QOS, topic_qos  # noqa: E402
 from ilc_core.memory_message import memory_from_message  # noqa: E402
 from ilc_formats.parameter_files import ParameterError, load_parameter_file  # noqa: E402
 from ilc_core.trial_bag import TrialBagError, read_trial_bag  # noqa: E402
@@ -34,21 +38,14 @@ SHORT_1989 = {"reference.type": "quintic", "reference.unit": "deg", "reference.s
               "reference.final": [10.0, 5.0], "reference.move_time": 0.3, "reference.duration": 0.4}
 
 
-def controller_flat(robot, overrides):
-    flat = {k: v for k, (v, _) in PARAMETERS.items() if not (isinstance(v, str) and v in UNSET_TYPES)}
-    flat.update(load_parameter_file(rig.PARAMS / f"controller_{robot}.yaml", "ilc_controller"))
-    flat.update(overrides)
-    return flat
-
-
 def direct_recording(robot, overrides, memory=None):
     """The same trial without ROS: TrialLoop + ArmSimulator from the same files."""
-    flat = controller_flat(robot, overrides)
-    settings = settings_from_parameters(flat)
-    reference = reference_from_parameters(flat, settings)
+    built = build_controller(dict(load_parameter_file(rig.PARAMS / f"controller_{robot}.yaml", "ilc_controller"),
+                                  **overrides))
+    settings, reference = built.settings, built.reference
     choice = zero_memory(settings.joints, settings.sample_period, reference.n_samples, settings.injection, 1,
                          "none", "") if memory is None else MemoryChoice(memory, "played", "")
-    loop = TrialLoop(feedback_law_from_parameters(flat, settings), reference, choice, 1)
+    loop = TrialLoop(built.law, reference, choice, 1)
     simulator, _ = simulator_from_parameters(load_parameter_file(rig.PARAMS / f"sim_{robot}.yaml", "sim_bridge"))
     try:
         return play_trial(simulator, loop)
@@ -77,11 +74,11 @@ def pair(ros_context, spin, tmp_path):
 
 
 def run_one_trial(controller, timeout=60.0):
-    count = len(controller.finished)
-    rig.wait_until(lambda: controller.phase == "idle", timeout, "the controller to be idle")
+    count = controller.finished_count
+    rig.wait_until(lambda: controller.phase is Phase.IDLE, timeout, "the controller to be idle")
     future = controller.executor.create_task(controller.start_trial)
     rig.wait_until(future.done, 10, "the trial to start")
-    rig.wait_until(lambda: len(controller.finished) > count, timeout, "trial_finished")
+    rig.wait_until(lambda: controller.finished_count > count, timeout, "trial_finished")
     return controller.finished[-1]
 
 
@@ -98,20 +95,33 @@ def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_match
     assert trial.n_samples == n and trial.sample_period == pytest.approx(period, abs=1e-15)
     assert record.custom_data["ilc.memory_status"] == "none"
     assert "did not answer" in record.custom_data["ilc.memory_reason"]
+    assert record.custom_data["ilc.learner_fallback"] == "zero"
     np.testing.assert_array_equal(trial.feedforward, 0.0)
 
     import yaml
     metadata = yaml.safe_load((pathlib.Path(finished.bag_path) / "metadata.yaml").read_text())
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in metadata["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    information = metadata["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in information["topics_with_message_count"]}
     assert counts.pop("/ilc_controller/memory_played") == 1 and set(counts.values()) == {n} and len(counts) == 6
-    assert metadata["rosbag2_bagfile_information"]["duration"]["nanoseconds"] == round((n - 1) * period * 1e9)
+    assert information["duration"]["nanoseconds"] == round((n - 1) * period * 1e9)
+    assert information["ros_distro"] == "jazzy"
+    # each topic's QoS as published live (ilc_formats.topics)
+    offered = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]
+               for t in information["topics_with_message_count"]}
+    assert {name: qos["depth"] for name, qos in offered.items()} == {
+        "/joint_states": 10, "/effort_commands": 10, "/ilc_controller/reference": 100,
+        "/ilc_controller/feedback_effort": 100, "/ilc_controller/applied_feedforward": 100,
+        "/ilc_controller/tracking_error": 100, "/ilc_controller/memory_played": 1}
+    assert {name for name, qos in offered.items() if qos["durability"] == "transient_local"} == {
+        "/ilc_controller/memory_played"}
 
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with open(next(pathlib.Path(finished.bag_path).glob("*.mcap")), "rb") as stream:
-        stamps = [message.log_time for _, channel, message, decoded in make_reader(
-            stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/effort_commands"])]
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert [record.metadata["ROS_DISTRO"] for record in reader.iter_metadata()] == ["jazzy"]
+        stamps = [message.log_time for _, channel, message, decoded in reader.iter_decoded_messages(
+            topics=["/effort_commands"])]
     np.testing.assert_allclose(np.diff(stamps), period * 1e9, atol=1.0)  # one command per control period
 
     expected = direct_recording(robot, overrides)
@@ -292,3 +302,133 @@ def test_an_unanswered_learner_request_is_sent_again_within_the_timeout(pair, ro
     record = read_trial_bag(finished.bag_path)
     assert record.custom_data["ilc.memory_status"] == "played"
     np.testing.assert_array_equal(record.trial.feedforward, np.tile([0.5, -0.5], (n, 1)))
+
+
+def bag_messages(bag_path, *topic_names):
+    """{topic: [decoded message]} of an MCAP trial bag, read with the independent mcap reader."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    found = {name: [] for name in topic_names}
+    with open(next(pathlib.Path(bag_path).glob("*.mcap")), "rb") as stream:
+        for _, channel, _, decoded in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=list(topic_names)):
+            found[channel.topic].append(decoded)
+    return found
+
+
+def stamp_ns(message):
+    return to_nanoseconds(message.header.stamp.sec, message.header.stamp.nanosec)
+
+
+@pytest.mark.parametrize("use_sim_time", [False, True], ids=["wall_clock", "use_sim_time"])
+def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node_clock(
+        pair, ros_context, spin, use_sim_time):
+    """The rule of the controller's docstring: commands and per-step signals are stamped with the joint
+    state they answer (the robot's time); trial_finished and memory_played (live and in the bag) with
+    the node's ROS clock (simulation time under use_sim_time)."""
+    probe = Node("stamp_probe", context=ros_context)
+    memories, announced, commands = [], [], []
+    probe.create_subscription(FeedforwardMemory, "ilc_controller/memory_played", memories.append,
+                              topic_qos(topics.MEMORY_PLAYED))
+    probe.create_subscription(TrialFinished, "trial_finished", announced.append, ANNOUNCE_QOS)
+    probe.create_subscription(JointState, "effort_commands", commands.append, STATE_QOS)
+    spin(probe)
+    sim, controller = pair("oh_1988", use_sim_time=use_sim_time)
+    before = time.time_ns()
+    finished = run_one_trial(controller)
+    after = time.time_ns()
+    rig.wait_until(lambda: memories and announced, 10, "memory_played and trial_finished at the probe")
+    assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
+    bag = bag_messages(finished.bag_path, "/joint_states", "/effort_commands", "/ilc_controller/reference",
+                       "/ilc_controller/tracking_error", "/ilc_controller/memory_played")
+    states = [stamp_ns(m) for m in bag["/joint_states"]]
+    for name in ("/effort_commands", "/ilc_controller/reference", "/ilc_controller/tracking_error"):
+        assert [stamp_ns(m) for m in bag[name]] == states, name
+    assert commands and {stamp_ns(m) for m in commands} <= set(states)  # live, as received
+    memory_live, memory_bag = stamp_ns(memories[-1]), stamp_ns(bag["/ilc_controller/memory_played"][0])
+    announced_stamp = stamp_ns(announced[-1])
+    assert memory_bag == memory_live and announced_stamp == stamp_ns(finished)
+    if use_sim_time:  # the simulation clock: the trial's 1 s, not the wall clock
+        assert 0 <= memory_live <= announced_stamp and 0 < announced_stamp < 10 * 10**9
+    else:
+        assert before <= memory_live <= announced_stamp <= after
+    assert states[0] == 0  # the robot's time restarts at the reset, whatever the node's clock says
+
+
+def set_parameters(call_service, client, **values):
+    request = SetParameters.Request(parameters=[Parameter(name.replace("__", "."), value=value).to_parameter_msg()
+                                                for name, value in values.items()])
+    return call_service(client, request).results
+
+
+def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(pair, ros_context, spin,
+                                                                                 call_service):
+    _, controller = pair("oh_1988")
+    probe = Node("parameter_probe", context=ros_context)
+    spin(probe)
+    client = probe.create_client(SetParameters, "/ilc_controller/set_parameters")
+    for values, problem in (({"controller__kp": [1.0, 2.0, 3.0]}, "one per joint (2)"),
+                            ({"controller__kp": "stiff"}, "must be a double or double[]"),
+                            ({"controller__kd": -1.0}, "must be >= 0"),
+                            ({"controller__effort_limit": 0.0}, "must be positive"),
+                            ({"joints": ["a", "b"]}, "read-only"),
+                            ({"sample_period": 0.001}, "read-only")):
+        (result,) = set_parameters(call_service, client, **values)
+        assert not result.successful and problem in result.reason, (values, result.reason)
+    assert list(controller.get_parameter("controller.kp").value) == [300.0, 100.0]
+    assert all(result.successful for result in set_parameters(call_service, client, controller__kp=[200.0, 80.0],
+                                                              controller__kd=5.0))
+    tuned = {"controller.kp": [200.0, 80.0], "controller.kd": 5.0}
+    first = read_trial_bag(run_one_trial(controller).bag_path).trial
+    assert controller.settings.kp == (200.0, 80.0) and controller.settings.kd == (5.0, 5.0)
+    np.testing.assert_array_equal(first.position, direct_recording("oh_1988", tuned).position)
+    original = direct_recording("oh_1988", {})
+    assert np.max(np.abs(first.position - original.position)) > 1e-4  # the gains did change the loop
+
+    # a change made while a trial is under way waits for the next trial
+    def start_then_set():
+        controller.start_trial()
+        results = controller.set_parameters([Parameter("controller.kp", value=[300.0, 100.0]),
+                                             Parameter("controller.kd", value=[28.0, 6.0])])
+        assert all(result.successful for result in results)
+    task = controller.executor.create_task(start_then_set)
+    rig.wait_until(lambda: controller.finished_count == 2, 60, "the second trial")
+    assert task.done() and task.exception() is None
+    second = read_trial_bag(controller.finished[-1].bag_path).trial
+    np.testing.assert_array_equal(second.position, first.position)
+    third = read_trial_bag(run_one_trial(controller).bag_path).trial
+    np.testing.assert_array_equal(third.position, original.position)
+
+
+def test_a_silent_learner_aborts_the_trial_with_the_reason_when_the_fallback_is_wait(pair):
+    sim, controller = pair("oh_1988", **{"learner.fallback": "wait", "learner.timeout": 0.5})
+    finished = run_one_trial(controller)
+    assert finished.outcome == finished.OUTCOME_ABORTED
+    assert "did not answer within 0.5 s (learner.fallback wait)" in finished.abort_reason
+    assert finished.bag_path.endswith("trial_0001_aborted") and sim.step_count == 0  # nothing was played
+    import yaml
+    custom = yaml.safe_load((pathlib.Path(finished.bag_path) / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]["custom_data"]  # a bag with no sample: its record says why
+    assert custom["ilc.learner_fallback"] == "wait" and custom["ilc.n_recorded"] == "0"
+    assert custom["ilc.outcome"] == "aborted" and "learner.fallback wait" in custom["ilc.abort_reason"]
+    with pytest.raises(TrialBagError, match="no messages"):
+        read_trial_bag(finished.bag_path, allow_aborted=True)
+
+
+def test_a_learner_that_goes_silent_is_replaced_by_the_last_memory_played_when_the_fallback_is_hold(
+        pair, ros_context):
+    period, n = 2.5e-3, 401
+    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, period, n, [0.5, -0.5],
+                                                                               trial_index=k))
+    _, controller = pair("oh_1988", learner=learner, **{"learner.fallback": "hold", "learner.timeout": 0.5})
+    first = run_one_trial(controller)
+    assert first.memory_trial_index == 1
+    gone = controller.executor.create_task(lambda: learner.node.destroy_service(learner.service))
+    rig.wait_until(gone.done, 10, "the learner's service to go")
+    second = run_one_trial(controller)
+    assert second.outcome == second.OUTCOME_COMPLETE and second.memory_trial_index == 1
+    record = read_trial_bag(second.bag_path)
+    assert record.custom_data["ilc.learner_fallback"] == "hold" and record.custom_data["ilc.memory_status"] == "played"
+    assert "holding the memory of trial 1 played last" in record.custom_data["ilc.memory_reason"]
+    np.testing.assert_array_equal(record.trial.feedforward, np.tile([0.5, -0.5], (n, 1)))
+    np.testing.assert_array_equal(record.trial.position, read_trial_bag(first.bag_path).trial.position)

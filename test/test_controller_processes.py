@@ -83,7 +83,7 @@ def test_two_processes_run_trials_and_a_raw_recording_of_the_live_topics_reads_a
     simulator = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"))
     controller = ros_processes.start("ilc_controller", "controller", "--params-file",
                        str(PARAMS / "controller_oh_1988.yaml"), "-p", f"trial.directory:={tmp_path / 'trials'}",
-                       "-p", "learner.timeout:=0.2")
+                       "-p", "learner.timeout:=0.2", "-p", "learner.fallback:=zero")
     recorder = RawRecorder(ros_context)
     client = recorder.node.create_client(Trigger, "/ilc_controller/run_trial")
     spinner = spin(recorder.node)

@@ -1,81 +1,87 @@
 """ROS 2 node: the PD controller with a learned feedforward input, and the trial runner.
 
-Topics
-  joint_states (sub, sensor_msgs/JointState, raw): the robot's state; header.stamp = simulation time.
-  effort_commands (pub, sensor_msgs/JointState): name + effort for the actuated joints, stamped with
-      the state it answers.
-  feedforward_memory (sub, ilc_msgs/FeedforwardMemory, reliable + transient local): a memory pushed
-      by the learner; played on the trial it names (or on the next one, trial_index 0).
+Topics (names and QoS from ilc_formats.topics)
+  joint_states (sub, sensor_msgs/JointState, raw): the robot's state; header.stamp = the robot's time.
+  effort_commands (pub, sensor_msgs/JointState): name + effort for the actuated joints.
+  feedforward_memory (sub, ilc_msgs/FeedforwardMemory, latched): a memory pushed by the learner; played
+      on the trial it names (or on the next one, trial_index 0) when the learner's service gives none.
   ~/reference, ~/feedback_effort, ~/applied_feedforward, ~/tracking_error (pub, sensor_msgs/JointState,
       every step when trial.publish_signals): q_d/qdot_d, u', v_k as applied, q_d - q / qdot_d - qdot.
-  ~/memory_played (pub, ilc_msgs/FeedforwardMemory, transient local): the memory of each trial
-      (zeros, with the reason in its provenance, when there is none or it was refused).
-  trial_finished (pub, ilc_msgs/TrialFinished, transient local, depth 10): bag path and outcome.
+  ~/memory_played (pub, ilc_msgs/FeedforwardMemory, latched): the memory of each trial (zeros, with the
+      reason in its provenance, when there is none or it was refused).
+  trial_finished (pub, ilc_msgs/TrialFinished, transient local, depth 10): bag path (absolute) and outcome.
 Services
   ~/run_trial (std_srvs/Trigger): run the next trial. ~/abort_trial (std_srvs/Trigger): abort it.
 Clients
   reset.service (ilc_msgs/ResetJoints, default sim_bridge/reset), learner.service
   (ilc_msgs/GetNextMemory, default ilc_learner/get_next_memory).
 
-A trial: ask the learner for memory v_k (zeros after learner.timeout), reset the robot, then answer
-every joint state with a command until the reference ends, record, write the bag (ilc_core.trial_bag)
-and announce it. The memory is fetched before the reset so the arm is never left unattended between
-the reset and the first command. The logic lives in the rclpy-free modules next to this one.
+Stamps, one rule. Per-sample messages (effort_commands and the four per-step signals, live and in
+the bag) carry the stamp of the joint state they answer: the robot's time (simulation time on the
+simulator), so that a recording lines up sample by sample. Every other message the node publishes
+(trial_finished, ~/memory_played live and its copy in the bag) carries the node's ROS clock at the
+moment it is published, ``self.get_clock().now()``: wall time, or simulation time under
+use_sim_time.
+
+A trial: ask the learner for memory v_k (GetNextMemory with the trial index and this node's joint
+order, asked again while it is silent), reset the robot, then answer every joint state with a
+command until the reference ends, record, write the bag (ilc_core.trial_bag) and announce it. The
+memory is fetched before the reset so the arm is never left unattended between the reset and the
+first command. When the learner does not answer within learner.timeout, learner.fallback decides
+(wait: abort the trial saying so; hold: replay the last memory played; zero: zeros); the log, the
+bag's custom_data (ilc.learner_fallback, ilc.memory_reason) and trial_finished say what was done.
+The gains, the effort limit and the error bound may be changed at run time (ros2 param set); a
+change is checked at once and applied at the next trial start. On shutdown (SIGINT, SIGTERM) during
+a trial, what was recorded is written as that trial's ``_aborted`` bag. Parameters:
+node_parameters.py (`controller --help` lists them); the logic lives in the rclpy-free modules next
+to this one (settings, feedback_law, feedforward, trial_loop, service_call).
 """
 
 from __future__ import annotations
 
-import pathlib
-import sys
+import collections
 import time
 from typing import Dict, Optional
 
 import numpy as np
-import rclpy
 from ilc_msgs.msg import FeedforwardMemory, TrialFinished
 from ilc_msgs.srv import GetNextMemory, ResetJoints
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
-from ilc_ros.messages import MESSAGE_CLASSES, duration_message, time_message
-from ilc_core.trajectories import quintic_point_to_point
-from ilc_formats.parameter_files import ParameterError
 from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, write_trial_bag
-from ilc_formats.joint_state_cdr import JointStateReader, JointStateWriter, read_stamp
+from ilc_formats import topics
+from ilc_formats.joint_state_cdr import JointStateReader, read_stamp
+from ilc_formats.stamps import NANOSECONDS, split_nanoseconds, to_nanoseconds
 from ilc_ros.joint_states import EffortCommandEncoder
+from ilc_ros.messages import MESSAGE_CLASSES, duration_message
+from ilc_ros.node_main import NodeProgram, main_for
+from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
+from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
-from .feedforward import PLAYED, REFUSED, choose_memory, zero_memory
-from .node_parameters import declare_controller_parameters
-from .settings import feedback_law_from_parameters, reference_from_parameters, settings_from_parameters
-from .trial_loop import SilenceWatchdog, TrialAborted, TrialLoop
+from .bags import bag_path, finished_message
+from .feedforward import PLAYED, REFUSED, choose_memory, describe, zero_memory
+from .node_parameters import NODE_NAME, PARAMETERS
+from .runtime_parameters import RuntimeParameters
+from .service_call import PendingCall
+from .settings import build_controller
+from .signals import SignalPublishers
+from .trial_loop import Phase, SilenceWatchdog, TrialAborted, TrialLoop, repositioning_loop
 
-NODE_NAME = "ilc_controller"
-# As the simulator's: reliable (a lost state or command stalls a lockstep loop), volatile (no old states).
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-SIGNAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-ANNOUNCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TICK_SEC = 0.02  # steady timer: watchdog, service deadlines
 MAX_STATES_DURING_RESET = 1000
-IDLE, FETCHING, RESETTING, MOVING, RUNNING = "idle", "fetching memory", "resetting", "repositioning", "running"
+FINISHED_HISTORY = 100  # TrialFinished messages kept in ``finished``
 
 
 class ControllerNode(Node):
     def __init__(self, node_name: str = NODE_NAME, **node_options):
         super().__init__(node_name, **node_options)
+        self._ready = False
         try:
             self._set_up()
         except BaseException:
@@ -83,70 +89,98 @@ class ControllerNode(Node):
             raise
 
     def _set_up(self) -> None:
-        source = f"node {self.get_fully_qualified_name()}"
-        self._flat = declare_controller_parameters(self)
-        self.declare_parameter("executor", "single", ParameterDescriptor(
-            description="single: SingleThreadedExecutor | events: EventsExecutor (spin_once loop)", read_only=True))
-        self.declare_parameter("busy_wait", False, ParameterDescriptor(
-            description="poll for work instead of sleeping until it arrives: less latency per lockstep step "
-                        "for a whole CPU core", read_only=True))
-        self.settings = settings_from_parameters(self._flat, source)
-        self.law = feedback_law_from_parameters(self._flat, self.settings, source)
-        self.reference = reference_from_parameters(self._flat, self.settings, source)
+        self._source = f"node {self.get_fully_qualified_name()}"
+        values = declare_table(self, PARAMETERS, on_change=self._on_parameter_change)
+        self.ignored_parameters = unknown_overrides(self, PARAMETERS)
+        if self.ignored_parameters:
+            self.get_logger().warning(f"ignoring parameter(s) that are not {NODE_NAME}'s: {self.ignored_parameters}")
+        self._built = build_controller(values, self._source, checked=True)
+        show_values_in_force(self, PARAMETERS, self._built.in_force, replace_overrides=True)
+        self._runtime = RuntimeParameters(self, self._source)
         s = self.settings
         self._reader = JointStateReader()
         self._command_encoder = EffortCommandEncoder(s.actuated_joints)
-        self._command_publisher = self.create_publisher(JointState, "effort_commands", STATE_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, STATE_QOS, raw=True)
-        self.create_subscription(FeedforwardMemory, "feedforward_memory", self._on_memory_topic, LATCHED_QOS)
-        self._memory_publisher = self.create_publisher(FeedforwardMemory, "~/memory_played", LATCHED_QOS)
-        self._finished_publisher = self.create_publisher(TrialFinished, "trial_finished", ANNOUNCE_QOS)
-        n, position_field = len(s.joints), s.injection == "position_reference"
-        self._signals = None
-        if s.publish_signals:
-            self._signals = [(self.create_publisher(JointState, f"~/{topic}", SIGNAL_QOS),
-                              JointStateWriter(s.joints, sizes)) for topic, sizes in (
-                ("reference", (n, n, 0)), ("feedback_effort", (0, 0, n)),
-                ("applied_feedforward", (n, 0, 0) if position_field else (0, 0, n)), ("tracking_error", (n, n, 0)))]
+        self._command_publisher = self.create_publisher(JointState, topics.EFFORT_COMMANDS.name, COMMAND_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_joint_state, STATE_QOS, raw=True)
+        self.create_subscription(FeedforwardMemory, topics.FEEDFORWARD.name, self._on_memory_topic,
+                                 topic_qos(topics.FEEDFORWARD))
+        self._memory_publisher = self.create_publisher(FeedforwardMemory, topics.MEMORY_PLAYED.name,
+                                                       topic_qos(topics.MEMORY_PLAYED))
+        self._finished_publisher = self.create_publisher(TrialFinished, topics.TRIAL_FINISHED_TOPIC.name,
+                                                         topic_qos(topics.TRIAL_FINISHED_TOPIC))
+        self._signals = SignalPublishers(self, s.joints, s.injection) if s.publish_signals else None
         self._reset_client = self.create_client(ResetJoints, s.reset_service) if s.reset_mode == "service" else None
         self._learner_client = self.create_client(GetNextMemory, s.learner_service)
         self.create_service(Trigger, "~/run_trial", self._on_run_trial)
         self.create_service(Trigger, "~/abort_trial", self._on_abort_trial)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(TICK_SEC, self._on_tick, clock=steady)
-        self.phase = IDLE
+        self.create_timer(TICK_SEC, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.phase = Phase.IDLE
         self.next_trial_index = s.first_index
         self.trials_to_run = s.trial_count
-        self.finished: list = []              # TrialFinished messages sent, oldest first
+        self.finished: collections.deque = collections.deque(maxlen=FINISHED_HISTORY)  # TrialFinished sent
+        self.finished_count = 0
         self.loop: Optional[TrialLoop] = None
         self._topic_memory = None
+        self._held = None                     # the memory played last (learner.fallback hold)
         self._latest = None                   # (stamp ns, raw) of the last state outside a trial
-        self._pending = None                  # (deadline, client, request, on_response, on_timeout, future)
+        self._pending: Optional[PendingCall] = None
         self._auto_start_at = time.monotonic() + s.start_delay if s.trial_count else None
         self._watchdog = SilenceWatchdog(s.state_timeout)
         self._choice = None
+        self._fallback = "none"               # what the trial did about a silent learner
+        self._memory_stamp_ns: Optional[int] = None
         self._reset_stamp_ns = None
         self._during_reset: list = []         # (stamp ns, raw) states received while the reset was answered
         self._running_since = None
         self.last_timing: Dict[str, float] = {}
-        self._directory = pathlib.Path(s.directory).expanduser()
+        self._ready = True
         self.get_logger().info(
-            f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)}, feedforward "
-            f"added to the {s.injection.replace('_', ' ')}; reference: {self.reference.description or self._flat.get('reference.type')} "
-            f"({self.reference.n_samples} samples at {s.sample_period:g} s); reset: {s.reset_mode}; bags in "
-            f"{self._directory} ({s.storage}); {s.trial_count} trial(s) from start-up")
+            f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)}, feedforward added "
+            f"to the {s.injection.replace('_', ' ')}; kp {list(s.kp)} N m/rad, kd {list(s.kd)} N m s/rad; reference: "
+            f"{self.reference.description or values['reference.type']} ({self.reference.n_samples} samples at "
+            f"{s.sample_period:g} s); reset: {s.reset_mode}; learner {s.learner_service} (timeout "
+            f"{s.learner_timeout:g} s, fallback {s.learner_fallback}); bags in {s.directory} ({s.storage}); "
+            f"{s.trial_count} trial(s) from start-up")
+
+    @property
+    def settings(self):
+        return self._built.settings
+
+    @property
+    def law(self):
+        return self._built.law
+
+    @property
+    def reference(self):
+        return self._built.reference
+
+    # ------------------------------------------------------------------ run-time parameters
+    def _on_parameter_change(self, name: str, value) -> Optional[str]:
+        if not self._ready:
+            return None  # the node's own declarations
+        refused = self._runtime.check(self._built, name, value)
+        if refused is None:
+            self.get_logger().info(f"{name} set to {value}: applied at the next trial start")
+        return refused
+
+    def _apply_runtime_values(self) -> None:
+        changed = self._runtime.apply(self._built)
+        if changed is not None:
+            self._built, s = changed, changed.settings
+            self.get_logger().info(f"trial {self.next_trial_index}: now kp {list(s.kp)}, kd {list(s.kd)}, effort "
+                                   f"limit {list(s.effort_limit)}, max position error "
+                                   f"{self._runtime.applied['watchdog.max_position_error']}")
 
     # ------------------------------------------------------------------ trial sequence
     def start_trial(self) -> str:
         """Begin the next trial; returns what happens, or raises RuntimeError if one is running."""
-        if self.phase != IDLE:
-            raise RuntimeError(f"trial {self.next_trial_index} is {self.phase}")
-        k = self.next_trial_index
-        self.phase = FETCHING
-        self._call(self._learner_client, GetNextMemory.Request(trial_index=k, joint_names=list(self.settings.joints)),
-                   self.settings.learner_timeout, self._on_memory_response,
-                   lambda: self._memory_chosen(None, f"learner service {self._learner_client.srv_name} did not "
-                                                     f"answer within {self.settings.learner_timeout:g} s"))
+        if self.phase is not Phase.IDLE:
+            raise RuntimeError(f"trial {self.next_trial_index} is {self.phase.value}")
+        self._apply_runtime_values()
+        k, s = self.next_trial_index, self.settings
+        self.phase, self._fallback, self._memory_stamp_ns = Phase.FETCHING, "none", None
+        self._call(self._learner_client, GetNextMemory.Request(trial_index=k, joint_names=list(s.joints)),
+                   s.learner_timeout, self._on_memory_response, self._on_learner_silent)
         return f"trial {k}: fetching memory"
 
     def _on_memory_response(self, response) -> None:
@@ -155,36 +189,41 @@ class ControllerNode(Node):
         else:
             self._memory_chosen(None, f"learner has no memory: {response.message}")
 
-    def _memory_chosen(self, message, problem: str) -> None:
+    def _on_learner_silent(self) -> None:
+        s, k = self.settings, self.next_trial_index
+        problem = f"learner service {self._learner_client.srv_name} did not answer within {s.learner_timeout:g} s"
+        topic = self._topic_memory
+        if s.learner_fallback == "wait" and not (topic is not None and topic.trial_index in (0, k)):
+            self._fallback = "wait"
+            self._abort(f"{problem} (learner.fallback wait): not played without its memory")
+            return
+        self._memory_chosen(None, problem, s.learner_fallback if s.learner_fallback != "wait" else "")
+
+    def _memory_chosen(self, message, problem: str, fallback: str = "") -> None:
         s, k = self.settings, self.next_trial_index
         choice = choose_memory(k, s.joints, s.sample_period, self.reference.n_samples, s.injection,
-                               service_message=message, service_problem=problem, topic_message=self._topic_memory)
+                               service_message=message, service_problem=problem, topic_message=self._topic_memory,
+                               fallback=fallback, held=self._held)
         log = self.get_logger()
-        if choice.status == PLAYED:
-            provenance = choice.memory.provenance
-            log.info(f"trial {k}: playing memory of trial {choice.memory.trial_index} from the {choice.source} "
-                     f"(law {provenance.law or '?'}, learned from trial {provenance.source_trial_index}), "
-                     f"max |v| {np.max(np.abs(choice.values)):.4g}")
-        elif choice.status == REFUSED:
-            log.error(f"trial {k}: {choice.reason}")
-        else:
-            log.warning(f"trial {k}: {choice.reason}")
-        self._choice = choice
-        stamp = self.get_clock().now().to_msg()
-        self._memory_publisher.publish(build_memory_message(choice.memory, MESSAGE_CLASSES, (stamp.sec, stamp.nanosec)))
+        {PLAYED: log.info, REFUSED: log.error}.get(choice.status, log.warning)(f"trial {k}: {describe(choice)}")
+        self._choice, self._fallback = choice, choice.fallback or "none"
+        self._held = choice.memory if choice.status == PLAYED else None
+        self._memory_stamp_ns = self.get_clock().now().nanoseconds
+        self._memory_publisher.publish(build_memory_message(choice.memory, MESSAGE_CLASSES,
+                                                            split_nanoseconds(self._memory_stamp_ns)))
         self._reset()
 
     def _reset(self) -> None:
         s, start = self.settings, self.reference.position[0]
         latest, self._latest = self._latest, None
         if s.reset_mode == "service":
-            self.phase, self._during_reset = RESETTING, []
+            self.phase, self._during_reset = Phase.RESETTING, []
             request = ResetJoints.Request(joint_names=list(s.joints), positions=[float(v) for v in start])
             self._call(self._reset_client, request, s.reset_timeout, self._on_reset_response,
                        lambda: self._abort(f"reset service {self._reset_client.srv_name} did not answer within "
                                            f"{s.reset_timeout:g} s"))
         elif s.reset_mode == "move":
-            self.phase, self._reset_stamp_ns = MOVING, None
+            self.phase, self._reset_stamp_ns = Phase.MOVING, None
             self._watchdog.feed()
             if latest is not None:  # start from where the arm is now (a lockstep robot waits for a command)
                 self._on_joint_state(latest[1])
@@ -196,22 +235,21 @@ class ControllerNode(Node):
             self._abort(f"reset failed: {response.message}")
             return
         stamp = response.state.header.stamp
-        reset_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         # Sample 0 is the state the reset returns. The same stamp on joint_states may also be a state
         # from before the reset (the simulator republishes its waiting state when a subscriber matches).
-        self._begin_running(reset_ns, serialize_message(response.state))
+        self._begin_running(to_nanoseconds(stamp.sec, stamp.nanosec), serialize_message(response.state))
         # A robot that steps on its own clock (the simulator in realtime) went on while the answer
         # travelled: the states after the reset's copy are the trial's next samples.
         received, self._during_reset = self._during_reset, []
         for _, raw in received:
-            if self.phase != RUNNING:
+            if self.phase is not Phase.RUNNING:
                 break
             self._on_joint_state(raw)
 
     def _begin_running(self, reset_stamp_ns: Optional[int], first_state: Optional[bytes] = None) -> None:
         s = self.settings
         self.loop = TrialLoop(self.law, self.reference, self._choice, self.next_trial_index, s.max_position_error)
-        self.phase, self._reset_stamp_ns = RUNNING, None
+        self.phase, self._reset_stamp_ns = Phase.RUNNING, None
         self._running_since = time.monotonic()
         self._watchdog.feed()
         self._latest = None
@@ -219,34 +257,25 @@ class ControllerNode(Node):
             self._on_joint_state(first_state)
         self._reset_stamp_ns = reset_stamp_ns  # from now on, wait for the topic's copy of the reset state
 
-    def _start_move(self, stamp_ns: int, names, positions) -> None:
-        """Move mode: a quintic from where the arm is to the reference's start, PD only, not recorded."""
-        s = self.settings
-        index = [list(names).index(name) for name in s.joints]
-        now = np.asarray(positions, dtype=float)[index]
-        move = quintic_point_to_point(s.joints, now, self.reference.position[0], s.move_duration,
-                                      s.move_duration + s.settle_time, s.sample_period, description="repositioning")
-        zeros = zero_memory(s.joints, s.sample_period, move.n_samples, s.injection, 0, "none", "repositioning")
-        self.loop = TrialLoop(self.law, move, zeros, 0, None, keep_raw_states=False)
-
     # ------------------------------------------------------------------ per state
     def _on_joint_state(self, data: bytes) -> None:
         sec, nanosec = read_stamp(data)
-        stamp_ns = sec * 1_000_000_000 + nanosec
+        stamp_ns = sec * NANOSECONDS + nanosec
         phase = self.phase
-        if phase == MOVING:
+        if phase is Phase.MOVING:
             self._watchdog.feed()
             if self.loop is None:
                 _, names, (positions, _, _) = self._reader.read(data, fields=(0,))
-                self._start_move(stamp_ns, names, positions)
+                self.loop = repositioning_loop(self.law, self.reference, names, positions, self.settings.move_duration,
+                                               self.settings.settle_time)
             self._step(data, stamp_ns, (sec, nanosec), record=False)
             if self.loop.finished:
                 self.loop = None
                 self._begin_running(None)
             return
-        if phase != RUNNING:
+        if phase is not Phase.RUNNING:
             self._latest = (stamp_ns, data)
-            if phase == RESETTING and len(self._during_reset) < MAX_STATES_DURING_RESET:
+            if phase is Phase.RESETTING and len(self._during_reset) < MAX_STATES_DURING_RESET:
                 self._during_reset.append((stamp_ns, data))
             return
         if self._reset_stamp_ns is not None:
@@ -273,38 +302,35 @@ class ControllerNode(Node):
             return
         self._command_publisher.publish(self._command_encoder.encode(stamp, command))
         if record and self._signals is not None:
-            (reference, r), (feedback, f), (feedforward, v), (error, e) = self._signals
-            sec, nanosec = stamp
-            reference.publish(r.write(sec, nanosec, loop.reference.position[n], loop.reference.velocity[n], ()))
-            feedback.publish(f.write(sec, nanosec, (), (), loop.feedback[n]))
-            applied = loop.feedforward[n]
-            feedforward.publish(v.write(sec, nanosec, applied, (), ()) if self.settings.injection == "position_reference"
-                                else v.write(sec, nanosec, (), (), applied))
-            error.publish(e.write(sec, nanosec, loop.error[n], loop.reference.velocity[n] - loop.velocity[n], ()))
+            self._signals.publish(loop, n, *stamp)
 
     # ------------------------------------------------------------------ ending a trial
     def _abort(self, reason: str) -> None:
-        self.get_logger().error(f"trial {self.next_trial_index} aborted: {reason}; commanding zero effort")
-        now = self.loop.stamps_ns[max(self.loop.count - 1, 0)] if self.loop is not None else 0
-        zero = np.zeros(len(self.settings.actuated_joints))
-        self._command_publisher.publish(self._command_encoder.encode(divmod(int(now), 1_000_000_000), zero))
+        commanding = self.phase in (Phase.RUNNING, Phase.MOVING) and self.loop is not None
+        self.get_logger().error(f"trial {self.next_trial_index} aborted: {reason}"
+                                + ("; commanding zero effort" if commanding else ""))
+        if commanding:
+            last = int(self.loop.stamps_ns[max(self.loop.count - 1, 0)])
+            zero = np.zeros(len(self.settings.actuated_joints))
+            self._command_publisher.publish(self._command_encoder.encode(split_nanoseconds(last), zero))
         self.trials_to_run = 0  # an aborted trial stops the automatic sequence: someone should look
         self._finish(OUTCOME_ABORTED, reason)
 
     def _finish(self, outcome: str, reason: str) -> None:
         s, k = self.settings, self.next_trial_index
         self._pending = None
-        if self.loop is None or self._choice is None or self.phase == MOVING:
+        if self.loop is None or self._choice is None or self.phase is not Phase.RUNNING:
             loop = TrialLoop(self.law, self.reference, self._choice or zero_memory(
                 s.joints, s.sample_period, self.reference.n_samples, s.injection, k, "none", reason), k)
         else:
             loop = self.loop
-        recording = loop.recording(outcome, reason, {"ilc.controller": s.controller_type,
-                                                     "ilc.reference": self.reference.description or
-                                                     str(self._flat.get("reference.type")),
-                                                     "ilc.node": self.get_fully_qualified_name()})
+        recording = loop.recording(outcome, reason, {
+            "ilc.controller": s.controller_type, "ilc.node": self.get_fully_qualified_name(),
+            "ilc.reference": self.reference.description or str(self._built.values["reference.type"]),
+            "ilc.learner_fallback": self._fallback})
+        recording.memory_stamp_ns = self._memory_stamp_ns
         loop_wall = time.monotonic() - self._running_since if self._running_since is not None else 0.0
-        path = self._bag_path(k, recording.outcome)
+        path = bag_path(s.directory, k, recording.outcome)
         writing = time.monotonic()
         try:
             write_trial_bag(path, recording, s.storage)
@@ -312,61 +338,41 @@ class ControllerNode(Node):
             self.get_logger().error(f"trial {k}: could not write the bag {path}: {error}")
         self.last_timing = {"samples": loop.count, "simulated_s": loop.count * s.sample_period,
                             "loop_wall_s": loop_wall, "bag_write_s": time.monotonic() - writing}
-        message = TrialFinished(trial_index=k, bag_path=str(path), joint_names=list(s.joints),
-                                outcome=(TrialFinished.OUTCOME_COMPLETE if recording.outcome == OUTCOME_COMPLETE
-                                         else TrialFinished.OUTCOME_ABORTED), abort_reason=recording.abort_reason,
-                                memory_trial_index=(recording.memory.trial_index if recording.memory_status == PLAYED
-                                                    else 0),
-                                duration=duration_message(loop.count * s.sample_period))
-        message.header.stamp = time_message(loop.stamps_ns[max(loop.count - 1, 0)] * 1e-9)
+        message = finished_message(TrialFinished, duration_message, recording, path, self.get_clock().now().to_msg())
         self._finished_publisher.publish(message)
         self.finished.append(message)
+        self.finished_count += 1
         timing = self.last_timing
         self.get_logger().info(
             f"trial {k} {recording.outcome}{': ' + recording.abort_reason if recording.abort_reason else ''} "
             f"({loop.count} of {loop.n_samples} samples, {timing['simulated_s']:.3f} s simulated in "
             f"{timing['loop_wall_s']:.3f} s wall, bag written in {timing['bag_write_s']:.3f} s) -> {path}")
-        self.loop, self._choice, self.phase, self._running_since = None, None, IDLE, None
+        self.loop, self._choice, self.phase, self._running_since = None, None, Phase.IDLE, None
         self.next_trial_index = k + 1
         if self.trials_to_run:
             self.trials_to_run -= 1
             if self.trials_to_run:
                 self.start_trial()
 
-    def _bag_path(self, k: int, outcome: str) -> pathlib.Path:
-        base = self._directory / (f"trial_{k:04d}" + ("_aborted" if outcome == OUTCOME_ABORTED else ""))
-        path, copy = base, 1
-        while path.exists():  # never overwrite the bag of an earlier run
-            path, copy = base.with_name(f"{base.name}.{copy}"), copy + 1
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return path
+    def on_shutdown(self) -> None:
+        """Called by node_main before the node is destroyed (SIGINT, SIGTERM): a trial under way is
+        aborted, and what it recorded is written as its ``_aborted`` bag and announced."""
+        self._auto_start_at = None
+        if self.phase is not Phase.IDLE:
+            self._abort(f"the node was shut down while the trial was {self.phase.value}")
 
     # ------------------------------------------------------------------ services, timers
     def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
-        """Call when the service is ready; on_timeout if it is not ready or silent for ``timeout`` s.
-
-        Both services called (the reset, the learner's memory) are idempotent, so a request left
-        unanswered for a quarter of the timeout is sent again: right after discovery a server can
-        receive a request before it has matched the client's response reader, and then the answer
-        is lost (Fast DDS), which would otherwise cost the whole trial.
-        """
-        self._pending = (time.monotonic() + timeout, client, request, on_response, on_timeout, None, 0.0,
-                         max(timeout / 4.0, 0.05))
+        """Call when the service is ready, asking again while it is silent (service_call.py)."""
+        self._pending = PendingCall.start(client, request, timeout, on_response, on_timeout)
         self._on_tick()
 
     def _on_tick(self) -> None:
-        if self._pending is not None:
-            deadline, client, request, on_response, on_timeout, future, sent_at, resend_after = self._pending
-            now = time.monotonic()
-            unanswered = future is not None and not future.done() and now - sent_at > resend_after
-            if (future is None or unanswered) and now <= deadline and client.service_is_ready():
-                future = client.call_async(request)
-                self._pending = (deadline, client, request, on_response, on_timeout, future, now, resend_after)
-                future.add_done_callback(self._on_service_answer)  # at once, not at the next tick
-            elif now > deadline:  # not there, or silent: a late answer is ignored
-                self._pending = None
-                on_timeout()
-        if self.phase in (RUNNING, MOVING):
+        pending = self._pending
+        if pending is not None and pending.poll(time.monotonic(), self._on_service_answer) == "timeout":
+            self._pending = None  # not there, or silent: a late answer is ignored
+            pending.on_timeout()
+        if self.phase in (Phase.RUNNING, Phase.MOVING):
             expired = self._watchdog.expired()
             if expired:
                 self._abort(expired)
@@ -376,14 +382,15 @@ class ControllerNode(Node):
 
     def _on_service_answer(self, future) -> None:
         pending = self._pending
-        if pending is None or pending[5] is not future:
+        if pending is None or not pending.owns(future):
             return  # answered after its deadline, or the trial was aborted meanwhile
         self._pending = None
-        pending[3](future.result())
+        pending.on_response(future.result())
 
     def _on_memory_topic(self, message: FeedforwardMemory) -> None:
         self._topic_memory = message
-        self.get_logger().info(f"memory for trial {message.trial_index} received on {self.resolve_topic_name('feedforward_memory')}")
+        self.get_logger().info(f"memory for trial {message.trial_index} received on "
+                               f"{self.resolve_topic_name(topics.FEEDFORWARD.name)}")
 
     def _on_run_trial(self, request, response):
         try:
@@ -393,7 +400,7 @@ class ControllerNode(Node):
         return response
 
     def _on_abort_trial(self, request, response):
-        if self.phase == IDLE:
+        if self.phase is Phase.IDLE:
             response.success, response.message = False, "no trial is running"
         else:
             k = self.next_trial_index
@@ -402,43 +409,12 @@ class ControllerNode(Node):
         return response
 
 
-def main(args=None) -> int:
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    try:
-        node = ControllerNode()
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    except Exception as error:
-        if not rclpy.ok():  # Ctrl-C while the node was being built (it is on the graph from the start)
-            return 0
-        if not isinstance(error, (ParameterError, ParameterException, ValueError)):
-            raise
-        logger.fatal(f"cannot start: {error}")
-        rclpy.try_shutdown()
-        return 1
-    if node.get_parameter("executor").value == "events":
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor(context=node.context)
-    else:
-        executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    timeout = 0.0 if node.get_parameter("busy_wait").value else 0.1
-    try:
-        while node.context.ok():  # a spin_once loop: the only way the EventsExecutor works
-            executor.spin_once(timeout_sec=timeout)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if node.context.ok():  # Ctrl-C in the middle of a callback is the shutdown, not an error
-            raise
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+PROGRAM = NodeProgram(
+    "controller",
+    "The ILC trial runner: a PD controller (joint_pd or motor_pd) with a learned feedforward input. Before\n"
+    "each trial it asks the learner for the memory, resets the robot, plays the reference answering every\n"
+    "joint state with a command, writes the trial's bag and announces it on trial_finished. It has no\n"
+    "robot of its own: joints, sample_period, reference.type and the gains are required\n"
+    "(params/controller_<robot>.yaml give them for the simulator's robots).",
+    (ControllerNode,), (PARAMETERS,))
+main = main_for(PROGRAM)

@@ -2,14 +2,17 @@
 
 A memory is refused, never silently applied, when its joints (after re-ordering by name), its
 sample period, its length, its injection point or its values (NaN, inf) do not fit the trial.
-No rclpy here (the messages are plain Python objects).
+When the learner did not answer, the node's ``learner.fallback`` decides: a memory pushed on
+the topic for this trial still plays; else ``hold`` replays the memory played last (``held``),
+``zero`` plays zeros (and ``wait`` aborts the trial, in the node). No rclpy here (the messages
+are plain Python objects).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -26,7 +29,8 @@ class MemoryChoice:
     memory: Memory
     status: str
     reason: str
-    source: str = ""          # 'service' or 'topic' for a played memory
+    source: str = ""          # 'service', 'topic' or 'held' for a played memory
+    fallback: str = ""        # what was done because the learner did not answer: '' | 'hold' | 'zero'
 
     @property
     def values(self) -> np.ndarray:
@@ -38,11 +42,11 @@ class MemoryRefused(ILCInputError):
 
 
 def zero_memory(joints: Sequence[str], sample_period: float, n_samples: int, injection: str, trial_index: int,
-                status: str, reason: str) -> MemoryChoice:
+                status: str, reason: str, fallback: str = "") -> MemoryChoice:
     memory = Memory.zeros(joints, sample_period, n_samples, injection=injection, trial_index=trial_index)
     memory = dataclasses.replace(memory, provenance=MemoryProvenance(
         details={"source": "zeros", "status": status, "reason": reason}))
-    return MemoryChoice(memory, status, reason)
+    return MemoryChoice(memory, status, reason, fallback=fallback)
 
 
 def check_memory(message, joints: Sequence[str], sample_period: float, n_samples: int, injection: str) -> Memory:
@@ -65,11 +69,15 @@ def check_memory(message, joints: Sequence[str], sample_period: float, n_samples
 
 
 def choose_memory(trial_index: int, joints: Sequence[str], sample_period: float, n_samples: int, injection: str,
-                  service_message=None, service_problem: str = "", topic_message=None) -> MemoryChoice:
+                  service_message=None, service_problem: str = "", topic_message=None, fallback: str = "",
+                  held: Optional[Memory] = None) -> MemoryChoice:
     """The service's memory if it answered, else the latest topic memory meant for this trial
-    (its trial_index is the trial or 0), else zeros; a memory that does not fit is refused."""
+    (its trial_index is the trial or 0), else zeros; a memory that does not fit is refused.
+
+    ``fallback`` ('hold' or 'zero') says the learner did not answer: 'hold' then plays ``held``
+    (the memory played last, already checked against this trial's grid) when there is one."""
     zeros = lambda status, reason: zero_memory(joints, sample_period, n_samples, injection,  # noqa: E731
-                                               trial_index, status, reason)
+                                               trial_index, status, reason, fallback)
     candidates = []
     if service_message is not None:
         candidates.append(("service", service_message))
@@ -79,6 +87,14 @@ def choose_memory(trial_index: int, joints: Sequence[str], sample_period: float,
         reasons = [service_problem or "no learner service answered"]
         if topic_message is not None:
             reasons.append(f"the last memory on the topic is for trial {topic_message.trial_index}")
+        if fallback == "hold":
+            if held is not None:
+                reason = "; ".join(reasons) + f": holding the memory of trial {held.trial_index} played last " \
+                                              "(learner.fallback hold)"
+                return MemoryChoice(held, PLAYED, reason, "held", fallback)
+            reasons.append("no memory was played before to hold (learner.fallback hold)")
+        elif fallback == "zero":
+            reasons.append("learner.fallback zero")
         return zeros(NONE, "; ".join(reasons) + ": zero feedforward")
     source, message = candidates[0]
     try:
@@ -86,3 +102,14 @@ def choose_memory(trial_index: int, joints: Sequence[str], sample_period: float,
     except MemoryRefused as error:
         return zeros(REFUSED, f"memory from the {source} refused: {error}; zero feedforward")
     return MemoryChoice(memory, PLAYED, f"memory for trial {memory.trial_index} from the {source}", source)
+
+
+def describe(choice: MemoryChoice) -> str:
+    """A log line for a trial's memory choice."""
+    if choice.status != PLAYED:
+        return choice.reason
+    memory = choice.memory
+    text = (f"playing memory of trial {memory.trial_index} from the {choice.source} (law "
+            f"{memory.provenance.law or '?'}, learned from trial {memory.provenance.source_trial_index}), max |v| "
+            f"{np.max(np.abs(memory.values)):.4g}")
+    return text + (f"; {choice.reason}" if choice.fallback else "")

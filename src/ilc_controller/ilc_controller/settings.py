@@ -1,16 +1,17 @@
-"""The controller's parameters: one table (name, default or type, description) and the builders
-that turn the flat {dotted name: value} mapping into a feedback law, a reference and settings.
+"""The controller's checked parameter values (``node_parameters.PARAMETERS``) turned into its
+settings, its feedback law and its reference, and the values in force of its FROM_NODE entries.
 
-The keys shared with the scenario files (joints, sample_period, controller.*, reference.*,
-plant.a / plant.stiffness for the elastic arm's gravity) mean the same thing there, so a
-scenario file and a controller file can be given together (--params-file twice). No rclpy here.
+``build_controller(given)`` does all of it from a flat {dotted name: value} mapping (a parameter
+file read with ``ilc_formats.parameter_files``, or a node's declared parameters), without ROS;
+the node runs the same function on what it declared. No rclpy here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Dict, Optional, Tuple
+import pathlib
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -18,85 +19,23 @@ from ilc_core import trajectories
 from ilc_core.control import amp_gains_to_torque
 from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
 from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
-from ilc_core.trial import INJECTIONS, ILCInputError
-from ilc_formats.parameter_files import ParameterError, Parameters
 from ilc_core.scenario.plant_spec import build_reference
+from ilc_core.trial import ILCInputError
+from ilc_formats.parameter_files import ParameterError, Parameters
 
-from .feedback_law import CONTROLLER_TYPES, FeedbackLaw
+from .feedback_law import FeedbackLaw
+from .node_parameters import DEFAULT_TRIAL_DIRECTORY, PARAMETERS
 
-STRING, STRINGS, DOUBLE, DOUBLES, INTEGER, BOOL = "string", "string[]", "double", "double[]", "integer", "bool"
-RESET_MODES = ("service", "move", "none")
-GRAVITY_MODELS = ("none", "two_link_1988")
-STORAGES = ("mcap", "sqlite3")
-
-# name: (default, or a type name for "unset unless given", description)
-PARAMETERS: Dict[str, Tuple[Any, str]] = {
-    "joints": (["joint2", "joint3"], "tracked joints, the learning's joint space (elastic arm: the links)"),
-    "actuated_joints": (STRINGS, "joints the commands go to, pairwise with joints (unset: = joints)"),
-    "sample_period": (0.0004, "s, control period = the reference's and the memory's sample period"),
-    "controller.type": ("joint_pd", "joint_pd: eq. (14) of De Luca et al. 1989 | motor_pd: eq. (2)/(15) of De Luca "
-                        "& Ulivi 1992, feeding back the motors (fed_back_joints) only"),
-    "controller.kp": (DOUBLES, "N m/rad per joint (or one for all); unset: kp_amp x torque_constant"),
-    "controller.kd": (DOUBLES, "N m s/rad per joint (or one for all); unset: kd_amp x torque_constant"),
-    "controller.kp_amp": ([22.7, 47.2], "A/rad (default: Table 1 of the 1989 paper), used with torque_constant "
-                          "when controller.kp is unset"),
-    "controller.kd_amp": ([20.4, 12.3], "A s/rad (default: Table 1 of the 1989 paper)"),
-    "controller.torque_constant": ([45.7, 27.5], "N m/A per joint (default: Table 1 of the 1989 paper)"),
-    "controller.effort_limit": (DOUBLES, "N m per joint (or one for all) the total command is clipped to; "
-                                "unset: no limit"),
-    "controller.injection": ("effort", "where the memory enters: effort (u = u' + v) | position_reference "
-                             "(the loop tracks q_d + mu)"),
-    "controller.gravity_compensation": ("none", "joint_pd: none | two_link_1988 (G(q) of eq. (27) of Oh et al. "
-                                        "1988 with controller.gravity_model.*)"),
-    "controller.gravity_model.mass1": (2.0, "kg (two_link_1988)"),
-    "controller.gravity_model.mass2": (2.0, "kg (two_link_1988)"),
-    "controller.gravity_model.length": (0.5, "m (two_link_1988)"),
-    "controller.gravity_model.gravity": (9.81, "m/s^2 (two_link_1988)"),
-    "controller.fed_back_joints": (STRINGS, "motor_pd: measured motor joints, pairwise (unset: = actuated_joints)"),
-    "plant.a": (DOUBLES, "motor_pd: a1..a8 of (16) of De Luca & Ulivi 1992 (gravity e1 uses a7, a8)"),
-    "plant.stiffness": (DOUBLES, "motor_pd: joint stiffness K_E, N m/rad"),
-    "plant.gravity_scale": (1.0, "motor_pd: scale of e1(q)"),
-    "reference.type": ("deluca_1989_fig5", "deluca_1989_fig5 (joints 2-3 +-80 deg, 9 s) | back_and_forth_trapezoid "
-                       "| quintic | kavli_1992 | oh_1988_eq28 | csv | bag (a trajectory_msgs/JointTrajectory in a "
-                       "rosbag2 bag)"),
-    "reference.unit": ("rad", "rad | deg, for start, travel, final, max_velocity, max_acceleration"),
-    "reference.start": (DOUBLES, "per joint (trapezoid, quintic)"),
-    "reference.travel": (DOUBLES, "per joint (trapezoid)"),
-    "reference.max_velocity": (DOUBLES, "per joint, unit/s (trapezoid)"),
-    "reference.max_acceleration": (DOUBLES, "per joint, unit/s^2 (trapezoid)"),
-    "reference.dwell": (DOUBLE, "s between the strokes (trapezoid)"),
-    "reference.final_hold": (DOUBLE, "s held at the end (trapezoid, kavli_1992)"),
-    "reference.final": (DOUBLES, "per joint (quintic)"),
-    "reference.move_time": (DOUBLE, "s (quintic)"),
-    "reference.duration": (DOUBLE, "s (quintic)"),
-    "reference.delay": (DOUBLE, "s before the mirrored stroke (kavli_1992)"),
-    "reference.scale": (DOUBLES, "per joint: position = offset + scale x profile (kavli_1992 is in resolver units)"),
-    "reference.offset": (DOUBLES, "per joint, rad, added after scale"),
-    "reference.path": (STRING, "csv or bag file of the user's trajectory"),
-    "reference.topic": (STRING, "bag: the JointTrajectory topic (unset: the first one)"),
-    "trial.count": (0, "trials to run one after the other from start-up (0: wait for ~/run_trial)"),
-    "trial.first_index": (1, "index of the first trial (1-based, as the learner counts)"),
-    "trial.start_delay": (1.0, "s of wall time before the first automatic trial (discovery)"),
-    "trial.directory": ("ilc_trials", "where the trial bags go, one directory per trial"),
-    "trial.storage": ("mcap", "bag storage: mcap | sqlite3"),
-    "trial.publish_signals": (True, "publish reference, feedback_effort, applied_feedforward and tracking_error "
-                              "live every step (for ros2 bag record, plots); the bag has them either way"),
-    "reset.mode": ("service", "service: call reset.service | move: a quintic repositioning move with the PD "
-                   "(a real robot) | none"),
-    "reset.service": ("sim_bridge/reset", "ilc_msgs/srv/ResetJoints service"),
-    "reset.timeout": (5.0, "s of wall time for the reset service"),
-    "reset.move_duration": (2.0, "s of the repositioning move (move mode)"),
-    "reset.settle_time": (0.5, "s held at the start after the move (move mode)"),
-    "learner.service": ("ilc_learner/get_next_memory", "ilc_msgs/srv/GetNextMemory service"),
-    "learner.timeout": (1.0, "s of wall time to wait for the learner's service; then zero feedforward"),
-    "watchdog.state_timeout": (0.5, "s of wall time without joint_states during a trial before it is aborted"),
-    "watchdog.max_position_error": (DOUBLES, "rad per joint (or one for all): |q_d - q| above it aborts the trial "
-                                    "(unset: no bound)"),
+_PER_JOINT_REFERENCE = ("start", "travel", "max_velocity", "max_acceleration", "final")
+_SCALAR_REFERENCE = ("dwell", "final_hold", "move_time", "duration", "delay")
+# reference.type -> the reference.* numbers it uses, with their defaults (None: required)
+REFERENCE_KEYS = {
+    "back_and_forth_trapezoid": {"start": None, "travel": None, "max_velocity": None, "max_acceleration": None,
+                                 "dwell": 0.0, "final_hold": 0.0},
+    "quintic": {"start": None, "final": None, "move_time": None, "duration": None},
+    "kavli_1992": {"delay": 0.5, "final_hold": 0.0},
 }
-UNSET_TYPES = (STRING, STRINGS, DOUBLE, DOUBLES, INTEGER, BOOL)
-
-_REFERENCE_KEYS = ("type", "unit", "start", "travel", "max_velocity", "max_acceleration", "dwell", "final_hold",
-                   "final", "move_time", "duration", "delay", "path")
+PLACEHOLDER = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,10 +46,13 @@ class ControllerSettings:
     sample_period: float
     injection: str
     controller_type: str
+    kp: Tuple[float, ...]                 # N m/rad, per joint
+    kd: Tuple[float, ...]                 # N m s/rad, per joint
+    effort_limit: Tuple[float, ...]       # N m per joint, inf: no limit
     trial_count: int
     first_index: int
     start_delay: float
-    directory: str
+    directory: str                        # absolute
     storage: str
     publish_signals: bool
     reset_mode: str
@@ -120,8 +62,24 @@ class ControllerSettings:
     settle_time: float
     learner_service: str
     learner_timeout: float
+    learner_fallback: str
     state_timeout: float
-    max_position_error: Optional[np.ndarray]
+    max_position_error: Optional[np.ndarray]  # rad per joint; None: no bound
+
+    @property
+    def effort_limit_or_none(self) -> Optional[Tuple[float, ...]]:
+        return None if all(math.isinf(limit) for limit in self.effort_limit) else self.effort_limit
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """What a controller node is made of, and the values in force of its FROM_NODE entries."""
+
+    settings: ControllerSettings
+    law: FeedbackLaw
+    reference: trajectories.Reference
+    in_force: Dict[str, Any]
+    values: Dict[str, Any]                # every checked value it was built from
 
 
 def _names(p: Parameters, key: str, default) -> Tuple[str, ...]:
@@ -131,44 +89,72 @@ def _names(p: Parameters, key: str, default) -> Tuple[str, ...]:
     return names
 
 
-def settings_from_parameters(flat: Dict[str, Any], source: str = "parameters") -> ControllerSettings:
-    p = Parameters(flat, source)
-    joints = _names(p, "joints", PARAMETERS["joints"][0])
+def per_joint(value, n: int, key: str, source: str, positive: bool = False) -> Tuple[float, ...]:
+    """One number for all joints, or a list of n: n floats; ParameterError naming ``key`` otherwise."""
+    values = [float(value)] * n if isinstance(value, (int, float)) and not isinstance(value, bool) else \
+        [float(item) for item in value]
+    if len(values) != n:
+        raise ParameterError(f"{source}: parameter {key!r} needs one value, or one per joint ({n}), got {len(values)}")
+    if positive and any(not item > 0.0 for item in values):
+        raise ParameterError(f"{source}: parameter {key!r} must be positive (.inf: no limit), got {values}")
+    return tuple(values)
+
+
+def gains(values: Mapping[str, Any], n: int, source: str = "parameters") -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
+    """(kp, kd) in N m/rad and N m s/rad: given, or the amplifier gains times the torque constants."""
+    has_kp, has_kd = "controller.kp" in values, "controller.kd" in values
+    if has_kp or has_kd:
+        if not (has_kp and has_kd):
+            missing, given = ("controller.kd", "controller.kp") if has_kp else ("controller.kp", "controller.kd")
+            raise ParameterError(f"{source}: parameter {missing!r} is required with {given!r}")
+        return (per_joint(values["controller.kp"], n, "controller.kp", source),
+                per_joint(values["controller.kd"], n, "controller.kd", source))
+    amps = {key: per_joint(values.get(f"controller.{key}", PLACEHOLDER), n, f"controller.{key}", source)
+            for key in ("kp_amp", "kd_amp", "torque_constant")}
+    if not any(amps["kp_amp"]) or not all(amps["torque_constant"]):
+        raise ParameterError(f"{source}: no gains: give controller.kp and controller.kd (N m/rad, N m s/rad), or "
+                             "controller.kp_amp, controller.kd_amp (A/rad, A s/rad) and controller.torque_constant "
+                             "(N m/A, positive)")
+    constant = amps["torque_constant"]
+    return (tuple(amp_gains_to_torque(amps["kp_amp"], constant).tolist()),
+            tuple(amp_gains_to_torque(amps["kd_amp"], constant).tolist()))
+
+
+def bound(value, n: int, key: str, source: str) -> Optional[np.ndarray]:
+    """A per-joint bound, or None when every joint is unbounded (.inf)."""
+    limits = per_joint(value, n, key, source, positive=True)
+    return None if all(math.isinf(limit) for limit in limits) else np.asarray(limits, dtype=float)
+
+
+def settings_from_parameters(values: Mapping[str, Any], source: str = "parameters") -> ControllerSettings:
+    """The settings from checked values (``PARAMETERS.values(...)``: defaults filled in)."""
+    p = Parameters(values, source)
+    joints = _names(p, "joints", ())
     actuated = _names(p, "actuated_joints", joints)
     fed_back = _names(p, "controller.fed_back_joints", actuated)
     for key, names in (("actuated_joints", actuated), ("controller.fed_back_joints", fed_back)):
         if len(names) != len(joints):
             raise ParameterError(f"{source}: parameter {key!r} has {len(names)} names for {len(joints)} joints")
     n = len(joints)
-    bound = np.asarray(p.per_joint("watchdog.max_position_error", n), dtype=float) \
-        if p.has("watchdog.max_position_error") else None
-    if bound is not None and np.any(bound <= 0):
-        raise ParameterError(f"{source}: parameter 'watchdog.max_position_error' must be positive, got {bound.tolist()}")
+    kp, kd = gains(values, n, source)
+    directory = pathlib.Path(values.get("trial.directory") or DEFAULT_TRIAL_DIRECTORY).expanduser().resolve()
     return ControllerSettings(
         joints=joints, actuated_joints=actuated, fed_back_joints=fed_back,
         sample_period=p.number("sample_period", strictly_positive=True),
-        injection=p.string("controller.injection", choices=INJECTIONS),
-        controller_type=p.string("controller.type", choices=CONTROLLER_TYPES),
+        injection=p.string("controller.injection"), controller_type=p.string("controller.type"),
+        kp=kp, kd=kd, effort_limit=per_joint(values["controller.effort_limit"], n, "controller.effort_limit", source,
+                                             positive=True),
         trial_count=p.integer("trial.count", minimum=0), first_index=p.integer("trial.first_index", minimum=1),
-        start_delay=p.number("trial.start_delay", minimum=0.0), directory=p.string("trial.directory"),
-        storage=p.string("trial.storage", choices=STORAGES), publish_signals=p.boolean("trial.publish_signals"),
-        reset_mode=p.string("reset.mode", choices=RESET_MODES), reset_service=p.string("reset.service"),
+        start_delay=p.number("trial.start_delay", minimum=0.0), directory=str(directory),
+        storage=p.string("trial.storage"), publish_signals=p.boolean("trial.publish_signals"),
+        reset_mode=p.string("reset.mode"), reset_service=p.string("reset.service"),
         reset_timeout=p.number("reset.timeout", strictly_positive=True),
         move_duration=p.number("reset.move_duration", strictly_positive=True),
         settle_time=p.number("reset.settle_time", minimum=0.0),
         learner_service=p.string("learner.service"), learner_timeout=p.number("learner.timeout", minimum=0.0),
-        state_timeout=p.number("watchdog.state_timeout", strictly_positive=True), max_position_error=bound)
-
-
-def _gains(c: Parameters, n: int):
-    if c.has("kp") or c.has("kd"):
-        return c.per_joint("kp", n), c.per_joint("kd", n)
-    if c.has("kp_amp"):
-        constant = c.per_joint("torque_constant", n)
-        return (amp_gains_to_torque(c.per_joint("kp_amp", n), constant).tolist(),
-                amp_gains_to_torque(c.per_joint("kd_amp", n), constant).tolist())
-    raise ParameterError(f"{c.source}: give controller.kp and controller.kd (N m/rad), or controller.kp_amp, "
-                         "kd_amp and torque_constant")
+        learner_fallback=p.string("learner.fallback"),
+        state_timeout=p.number("watchdog.state_timeout", strictly_positive=True),
+        max_position_error=bound(values["watchdog.max_position_error"], n, "watchdog.max_position_error", source))
 
 
 def _in_joint_order(model_function, model_joints, joints):
@@ -181,35 +167,41 @@ def _in_joint_order(model_function, model_joints, joints):
     return lambda q: model_function(np.asarray(q)[to_model])[to_controller]
 
 
-def feedback_law_from_parameters(flat: Dict[str, Any], settings: ControllerSettings,
+def _count(values, key: str, count: int, source: str, what: str) -> Tuple[float, ...]:
+    numbers = [values] if isinstance(values, (int, float)) else list(values)
+    if len(numbers) != count or not any(numbers):
+        raise ParameterError(f"{source}: parameter {key!r} needs {count} values ({what}), got {numbers}")
+    return tuple(float(number) for number in numbers)
+
+
+def feedback_law_from_parameters(values: Mapping[str, Any], settings: ControllerSettings,
                                  source: str = "parameters") -> FeedbackLaw:
-    p = Parameters(flat, source)
+    """The feedback law with the gains and the effort limit of ``settings``."""
+    p = Parameters(values, source)
     c = p.section("controller")
     n = len(settings.joints)
-    kp, kd = _gains(c, n)
-    limit = c.per_joint("effort_limit", n) if c.has("effort_limit") else None
     gravity, stiffness = None, None
     if settings.controller_type == "motor_pd":
-        plant = p.section("plant")
         if n != 2:
-            raise ParameterError(f"{source}: motor_pd is the two-link elastic arm's law; joints are {list(settings.joints)}")
+            raise ParameterError(f"{source}: motor_pd is the two-link elastic arm's law; joints are "
+                                 f"{list(settings.joints)}")
         arm = ElasticArm1992(ElasticArm1992Parameters(
-            a=tuple(plant.numbers("a", length=8)), stiffness=tuple(plant.numbers("stiffness", length=2)),
-            gravity_scale=plant.number("gravity_scale", minimum=0.0), joint_names=settings.joints))
+            a=_count(values["plant.a"], "plant.a", 8, source, "a1..a8 of (16)"),
+            stiffness=_count(values["plant.stiffness"], "plant.stiffness", 2, source, "K_E per joint"),
+            gravity_scale=p.number("plant.gravity_scale", minimum=0.0), joint_names=settings.joints))
         gravity, stiffness = arm.gravity, arm.stiffness
-    else:
-        model = c.string("gravity_compensation", choices=GRAVITY_MODELS)
-        if model == "two_link_1988":
-            if n != 2:
-                raise ParameterError(f"{source}: two_link_1988 gravity needs two joints, got {list(settings.joints)}")
-            g = c.section("gravity_model")
-            arm = TwoLinkArm1988(TwoLink1988Parameters(
-                mass1=g.number("mass1", strictly_positive=True), mass2=g.number("mass2", strictly_positive=True),
-                length=g.number("length", strictly_positive=True), gravity=g.number("gravity", minimum=0.0)))
-            gravity = _in_joint_order(arm.gravity, arm.joint_names, settings.joints)
+    elif c.string("gravity_compensation") == "two_link_1988":
+        if n != 2:
+            raise ParameterError(f"{source}: two_link_1988 gravity needs two joints, got {list(settings.joints)}")
+        g = c.section("gravity_model")
+        arm = TwoLinkArm1988(TwoLink1988Parameters(
+            mass1=g.number("mass1", strictly_positive=True), mass2=g.number("mass2", strictly_positive=True),
+            length=g.number("length", strictly_positive=True), gravity=g.number("gravity", minimum=0.0)))
+        gravity = _in_joint_order(arm.gravity, arm.joint_names, settings.joints)
     try:
         return FeedbackLaw(settings.controller_type, settings.joints, settings.actuated_joints,
-                           settings.fed_back_joints, kp, kd, settings.injection, limit, gravity, stiffness)
+                           settings.fed_back_joints, list(settings.kp), list(settings.kd), settings.injection,
+                           settings.effort_limit_or_none, gravity, stiffness)
     except ILCInputError as error:
         raise ParameterError(f"{source}: {error}") from None
 
@@ -223,18 +215,23 @@ def _scaled(reference: trajectories.Reference, joints, scale, offset) -> traject
         description=f"{reference.description}, x {scale.tolist()} + {offset.tolist()}")
 
 
-def reference_from_parameters(flat: Dict[str, Any], settings: ControllerSettings,
+def _scale_and_offset(values: Mapping[str, Any], n: int, source: str):
+    return (np.asarray(per_joint(values.get("reference.scale", 1.0), n, "reference.scale", source)),
+            np.asarray(per_joint(values.get("reference.offset", 0.0), n, "reference.offset", source)))
+
+
+def reference_from_parameters(values: Mapping[str, Any], settings: ControllerSettings,
                               source: str = "parameters") -> trajectories.Reference:
     """The reference of every trial, on the control period's grid, for the tracked joints."""
-    p = Parameters(flat, source)
-    section = p.section("reference")
     joints, period, n = settings.joints, settings.sample_period, len(settings.joints)
-    kind = section.string("type")
+    kind = values["reference.type"]
+    section = Parameters(values, source).section("reference")
+    if kind in ("csv", "bag") and not values.get("reference.path"):
+        raise ParameterError(f"{source}: parameter 'reference.path' is required with reference.type {kind!r}")
     try:
         if kind == "bag":
             from ilc_core.trial_bag import reference_from_bag
-            reference = reference_from_bag(section.string("path"), period, joints,
-                                           section.string("topic") if section.has("topic") else None)
+            reference = reference_from_bag(values["reference.path"], period, joints, values.get("reference.topic") or None)
         elif kind == "deluca_1989_fig5":
             reference = trajectories.deluca_1989_reference(period)
             if reference.joint_names != tuple(joints):
@@ -245,17 +242,65 @@ def reference_from_parameters(flat: Dict[str, Any], settings: ControllerSettings
                                                           section.number("final_hold", 0.0, minimum=0.0))
         else:
             # The scenario files' reference.* keys, read by the learner's own builder.
-            keys = {f"reference.{key}": flat[f"reference.{key}"] for key in _REFERENCE_KEYS
-                    if f"reference.{key}" in flat}
+            used = {"type", "unit", "path", *REFERENCE_KEYS.get(kind, ())}
+            keys = {key: value for key, value in values.items()
+                    if key.startswith("reference.") and key.split(".", 1)[1] in used}
             reference = build_reference(Parameters(keys, source).section("reference"), joints, period)
     except ParameterError:
         raise
     except ILCInputError as error:
         raise ParameterError(f"{source}: reference: {error}") from None
-    if kind == "kavli_1992" or section.has("scale") or section.has("offset"):
-        scale = np.asarray(section.per_joint("scale", n, 1.0), dtype=float)
-        offset = np.asarray(section.per_joint("offset", n, 0.0), dtype=float)
+    scale, offset = _scale_and_offset(values, n, source)
+    if kind == "kavli_1992" or np.any(scale != 1.0) or np.any(offset != 0.0):
         reference = _scaled(reference, joints, scale, offset)
     if not math.isclose(reference.sample_period, period, rel_tol=1e-12):
         raise ParameterError(f"{source}: reference sampled at {reference.sample_period} s, control period {period} s")
     return reference
+
+
+def values_in_force(values: Mapping[str, Any], settings: ControllerSettings, source: str = "parameters") -> Dict[str, Any]:
+    """The FROM_NODE entries as the node uses them (for ``show_values_in_force``)."""
+    n = len(settings.joints)
+    in_force: Dict[str, Any] = {
+        "actuated_joints": list(settings.actuated_joints),
+        "controller.fed_back_joints": list(settings.fed_back_joints),
+        "controller.kp": list(settings.kp), "controller.kd": list(settings.kd),
+        "trial.directory": settings.directory,
+    }
+    used = REFERENCE_KEYS.get(values["reference.type"], {})
+    for key in _PER_JOINT_REFERENCE + _SCALAR_REFERENCE:
+        name = f"reference.{key}"
+        if key in used:
+            value = values.get(name, used[key])
+            in_force[name] = list(per_joint(value, n, name, source)) if key in _PER_JOINT_REFERENCE else float(value)
+        else:
+            in_force[name] = values.get(name, PLACEHOLDER)
+    scale, offset = _scale_and_offset(values, n, source)
+    in_force["reference.scale"], in_force["reference.offset"] = scale.tolist(), offset.tolist()
+    return in_force
+
+
+def build_controller(given: Mapping[str, Any], source: str = "parameters", checked: bool = False) -> Controller:
+    """Settings, law, reference and values in force from the parameters ``given`` (flat dotted
+    names; checked against the table unless ``checked``, which declare_table's values are)."""
+    values = dict(given) if checked else PARAMETERS.values(given, source)
+    settings = settings_from_parameters(values, source)
+    law = feedback_law_from_parameters(values, settings, source)
+    reference = reference_from_parameters(values, settings, source)
+    return Controller(settings, law, reference, values_in_force(values, settings, source), values)
+
+
+def with_runtime_values(controller: Controller, changed: Mapping[str, Any], source: str = "parameters") -> Controller:
+    """``controller`` with settable parameters changed (``node_parameters.RUNTIME_SETTABLE``,
+    checked by the table already): the law rebuilt; ParameterError naming a value that does not fit."""
+    values = dict(controller.values, **changed)
+    settings, n = controller.settings, len(controller.settings.joints)
+    kp = per_joint(values["controller.kp"], n, "controller.kp", source) if "controller.kp" in values else settings.kp
+    kd = per_joint(values["controller.kd"], n, "controller.kd", source) if "controller.kd" in values else settings.kd
+    settings = dataclasses.replace(
+        settings, kp=kp, kd=kd,
+        effort_limit=per_joint(values["controller.effort_limit"], n, "controller.effort_limit", source, positive=True),
+        max_position_error=bound(values["watchdog.max_position_error"], n, "watchdog.max_position_error", source))
+    law = feedback_law_from_parameters(values, settings, source)
+    in_force = dict(controller.in_force, **{"controller.kp": list(kp), "controller.kd": list(kd)})
+    return Controller(settings, law, controller.reference, in_force, values)

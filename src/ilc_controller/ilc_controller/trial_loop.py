@@ -10,16 +10,27 @@ missing from the states or a skipped sample raises TrialAborted. No rclpy here.
 
 from __future__ import annotations
 
+import enum
 import time
 from typing import List, Optional, Sequence
 
 import numpy as np
 
-from ilc_core.trajectories import Reference
+from ilc_core.trajectories import Reference, quintic_point_to_point
 from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
 
 from .feedback_law import FeedbackLaw
-from .feedforward import MemoryChoice
+from .feedforward import MemoryChoice, zero_memory
+
+
+class Phase(enum.Enum):
+    """Where the node's trial sequence is: fetch the memory, reset (or reposition), run, idle."""
+
+    IDLE = "idle"
+    FETCHING = "fetching memory"
+    RESETTING = "resetting"
+    MOVING = "repositioning"
+    RUNNING = "running"
 
 
 class TrialAborted(Exception):
@@ -131,3 +142,15 @@ class TrialLoop:
             injection=self.law.injection, n_recorded=self.count, joint_states_raw=raw, outcome=outcome,
             abort_reason=abort_reason, memory_status=self.choice.status, memory_reason=self.choice.reason,
             extra_custom_data=dict(extra_custom_data or {}))
+
+
+def repositioning_loop(law: FeedbackLaw, reference: Reference, names: Sequence[str], positions,
+                       move_duration: float, settle_time: float) -> TrialLoop:
+    """Move mode: a quintic from where the arm is (``positions`` by ``names``) to the reference's
+    start, then held for ``settle_time``; the PD alone, not recorded."""
+    joints, period = law.tracked, reference.sample_period
+    now = np.asarray(positions, dtype=float)[[list(names).index(name) for name in joints]]
+    move = quintic_point_to_point(joints, now, reference.position[0], move_duration, move_duration + settle_time,
+                                  period, description="repositioning")
+    zeros = zero_memory(joints, period, move.n_samples, law.injection, 0, "none", "repositioning")
+    return TrialLoop(law, move, zeros, 0, None, keep_raw_states=False)

@@ -61,3 +61,49 @@ def test_a_topic_memory_counts_only_for_its_own_trial_or_any_trial_when_its_inde
         assert choice.status == PLAYED and choice.source == "topic"
     # the service wins over the topic
     assert choose(service_message=message(trial_index=3), topic_message=message(trial_index=0)).source == "service"
+
+
+def test_a_silent_learner_with_fallback_hold_replays_the_memory_played_last_else_zeros_saying_why():
+    held = Memory(JOINTS, PERIOD, np.full((N, 2), 0.5), trial_index=2, provenance=MemoryProvenance(law="test"))
+    silent = "learner service x did not answer within 10 s"
+    choice = choose(service_problem=silent, fallback="hold", held=held)
+    assert choice.status == PLAYED and choice.source == "held" and choice.fallback == "hold"
+    assert choice.memory is held and "holding the memory of trial 2 played last" in choice.reason
+    nothing = choose(service_problem=silent, fallback="hold", held=None)
+    assert nothing.status == NONE and nothing.fallback == "hold" and "no memory was played before" in nothing.reason
+    zero = choose(service_problem=silent, fallback="zero", held=held)
+    assert zero.status == NONE and zero.fallback == "zero" and not np.any(zero.values)
+    # a memory pushed on the topic for this trial still wins over the fallback
+    topic = choose(service_problem=silent, fallback="hold", held=held, topic_message=message(trial_index=3))
+    assert topic.status == PLAYED and topic.source == "topic" and topic.fallback == ""
+
+
+def test_a_pending_call_is_sent_when_ready_again_while_silent_and_ends_with_any_of_its_answers():
+    from ilc_controller.service_call import PendingCall
+
+    class Future:
+        def __init__(self):
+            self.callbacks = []
+
+        def add_done_callback(self, callback):
+            self.callbacks.append(callback)
+
+    class Client:
+        ready, sent = False, []
+
+        def service_is_ready(self):
+            return self.ready
+
+        def call_async(self, request):
+            self.sent.append(Future())
+            return self.sent[-1]
+
+    now, client = [0.0], Client()
+    call = PendingCall.start(client, "request", 10.0, None, None, clock=lambda: now[0])
+    assert call.resend_after == 2.0 and call.poll(0.0, print) == "wait" and not client.sent  # not there yet
+    client.ready = True
+    assert call.poll(0.1, print) == "send" and len(client.sent) == 1
+    assert call.poll(1.0, print) == "wait"
+    assert call.poll(2.2, print) == "send" and len(client.sent) == 2  # silent: asked again
+    assert call.owns(client.sent[0]) and call.owns(client.sent[1]) and not call.owns(Future())
+    assert call.poll(10.1, print) == "timeout"

@@ -1,51 +1,103 @@
-"""The controller's parameters: every reference type of the papers and a user's own file, the gains
-of Table 1, and clear errors."""
+"""The controller's parameters: one table with no paper in its defaults, every reference type of
+the papers and a user's own file, the gains of Table 1 from the parameter file, the values in
+force of every entry, and clear errors."""
 
 import math
+import pathlib
 
 import numpy as np
 import pytest
 
-from ilc_controller.settings import (PARAMETERS, UNSET_TYPES, feedback_law_from_parameters,
-                                     reference_from_parameters, settings_from_parameters)
-from ilc_formats.parameter_files import ParameterError
+from ilc_controller.node_parameters import PARAMETERS
+from ilc_controller.settings import build_controller
+from ilc_formats.parameter_files import ParameterError, load_parameter_file
+from ilc_formats.parameter_table import FROM_NODE
+
+PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
+ROBOTS = ("deluca_1989", "oh_1988", "deluca_ulivi_1992_elastic", "kuka_iiwa")
+BASE = {"joints": ["joint2", "joint3"], "sample_period": 0.0004, "reference.type": "deluca_1989_fig5",
+        "controller.kp": [100.0, 50.0], "controller.kd": [10.0, 5.0]}
 
 
-def flat(**overrides):
-    values = {k: v for k, (v, _) in PARAMETERS.items() if not (isinstance(v, str) and v in UNSET_TYPES)}
-    values.update({key.replace("__", "."): value for key, value in overrides.items()})
-    return values
+def robot_file(robot):
+    return load_parameter_file(PARAMS / f"controller_{robot}.yaml", "ilc_controller")
 
 
-def reference(**overrides):
-    parameters = flat(**overrides)
-    return reference_from_parameters(parameters, settings_from_parameters(parameters))
+def build(**overrides):
+    return build_controller(dict(BASE, **{key.replace("__", "."): value for key, value in overrides.items()}))
 
 
-def test_the_defaults_are_the_1989_arm_with_table_1_gains_and_the_fig5_trial():
-    parameters = flat()
-    settings = settings_from_parameters(parameters)
-    law = feedback_law_from_parameters(parameters, settings)
-    np.testing.assert_allclose(law._pd.kp, [22.7 * 45.7, 47.2 * 27.5])
-    np.testing.assert_allclose(law._pd.kd, [20.4 * 45.7, 12.3 * 27.5])
-    fig5 = reference_from_parameters(parameters, settings)
+@pytest.mark.parametrize("missing", ["joints", "sample_period", "reference.type"])
+def test_a_controller_without_its_robot_stops_naming_what_is_missing(missing):
+    given = {key: value for key, value in BASE.items() if key != missing}
+    with pytest.raises(ParameterError, match=f"parameter '{missing}' is required"):
+        build_controller(given)
+
+
+def test_a_controller_without_gains_names_both_ways_to_give_them():
+    given = {key: value for key, value in BASE.items() if not key.startswith("controller.k")}
+    with pytest.raises(ParameterError, match="give controller.kp and controller.kd .* or controller.kp_amp"):
+        build_controller(given)
+    with pytest.raises(ParameterError, match="'controller.kd' is required with 'controller.kp'"):
+        build_controller(dict(given, **{"controller.kp": 1.0}))
+
+
+def test_the_1989_file_gives_table_1_gains_in_force_in_n_m_per_rad_and_the_fig5_trial():
+    built = build_controller(robot_file("deluca_1989"))
+    np.testing.assert_allclose(built.law._pd.kp, [22.7 * 45.7, 47.2 * 27.5])
+    np.testing.assert_allclose(built.law._pd.kd, [20.4 * 45.7, 12.3 * 27.5])
+    assert built.in_force["controller.kp"] == [22.7 * 45.7, 47.2 * 27.5]
+    fig5 = built.reference
     assert fig5.n_samples == 22501 and fig5.position[0] == pytest.approx([-80 * math.pi / 180] * 2)
+    np.testing.assert_array_equal(fig5.position, build(reference__type="deluca_1989_fig5").reference.position)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_every_robot_file_gives_everything_and_every_from_node_entry_gets_a_value_in_force(robot):
+    built = build_controller(robot_file(robot))
+    from_node = {spec.name for spec in PARAMETERS if spec.default is FROM_NODE}
+    assert set(built.in_force) == from_node
+    for name, value in built.in_force.items():
+        PARAMETERS[name].check(value)  # a concrete value of the entry's type, never None or []
+    assert pathlib.Path(built.in_force["trial.directory"]).is_absolute()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_values_in_force_given_back_build_the_same_controller(robot):
+    first = build_controller(robot_file(robot))
+    again = build_controller(dict(first.values, **first.in_force))
+    assert again.in_force == first.in_force and again.settings.kp == first.settings.kp
+    np.testing.assert_array_equal(again.reference.position, first.reference.position)
+    np.testing.assert_array_equal(again.reference.velocity, first.reference.velocity)
+    assert again.reference.description == first.reference.description
+    import dataclasses
+    same = lambda s: dataclasses.replace(s, max_position_error=None)  # noqa: E731 (an array: compared apart)
+    assert same(again.settings) == same(first.settings)
+    np.testing.assert_array_equal(again.settings.max_position_error, first.settings.max_position_error)
+
+
+def test_reference_keys_the_type_does_not_use_hold_placeholders_and_used_defaults_are_resolved():
+    kavli = build(joints=["a", "b"], sample_period=0.01, reference__type="kavli_1992",
+                  reference__scale=[1e-5, 0.0], reference__offset=0.1, controller__kp=1.0, controller__kd=0.1)
+    assert kavli.in_force["reference.delay"] == 0.5 and kavli.in_force["reference.final_hold"] == 0.0
+    assert kavli.in_force["reference.offset"] == [0.1, 0.1] and kavli.in_force["reference.start"] == 0.0
+    trapezoid = build(reference__type="back_and_forth_trapezoid", reference__unit="deg", reference__start=-80.0,
+                      reference__travel=[160.0, 160.0], reference__max_velocity=[50.0, 50.0],
+                      reference__max_acceleration=[40.0, 50.0], reference__final_hold=0.1)
+    assert trapezoid.in_force["reference.start"] == [-80.0, -80.0] and trapezoid.in_force["reference.dwell"] == 0.0
+    assert trapezoid.in_force["reference.move_time"] == 0.0 and trapezoid.in_force["reference.scale"] == [1.0, 1.0]
+    np.testing.assert_array_equal(trapezoid.reference.position, build().reference.position)  # the same Fig. 5
 
 
 def test_each_papers_reference_and_the_generic_builders():
-    trapezoid = reference(reference__type="back_and_forth_trapezoid", reference__unit="deg",
-                          reference__start=[-80.0, -80.0], reference__travel=[160.0, 160.0],
-                          reference__max_velocity=[50.0, 50.0], reference__max_acceleration=[40.0, 50.0],
-                          reference__final_hold=0.1)
-    np.testing.assert_array_equal(trapezoid.position, reference().position)  # the same Fig. 5
-    quintic = reference(joints=["joint1", "joint2"], sample_period=0.0025, reference__type="quintic",
-                        reference__start=[0.0, 0.0], reference__final=[1.0, 1.0], reference__move_time=1.0,
-                        reference__duration=1.5)
+    quintic = build(joints=["joint1", "joint2"], sample_period=0.0025, reference__type="quintic",
+                    reference__start=[0.0, 0.0], reference__final=[1.0, 1.0], reference__move_time=1.0,
+                    reference__duration=1.5).reference
     assert quintic.n_samples == 601 and quintic.position[400] == pytest.approx([1.0, 1.0])
-    cubic = reference(joints=["joint1", "joint2"], sample_period=0.0025, reference__type="oh_1988_eq28")
+    cubic = build(joints=["joint1", "joint2"], sample_period=0.0025, reference__type="oh_1988_eq28").reference
     assert cubic.position[-1] == pytest.approx([5 / 6, -5 / 3])
-    kavli = reference(joints=["a", "b"], sample_period=0.01, reference__type="kavli_1992", reference__delay=0.5,
-                      reference__scale=[1e-5, 0.0], reference__offset=[0.1, 0.2])
+    kavli = build(joints=["a", "b"], sample_period=0.01, reference__type="kavli_1992", reference__delay=0.5,
+                  reference__scale=[1e-5, 0.0], reference__offset=[0.1, 0.2]).reference
     assert kavli.n_samples == 301
     np.testing.assert_allclose(kavli.position[[0, 125, 300]], [[0.085, 0.2], [0.485, 0.2], [0.085, 0.2]])
     np.testing.assert_allclose(kavli.velocity[:, 0], 1e-5 * np.gradient(kavli.position[:, 0] / 1e-5, 0.01),
@@ -55,17 +107,38 @@ def test_each_papers_reference_and_the_generic_builders():
 def test_a_users_csv_trajectory_is_resampled_on_the_control_period(tmp_path):
     path = tmp_path / "task.csv"
     path.write_text("time,joint3,joint2\n0,0,0\n0.5,0.1,-0.1\n1.0,0.2,-0.2\n")
-    user = reference(reference__type="csv", reference__path=str(path))
+    user = build(reference__type="csv", reference__path=str(path)).reference
     assert user.joint_names == ("joint2", "joint3") and user.n_samples == 2501
     np.testing.assert_allclose(user.position[-1], [-0.2, 0.2])
+    with pytest.raises(ParameterError, match="'reference.path' is required with reference.type 'csv'"):
+        build(reference__type="csv")
+
+
+def test_no_limit_is_inf_and_limits_are_per_joint():
+    unlimited = build()
+    assert unlimited.settings.effort_limit_or_none is None and unlimited.settings.max_position_error is None
+    limited = build(controller__effort_limit=[457.0, math.inf], watchdog__max_position_error=0.35)
+    assert limited.law.effort_limit.tolist() == [457.0, math.inf]
+    np.testing.assert_array_equal(limited.settings.max_position_error, [0.35, 0.35])
 
 
 def test_bad_settings_name_the_parameter():
     with pytest.raises(ParameterError, match="deluca_1989_fig5 is for joints"):
-        reference(joints=["joint1", "joint2"])
+        build(joints=["joint1", "joint2"])
     with pytest.raises(ParameterError, match="watchdog.max_position_error"):
-        settings_from_parameters(flat(watchdog__max_position_error=[-1.0]))
+        build(watchdog__max_position_error=[-1.0])
+    with pytest.raises(ParameterError, match="watchdog.max_position_error"):
+        build(watchdog__max_position_error=0.0)
+    with pytest.raises(ParameterError, match="controller.kp.*one per joint"):
+        build(controller__kp=[1.0, 2.0, 3.0])
+    with pytest.raises(ParameterError, match="learner.fallback"):
+        build(learner__fallback="guess")
     with pytest.raises(ParameterError, match="motor_pd"):
-        parameters = flat(controller__type="motor_pd", joints=["a", "b", "c"], controller__kp=1.0,
-                          controller__kd=1.0, plant__a=[1.0] * 8, plant__stiffness=[1.0, 1.0])
-        feedback_law_from_parameters(parameters, settings_from_parameters(parameters))
+        build(controller__type="motor_pd", joints=["a", "b", "c"], controller__kp=1.0, controller__kd=1.0,
+              reference__type="oh_1988_eq28", plant__a=[1.0] * 8, plant__stiffness=[1.0, 1.0])
+    with pytest.raises(ParameterError, match="plant.a"):
+        build(controller__type="motor_pd", joints=["joint1", "joint2"], reference__type="oh_1988_eq28",
+              sample_period=0.0025)
+    with pytest.raises(ParameterError, match="gravity_model.mass1"):
+        build(controller__gravity_compensation="two_link_1988", joints=["joint1", "joint2"],
+              reference__type="oh_1988_eq28", sample_period=0.0025)

@@ -247,3 +247,36 @@ def test_a_joint_trajectory_in_a_bag_becomes_a_reference(tmp_path):
     np.testing.assert_allclose(reference.position[[0, 50, 100]], [[0.0, 0.0], [-0.2, 0.1], [-0.4, 0.2]], atol=1e-12)
     with pytest.raises(TrialBagError, match=r"no joint\(s\) \['joint9'\]"):
         reference_from_bag(tmp_path / "task", 0.01, ["joint9"])
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_bags_say_jazzy_as_rosbag2_does_and_offer_each_topics_live_qos(tmp_path, storage):
+    path = write_trial_bag(tmp_path / "trial", recording(), storage)
+    metadata = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["ros_distro"] == "jazzy"
+    depths = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]["depth"]
+              for t in metadata["topics_with_message_count"]}
+    assert depths["/joint_states"] == depths["/effort_commands"] == 10
+    assert depths["/ilc_controller/reference"] == depths["/ilc_controller/tracking_error"] == 100
+    assert depths["/ilc_controller/memory_played"] == 1
+    if storage == "sqlite3":
+        with sqlite3.connect(next(path.glob("*.db3"))) as database:
+            assert database.execute("select ros_distro from schema").fetchone()[0] == "jazzy"
+            assert "ros_distro: jazzy" in database.execute("select metadata from metadata").fetchone()[0]
+    else:  # rosbag2's MCAP plugin reads ROS_DISTRO from its 'rosbag2' metadata record
+        from mcap.reader import make_reader
+        with open(next(path.glob("*.mcap")), "rb") as stream:
+            reader = make_reader(stream)
+            (record,) = list(reader.iter_metadata())
+            assert record.name == "rosbag2" and record.metadata["ROS_DISTRO"] == "jazzy"
+            assert "ros_distro: jazzy" in record.metadata["serialized_metadata"]
+            assert reader.get_summary().statistics.message_count == 6 * N + 1
+    assert read_trial_bag(path).trial.n_samples == N  # rewritten in place, still whole
+
+
+def test_a_trial_aborted_before_its_first_sample_still_gets_its_bag(tmp_path):
+    path = write_trial_bag(tmp_path / "trial_aborted", recording(outcome="aborted", n_recorded=0))
+    metadata = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["custom_data"]["ilc.n_recorded"] == "0" and metadata["message_count"] == 1  # memory_played
+    with pytest.raises(TrialBagError, match="no messages"):
+        read_trial_bag(path, allow_aborted=True)

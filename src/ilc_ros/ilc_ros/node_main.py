@@ -4,24 +4,32 @@ What it guarantees, for one node or several composed in one process (one executo
 
 * ``--help`` prints what the executable runs and every parameter of its table, then exits 0;
 * a node that cannot start (a bad or missing parameter) logs one FATAL line naming the
-  problem and the process exits 1;
+  problem and the process exits 1; a ``--params-file`` with no section for a node is warned
+  about, naming the file and its sections (``ilc_ros.parameters``);
 * SIGINT and SIGTERM stop it, however many arrive and whenever (a terminal's Ctrl-C reaches
   the whole process group and ``ros2 launch`` forwards another): the handlers only ask for
   the stop; the loop then calls each node's ``on_shutdown()`` (flush what must not be lost,
   with the ROS context still up), destroys the nodes and shuts rclpy down. Exit status 0, no
   traceback. rclpy's own handlers are not installed: they would shut the context down under a
-  callback, and Python's KeyboardInterrupt could land anywhere, even inside ``destroy_node``;
+  callback, and Python's KeyboardInterrupt could land anywhere, even inside ``destroy_node``.
+  Once the nodes are closed a console script ignores both signals (``run_nodes(exiting=True)``),
+  so that one arriving while the interpreter and the middleware finalize cannot kill it either;
 * the executor is chosen by the first node's ``executor`` parameter (``single``: rclpy's
   SingleThreadedExecutor; ``events``: the experimental EventsExecutor, the fastest here, which
   only works as a ``spin_once`` loop in the main thread), its ``busy_wait`` parameter polls
   instead of sleeping. rclpy 7.1.6's MultiThreadedExecutor collapses at kHz rates: never used.
+  A program may default to another executor (``NodeProgram.default_executor``): given to rcl as
+  a parameter file before the user's, so that any file or ``-p`` of the user's wins and the
+  ``executor`` parameter shows the executor in force.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import sys
+import tempfile
 from typing import Callable, List, Optional, Sequence
 
 import rclpy
@@ -32,6 +40,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from ilc_formats.errors import ILCInputError
 from ilc_formats.parameter_table import ParameterSpec, ParameterTable
+
+from .parameters import remember_parameter_files, warn_about_parameter_files
 
 EXECUTORS = ("single", "events")
 SPIN_TIMEOUT_SEC = 0.1  # how late a stop request may be noticed while nothing else happens
@@ -55,6 +65,11 @@ class NodeProgram:
     description: str
     factories: Sequence[Callable[[], Node]]
     tables: Sequence[ParameterTable] = ()
+    default_executor: Optional[str] = None   # None: the tables' default (single)
+
+    def __post_init__(self):
+        if self.default_executor is not None and self.default_executor not in EXECUTORS:
+            raise ValueError(f"default_executor must be one of {EXECUTORS}, got {self.default_executor!r}")
 
 
 class StopRequest:
@@ -70,14 +85,16 @@ class StopRequest:
         if self.signal_name is None:
             self.signal_name = signal.Signals(signum).name
 
-    def install(self) -> None:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, self)
+    def install(self) -> dict:
+        """Handle SIGINT and SIGTERM; returns the handlers it replaced."""
+        return {signum: signal.signal(signum, self) for signum in (signal.SIGINT, signal.SIGTERM)}
 
 
 def _print_help(program: NodeProgram) -> None:
     print(f"usage: {program.name} [--help] [--ros-args ...]\n")
     print(program.description.strip())
+    if program.default_executor is not None:
+        print(f"\nexecutor defaults to {program.default_executor!r} in this program")
     for parameters in program.tables:
         print(f"\nparameters of {parameters.node_name} (--ros-args -p NAME:=VALUE or --params-file FILE):")
         print(parameters.help_text())
@@ -105,15 +122,39 @@ def _spin_timeout(nodes: Sequence[Node]) -> float:
     return 0.0 if busy else SPIN_TIMEOUT_SEC
 
 
-def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None) -> int:
-    """Run ``program`` until SIGINT/SIGTERM; the exit status (0, or 1 when a node cannot start)."""
+def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
+    """Run ``program`` until SIGINT/SIGTERM; the exit status (0, or 1 when a node cannot start).
+
+    ``exiting``: the process ends when this returns (a console script). SIGINT and SIGTERM are then
+    ignored for good once the nodes are closed: Python restores the default handlers while the
+    interpreter finalizes, and a second Ctrl-C (``ros2 launch`` forwards one after the terminal's)
+    arriving while the middleware tears down would otherwise kill the process (exit -2). Without
+    it the handlers in place before are restored (a program embedding the nodes).
+    """
     args = list(sys.argv if args is None else args)
     if _wants_help(args):
         _print_help(program)
         return 0
     stop = StopRequest()
-    stop.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = stop.install()
+    try:
+        return _run(program, args, stop)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_IGN if exiting else handler if handler is not None else signal.SIG_DFL)
+
+
+def _run(program: NodeProgram, args: List[str], stop: StopRequest) -> int:
+    defaults = _program_defaults(program)
+    if defaults is not None:  # first, so that the user's files and -p win
+        args = [*args[:1], "--ros-args", "--params-file", defaults, "--", *args[1:]]
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    finally:
+        if defaults is not None:
+            os.unlink(defaults)  # rcl has read it
+    context = rclpy.get_default_context()
+    remember_parameter_files(context, args)
     logger = rclpy.logging.get_logger(program.name)
     nodes: List[Node] = []
     try:
@@ -122,10 +163,14 @@ def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None) -> int
                 break
             nodes.append(factory())
     except (ILCInputError, ParameterException, ValueError) as error:
+        warn_about_parameter_files(context, logger)
         logger.fatal(f"cannot start: {error}")
         _close(nodes, None)
         return 1
+    warn_about_parameter_files(context, logger)
     if stop or not nodes:
+        if stop:
+            logger.info(f"{stop.signal_name}: stopping")
         _close(nodes, None)
         return 0
     executor = _make_executor(nodes)
@@ -142,6 +187,16 @@ def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None) -> int
             logger.info(f"{stop.signal_name}: stopping")
         _close(nodes, executor)
     return 0
+
+
+def _program_defaults(program: NodeProgram) -> Optional[str]:
+    """A parameter file of the program's own defaults for every node (``/**``), or None."""
+    if program.default_executor is None:
+        return None
+    descriptor, path = tempfile.mkstemp(prefix=f"{program.name}_defaults_", suffix=".yaml")
+    with os.fdopen(descriptor, "w") as stream:
+        stream.write(f"/**:\n  ros__parameters:\n    executor: {program.default_executor}\n")
+    return path
 
 
 def _close(nodes: Sequence[Node], executor) -> None:
@@ -163,5 +218,5 @@ def _close(nodes: Sequence[Node], executor) -> None:
 def main_for(program: NodeProgram) -> Callable[[], int]:
     """A console-script entry point running ``program``."""
     def main(args=None) -> int:
-        return run_nodes(program, args)
+        return run_nodes(program, args, exiting=True)
     return main

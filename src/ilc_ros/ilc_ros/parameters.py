@@ -7,11 +7,22 @@ refuses without ROS, with the same message. ``FROM_NODE`` entries are declared b
 the node re-declares them with the value in force (``show_values_in_force``), so that
 ``ros2 param get`` and ``ros2 param dump`` show every value, and a dump fed back with
 ``--params-file`` starts the same node.
+
+A parameter file given on the command line with no section for any node of the program (a
+section applies as rcl decides it: ``/**``, ``/**/<name>``, ``/<namespace>/<name>``) is warned
+about once the nodes have declared their tables, naming the file and the sections it has: rcl
+ignores such a file silently, and the usual cause is a file keyed for another node name or
+namespace. ``node_main`` tells which files were given (rclpy keeps only their merged values)
+and logs the warning, also before the FATAL line of a node that cannot start.
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, Mapping, Optional
+import dataclasses
+import weakref
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import yaml
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
@@ -19,7 +30,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ilc_formats.parameter_files import ParameterError
+from ilc_formats.parameter_files import ParameterError, section_applies
 from ilc_formats.parameter_table import FROM_NODE, REQUIRED, ParameterSpec, ParameterTable, ParameterType
 
 _ROS_TYPES = {
@@ -66,6 +77,7 @@ def declare_table(node: Node, parameters: ParameterTable, on_change: Optional[Ch
     ``on_change``, which may refuse with a reason.
     """
     source = _source(node)
+    note_node(node)
     values: Dict[str, Any] = {}
     for spec in parameters:
         # Without a default: by type (uninitialised), or NOT_SET for the loosely typed numbers.
@@ -109,8 +121,15 @@ def _check_changes(changed, settable: Mapping[str, ParameterSpec], source: str,
     return SetParametersResult(successful=True)
 
 
-def show_values_in_force(node: Node, parameters: ParameterTable, values: Mapping[str, Any]) -> None:
-    """Re-declare FROM_NODE entries with the values the node derived (read-only as the table says)."""
+def show_values_in_force(node: Node, parameters: ParameterTable, values: Mapping[str, Any],
+                         replace_overrides: bool = False) -> None:
+    """Re-declare FROM_NODE entries with the values the node derived (read-only as the table says).
+
+    By default a given override (from a file or -p) wins, as at the first declaration: the node
+    derived the same value from it. ``replace_overrides`` shows the value in force instead, for
+    nodes that resolve what they were given (a relative path made absolute, one number made one
+    per joint): what ``ros2 param get`` shows is then exactly what the node uses.
+    """
     for name, value in values.items():
         spec = parameters[name]
         if spec.default is not FROM_NODE:
@@ -118,11 +137,83 @@ def show_values_in_force(node: Node, parameters: ParameterTable, values: Mapping
         value = spec.check(_python_value(value), _source(node))
         if node.has_parameter(name):
             node.undeclare_parameter(name)
-        # An override (from a file or -p) wins as at the first declaration: the same value.
-        node.declare_parameter(name, value, _descriptor(spec, spec.read_only))
+        node.declare_parameter(name, value, _descriptor(spec, spec.read_only), ignore_override=replace_overrides)
 
 
 def unknown_overrides(node: Node, parameters: ParameterTable) -> list:
     """Overrides given to ``node`` (files, -p) that name none of its parameters: typos, or keys
     of another node in a shared file section."""
     return parameters.unknown(getattr(node, "_parameter_overrides", {}))
+
+
+# ------------------------------------------------------------------ parameter files given on the command line
+ROS_ARGUMENTS_WITH_VALUE = frozenset({"-r", "--remap", "-p", "--param", "-e", "--enclave", "--log-level",
+                                      "--log-file-name", "--log-config-file"})
+_GIVEN: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+@dataclasses.dataclass
+class _GivenFiles:
+    files: Tuple[str, ...]
+    nodes: List[Tuple[str, str]] = dataclasses.field(default_factory=list)  # (fully qualified name, name)
+
+
+def parameter_file_arguments(args: Sequence[str]) -> List[str]:
+    """The ``--params-file`` paths in a command line, in order (rcl's syntax: inside ``--ros-args``
+    sections, each ended by ``--`` or the end of the line)."""
+    files: List[str] = []
+    inside, index, args = False, 0, list(args)
+    while index < len(args):
+        token = args[index]
+        if token == "--ros-args":
+            inside = True
+        elif inside and token == "--":
+            inside = False
+        elif inside and token == "--params-file" and index + 1 < len(args):
+            files.append(args[index + 1])
+            index += 1
+        elif inside and token in ROS_ARGUMENTS_WITH_VALUE:
+            index += 1
+        index += 1
+    return files
+
+
+def remember_parameter_files(context, args: Sequence[str]) -> None:
+    """Note the parameter files ``args`` give to the nodes of ``context`` (rclpy keeps only their
+    merged values), so that :func:`warn_about_parameter_files` can say when one sets nothing."""
+    _GIVEN[context] = _GivenFiles(tuple(parameter_file_arguments(args)))
+
+
+def note_node(node: Node) -> None:
+    """Count ``node`` among those the remembered files are for (``declare_table`` calls it)."""
+    given = _GIVEN.get(node.context)
+    if given is not None:
+        given.nodes.append((node.get_fully_qualified_name(), node.get_name()))
+
+
+def parameter_files_setting_nothing(context) -> List[Tuple[str, List[str], List[str]]]:
+    """(path, its section keys, the nodes) of each remembered parameter file with no section for
+    any node noted on ``context``."""
+    given = _GIVEN.get(context)
+    if given is None or not given.nodes:
+        return []
+    found = []
+    for path in given.files:
+        try:
+            with open(path, encoding="utf-8") as stream:
+                document = yaml.safe_load(stream)
+        except (OSError, yaml.YAMLError):
+            continue  # rcl has read it already (or it is a program's own, gone): nothing to add
+        keys = [str(key) for key in document] if isinstance(document, dict) else []
+        if not any(section_applies(key, name) for key in keys for name, _ in given.nodes):
+            found.append((path, keys, [name for name, _ in given.nodes]))
+    return found
+
+
+def warn_about_parameter_files(context, logger) -> None:
+    """Log a warning for each parameter file that sets nothing for the program's nodes."""
+    given = _GIVEN.get(context)
+    for path, keys, names in parameter_files_setting_nothing(context):
+        forms = ", ".join(f"'/**/{short}' or '{name}'" for name, short in given.nodes)
+        logger.warning(f"parameter file {path} sets nothing for {', '.join(names)}: its sections are {keys} (a "
+                       f"section applies as '/**', {forms})")

@@ -9,6 +9,8 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from ilc_core.trial import ILCInputError
+from ilc_formats import topics as live_topics
+from ilc_formats.topics import TopicQoS
 
 
 SCHEMA = "ilc_trial_bag/1"
@@ -30,12 +32,33 @@ TOPICS = {
 }
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 OUTCOME_COMPLETE, OUTCOME_ABORTED = "complete", "aborted"
+# What rosbag2 of the distribution whose type store the bags use writes as ros_distro.
+ROS_DISTRO = "jazzy"
 
 _INFINITE = QosTime(sec=0, nsec=0)  # rmw's "default" duration, i.e. no deadline / lifespan
-STREAM_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE, _INFINITE,
-                 _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
-LATCHED_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, _INFINITE,
-                  _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+def bag_qos(qos: TopicQoS) -> Qos:
+    """The rosbags QoS record of a live topic's profile (ilc_formats.topics), as offered."""
+    return Qos(QosHistory.KEEP_LAST, qos.depth,
+               QosReliability.RELIABLE if qos.reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if qos.transient_local else QosDurability.VOLATILE,
+               _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+# The profile each topic is published with live, recorded as offered so that `ros2 bag play`
+# republishes with it: joint_states and effort_commands keep last 10, the controller's per-step
+# signals 100, memory_played latched.
+TOPIC_QOS = {
+    "joint_states": bag_qos(live_topics.JOINT_STATES.qos),
+    "effort_commands": bag_qos(live_topics.EFFORT_COMMANDS.qos),
+    **{role: bag_qos(topic.qos) for role, topic in live_topics.CONTROLLER_SIGNALS.items()},
+    "memory_played": bag_qos(live_topics.MEMORY_PLAYED.qos),
+    "trial_finished": bag_qos(live_topics.TRIAL_FINISHED_TOPIC.qos),
+}
+STREAM_QOS = bag_qos(live_topics.STREAM)            # joint_states, effort_commands
+SIGNAL_QOS = bag_qos(live_topics.SIGNAL_STREAM)     # the controller's per-step signals
+LATCHED_QOS = bag_qos(live_topics.LATCHED)          # memory_played
 
 
 class TrialBagError(ILCInputError):
