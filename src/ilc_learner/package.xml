@@ -12,6 +12,8 @@
   <exec_depend>ilc_core</exec_depend>
   <exec_depend>ilc_formats</exec_depend>
   <exec_depend>ilc_ros</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

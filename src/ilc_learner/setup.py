@@ -17,4 +17,5 @@ setup(
     description="The learner node: trial bags in, the next trial's feedforward memory out.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
+    entry_points={"console_scripts": ["learner = ilc_learner.learner_node:main"]},
 )

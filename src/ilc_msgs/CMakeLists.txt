@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/GetNextMemory.srv"
   "srv/LearnFromBag.srv"
   "srv/ResetJoints.srv"
+  "srv/Rollback.srv"
   DEPENDENCIES builtin_interfaces std_msgs sensor_msgs diagnostic_msgs
 )
 

@@ -2,7 +2,10 @@
 
 Each subcommand lives in its own module and registers itself through
 ``SUBCOMMANDS``: (name, module, one-line help). A module provides
-``add_arguments(parser)`` and ``run(args) -> int``.
+``add_arguments(parser)`` and ``run(args) -> int``. Packages above the core add
+subcommands through the entry point group ``ilc.commands`` (name = module, the
+module's ``HELP`` its one line): ``ilc run``, the learning run over ROS, comes
+from ilc_bringup that way, so the core itself never needs ROS.
 
 Bad input, whether an argument argparse refuses or a parameter the engine refuses
 (ILCInputError), exits with status 2 and one line on stderr naming it: no usage dump,
@@ -23,7 +26,19 @@ SUBCOMMANDS = (
      "convergence certificate of a scenario's learning law on its plant models"),
     ("simulate", "ilc_core.commands.simulate",
      "run the learning iteration on the scenario's numpy plant model, error per trial"),
+    ("learn", "ilc_core.commands.learn",
+     "learn from recorded trial bags offline, with the learner's guard and memory store"),
 )
+
+
+PLUGIN_GROUP = "ilc.commands"
+
+
+def plugin_commands() -> tuple:
+    """(name, module, None) of the subcommands installed packages add (entry point group ilc.commands)."""
+    from importlib.metadata import entry_points
+    return tuple(sorted((entry.name, entry.value, None) for entry in entry_points(group=PLUGIN_GROUP)
+                        if entry.name not in {name for name, _, _ in SUBCOMMANDS}))
 
 
 class CommandLineError(ILCInputError):
@@ -41,12 +56,13 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ilc", description="Iterative learning control for robot arms: analyse and simulate "
-                                "learning scenarios, learn from trial bags.")
+                                "learning scenarios, learn from trial bags, run a learning run over ROS.")
     parser.add_argument("--version", action="version", version=f"ilc {__version__}")
     # subparsers are made with the parent's class, so they refuse arguments the same way
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, module_name, help_text in SUBCOMMANDS:
+    for name, module_name, help_text in SUBCOMMANDS + plugin_commands():
         module = importlib.import_module(module_name)
+        help_text = help_text or getattr(module, "HELP", "")
         subparser = commands.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(subparser)
         subparser.set_defaults(handler=module.run)

@@ -1,5 +1,4 @@
 """Closed-loop trials of the papers' scenarios against independent computations."""
-import time
 
 import numpy as np
 import pytest

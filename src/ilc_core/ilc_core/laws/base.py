@@ -109,9 +109,21 @@ class UpdateLaw:
 
     name = "update_law"
     injection = "effort"
+    # True for a law that keeps an estimate between trials (Oh-Bien-Suh's recursive least
+    # squares): a learner saves ``state()`` with every memory so that a restart resumes it.
+    has_state = False
 
     def parameters(self) -> dict:
         return {}
+
+    def state(self) -> dict:
+        """The estimate the law carries from trial to trial, as named numpy arrays."""
+        return {}
+
+    def load_state(self, arrays) -> None:
+        """Continue from an estimate ``state()`` returned (possibly in another process)."""
+        if arrays:
+            raise ILCInputError(f"{self.name} keeps no state between trials, got {sorted(arrays)}")
 
     def contraction_terms(self, joint: str) -> ContractionTerms:
         raise NotImplementedError

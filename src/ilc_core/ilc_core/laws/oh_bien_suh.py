@@ -80,6 +80,33 @@ class OhBienSuh(UpdateLaw):
         self.initial_covariance = initial_covariance
         self.reset()
 
+    has_state = True
+
+    def state(self) -> dict:
+        if self.theta is None:
+            return {"n_updates": np.array(self.n_updates)}
+        arrays = {"n_updates": np.array(self.n_updates), "theta": self.theta,
+                  "forgetting_values": np.array(sorted(self.covariance))}
+        for i, value in enumerate(sorted(self.covariance)):
+            rows, covariance = self.covariance[value]
+            arrays[f"covariance_rows_{i}"], arrays[f"covariance_{i}"] = rows, covariance
+        if self.previous is not None:
+            arrays["previous_psi"], arrays["previous_rate"] = self.previous
+        return arrays
+
+    def load_state(self, arrays) -> None:
+        self.reset()
+        self.n_updates = int(arrays["n_updates"])
+        if "theta" not in arrays:
+            return
+        self.theta = np.array(arrays["theta"], dtype=float)
+        self.covariance = {float(value): (np.array(arrays[f"covariance_rows_{i}"]),
+                                          np.array(arrays[f"covariance_{i}"], dtype=float))
+                           for i, value in enumerate(np.asarray(arrays["forgetting_values"]).tolist())}
+        if "previous_psi" in arrays:
+            self.previous = (np.array(arrays["previous_psi"], dtype=float),
+                             np.array(arrays["previous_rate"], dtype=float))
+
     def reset(self):
         """Forget every estimate: the next update starts from the initial model."""
         self.theta = None          # (N, n, p): rows [a^i b^i (c^i)] of eq. (5)
@@ -129,7 +156,11 @@ class OhBienSuh(UpdateLaw):
         acceleration = pick("acceleration", velocity)
         reference_velocity = pick("reference_velocity", trial.reference)
         reference_acceleration = pick("reference_acceleration", reference_velocity)
-        inputs = trial.command if trial.command is not None else memory.values
+        # The input is the feedforward the memory applied, not the total command: a feedback loop
+        # around the arm (the controller's PD) is a function of the state, which the estimate of A
+        # absorbs; what the learner can change from trial to trial is the feedforward. Without
+        # feedback (the paper's tau = tau^N + u_k, tau^N along the reference) the two regress alike.
+        inputs = trial.feedforward
         state = np.hstack([trial.position, velocity])
         state_rate = np.hstack([velocity, acceleration])
         error = np.hstack([trial.reference, reference_velocity]) - state

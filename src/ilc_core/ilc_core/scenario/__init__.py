@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
@@ -35,6 +35,7 @@ class Scenario:
     max_lifted_samples: int
     seed: int
     sources: tuple
+    robot: str = ""             # the simulated robot of `ilc run` (params/sim_<robot>.yaml); "" when none
 
 
 def parse_override(text: str) -> tuple:
@@ -77,12 +78,19 @@ def merge_parameters(paths: Sequence, overrides: Iterable[str] = ()) -> dict:
 
 def load_scenario(paths: Sequence, overrides: Iterable[str] = ()) -> Scenario:
     sources = tuple(str(pathlib.Path(path)) for path in paths)
-    parameters = Parameters(merge_parameters(paths, overrides), source=" + ".join(sources))
+    return scenario_from_parameters(merge_parameters(paths, overrides), " + ".join(sources),
+                                    default_name=pathlib.Path(sources[0]).stem, sources=sources)
+
+
+def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name: str = "scenario",
+                             sources: Sequence[str] = ()) -> Scenario:
+    """A scenario from flat dotted parameters, e.g. those a node was started with."""
+    parameters = Parameters(flat, source=source)
     plant = build_plant(parameters)
     law = build_law(parameters, plant)
     section = parameters.section("scenario")
     return Scenario(
-        name=section.string("name", pathlib.Path(sources[0]).stem),
+        name=section.string("name", default_name),
         description=section.string("description", ""),
         parameters=parameters, plant=plant, law=law,
         trials=section.integer("trials", 10, minimum=1),
@@ -91,4 +99,4 @@ def load_scenario(paths: Sequence, overrides: Iterable[str] = ()) -> Scenario:
         margin=parameters.number("certificate.margin", 2 ** -0.5, minimum=1e-6, maximum=1.0),
         max_lifted_samples=parameters.integer("certificate.max_lifted_samples", 2500, minimum=0),
         seed=section.integer("seed", 0, minimum=0),
-        sources=sources)
+        sources=tuple(sources), robot=section.string("robot", ""))

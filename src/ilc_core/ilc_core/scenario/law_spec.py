@@ -56,14 +56,10 @@ def _matrix(section: Parameters, name: str, shape) -> np.ndarray:
     return np.asarray(values).reshape(shape)
 
 
-def _oh_bien_suh(section: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
+def _oh_bien_suh(parameters: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
+    section = parameters.section("law")
     m = len(plant.joint_names)
     n = 2 * m
-    if section.has("initial_A"):
-        initial_a = _matrix(section, "initial_A", (n, n))
-    else:
-        section.string("initial_A_model", choices=("double_integrator",))
-        initial_a = np.block([[np.zeros((m, m)), np.eye(m)], [np.zeros((m, m)), np.zeros((m, m))]])
     if section.has("initial_B"):
         initial_b = _matrix(section, "initial_B", (n, m))
     else:
@@ -71,6 +67,23 @@ def _oh_bien_suh(section: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
         if plant.input_matrix is None:
             raise ParameterError(f"{section.source}: {section.prefix}.initial_B_model needs a plant with an inertia model")
         initial_b = plant.input_matrix({"modeled_inverse_inertia": "modeled"}[which])
+    if section.has("initial_A"):
+        initial_a = _matrix(section, "initial_A", (n, n))
+    else:
+        model = section.string("initial_A_model", choices=("double_integrator", "pd_closed_loop"))
+        initial_a = np.block([[np.zeros((m, m)), np.eye(m)], [np.zeros((m, m)), np.zeros((m, m))]])
+        if model == "pd_closed_loop":
+            # The double integrator closed by the controller's joint PD (controller.kp, kd; none, as
+            # in the paper's tau = tau^N + u: the double integrator): q'' = D^-1 (u - Kp q - Kd q'),
+            # D^-1 from the initial B along the reference, so that the first update inverts the loop
+            # the robot really has, not the bare arm (on a PD loop that would contract only by |w|).
+            controller = parameters.section("controller")
+            kp = np.diag(controller.per_joint("kp", m, 0.0))
+            kd = np.diag(controller.per_joint("kd", m, 0.0))
+            inverse_inertia = np.broadcast_to(initial_b, (plant.reference.n_samples, n, m))[:, m:, :]
+            initial_a = np.broadcast_to(initial_a, (plant.reference.n_samples, n, n)).copy()
+            initial_a[:, m:, :m] = -inverse_inertia @ kp
+            initial_a[:, m:, m:] = -inverse_inertia @ kd
     return laws.OhBienSuh(initial_a, initial_b, section.number("initial_covariance", 1e4, strictly_positive=True),
                           section.per_joint("forgetting", n, 1.0),
                           regression=section.string("regression", "absolute"),
@@ -96,7 +109,7 @@ def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
                            output=section.string("output", "position", choices=("position", "velocity")),
                            injection=injection)
     elif kind == "oh_bien_suh":
-        law = _oh_bien_suh(section, plant)
+        law = _oh_bien_suh(parameters, plant)
     elif kind == "norm_optimal":
         law = laws.NormOptimal(_certificate_model(section, plant), section.number("q_weight", 1.0, strictly_positive=True),
                                section.number("r_weight", 1e-3, minimum=0.0), injection=injection)

@@ -20,22 +20,28 @@ Bag layout (rosbag2 metadata version 9, MCAP by default or sqlite3; serializatio
                                                                                   provenance (zeros when none)
 
 N is the number of reference samples (sample n at n * sample_period); every per-step message of
-sample n carries the simulation time of the state it answers in ``header.stamp``, and the bag's
+sample n carries the stamp of the joint state it answers (the robot's time, simulation time on
+the simulator) in ``header.stamp``, and the bag's
 log time is that stamp too (so ``ros2 bag play`` replays at the trial's rate). The per-step
 messages of the controller are named by the trial's (tracked) joints; ``effort_commands`` by the
 actuated joints, which pair with the tracked joints by position (``ilc.actuated_joint_names``);
 ``joint_states`` holds whatever the robot publishes (an elastic arm: links and motors). As in
 ilc_core.simulation, sample n holds the state at n T and what the controller computed
 from it; the TrialData's ``command`` is the total effort (effort injection) or the reference
-actually played, y_d + mu (position-reference injection). QoS offered: reliable, keep last 100,
-volatile for the per-step topics; reliable, keep last 1, transient local for memory_played.
+actually played, y_d + mu (position-reference injection). QoS offered: each topic's live
+profile from ilc_formats.topics -- reliable, volatile, keep last 10 for joint_states and
+effort_commands, keep last 100 for the controller's per-step signals; reliable, keep last 1,
+transient local for memory_played (whose header stamp is the controller's ROS clock when it
+published the memory, its log time the first sample's stamp). ros_distro (metadata.yaml, the
+sqlite3 schema table, the MCAP rosbag2 record) is ``jazzy``, as rosbag2 writes it.
 
 custom_data (all strings; JSON for lists): ilc.schema, ilc.trial_index, ilc.outcome
 (complete | aborted), ilc.abort_reason, ilc.joint_names, ilc.actuated_joint_names,
 ilc.sample_period (s), ilc.n_samples (planned), ilc.n_recorded, ilc.injection (effort |
 position_reference), ilc.memory_status (played | none | refused), ilc.memory_trial_index,
 ilc.memory_reason, ilc.time_source (simulation), and from the controller ilc.controller,
-ilc.reference, ilc.node. An aborted trial's bag is also named ``..._aborted``; the reader refuses
+ilc.reference, ilc.node, ilc.learner_fallback (what was done when the learner did not answer:
+none | hold | zero | wait). An aborted trial's bag is also named ``..._aborted``; the reader refuses
 it unless asked (``allow_aborted``).
 
 Reading a user's recording: the topics are found by their last name component (``reference``,
@@ -48,13 +54,14 @@ Record with wall-clock log times (``ros2 bag record``'s default), not --use-sim-
 simulation clock restarts at every reset.
 """
 
-from ilc_core.trial_bag.reader import TrialRecord, read_trial_bag, read_trial_bags, reference_from_bag
+from ilc_core.trial_bag.reader import TrialRecord, read_trial_bag, read_trial_bags, reference_from_bag, trial_index_of
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY, LATCHED_QOS,
-                                          OUTCOME_ABORTED, OUTCOME_COMPLETE, SCHEMA, STORAGES, STREAM_QOS, TOPICS,
-                                          TRIAL_FINISHED, TrialBagError, typestore)
-from ilc_core.trial_bag.writer import TrialRecording, custom_data, memory_message, write_trial_bag
+                                       OUTCOME_ABORTED, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, SIGNAL_QOS, STORAGES,
+                                       STREAM_QOS, TOPIC_QOS, TOPICS, TRIAL_FINISHED, TrialBagError, typestore)
+from ilc_core.trial_bag.writer import TrialRecording, custom_data, memory_message, set_ros_distro, write_trial_bag
 
 __all__ = ["FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
-           "OUTCOME_COMPLETE", "SCHEMA", "STORAGES", "STREAM_QOS", "TOPICS", "TRIAL_FINISHED", "TrialBagError",
-           "TrialRecord", "TrialRecording", "custom_data", "memory_message", "read_trial_bag", "read_trial_bags",
-           "reference_from_bag", "typestore", "write_trial_bag"]
+           "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES", "STREAM_QOS", "TOPIC_QOS",
+           "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord", "TrialRecording", "custom_data",
+           "memory_message", "read_trial_bag", "read_trial_bags", "reference_from_bag", "set_ros_distro",
+           "trial_index_of", "typestore", "write_trial_bag"]

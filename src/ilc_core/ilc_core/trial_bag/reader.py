@@ -11,6 +11,7 @@ from typing import Dict, List, Mapping, Optional, Sequence
 import numpy as np
 import yaml
 from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
 
 from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout
 from ilc_core.memory_message import memory_from_message
@@ -65,9 +66,13 @@ _FIELDS = ("position", "velocity", "effort")
 
 def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
     """Decode many JointStates fast: messages of equal length and equal names are sliced as one table."""
-    by_length: Dict[int, list] = {}
-    for log_ns, raw in connection_raws:
-        by_length.setdefault(len(raw), []).append((log_ns, raw))
+    lengths = {len(raw) for _, raw in connection_raws}
+    if len(lengths) == 1:  # the usual case, one topic of one robot: no regrouping
+        by_length: Dict[int, list] = {lengths.pop(): connection_raws}
+    else:
+        by_length = {}
+        for log_ns, raw in connection_raws:
+            by_length.setdefault(len(raw), []).append((log_ns, raw))
     blocks = []
     for length, items in by_length.items():
         layout = _joint_state_layout(items[0][1])
@@ -115,8 +120,30 @@ def _find_topics(reader, bag: pathlib.Path, overrides: Mapping[str, str]) -> Dic
     return found
 
 
+class _Decoder:
+    """A rosbag2 Reader with ``deserialize`` by our type store (the interface AnyReader offers)."""
+
+    def __init__(self, reader, store):
+        self._reader, self._store = reader, store
+
+    @property
+    def connections(self):
+        return self._reader.connections
+
+    def messages(self, connections):
+        return self._reader.messages(connections=connections)
+
+    def deserialize(self, raw, msgtype):
+        return self._store.deserialize_cdr(raw, msgtype)
+
+
+# Recorded for people (plots, ros2 bag play) but derived: reference - position. Not read back.
+_NOT_READ = ("tracking_error",)
+
+
 def _read_messages(reader, found) -> Dict[str, list]:
     """role -> JointState blocks, or -> [_Message] for the other types."""
+    found = {role: connections for role, connections in found.items() if role not in _NOT_READ}
     by_id = {c.id: role for role, connections in found.items() for c in connections}
     raws: Dict[str, list] = {role: [] for role in found}
     wanted = [c for connections in found.values() for c in connections]
@@ -230,9 +257,12 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
     try:
         information = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
-        with AnyReader([bag], default_typestore=typestore()) as reader:
-            found = _find_topics(reader, bag, dict(topics or {}))
-            messages = _read_messages(reader, found)
+        # rosbag2's own Reader (one bag: no merging of several, as AnyReader does), decoding with
+        # our type store; the per-message parsing of rosbags is most of the time of a 9 s trial
+        with Reader(bag) as reader:
+            decoder = _Decoder(reader, typestore())
+            found = _find_topics(decoder, bag, dict(topics or {}))
+            messages = _read_messages(decoder, found)
     except TrialBagError:
         raise
     except Exception as error:  # rosbags and yaml raise several kinds for damaged files
@@ -250,6 +280,16 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
         records.append(_record(bag, custom, stamps, logs, (low, high), messages, memories, finished, joint_names,
                                actuated_joint_names, allow_aborted))
     return records
+
+
+def trial_index_of(path) -> int:
+    """The trial index a bag's metadata names (ilc.trial_index), or 0 when it names none or cannot
+    be read: for saying which trial a damaged bag was, not for learning from it."""
+    try:
+        information = yaml.safe_load((pathlib.Path(path) / "metadata.yaml").read_text())
+        return int((information["rosbag2_bagfile_information"].get("custom_data") or {}).get("ilc.trial_index", 0))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+        return 0
 
 
 def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool = False, **options) -> TrialRecord:

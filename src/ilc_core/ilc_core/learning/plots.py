@@ -1,0 +1,42 @@
+"""The learner's reports as a picture: the error per trial on a log scale, per joint, with the
+action the learner took (a rejected trial is a gap, a hold or a rollback is marked)."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Sequence
+
+from matplotlib.ticker import MaxNLocator
+
+from ilc_core.learning.records import Action, LearningReport
+from ilc_core.scenario.plots import _pyplot, _save
+
+_MARKERS = {Action.HELD: ("s", "held"), Action.ROLLED_BACK: ("X", "rolled back")}
+
+
+def plot_reports(reports: Sequence[LearningReport], joints, path, unit: str = "rad") -> pathlib.Path:
+    pyplot = _pyplot()
+    figure, (rms_axes, max_axes) = pyplot.subplots(1, 2, figsize=(11, 4.2))
+    learned = [report for report in reports if report.action != Action.REJECTED]
+    for axes, norm, title in ((rms_axes, "rms", "RMS tracking error"), (max_axes, "max_abs", "max |error|")):
+        for joint in joints:
+            values = [getattr(report, norm)()[joint] for report in learned]
+            axes.semilogy([report.trial_index for report in learned], values, marker="o", markersize=3, label=joint)
+        for action, (marker, label) in _MARKERS.items():
+            marked = [report for report in learned if report.action == action]
+            if marked:
+                axes.semilogy([report.trial_index for report in marked],
+                              [max(getattr(report, norm)().values()) for report in marked], linestyle="none",
+                              marker=marker, markersize=9, markerfacecolor="none", color="black", label=label)
+        for report in reports:
+            if report.action == Action.REJECTED:
+                axes.axvline(report.trial_index, color="red", alpha=0.3, linewidth=6)
+        axes.set_xlabel("trial")
+        axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+        axes.set_ylabel(f"{title} ({unit})")
+        axes.set_title(title)
+        axes.grid(True, which="both", alpha=0.3)
+        axes.legend(fontsize=8)
+    if any(report.action == Action.REJECTED for report in reports):
+        figure.suptitle("red: trials rejected (not learned from)", fontsize=9)
+    return _save(figure, path)

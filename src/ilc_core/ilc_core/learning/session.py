@@ -1,0 +1,424 @@
+"""The learner's logic without ROS: trial bags in, the next memory out, under a certificate and a
+divergence guard, into a crash-safe store. The learner node and ``ilc learn`` both run it, so
+learning offline on a directory of bags gives the node's memories bit for bit.
+
+For each trial k, in order:
+
+1. the bag must hold a complete trial of this scenario: its path inside the trial directory,
+   not aborted, every topic there, the scenario's joints (any order: matched by name), sample
+   period, length, injection and reference. Otherwise the trial is REJECTED, with the reason,
+   and the memory in force stays;
+2. the error norm e_k (RMS over joints and samples) is compared with the best trial's: above
+   ``growth_tolerance`` times it for ``growth_trials`` trials in a row, the guard ROLLS BACK: the
+   best memory is in force again, and the learning bandwidth is narrowed (``bandwidth``) once,
+   and further until the certificate no longer says may_diverge. A memory whose trial grew is
+   never served again. After ``max_rollbacks`` rollbacks learning stops: the best memory is HELD
+   (frozen) until an operator resets or rolls back the store;
+3. otherwise the update about to be applied is certified (``ilc analyze``'s certificate of the
+   law with its current bandwidth). A ``may_diverge`` verdict is not applied unless
+   ``allow_may_diverge``: the bandwidth is narrowed step by step until the certificate passes
+   (then UPDATED, saying so), and when no narrowing passes the memory is HELD;
+4. the new memory, its report and provenance, and the guard's state are committed together.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import pathlib
+import time
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ilc_core.learning import bandwidth
+from ilc_core.learning.admission import BagRefused, confine, identity_of, parameters_digest, reordered
+from ilc_core.learning.guard import GuardSettings
+from ilc_core.learning.records import Action, CertificateRecord, LearningReport
+from ilc_core.learning.store import BestMemory, MemoryStore, StoreState
+from ilc_core.scenario.analysis import analyze
+from ilc_core.trial import ILCInputError, Memory, MemoryProvenance, TrialData
+from ilc_core.trial_bag import read_trial_bag, read_trial_bags, trial_index_of
+from ilc_formats.parameter_files import Parameters
+
+REFERENCE_TOLERANCE = 1e-9  # rad: a bag's reference is the scenario's when it agrees to this
+
+
+@dataclasses.dataclass(frozen=True)
+class ServedMemory:
+    """The memory for a trial, and why it is that one (``message`` empty when it was learned from
+    the trial just before)."""
+
+    memory: Memory
+    memory_id: int
+    message: str
+    up_to_date: bool
+    certificate: Optional[CertificateRecord]
+
+
+class LearningSession:
+    def __init__(self, scenario, store_directory, guard: GuardSettings = GuardSettings(),
+                 learner: str = "ilc learn", trial_directory=None):
+        self.scenario = scenario
+        self.guard = guard
+        self.learner = learner
+        self.trial_directory = None if trial_directory is None else pathlib.Path(trial_directory).resolve()
+        self.identity = identity_of(scenario)
+        self.parameters_digest = parameters_digest(scenario.parameters)
+        self.store = MemoryStore(store_directory, self.identity)
+        plant = scenario.plant
+        self._joints = tuple(plant.joint_names)
+        self._reference = plant.reference.position
+        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, plant.sample_period, self._joints)
+                                   if bandwidth.is_narrowable(scenario.law) else None)
+        self._laws: Dict[int, object] = {0: scenario.law}
+        self._certificates: Dict[int, CertificateRecord] = {}
+        law_state = self.store.law_state()
+        if law_state is not None:
+            scenario.law.load_state(law_state)
+        elif self.store.state.learned and scenario.law.has_state:
+            raise ILCInputError(f"memory store {self.store.directory}: the {scenario.law.name} law keeps an "
+                                "estimate between trials, and the store has none: cannot resume it")
+
+    # ----------------------------------------------------------------- laws and certificates
+    @property
+    def narrowable(self) -> bool:
+        return self._base_bandwidth_hz is not None
+
+    def bandwidth_hz(self, narrowings: int) -> Optional[float]:
+        if not self.narrowable:
+            return None
+        return bandwidth.narrowed_cutoff_hz(self._base_bandwidth_hz, self.guard.narrowing_factor, narrowings)
+
+    def law(self, narrowings: int):
+        if narrowings not in self._laws:
+            self._laws[narrowings] = bandwidth.narrowed(self.scenario.law, self.bandwidth_hz(narrowings))
+        return self._laws[narrowings]
+
+    def certificate(self, narrowings: int) -> CertificateRecord:
+        """The certificate of the law after ``narrowings`` narrowings (cached: it depends on the law only)."""
+        if narrowings not in self._certificates:
+            # The frequency test always; the lifted test of the whole trial only up to
+            # guard.lifted_max_samples (seconds per law for a 9 s trial at 400 us, and the guard may
+            # try a dozen narrowings; ilc analyze gives it at full length).
+            limit = min(self.guard.lifted_max_samples, self.scenario.parameters.integer(
+                "certificate.max_lifted_samples", self.guard.lifted_max_samples, minimum=0))
+            parameters = Parameters({**self.scenario.parameters.as_dict(), "certificate.max_lifted_samples": limit},
+                                    self.scenario.parameters.source)
+            scenario = dataclasses.replace(self.scenario, law=self.law(narrowings), parameters=parameters)
+            self._certificates[narrowings] = CertificateRecord.from_analysis(analyze(scenario), scenario.margin)
+        return self._certificates[narrowings]
+
+    # ----------------------------------------------------------------- serving
+    def memory_for(self, trial_index: int) -> ServedMemory:
+        """The memory for trial ``trial_index`` (0: the latest), and why it is that one."""
+        state = self.store.state
+        k = state.next_trial_index if trial_index == 0 else int(trial_index)
+        certificate = self.certificate(state.narrowings)
+        if k > state.next_trial_index:
+            memory_id = state.memory_in_force
+            message = (f"no memory for trial {k} yet: trial {k - 1} has not been learned (the latest learned is "
+                       f"{'none' if not state.learned else f'trial {state.learned[-1]}'}); serving the memory in "
+                       f"force, {self.describe_memory(memory_id)}")
+            return ServedMemory(self.store.memory(memory_id), memory_id, message, False, certificate)
+        memory_id = state.memory_for.get(k)
+        if memory_id is None:
+            raise ILCInputError(f"no memory was ever in force for trial {k} (the store starts at trial "
+                                f"{min(state.memory_for)})")
+        message = ""
+        if memory_id != k and k > 1:
+            learned = k - 1 in state.learned
+            why = self.store.report(k - 1).reason if learned else f"trial {k - 1} was never learned from"
+            message = f"serving {self.describe_memory(memory_id)} for trial {k}: {why}"
+        return ServedMemory(self.store.memory(memory_id), memory_id, message, not message, certificate)
+
+    @staticmethod
+    def describe_memory(memory_id: int) -> str:
+        """A memory in words, for the reports and the log."""
+        return "the zero memory" if memory_id == 0 else f"the memory learned for trial {memory_id}"
+
+    # ----------------------------------------------------------------- learning
+    def learn_bag(self, bag_path, trial_index: int = 0, dry_run: bool = False) -> LearningReport:
+        """Learn from one trial bag; a bag that cannot be learned from gives a REJECTED report."""
+        began = time.perf_counter()
+        try:
+            path = confine(bag_path, self.trial_directory) if self.trial_directory else pathlib.Path(bag_path)
+        except BagRefused as error:  # not a byte is read from outside the trial directory
+            return self._reject(int(trial_index), str(bag_path), str(error), began, dry_run)
+        try:
+            record = read_trial_bag(path, trial_index=trial_index or None, allow_aborted=True)
+        except ILCInputError as error:
+            # the trial still ended: the announcement (or what the bag's metadata says) names it
+            return self._reject(int(trial_index) or trial_index_of(path), str(path), str(error), began, dry_run)
+        return self._learn_record(record, int(trial_index) or record.trial.trial_index, str(path), dry_run, began)
+
+    def note_aborted(self, trial_index: int, bag_path, reason: str) -> LearningReport:
+        """Trial ``trial_index`` was announced aborted: REJECTED without reading its bag (it may hold
+        nothing at all); the next trial plays the memory in force."""
+        return self._reject(int(trial_index), str(bag_path), f"trial {trial_index} was aborted ({reason}): not "
+                            "learned from", time.perf_counter(), False)
+
+    def learn_recording(self, bag_path, dry_run: bool = False) -> List[LearningReport]:
+        """Every trial of a bag not learned yet, in order: a user's ``ros2 bag record`` of the live
+        topics may hold several. A bag that cannot be read at all gives one REJECTED report."""
+        began = time.perf_counter()
+        try:
+            path = confine(bag_path, self.trial_directory) if self.trial_directory else pathlib.Path(bag_path)
+            records = read_trial_bags(path, allow_aborted=True)
+        except ILCInputError as error:
+            k = 0 if isinstance(error, BagRefused) else trial_index_of(bag_path)
+            return [self._reject(k, str(bag_path), str(error), began, dry_run)]
+        reports = []
+        for record in records:
+            k = record.trial.trial_index
+            if k in self.store.state.learned or 0 < k < self.store.state.next_trial_index:
+                continue  # learned already (announced, or an earlier look at this directory)
+            reports.append(self._learn_record(record, k, str(path), dry_run, time.perf_counter()))
+        return reports
+
+    def _learn_record(self, record, k: int, path: str, dry_run: bool, began: float) -> LearningReport:
+        if record.outcome != "complete":
+            return self._reject(k, path, f"trial {k} was aborted ({record.abort_reason}): not learned from",
+                                began, dry_run)
+        names = record.trial.joint_names
+        if set(names) != set(self._joints):
+            missing, extra = sorted(set(self._joints) - set(names)), sorted(set(names) - set(self._joints))
+            return self._reject(k, path, f"the trial's joints {list(names)} are not the scenario's "
+                                f"{list(self._joints)}" + (f": {missing} missing" if missing else "")
+                                + (f", {extra} extra" if extra else ""), began, dry_run)
+        trial = reordered(record.trial, self._joints)
+        if trial.trial_index != k:
+            trial = dataclasses.replace(trial, trial_index=k)
+        return self.learn_trial(trial, record.memory, path, dry_run, began)
+
+    def learn_trial(self, trial: TrialData, played: Optional[Memory], bag_path: str = "", dry_run: bool = False,
+                    began: Optional[float] = None) -> LearningReport:
+        began = time.perf_counter() if began is None else began
+        k = int(trial.trial_index)
+        problem = self._mismatch(trial) or self._order_problem(k)
+        if problem:
+            return self._reject(k, bag_path, problem, began, dry_run)
+        state = self.store.state
+        played = self._played_memory(trial, played)
+        norms = trial.error_norms()
+        rms = tuple(norms["rms"][joint] for joint in self._joints)
+        error_norm = float(np.sqrt(np.mean(np.square(rms))))
+        served_id = state.memory_for.get(k, state.memory_in_force)
+        # What the trial played is what was served unless the controller fell back (zeros after a
+        # timeout, a refusal): then the error says nothing about the served memory.
+        played_ours = np.array_equal(played.values, self.store.memory(served_id).values)
+        best = state.best
+        if played_ours and (best is None or error_norm < best.error_norm):
+            best = BestMemory(served_id, k, error_norm)
+        grows = state.best is not None and error_norm > self.guard.growth_tolerance * state.best.error_norm
+        streak = state.growth_streak + 1 if grows else 0
+        common = dict(trial_index=k, bag_path=bag_path, joint_names=self._joints, rms_error=rms,
+                      max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints))
+        notes = () if played_ours else (f"trial {k} did not play the memory served for it ({self.describe_memory(served_id)})",)
+        if grows and streak >= self.guard.growth_trials:
+            return self._roll_back(state, common, error_norm, streak, best, notes, began, dry_run)
+        if state.frozen:
+            new_state = self._advance(state, k, state.memory_in_force, best, streak, state.narrowings)
+            report = LearningReport(**common, action=Action.HELD, reason=(
+                f"learning stopped after {state.rollbacks} rollback(s): {self.describe_memory(state.memory_in_force)} "
+                "stays in force (reset the store, roll it back, or retune the law to learn again)"),
+                next_trial_index=k + 1, memory_in_force=state.memory_in_force,
+                certificate=self.certificate(state.narrowings), learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
+                update_seconds=time.perf_counter() - began, notes=notes)
+            return self._commit(new_state, report, None, dry_run)
+        narrowings, reason = self._certified_narrowings(state.narrowings)
+        if narrowings is None:
+            new_state = self._advance(state, k, state.memory_in_force, best, streak, state.narrowings)
+            report = LearningReport(**common, action=Action.HELD, reason=reason, next_trial_index=k + 1,
+                                    memory_in_force=state.memory_in_force, certificate=self.certificate(state.narrowings),
+                                    learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
+                                    update_seconds=time.perf_counter() - began, notes=notes)
+            return self._commit(new_state, report, None, dry_run)
+        law = self.law(narrowings)
+        if dry_run and law.has_state:  # a dry run must not move the law's own estimate
+            law = copy.deepcopy(law)
+        certificate = self.certificate(narrowings)
+        try:
+            memory = law.update(trial, played).memory
+        except ILCInputError as error:  # e.g. a signal the law needs was not recorded
+            return self._reject(k, bag_path, f"the {law.name} update refused the trial: {error}", began, dry_run)
+        memory = dataclasses.replace(memory, provenance=self._provenance(memory, k, bag_path, certificate, rms,
+                                                                         narrowings))
+        new_state = self._advance(state, k, k + 1, best, streak, narrowings, new_memory=k + 1)
+        report = LearningReport(**common, action=Action.UPDATED, reason=reason, next_trial_index=k + 1,
+                                memory_in_force=k + 1, certificate=certificate,
+                                learning_bandwidth_hz=self.bandwidth_hz(narrowings),
+                                update_seconds=time.perf_counter() - began, notes=notes)
+        return self._commit(new_state, report, memory, dry_run)
+
+    def _roll_back(self, state: StoreState, common: dict, error_norm: float, streak: int, best, notes, began,
+                   dry_run) -> LearningReport:
+        """The best memory back in force, the band narrowed until it certifies (or learning stopped)."""
+        k, previous = common["trial_index"], state.best
+        rollbacks = state.rollbacks + 1
+        reason = (f"error norm {error_norm:.4g} grew above {self.guard.growth_tolerance:g} x the best "
+                  f"{previous.error_norm:.4g} (trial {previous.trial_index}) for {streak} trial(s): "
+                  f"{self.describe_memory(previous.memory_id)} is back in force")
+        narrowings = state.narrowings
+        if self.narrowable and narrowings < self.guard.max_narrowings:
+            narrowings += 1
+            while narrowings < self.guard.max_narrowings and self.certificate(narrowings).verdict == "may_diverge":
+                narrowings += 1
+            reason += f"; learning bandwidth narrowed to {self.bandwidth_hz(narrowings):.4g} Hz"
+        elif not self.narrowable:
+            reason += "; the bandwidth of this law cannot be narrowed"
+        frozen = rollbacks > self.guard.max_rollbacks
+        if frozen:
+            reason += f"; rollback {rollbacks} of at most {self.guard.max_rollbacks}: learning stops"
+        new_state = dataclasses.replace(self._advance(state, k, previous.memory_id, best, 0, narrowings),
+                                        rollbacks=rollbacks, frozen=frozen)
+        report = LearningReport(**common, action=Action.ROLLED_BACK, reason=reason, next_trial_index=k + 1,
+                                memory_in_force=previous.memory_id, certificate=self.certificate(narrowings),
+                                learning_bandwidth_hz=self.bandwidth_hz(narrowings),
+                                update_seconds=time.perf_counter() - began, notes=notes)
+        return self._commit(new_state, report, None, dry_run)
+
+    def _certified_narrowings(self, narrowings: int) -> Tuple[Optional[int], str]:
+        """(narrowings to learn with, reason), or (None, why the update is held)."""
+        certificate = self.certificate(narrowings)
+        if certificate.verdict != "may_diverge":
+            return narrowings, f"learned: certificate {certificate.verdict.replace('_', ' ')}"
+        if self.guard.allow_may_diverge:
+            return narrowings, (f"learned although the certificate says may diverge (guard.allow_may_diverge): "
+                                f"{certificate.summary}")
+        if not self.narrowable:
+            return None, (f"update held: the certificate says may diverge ({certificate.summary}) and this law's "
+                          "bandwidth cannot be narrowed; set guard.allow_may_diverge to force it")
+        for candidate in range(narrowings + 1, self.guard.max_narrowings + 1):
+            narrowed = self.certificate(candidate)
+            if narrowed.verdict != "may_diverge":
+                return candidate, (f"the law as it stood may diverge ({certificate.summary}); learned with the "
+                                   f"bandwidth narrowed to {self.bandwidth_hz(candidate):.4g} Hz, where the "
+                                   f"certificate says {narrowed.verdict.replace('_', ' ')}")
+        return None, (f"update held: the certificate says may diverge ({certificate.summary}), also with the "
+                      f"bandwidth narrowed to {self.bandwidth_hz(self.guard.max_narrowings):.4g} Hz")
+
+    def _mismatch(self, trial: TrialData) -> str:
+        identity = self.identity
+        if trial.joint_names != self._joints:
+            return f"the bag's joints {list(trial.joint_names)} are not the scenario's {list(self._joints)}"
+        if not math.isclose(trial.sample_period, identity.sample_period, rel_tol=1e-6):
+            return f"sample period {trial.sample_period:g} s, the scenario's is {identity.sample_period:g} s"
+        if trial.n_samples != identity.n_samples:
+            return f"{trial.n_samples} samples, the scenario's trial has {identity.n_samples}"
+        if trial.injection != identity.injection:
+            return f"memory injected as {trial.injection}, the scenario's law injects as {identity.injection}"
+        deviation = float(np.max(np.abs(trial.reference - self._reference)))
+        if deviation > REFERENCE_TOLERANCE:
+            return f"another reference: it differs from the scenario's by up to {deviation:.3g}"
+        return ""
+
+    def _order_problem(self, k: int) -> str:
+        state = self.store.state
+        if k < 1:
+            return "the trial index is unknown (0): give it, or learn from a bag that records it"
+        if k in state.learned:
+            return f"trial {k} was already learned from (action {self.store.report(k).action.value})"
+        if k < state.next_trial_index:
+            return f"trial {k} is older than the next trial expected, {state.next_trial_index}: trials are learned in order"
+        return ""
+
+    def _played_memory(self, trial: TrialData, played: Optional[Memory]) -> Memory:
+        """What trial k played, in the scenario's joint order (the recorded feedforward if the bag has
+        no memory message: a user's own recording)."""
+        if played is not None and set(played.joint_names) == set(self._joints) and played.n_samples == trial.n_samples:
+            columns = [played.joint_names.index(joint) for joint in self._joints]
+            return dataclasses.replace(played, joint_names=self._joints, values=played.values[:, columns])
+        return Memory(self._joints, trial.sample_period, trial.feedforward, trial_index=0, injection=trial.injection)
+
+    def _provenance(self, memory: Memory, k: int, bag_path: str, certificate: CertificateRecord, rms,
+                    narrowings: int) -> MemoryProvenance:
+        details = dict(memory.provenance.details)
+        details.update({"certificate": certificate.verdict, "certificate_summary": certificate.summary,
+                        "error_rms": json.dumps(dict(zip(self._joints, rms))),
+                        "reference_digest": self.identity.reference_digest, "scenario": self.scenario.name})
+        if narrowings:
+            details["learning_bandwidth_hz"] = repr(self.bandwidth_hz(narrowings))
+        return MemoryProvenance(law=self.scenario.law.name, source_trial_index=k,
+                                source_bags=(bag_path,) if bag_path else (), learner=self.learner,
+                                parameters_digest=self.parameters_digest, details=details)
+
+    @staticmethod
+    def _advance(state: StoreState, k: int, memory_id: int, best, streak: int, narrowings: int,
+                 new_memory: Optional[int] = None) -> StoreState:
+        return dataclasses.replace(
+            state, next_trial_index=k + 1, memory_for={**state.memory_for, k + 1: memory_id},
+            learned=state.learned + (k,),
+            memories=state.memories + ((new_memory,) if new_memory is not None else ()),
+            best=best, growth_streak=streak, narrowings=narrowings)
+
+    def _reject(self, k: int, bag_path: str, reason: str, began: float, dry_run: bool) -> LearningReport:
+        state = self.store.state
+        report = LearningReport(trial_index=k, bag_path=bag_path, action=Action.REJECTED, reason=reason,
+                                next_trial_index=state.next_trial_index, memory_in_force=state.memory_in_force,
+                                certificate=self.certificate(state.narrowings),
+                                learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
+                                update_seconds=time.perf_counter() - began)
+        # A rejected trial k still ends trial k: the next one plays the memory in force. A bag of an
+        # unknown, old or already learned trial changes nothing.
+        if dry_run or k < state.next_trial_index or k in state.learned:
+            return report
+        new_state = dataclasses.replace(state, next_trial_index=k + 1,
+                                        memory_for={**state.memory_for, k + 1: state.memory_in_force},
+                                        learned=state.learned + (k,))
+        report = dataclasses.replace(report, next_trial_index=k + 1)
+        return self._commit(new_state, report, None, False)
+
+    def _commit(self, state: StoreState, report: LearningReport, memory: Optional[Memory],
+                dry_run: bool) -> LearningReport:
+        if not dry_run:
+            law_state = self.scenario.law.state() if self.scenario.law.has_state else None
+            self.store.commit(state, report, memory, law_state=law_state)
+        return report
+
+    # ----------------------------------------------------------------- operator actions
+    def rollback(self, trial_index: int) -> str:
+        """Put the memory that was in force for ``trial_index`` back in force for the next trial."""
+        state = self.store.state
+        if trial_index not in state.memory_for:
+            raise ILCInputError(f"no memory was in force for trial {trial_index}; known trials: "
+                                f"{sorted(state.memory_for)}")
+        memory_id = state.memory_for[trial_index]
+        self.store.commit(dataclasses.replace(state, memory_for={**state.memory_for,
+                                                                 state.next_trial_index: memory_id}))
+        return f"{self.describe_memory(memory_id)} (in force for trial {trial_index}) is in force for trial " \
+               f"{state.next_trial_index}"
+
+    def set_guard(self, guard: GuardSettings) -> None:
+        """Another guard for the next update (a user changed guard.* at run time)."""
+        if guard.lifted_max_samples != self.guard.lifted_max_samples:
+            self._certificates.clear()  # certified with another lifted limit: afresh
+        self.guard = guard
+
+    def retune(self, scenario) -> str:
+        """Learn on with ``scenario``'s law (a user changed law.* at run time). The scenario must be
+        the store's (same joints, sample period, reference, injection, law type); the guard starts
+        afresh: no narrowing, not frozen."""
+        identity = identity_of(scenario)
+        problem = self.identity.mismatch(identity)
+        if problem:
+            raise ILCInputError(f"cannot learn on with this change: {problem}")
+        if scenario.law.has_state:
+            scenario.law.load_state(self.scenario.law.state())
+        self.scenario = scenario
+        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, scenario.plant.sample_period, self._joints)
+                                   if bandwidth.is_narrowable(scenario.law) else None)
+        self._laws, self._certificates = {0: scenario.law}, {}
+        self.parameters_digest = parameters_digest(scenario.parameters)
+        state = self.store.state
+        self.store.commit(dataclasses.replace(state, narrowings=0, rollbacks=0, frozen=False, growth_streak=0))
+        return f"law retuned for the next update: certificate {self.certificate(0).summary}"
+
+    def reset(self) -> str:
+        self.store.reset()
+        reset = getattr(self.scenario.law, "reset", None)
+        if callable(reset):
+            reset()
+        return "memory store emptied: the next trial plays the zero memory"

@@ -1,0 +1,304 @@
+"""The learner's memory store: every trial's memory, report and provenance, crash-safe.
+
+Layout of a store directory::
+
+    store.json                 the manifest: scenario identity, which memory is for which trial,
+                               the best memory, the divergence guard's state (the commit point)
+    memories/memory_0003/      a rosbag2 bag (MCAP) holding one ilc_msgs/FeedforwardMemory: the
+                               memory for trial 3 with its provenance (Foxglove and
+                               `ros2 bag info` open it; ``read_memory`` reads it back)
+    reports/trial_0002.json    what the learner made of trial 2 (LearningReport)
+    law_state/after_0002.npz   the law's own estimate after learning from trial 2, for the laws
+                               that keep one (Oh-Bien-Suh's recursive least squares)
+
+Every write is atomic: a file is written under a temporary name, fsynced, renamed over its
+final name, and the directory fsynced; a memory bag is written as a temporary directory and
+renamed the same way. The manifest is written last, so a crash at any instant leaves the last
+committed manifest and every file it names intact; a memory or report written after it
+(before the crash) is not named by it, is ignored, and is replaced by the next commit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import pathlib
+import shutil
+from typing import Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from ilc_core.learning.records import LearningReport, ScenarioIdentity
+from ilc_core.memory_message import memory_from_message
+from ilc_core.trial import ILCInputError, Memory
+from ilc_core.trial_bag.schema import FEEDFORWARD_MEMORY, LATCHED_QOS, typestore
+from ilc_core.trial_bag.writer import memory_message
+
+SCHEMA = "ilc_memory_store/1"
+MANIFEST = "store.json"
+MEMORY_TOPIC = "/feedforward_memory"
+SUBDIRECTORIES = ("memories", "reports", "law_state")
+
+
+class StoreError(ILCInputError):
+    """A store that cannot be used: another scenario's, damaged, or not writable."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BestMemory:
+    """The memory that gave the smallest error so far, and that error (RMS over joints)."""
+
+    memory_id: int
+    trial_index: int
+    error_norm: float
+
+
+@dataclasses.dataclass(frozen=True)
+class StoreState:
+    """What the manifest commits. ``memory_for[k]`` is the memory (by the trial it was learned
+    for; 0 = zeros) the learner serves for trial k; ``next_trial_index`` the trial whose memory is
+    the one in force; ``narrowings`` how often the guard has narrowed the learning bandwidth;
+    ``rollbacks`` how often it rolled back (past ``guard.max_rollbacks`` learning stops: ``frozen``)."""
+
+    next_trial_index: int = 1
+    memory_for: Mapping[int, int] = dataclasses.field(default_factory=lambda: {1: 0})
+    learned: Tuple[int, ...] = ()
+    memories: Tuple[int, ...] = ()
+    best: Optional[BestMemory] = None
+    growth_streak: int = 0
+    narrowings: int = 0
+    rollbacks: int = 0
+    frozen: bool = False
+    law_state: Optional[str] = None   # file under law_state/ with the law's estimate, if it keeps one
+
+    @property
+    def memory_in_force(self) -> int:
+        return self.memory_for[self.next_trial_index]
+
+    def to_dict(self) -> dict:
+        return {"next_trial_index": self.next_trial_index,
+                "memory_for": {str(k): v for k, v in sorted(self.memory_for.items())},
+                "learned": list(self.learned), "memories": list(self.memories),
+                "best": None if self.best is None else dataclasses.asdict(self.best),
+                "growth_streak": self.growth_streak, "narrowings": self.narrowings, "rollbacks": self.rollbacks,
+                "frozen": self.frozen, "law_state": self.law_state}
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> "StoreState":
+        return cls(next_trial_index=int(data["next_trial_index"]),
+                   memory_for={int(k): int(v) for k, v in data["memory_for"].items()},
+                   learned=tuple(int(k) for k in data["learned"]), memories=tuple(int(k) for k in data["memories"]),
+                   best=None if data.get("best") is None else BestMemory(**data["best"]),
+                   growth_streak=int(data.get("growth_streak", 0)), narrowings=int(data.get("narrowings", 0)),
+                   rollbacks=int(data.get("rollbacks", 0)), frozen=bool(data.get("frozen", False)),
+                   law_state=data.get("law_state"))
+
+
+# ------------------------------------------------------------------------------- atomic writes
+def _fsync_directory(path: pathlib.Path) -> None:
+    descriptor = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def _fsync_tree(path: pathlib.Path) -> None:
+    for item in sorted(path.rglob("*")):
+        if item.is_file():
+            with open(item, "rb") as handle:
+                os.fsync(handle.fileno())
+    _fsync_directory(path)
+
+
+def atomic_write_text(path: pathlib.Path, text: str) -> None:
+    """``path`` holds either its old content or ``text``, whenever the process dies."""
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    with open(temporary, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+    _fsync_directory(path.parent)
+
+
+def _atomic_write_arrays(path: pathlib.Path, arrays: Mapping[str, np.ndarray]) -> None:
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    with open(temporary, "wb") as handle:
+        np.savez(handle, **{key: np.asarray(value) for key, value in arrays.items()})
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+    _fsync_directory(path.parent)
+
+
+def _replace_directory(temporary: pathlib.Path, target: pathlib.Path) -> None:
+    _fsync_tree(temporary)
+    if target.exists():  # left by a commit that died before its manifest: not committed, replace it
+        shutil.rmtree(target)
+    os.rename(temporary, target)
+    _fsync_directory(target.parent)
+
+
+# ------------------------------------------------------------------------------- memory bags
+def write_memory_bag(path: pathlib.Path, memory: Memory, stamp_ns: int = 0, store=None) -> None:
+    """``memory`` as a one-message rosbag2 bag (MCAP) at ``path`` (a new directory)."""
+    store = store or typestore()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.set_custom_data("ilc.schema", SCHEMA)
+        writer.set_custom_data("ilc.memory_trial_index", str(memory.trial_index))
+        connection = writer.add_connection(MEMORY_TOPIC, FEEDFORWARD_MEMORY, typestore=store,
+                                           offered_qos_profiles=[LATCHED_QOS])
+        message = memory_message(store, memory, stamp_ns)
+        writer.write(connection, int(stamp_ns), bytes(store.serialize_cdr(message, FEEDFORWARD_MEMORY)))
+
+
+def read_memory(path) -> Memory:
+    """The memory of a bag written by ``write_memory_bag`` (or any bag with one FeedforwardMemory)."""
+    path = pathlib.Path(path)
+    try:
+        with AnyReader([path], default_typestore=typestore()) as reader:
+            connections = [c for c in reader.connections if c.msgtype == FEEDFORWARD_MEMORY]
+            messages = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections)]
+    except Exception as error:  # rosbags raises several kinds for a damaged bag
+        raise StoreError(f"{path}: cannot read the memory ({type(error).__name__}: {error})") from error
+    if len(messages) != 1:
+        raise StoreError(f"{path}: expected one {FEEDFORWARD_MEMORY} message, found {len(messages)}")
+    return memory_from_message(messages[0])
+
+
+# ------------------------------------------------------------------------------- the store
+class MemoryStore:
+    """A store directory for one scenario (``identity``); created when empty, else reloaded."""
+
+    def __init__(self, directory, identity: ScenarioIdentity, create: bool = True):
+        self.directory = pathlib.Path(directory)
+        self.identity = identity
+        self._typestore = typestore()
+        self._memories: Dict[int, Memory] = {}
+        manifest = self.directory / MANIFEST
+        if manifest.is_file():
+            self.state = self._load(manifest)
+        elif create:
+            try:
+                for sub in SUBDIRECTORIES:
+                    (self.directory / sub).mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise StoreError(f"memory store {self.directory}: cannot create it ({error})") from None
+            self.state = StoreState()
+            self._write_manifest(self.state)
+        else:
+            raise StoreError(f"memory store {self.directory}: no {MANIFEST} (not a store)")
+
+    # -------------------------------------------------------------------- reading
+    def _load(self, manifest: pathlib.Path) -> StoreState:
+        try:
+            data = json.loads(manifest.read_text())
+            if data.get("schema") != SCHEMA:
+                raise StoreError(f"memory store {self.directory}: schema {data.get('schema')!r}, expected {SCHEMA!r}")
+            stored = ScenarioIdentity.from_dict(data["identity"])
+            state = StoreState.from_dict(data["state"])
+        except StoreError:
+            raise
+        except (ValueError, KeyError, TypeError) as error:
+            raise StoreError(f"memory store {self.directory}: damaged {MANIFEST} ({type(error).__name__}: "
+                             f"{error})") from None
+        problem = stored.mismatch(self.identity)
+        if problem:
+            raise StoreError(f"memory store {self.directory} was made for another scenario ({problem}): "
+                             "refused, not mixed in; give another store directory or reset it")
+        for memory_id in state.memories:
+            if not self.memory_path(memory_id).is_dir():
+                raise StoreError(f"memory store {self.directory}: committed memory {self.memory_path(memory_id)} "
+                                 "is missing")
+        if state.law_state is not None and not (self.directory / "law_state" / state.law_state).is_file():
+            raise StoreError(f"memory store {self.directory}: committed law state {state.law_state} is missing")
+        return state
+
+    def law_state(self) -> Optional[Dict[str, np.ndarray]]:
+        """The law's own estimate as committed last (None for a law that keeps none)."""
+        if self.state.law_state is None:
+            return None
+        path = self.directory / "law_state" / self.state.law_state
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return {key: data[key] for key in data.files}
+        except (OSError, ValueError) as error:
+            raise StoreError(f"memory store {self.directory}: cannot read the law state {path} ({error})") from None
+
+    def memory_path(self, memory_id: int) -> pathlib.Path:
+        return self.directory / "memories" / f"memory_{memory_id:04d}"
+
+    def report_path(self, trial_index: int) -> pathlib.Path:
+        return self.directory / "reports" / f"trial_{trial_index:04d}.json"
+
+    def memory(self, memory_id: int) -> Memory:
+        """A committed memory by the trial it was learned for; 0 is the zero memory."""
+        if memory_id == 0:
+            identity = self.identity
+            return Memory.zeros(identity.joint_names, identity.sample_period, identity.n_samples,
+                                injection=identity.injection, trial_index=1)
+        if memory_id not in self.state.memories:
+            raise StoreError(f"memory store {self.directory}: no memory {memory_id} (stored: {list(self.state.memories)})")
+        if memory_id not in self._memories:
+            self._memories[memory_id] = read_memory(self.memory_path(memory_id))
+        return self._memories[memory_id]
+
+    def report(self, trial_index: int) -> LearningReport:
+        try:
+            return LearningReport.from_dict(json.loads(self.report_path(trial_index).read_text()))
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise StoreError(f"memory store {self.directory}: cannot read the report of trial {trial_index} "
+                             f"({type(error).__name__}: {error})") from None
+
+    def reports(self) -> List[LearningReport]:
+        return [self.report(k) for k in self.state.learned]
+
+    # -------------------------------------------------------------------- committing
+    def commit(self, state: StoreState, report: Optional[LearningReport] = None,
+               memory: Optional[Memory] = None, stamp_ns: int = 0,
+               law_state: Optional[Mapping[str, np.ndarray]] = None) -> None:
+        """Make ``state`` (and the new ``report``/``memory``/``law_state`` it names) the store's
+        content, atomically."""
+        if memory is not None:
+            if memory.trial_index in self.state.memories:
+                raise StoreError(f"memory store {self.directory}: a memory for trial {memory.trial_index} is "
+                                 "already committed; committed memories are never overwritten")
+            temporary = self.memory_path(memory.trial_index).with_name(
+                f".memory_{memory.trial_index:04d}.{os.getpid()}.partial")
+            if temporary.exists():
+                shutil.rmtree(temporary)
+            write_memory_bag(temporary, memory, stamp_ns, self._typestore)
+            _replace_directory(temporary, self.memory_path(memory.trial_index))
+            self._memories[memory.trial_index] = memory
+        if report is not None:
+            atomic_write_text(self.report_path(report.trial_index), json.dumps(report.to_dict(), indent=1))
+        if law_state is not None:
+            name = f"after_{report.trial_index if report is not None else 0:04d}.npz"
+            _atomic_write_arrays(self.directory / "law_state" / name, law_state)
+            state = dataclasses.replace(state, law_state=name)
+        self._write_manifest(state)
+        self.state = state
+
+    def _write_manifest(self, state: StoreState) -> None:
+        data = {"schema": SCHEMA, "identity": self.identity.to_dict(), "state": state.to_dict()}
+        try:
+            atomic_write_text(self.directory / MANIFEST, json.dumps(data, indent=1))
+        except OSError as error:
+            raise StoreError(f"memory store {self.directory}: cannot write {MANIFEST} ({error}); the last "
+                             "committed state is unchanged") from None
+
+    def reset(self) -> None:
+        """Forget every memory and report (the files go, the manifest first)."""
+        self._write_manifest(StoreState())
+        self.state = StoreState()
+        self._memories.clear()
+        for sub in SUBDIRECTORIES:
+            with contextlib.suppress(FileNotFoundError):
+                shutil.rmtree(self.directory / sub)
+            (self.directory / sub).mkdir()

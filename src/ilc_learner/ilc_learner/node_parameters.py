@@ -1,0 +1,71 @@
+"""The learner node's parameters: its own table, and the scenario's parameters it is started with.
+
+The learner takes the same scenario parameter files as ``ilc analyze`` (``--params-file
+params/deluca_paesano_ulivi_1989.yaml``): every parameter it is given that is not one of its own
+is a scenario parameter (plant.*, law.*, reference.*, certificate.*, ...), declared with its
+value and checked by building the scenario. The law's parameters (law.*) and the guard's can be
+changed at run time (``ros2 param set``); the change is checked by building the law again and
+applies to the next update. Everything that fixes which trials belong to the store (joints,
+sample period, reference, plant) is read-only.
+"""
+
+from __future__ import annotations
+
+from ilc_formats.parameter_table import FROM_NODE, ParameterSpec, ParameterTable, ParameterType
+from ilc_ros.node_main import executor_parameters
+
+from ilc_core.learning.guard import GuardSettings
+
+NODE_NAME = "ilc_learner"
+_GUARD = GuardSettings()
+P = ParameterSpec
+
+LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
+    P("store.directory", FROM_NODE, "the memory store: every trial's memory, report and provenance (absolute once "
+      "resolved; ./ilc_learner_store unless given)", type=ParameterType.STRING),
+    P("trial.directory", FROM_NODE, "where the trial bags are: a bag path announced or asked for outside it is "
+      "refused (absolute once resolved; ./ilc_trials, the controller's default, unless given)",
+      type=ParameterType.STRING),
+    P("trial.watch", False, "also learn from every complete bag that appears in trial.directory, in trial order "
+      "(bags a user records with ros2 bag record)"),
+    P("trial.watch_period", 1.0, "s of wall time between looks at trial.directory", minimum=0.05, maximum=3600.0),
+    P("service.wait_timeout", 30.0, "s a get_next_memory request for trial k waits for trial k-1 to be learned "
+      "(announced, or about to be) before it is answered with the memory in force, saying so",
+      minimum=0.0, maximum=3600.0),
+    P("guard.growth_tolerance", _GUARD.growth_tolerance, "an error norm above the best one times this counts as "
+      "growth", minimum=1.0, maximum=100.0, read_only=False),
+    P("guard.growth_trials", _GUARD.growth_trials, "growing trials in a row before the guard rolls back to the best "
+      "memory", minimum=1, maximum=1000, read_only=False),
+    P("guard.narrowing_factor", _GUARD.narrowing_factor, "each narrowing multiplies the learning bandwidth by this",
+      minimum=0.01, maximum=0.99, read_only=False),
+    P("guard.max_narrowings", _GUARD.max_narrowings, "narrowings at most", minimum=0, maximum=60, read_only=False),
+    P("guard.max_rollbacks", _GUARD.max_rollbacks, "rollbacks before learning stops at the best memory",
+      minimum=0, maximum=1000, read_only=False),
+    P("guard.allow_may_diverge", _GUARD.allow_may_diverge, "apply an update whose certificate says may_diverge "
+      "(for experiments: the guard then only watches the error)", read_only=False),
+    P("guard.lifted_max_samples", _GUARD.lifted_max_samples, "the longest trial whose lifted (finite-trial) test "
+      "certifies each law the learner may apply; the frequency test is always computed. Longer trials take seconds "
+      "per law: ilc analyze gives them at full length", minimum=0, maximum=10_000_000),
+    P("diagnostics_period", 1.0, "s of wall time between /diagnostics messages", minimum=0.1, maximum=3600.0),
+    *executor_parameters(),
+])
+
+GUARD_KEYS = {"guard.growth_tolerance": "growth_tolerance", "guard.growth_trials": "growth_trials",
+              "guard.narrowing_factor": "narrowing_factor", "guard.max_narrowings": "max_narrowings",
+              "guard.max_rollbacks": "max_rollbacks", "guard.allow_may_diverge": "allow_may_diverge",
+              "guard.lifted_max_samples": "lifted_max_samples"}
+# Scenario parameters a user may change between trials (the law and its filters); the rest fix
+# which trials belong to the store and are read-only.
+SETTABLE_SCENARIO_PREFIXES = ("law.",)
+SCENARIO_DESCRIPTION = "scenario parameter, as in the scenario files (see ilc_core.scenario)"
+
+
+def guard_settings(values) -> GuardSettings:
+    return GuardSettings(**{field: values[key] for key, field in GUARD_KEYS.items()})
+
+
+def scenario_parameter(name: str, value) -> ParameterSpec:
+    """A table entry for a scenario parameter the node was given (typed by its value)."""
+    settable = name.startswith(SETTABLE_SCENARIO_PREFIXES)
+    return ParameterSpec(name, value, SCENARIO_DESCRIPTION + ("; settable at run time" if settable else ""),
+                         read_only=not settable)
