@@ -7,6 +7,9 @@
 * ilc_formats is plain Python (numpy, PyYAML) under everything; ilc_ros never needs the core;
 * what a package imports from the workspace, its package.xml declares;
 * the simulator needs no scipy, matplotlib or rosbags;
+* ilc_bringup, on top, is the one package that may use several node packages (it composes the
+  simulator and the controller in one process, and starts the three for `ilc run`); nothing
+  depends on it;
 * the graph drawn in docs/architecture.md is the graph of the package.xml files.
 """
 
@@ -23,7 +26,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "src"
 NODE_PACKAGES = {"sim_bridge", "ilc_controller", "ilc_learner"}
 LIBRARIES = {"ilc_formats", "ilc_core", "ilc_ros"}
-PYTHON_PACKAGES = NODE_PACKAGES | LIBRARIES
+BRINGUP = "ilc_bringup"
+PYTHON_PACKAGES = NODE_PACKAGES | LIBRARIES | {BRINGUP}
 ROS_RUNTIME = {"rclpy", "rcl_interfaces", "rosidl_runtime_py", "rosidl_parser"}
 STANDARD_LIBRARY = set(sys.stdlib_module_names)
 
@@ -86,7 +90,7 @@ def test_the_core_has_no_rclpy_and_no_generated_messages():
                  for path, top, module in top_levels("ilc_core", tests)
                  if top in ROS_RUNTIME | NODE_PACKAGES | {"ilc_ros"} or is_message_package(module)]
     assert not offending, offending
-    assert runtime_depends("ilc_core") & (ROS_RUNTIME | NODE_PACKAGES | {"ilc_ros"}) == set()
+    assert runtime_depends("ilc_core") & (ROS_RUNTIME | NODE_PACKAGES | {"ilc_ros", BRINGUP}) == set()
 
 
 def test_ilc_formats_is_plain_python_below_everything():
@@ -111,6 +115,12 @@ def test_every_workspace_import_is_declared_in_package_xml(package):
         used = {top for _, top, _ in top_levels(package, tests) if top in workspace} - {package}
         assert used <= declared, f"{package} {'tests ' if tests else ''}import {sorted(used - declared)} " \
                                  "without declaring them in package.xml"
+
+
+@pytest.mark.parametrize("package", sorted(PYTHON_PACKAGES - {BRINGUP}))
+def test_nothing_depends_on_the_bringup_package(package):
+    assert BRINGUP not in all_depends(package)
+    assert not [path for tests in (False, True) for path, top, _ in top_levels(package, tests) if top == BRINGUP]
 
 
 def runtime_closure(package):

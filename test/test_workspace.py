@@ -6,6 +6,7 @@ import pathlib
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import xml.etree.ElementTree as ElementTree
 
@@ -13,7 +14,8 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("ilc_msgs", "ilc_formats", "ilc_core", "ilc_ros", "sim_bridge", "ilc_controller", "ilc_learner")
+PACKAGES = ("ilc_msgs", "ilc_formats", "ilc_core", "ilc_ros", "sim_bridge", "ilc_controller", "ilc_learner",
+            "ilc_bringup")
 
 # Every executable a package installs, and how to check that it starts:
 # a command line tool (arguments, text) must exit 0 printing the text;
@@ -22,10 +24,18 @@ EXECUTABLES = {
     "ilc_formats": {},
     "ilc_core": {"ilc": (["--help"], "usage: ilc")},
     "ilc_ros": {},
-    "ilc_learner": {},
+    "ilc_learner": {"learner": "ilc_learner"},
     "sim_bridge": {"simulator": "sim_bridge"},
     "ilc_controller": {"controller": "ilc_controller"},
+    "ilc_bringup": {"sim_and_controller": "ilc_controller"},
 }
+# What a node needs to start (the controller has no robot of its own: a robot's parameter file;
+# the learner learns a scenario).
+NODE_ARGUMENTS = {"controller": ["--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")],
+                  "learner": ["--params-file", str(ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"),
+                              "-p", f"store.directory:={tempfile.mkdtemp(prefix='ilc_learner_store_')}"],
+                  "sim_and_controller": ["--params-file", str(ROOT / "params" / "sim_oh_1988.yaml"),
+                                         "--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")]}
 
 
 def executable_path(package, name):
@@ -63,7 +73,7 @@ def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env, ro
         assert result.returncode == 0, result.stderr
         assert expected in result.stdout
         return
-    process = ros_processes.start(package, name)
+    process = ros_processes.start(package, name, *NODE_ARGUMENTS.get(name, ()))
     import rclpy
     from rclpy.node import Node
     context = rclpy.context.Context()

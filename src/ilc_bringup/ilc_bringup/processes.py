@@ -1,0 +1,116 @@
+"""The child processes of a run: installed executables, each with its log file, each in a process
+group of its own, stopped with SIGINT (then SIGKILL after a bound), and watched for dying."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import pathlib
+import signal
+import subprocess
+import time
+from typing import Dict, List, Optional, Sequence
+
+from ilc_core.trial import ILCInputError
+
+STOP_TIMEOUT_SEC = 20.0  # after SIGINT; then SIGKILL
+LOG_TAIL_LINES = 12
+
+
+def executable(package: str, name: str) -> pathlib.Path:
+    """``lib/<package>/<name>`` of the installed package: what ``ros2 run`` starts."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        path = pathlib.Path(get_package_prefix(package)) / "lib" / package / name
+    except PackageNotFoundError:
+        raise ILCInputError(f"package {package} is not installed (source install/setup.bash)") from None
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise ILCInputError(f"{path} is not an executable: is {package} built?")
+    return path
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessSpec:
+    """One process of the graph: a name for the logs, the executable, its --ros-args."""
+
+    name: str
+    package: str
+    executable: str
+    ros_arguments: Sequence[str]
+
+    def command(self) -> List[str]:
+        return [str(executable(self.package, self.executable)), "--ros-args", *self.ros_arguments]
+
+
+class ChildDied(RuntimeError):
+    """A process of the run exited while the run needed it; the message names it and its log."""
+
+
+class Children:
+    """The running processes of one run (a context manager: leaves none behind)."""
+
+    def __init__(self, log_directory: pathlib.Path, environment: Optional[Dict[str, str]] = None):
+        self.log_directory = pathlib.Path(log_directory)
+        self.log_directory.mkdir(parents=True, exist_ok=True)
+        self.environment = dict(os.environ if environment is None else environment)
+        self.environment.setdefault("PYTHONUNBUFFERED", "1")
+        self.running: Dict[str, subprocess.Popen] = {}
+        self.logs: Dict[str, pathlib.Path] = {}
+        self._stopping = False
+
+    def __enter__(self) -> "Children":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop_all()
+
+    def start(self, spec: ProcessSpec) -> subprocess.Popen:
+        log = self.log_directory / f"{spec.name}.log"
+        handle = open(log, "ab")
+        handle.write(f"$ {' '.join(spec.command())}\n".encode())
+        handle.flush()
+        # A process group of its own: a terminal's Ctrl-C reaches ilc run, which stops the children
+        # itself, in order, instead of every child getting it at once.
+        process = subprocess.Popen(spec.command(), stdout=handle, stderr=subprocess.STDOUT, env=self.environment,
+                                   start_new_session=True)
+        handle.close()
+        self.running[spec.name] = process
+        self.logs[spec.name] = log
+        return process
+
+    def tail(self, name: str, lines: int = LOG_TAIL_LINES) -> str:
+        try:
+            text = self.logs[name].read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(text[-lines:])
+
+    def check(self) -> None:
+        """ChildDied if a process exited on its own."""
+        if self._stopping:
+            return
+        for name, process in self.running.items():
+            code = process.poll()
+            if code is not None:
+                raise ChildDied(f"process {name} exited with status {code}; the last lines of "
+                                f"{self.logs[name]}:\n{self.tail(name)}")
+
+    def stop_all(self, timeout: float = STOP_TIMEOUT_SEC) -> Dict[str, int]:
+        """SIGINT to every process (newest first), SIGKILL to what is left after ``timeout``."""
+        self._stopping = True
+        codes: Dict[str, int] = {}
+        for name, process in reversed(list(self.running.items())):
+            if process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for name, process in self.running.items():
+            try:
+                codes[name] = process.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGKILL)
+                codes[name] = process.wait()
+        return codes
+

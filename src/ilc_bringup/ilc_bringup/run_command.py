@@ -1,0 +1,123 @@
+"""`ilc run [PARAMS...]`: the learning run over ROS. The PyBullet simulator, the controller with its
+trial runner and the learner, as installed executables, run K trials of a scenario; one line per
+trial, then the table, the ratios and the plots; everything of the run in one directory.
+
+Layouts: ``composed`` (default) runs the simulator and the controller in one process, on one
+EventsExecutor (lib/ilc_bringup/sim_and_controller), and the learner in its own; ``separate``
+runs the three nodes' own executables. Ctrl-C or SIGTERM stops every process it started and says
+how many trials completed; ``--resume DIR`` goes on from the run's store.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import pathlib
+import signal
+import sys
+
+from ilc_core.commands.common import print_json, trial_count
+from ilc_core.scenario import load_scenario
+from ilc_core.trial import ILCInputError
+
+from .processes import ChildDied, Children
+from .run_monitor import RunMonitor, RunStopped
+from .run_plan import LAYOUTS, RunPlan, plan_run
+
+HELP = "run the learning over ROS: simulator, controller and learner nodes, K trials, table and plots"
+DEFAULT_SCENARIO = "deluca_paesano_ulivi_1989.yaml"
+
+
+def _params_directories():
+    """Where scenario and robot files are looked for: ./params, then the installed share/."""
+    directories = [pathlib.Path.cwd() / "params"]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        directories.append(pathlib.Path(get_package_share_directory("ilc_bringup")) / "params")
+    except Exception:  # not installed: the working directory's params/ only
+        pass
+    return [directory for directory in directories if directory.is_dir()]
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("params", nargs="*", metavar="PARAMS",
+                        help=f"scenario parameter file(s), merged in order (default: params/{DEFAULT_SCENARIO})")
+    parser.add_argument("--trials", type=trial_count, metavar="K", help="trials to run (default: scenario.trials)")
+    parser.add_argument("--out", metavar="DIR", help="run directory (default: runs/<scenario>-<time>/)")
+    parser.add_argument("--processes", choices=LAYOUTS, default="composed",
+                        help="composed: simulator + controller in one process (default) | separate: three processes")
+    parser.add_argument("--resume", metavar="DIR", help="go on with a stopped run from its store")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                        help="override one of the learner's scenario parameters (repeatable)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout (progress on stderr)")
+
+
+def _plan(args) -> tuple:
+    if args.resume:
+        directory = pathlib.Path(args.resume).absolute()
+        recorded = RunPlan.read(directory)
+        params = directory / "params"
+        return plan_run(directory, [params / name for name in recorded["scenario_files"]], recorded["overrides"],
+                        args.trials or recorded["trials"],
+                        args.processes if args.processes != "composed" else recorded["layout"], [params],
+                        resumed=int(recorded.get("resumed", 0)) + 1)
+    paths = [pathlib.Path(p) for p in args.params] or [
+        next((d / DEFAULT_SCENARIO for d in _params_directories() if (d / DEFAULT_SCENARIO).is_file()),
+             pathlib.Path("params") / DEFAULT_SCENARIO)]
+    name = load_scenario(paths, args.overrides).name
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    directory = pathlib.Path(args.out or pathlib.Path("runs") / f"{name}-{stamp}").absolute()
+    if (directory / "store").exists():
+        raise ILCInputError(f"--out {directory} already holds a run: give another directory, or --resume it")
+    return plan_run(directory, paths, args.overrides, args.trials, args.processes, _params_directories())
+
+
+def run(args) -> int:
+    plan, scenario = _plan(args)
+    out = sys.stderr if args.json else sys.stdout
+    stop = {"signal": None}
+
+    def request_stop(signum, frame):
+        stop["signal"] = signal.Signals(signum).name
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        monitor = RunMonitor(plan, scenario, out, lambda: stop["signal"])
+        plan.first_trial = monitor.next_trial()
+        if plan.first_trial > plan.trials:
+            print(f"{plan.directory}: all {plan.trials} trials are done", file=out)
+            return _finish(plan, scenario, monitor, args, out)
+        plan.write()
+        print(f"{scenario.name}: {plan.trials} trials ({plan.layout} processes) in {plan.directory}"
+              + (f", resuming at trial {plan.first_trial}" if plan.first_trial > 1 else ""), file=out)
+        with Children(plan.log_directory) as children:
+            for spec in plan.processes():
+                children.start(spec)
+            try:
+                monitor.follow(children)
+            except RunStopped as stopped:
+                children.stop_all()
+                done = monitor.completed()
+                print(f"ilc run: stopped by {stopped}: {done} of {plan.trials} trials completed; go on with "
+                      f"`ilc run --resume {plan.directory}`", file=sys.stderr)
+                return 130 if stopped.signal_name == "SIGINT" else 143
+            except ChildDied as died:
+                children.stop_all()
+                print(f"ilc run: error: {died}", file=sys.stderr)
+                return 1
+        return _finish(plan, scenario, monitor, args, out)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _finish(plan, scenario, monitor, args, out) -> int:
+    reports = monitor.reports()
+    monitor.print_table(reports)
+    from .run_plots import plot_run
+    for path in plot_run(plan, scenario, reports):
+        print(f"plot: {path}", file=out)
+    summary = monitor.summary(reports)
+    (plan.directory / "summary.json").write_text(json.dumps(summary, indent=1))
+    if args.json:
+        print_json(summary)
+    return 0

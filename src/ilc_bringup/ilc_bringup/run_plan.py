@@ -1,0 +1,202 @@
+"""What a learning run starts, and where everything of it goes.
+
+A run directory holds all of one run::
+
+    run.json                 what was run: scenario files, layout, trials, how often resumed
+    params/                  the parameter files given (copies); learner.yaml, the learner's
+                             parameters (the scenario on the controller's trajectory, see
+                             ``learner_parameters``); run.yaml, the controller's run settings
+    trials/                  the controller's trial bags (trial_0001, ...)
+    store/                   the learner's memory store
+    logs/<process>.log       every process's output
+    plots/                   error per trial, error along the trial, memory against feedback,
+                             the certificate
+    summary.json             the table of every trial (as ``ilc run --json`` prints it)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import pathlib
+import shutil
+from typing import List, Sequence
+
+import yaml
+
+from ilc_core.learning.admission import identity_of
+from ilc_core.scenario import merge_parameters, scenario_from_parameters
+from ilc_core.trial import ILCInputError
+from ilc_formats.parameter_files import load_parameter_file
+
+from .processes import ProcessSpec
+
+LAYOUTS = ("composed", "separate")
+RUN_FILE = "run.json"
+WAIT_FOR_LEARNER_SEC = 600.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotFiles:
+    simulator: pathlib.Path
+    controller: pathlib.Path
+
+
+def robot_files(scenario, search: Sequence[pathlib.Path]) -> RobotFiles:
+    """params/sim_<robot>.yaml and params/controller_<robot>.yaml of the scenario's robot."""
+    if not scenario.robot:
+        raise ILCInputError(
+            f"scenario {scenario.name} has no simulated robot (scenario.robot): its plant is the engine's "
+            f"model ({scenario.plant.loop.__class__.__name__}); run it with `ilc simulate "
+            f"{' '.join(scenario.sources)}`")
+    for directory in search:
+        simulator = directory / f"sim_{scenario.robot}.yaml"
+        controller = directory / f"controller_{scenario.robot}.yaml"
+        if simulator.is_file() and controller.is_file():
+            return RobotFiles(simulator, controller)
+    raise ILCInputError(f"scenario {scenario.name}: no sim_{scenario.robot}.yaml and controller_{scenario.robot}.yaml "
+                        f"in {[str(d) for d in search]}")
+
+
+# What the learner takes from the controller's file: the robot plays that trajectory on those
+# joints at that period, closed by that feedback law, so the learner learns on exactly that loop
+# (its certificate's models and its laws use the controller's gains).
+TRAJECTORY_KEYS = ("joints", "sample_period")
+LOOP_PREFIXES = ("reference.", "controller.")
+
+
+def learner_parameters(scenario_files, overrides, controller_file) -> dict:
+    """The learner's flat parameters: the scenario (files, then --set), with the joints, sample
+    period and reference of the controller's file. ILCInputError when the scenario's law cannot
+    learn what the controller plays (other joints, injection) or the two references differ."""
+    from ilc_controller.settings import build_controller
+    controller_values = load_parameter_file(controller_file, "ilc_controller")
+    controller = build_controller(controller_values, source=str(controller_file))
+    flat = {key: value for key, value in merge_parameters(scenario_files, overrides).items()
+            if not key.startswith("reference.")}
+    flat.update({key: value for key, value in controller_values.items()
+                 if key in TRAJECTORY_KEYS or key.startswith(LOOP_PREFIXES)})
+    source = " + ".join(str(path) for path in scenario_files) + f" on {controller_file.name}'s trajectory"
+    scenario = scenario_from_parameters(flat, source, default_name=pathlib.Path(scenario_files[0]).stem)
+    identity, settings = identity_of(scenario), controller.settings
+    if identity.injection != settings.injection:
+        raise ILCInputError(f"{source}: the {scenario.law.name} law learns a {identity.injection} memory, the "
+                            f"controller injects at {settings.injection}")
+    reference = controller.reference.position
+    if reference.shape != scenario.plant.reference.position.shape or \
+            float(abs(reference - scenario.plant.reference.position).max()) > 1e-9:
+        raise ILCInputError(f"{source}: the scenario builds another reference than {controller_file.name} plays")
+    return flat
+
+
+def _nested(flat: dict) -> dict:
+    nested: dict = {}
+    for key, value in sorted(flat.items()):
+        *parents, leaf = key.split(".")
+        section = nested
+        for parent in parents:
+            section = section.setdefault(parent, {})
+        section[leaf] = value
+    return nested
+
+
+@dataclasses.dataclass
+class RunPlan:
+    directory: pathlib.Path
+    scenario_files: List[pathlib.Path]
+    overrides: List[str]
+    robot: RobotFiles
+    trials: int
+    layout: str
+    first_trial: int = 1
+    resumed: int = 0
+    learner: dict = dataclasses.field(default_factory=dict)   # learner_parameters(...)
+
+    @property
+    def trial_directory(self) -> pathlib.Path:
+        return self.directory / "trials"
+
+    @property
+    def store_directory(self) -> pathlib.Path:
+        return self.directory / "store"
+
+    @property
+    def log_directory(self) -> pathlib.Path:
+        return self.directory / "logs"
+
+    @property
+    def plot_directory(self) -> pathlib.Path:
+        return self.directory / "plots"
+
+    @property
+    def params_directory(self) -> pathlib.Path:
+        return self.directory / "params"
+
+    def write(self) -> None:
+        """run.json, and the parameter files copied into params/ with the run's own settings."""
+        self.params_directory.mkdir(parents=True, exist_ok=True)
+        for path in (*self.scenario_files, self.robot.simulator, self.robot.controller):
+            target = self.params_directory / path.name
+            if path.resolve() != target.resolve():
+                shutil.copyfile(path, target)
+        # A learning run waits for the learner: the controller plays trial k only with the memory
+        # learned from trial k-1 (fallback wait), however long learning takes (bounded by ilc run's
+        # own per-trial bound, which says what it waited for).
+        run = {"/**/ilc_controller": {"ros__parameters": {
+                   "trial": {"count": self.trials - self.first_trial + 1, "first_index": self.first_trial,
+                             "directory": str(self.trial_directory), "start_delay": 0.5},
+                   "learner": {"fallback": "wait", "timeout": WAIT_FOR_LEARNER_SEC}}}}
+        learner = dict(self.learner, **{"store.directory": str(self.store_directory),
+                                        "trial.directory": str(self.trial_directory),
+                                        "service.wait_timeout": WAIT_FOR_LEARNER_SEC})
+        (self.params_directory / "learner.yaml").write_text(
+            "# written by ilc run: the scenario, on the controller's trajectory, and the run's directories\n"
+            + yaml.safe_dump({"/**/ilc_learner": {"ros__parameters": _nested(learner)}}))
+        (self.params_directory / "run.yaml").write_text(
+            "# written by ilc run: the run's own settings, applied after the files above\n" + yaml.safe_dump(run))
+        (self.directory / RUN_FILE).write_text(json.dumps({
+            "scenario_files": [p.name for p in self.scenario_files], "overrides": self.overrides,
+            "simulator_file": self.robot.simulator.name, "controller_file": self.robot.controller.name,
+            "trials": self.trials, "layout": self.layout, "resumed": self.resumed,
+            "started": datetime.datetime.now().isoformat(timespec="seconds")}, indent=1))
+
+    def _files(self, *paths: pathlib.Path) -> List[str]:
+        arguments = []
+        for path in paths:
+            arguments += ["--params-file", str(self.params_directory / path.name)]
+        return arguments
+
+    def processes(self) -> List[ProcessSpec]:
+        run = self.params_directory / "run.yaml"
+        learner = ProcessSpec("learner", "ilc_learner", "learner", self._files(self.params_directory / "learner.yaml"))
+        if self.layout == "composed":
+            return [learner, ProcessSpec("sim_and_controller", "ilc_bringup", "sim_and_controller",
+                                         self._files(self.robot.simulator, self.robot.controller, run))]
+        return [learner, ProcessSpec("simulator", "sim_bridge", "simulator", self._files(self.robot.simulator)),
+                ProcessSpec("controller", "ilc_controller", "controller", self._files(self.robot.controller, run))]
+
+    @classmethod
+    def read(cls, directory: pathlib.Path) -> dict:
+        try:
+            return json.loads((pathlib.Path(directory) / RUN_FILE).read_text())
+        except (OSError, ValueError) as error:
+            raise ILCInputError(f"--resume {directory}: not a run directory ({RUN_FILE}: {error})") from None
+
+
+def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0):
+    """(RunPlan, the scenario the learner learns: on the controller's trajectory) for a new run."""
+    from ilc_core.scenario import load_scenario
+    files = [pathlib.Path(path).absolute() for path in scenario_files]
+    given = load_scenario(files, list(overrides))
+    plan = RunPlan(pathlib.Path(directory).absolute(), files, list(overrides),
+                   robot_files(given, [files[0].parent, *search]), trials or given.trials, layout, resumed=resumed)
+    plan.learner = learner_parameters(plan.scenario_files, plan.overrides, plan.robot.controller)
+    return plan, scenario_from_parameters(plan.learner, " + ".join(map(str, files)), default_name=files[0].stem)
+
+
+def learned_scenario(run_directory):
+    """The scenario the learner of a run learned (its params/learner.yaml), e.g. to open its store."""
+    path = pathlib.Path(run_directory) / "params" / "learner.yaml"
+    flat = load_parameter_file(path, "ilc_learner")
+    return scenario_from_parameters(flat, str(path), default_name=pathlib.Path(run_directory).name)

@@ -1,0 +1,75 @@
+"""The pictures of a run, the papers' figures for the scenario: the error along the trial at trials
+1, 3, 6 and the last; RMS and max error against the trial; the memory against the feedback
+(the feedforward taking over); the certificate's Nyquist and contraction plots."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import List
+
+
+from ilc_core.learning.plots import plot_reports
+from ilc_core.scenario.analysis import analyze
+from ilc_core.scenario.plots import _pyplot, _save, plot_analysis
+from ilc_core.trial import ILCInputError
+from ilc_core.trial_bag import read_trial_bag
+
+
+def _trial(plan, k):
+    path = plan.trial_directory / f"trial_{k:04d}"
+    try:
+        return read_trial_bag(path).trial if path.is_dir() else None
+    except ILCInputError:
+        return None
+
+
+def plot_error_profiles(plan, scenario, last: int, path) -> pathlib.Path:
+    shown = [k for k in sorted({1, 3, 6, last}) if 1 <= k <= last]
+    trials = {k: _trial(plan, k) for k in shown}
+    joints = scenario.plant.joint_names
+    pyplot = _pyplot()
+    figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.6 * len(joints)), squeeze=False)
+    for row, joint in enumerate(joints):
+        for k, trial in trials.items():
+            if trial is not None:
+                axes[row, 0].plot(trial.time, trial.error[:, row], label=f"trial {k}", linewidth=1.0)
+        axes[row, 0].set_ylabel(f"{joint} error ({scenario.plant.unit})")
+        axes[row, 0].grid(True, alpha=0.3)
+        axes[row, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel("time in the trial (s)")
+    figure.suptitle(f"{scenario.name}: tracking error along the trial")
+    return _save(figure, path)
+
+
+def plot_memory_against_feedback(plan, scenario, last: int, path) -> pathlib.Path:
+    trials = {k: _trial(plan, k) for k in (1, last)}
+    joints = scenario.plant.joint_names
+    pyplot = _pyplot()
+    figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.6 * len(joints)), squeeze=False)
+    for row, joint in enumerate(joints):
+        for k, trial in trials.items():
+            if trial is None:
+                continue
+            if trial.feedback_effort is not None:
+                axes[row, 0].plot(trial.time, trial.feedback_effort[:, row], linewidth=1.0,
+                                  label=f"feedback u', trial {k}")
+            if k == last:
+                axes[row, 0].plot(trial.time, trial.feedforward[:, row], linewidth=1.4,
+                                  label=f"memory v played on trial {k} ({trial.injection.replace('_', ' ')})")
+        axes[row, 0].set_ylabel(joint)
+        axes[row, 0].grid(True, alpha=0.3)
+        axes[row, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel("time in the trial (s)")
+    figure.suptitle(f"{scenario.name}: the memory takes over from the feedback")
+    return _save(figure, path)
+
+
+def plot_run(plan, scenario, reports) -> List[pathlib.Path]:
+    if not reports:
+        return []
+    directory = plan.plot_directory
+    last = reports[-1].trial_index
+    return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png", scenario.plant.unit),
+            plot_error_profiles(plan, scenario, last, directory / "error_along_trial.png"),
+            plot_memory_against_feedback(plan, scenario, last, directory / "memory_vs_feedback.png"),
+            plot_analysis(analyze(scenario), directory / "certificate.png")]
