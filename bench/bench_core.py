@@ -1,13 +1,19 @@
 """Benchmark of the ILC engine's hot paths against straightforward reference implementations.
 
-Run: /tmp/probe/v/bin/python bench/bench_core.py   (about a minute on two cores)
+Run: /tmp/probe/v/bin/python bench/bench_core.py   (a few minutes on two cores)
 
 * one update of De Luca-Paesano-Ulivi (alpha = 0.25, zero-phase beta = 1/(1 + 0.008 s)) and of
   Kavli (27-tap 5 Hz FIR B and the 31-tap L = B P^-1) for 1, 2, 7 joints x 10^3..10^5 samples,
   against a per-joint Python loop (filtfilt per column / numpy.convolve per column);
 * a lifted certificate (Kavli law, one joint, one AR(4) model) for 500 and 2000 samples,
-  against lifted matrices built column by column and dense eig + full SVD.
-The goal checked at the end: one update for 7 joints x 10^4 samples under 20 ms.
+  against lifted matrices built column by column and dense eig + full SVD;
+* the lifted test of the 1989 law (alpha = 0.25, causal beta = 1/(1 + 0.008 s), joint 2 of
+  Table 1 at 400 us; and beta = 1, the clustered-spectrum case): matrix-free (lifted_operator)
+  against the dense path the engine used before (lifted.trial_map, spectral_radius,
+  max_singular_value) at 2,000 samples, then matrix-free alone at the 1989 trial's 22,501
+  samples (the dense matrix would be 4 GB), and the 7-joint 10^4-sample scenario's whole analysis.
+Goals checked at the end: one update for 7 joints x 10^4 samples under 20 ms; the lifted test of
+22,501 samples on one joint under 10 s.
 """
 
 from __future__ import annotations
@@ -22,13 +28,15 @@ import scipy.signal
 for _package in ("ilc_core", "ilc_formats"):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "src" / _package))
 
-from ilc_core import certificate, filters, systems  # noqa: E402
+from ilc_core import certificate, filters, lifted, lifted_operator, systems  # noqa: E402
 from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass  # noqa: E402
 from ilc_core.trial import Memory, TrialData  # noqa: E402
 
 PERIOD = 0.001
 CENTRED = [333.3, -1173.4, 1596.2, -991.8, 236.7]
 GOAL_SECONDS = 0.020
+LIFTED_GOAL_SECONDS = 10.0
+PARAMS = pathlib.Path(__file__).resolve().parents[1] / "params"
 
 
 def best_time(function, repeats):
@@ -129,6 +137,9 @@ def main():
     kavli_100 = FilterPairLaw.kavli(inverse_model_lowpass(CENTRED, filters.windowed_sinc_design(5.0, 27, period)),
                                     filters.windowed_sinc_design(5.0, 27, period))
     plant = ar_model([651.5, -2301.3, 3093.2, -1871.5, 429.2], period)
+    terms = kavli_100.contraction_terms("joint")
+    print(f"{'Kavli lifted certificate':<34}{'engine ms':>11}{'old dense ms':>14}{'column ref ms':>15}"
+          f"{'vs old':>8}")
     for n_samples in (500, 2000):
         result = {}
 
@@ -136,6 +147,13 @@ def main():
             result["cert"] = certificate.certify(kavli_100, {"joint": plant}, period, n_samples=n_samples)
 
         engine = best_time(engine_run, 1)
+        old = {}
+
+        def old_run():  # the engine's dense path before lifted_operator, the same law and plant
+            old["rho"], old["sigma"] = dense_lifted(terms.memory_filter, terms.learning_filter, plant, n_samples,
+                                                    period)
+
+        old_seconds = best_time(old_run, 1)
         reference_values = {}
 
         def reference_run():
@@ -146,12 +164,73 @@ def main():
         entry = result["cert"].entries[0]
         assert abs(entry.lifted_spectral_radius - reference_values["rho"]) < 1e-8
         assert abs(entry.lifted_max_singular_value - reference_values["sigma"]) < 1e-6
-        print(f"{f'lifted certificate N={n_samples}':<34}{engine * 1e3:>11.1f}{baseline * 1e3:>14.1f}"
-              f"{baseline / engine:>10.1f}")
+        assert abs(old["sigma"] - entry.lifted_max_singular_value) < 1e-6
+        print(f"{f'N={n_samples}, {entry.lifted.spectral_radius_method}':<34}{engine * 1e3:>11.1f}"
+              f"{old_seconds * 1e3:>14.1f}{baseline * 1e3:>15.1f}{old_seconds / engine:>8.1f}")
 
+    lifted_seconds = lifted_1989_benchmarks()
     for law, seconds in goal.items():
         verdict = "met" if seconds < GOAL_SECONDS else "NOT met"
         print(f"goal: {law} update for 7 joints x 10^4 samples in {seconds * 1e3:.2f} ms < 20 ms: {verdict}")
+    verdict = "met" if lifted_seconds < LIFTED_GOAL_SECONDS else "NOT met"
+    print(f"goal: lifted test of the 1989 law, 22,501 samples, one joint, in {lifted_seconds:.2f} s < "
+          f"{LIFTED_GOAL_SECONDS:g} s: {verdict}")
+
+
+def dense_lifted(memory_filter, learning_filter, plant, n_samples, period):
+    """The engine's lifted test before the matrix-free operator: dense N x N matrices."""
+    matrix = lifted.trial_map(memory_filter, learning_filter, plant, n_samples, period)
+    return lifted.spectral_radius(matrix), lifted.max_singular_value(matrix)
+
+
+def lifted_1989_benchmarks() -> float:
+    """Matrix-free against dense at 2,000 samples, then matrix-free at 22,501; returns the
+    22,501-sample time of the beta law (the goal's case)."""
+    from ilc_core.scenario import load_scenario
+    from ilc_core.scenario.analysis import analyze
+
+    period = 400e-6
+    loop = systems.pd_closed_loop(82.5, 130.0, 22.7 * 45.7, 20.4 * 45.7)
+    beta = filters.CausalIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
+    print(f"{'1989 lifted test, joint 2':<34}{'N':>7}{'rho':>11}{'sigma_max':>12}{'seconds':>10}{'dense s':>10}"
+          f"{'speed-up':>10}")
+    goal_seconds = np.nan
+    for label, memory_filter in (("beta = 1/(1 + 0.008 s)", beta), ("beta = 1 (clustered sigma)", 1.0)):
+        for n_samples in (2000, 22501):
+            start = time.perf_counter()
+            figures = lifted_operator.trial_map_figures(memory_filter, 0.25, loop, n_samples, period)
+            seconds = time.perf_counter() - start
+            dense_text = speed_up = ""
+            if n_samples <= 2000:
+                start = time.perf_counter()
+                if memory_filter == 1.0:  # ARPACK (the old path's svds) does not converge on this one
+                    matrix = lifted.trial_map(memory_filter, 0.25, loop, n_samples, period)
+                    rho, sigma = lifted.spectral_radius(matrix), float(np.linalg.norm(matrix, 2))
+                else:
+                    rho, sigma = dense_lifted(memory_filter, 0.25, loop, n_samples, period)
+                dense_seconds = time.perf_counter() - start
+                assert abs(rho - figures.spectral_radius) < 1e-9 and abs(sigma - figures.max_singular_value) < 1e-6
+                dense_text, speed_up = f"{dense_seconds:.2f}", f"{dense_seconds / seconds:.0f}"
+            else:
+                goal_seconds = seconds if memory_filter is beta else goal_seconds
+            print(f"{label:<34}{n_samples:>7}{figures.spectral_radius:>11.6f}{figures.max_singular_value:>12.6f}"
+                  f"{seconds:>10.2f}{dense_text:>10}{speed_up:>10}")
+    zero_phase = filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
+    for n_samples in (2000, 5000, 22501):  # a non-triangular map: rho by eigs, within its budget
+        start = time.perf_counter()
+        figures = lifted_operator.trial_map_figures(zero_phase, 0.25, loop, n_samples, period,
+                                                    dense_eigenvalue_limit=0)
+        seconds = time.perf_counter() - start
+        radius = "undetermined" if figures.spectral_radius is None else f"{figures.spectral_radius:.6f}"
+        print(f"{'zero-phase beta (full map)':<34}{n_samples:>7}{radius:>13}{figures.max_singular_value:>10.6f}"
+              f"{seconds:>10.2f}")
+    setup = load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml",
+                           PARAMS / "variants/deluca_1989_seven_joints_1khz.yaml"])
+    start = time.perf_counter()
+    analysis = analyze(setup)
+    print(f"{'ilc analyze, 7 joints x 10,001':<34}{10001:>7}{max(e.lifted_spectral_radius for e in analysis.entries):>11.6f}"
+          f"{max(e.lifted_max_singular_value for e in analysis.entries):>12.6f}{time.perf_counter() - start:>10.2f}")
+    return goal_seconds
 
 
 if __name__ == "__main__":

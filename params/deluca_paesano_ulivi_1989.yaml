@@ -12,6 +12,7 @@
   ros__parameters:
     scenario:
       name: deluca_paesano_ulivi_1989
+      robot: deluca_1989             # ilc run: params/sim_deluca_1989.yaml + params/controller_deluca_1989.yaml
       description: "De Luca, Paesano, Ulivi 1989 - geared arm, joints 2-3, PD + torque memory, alpha = 0.25, beta = 1/(1 + 0.008 s)"
       trials: 12                     # Figs. 6-8 show trials 1 to 12
     joints: [joint2, joint3]
@@ -52,4 +53,6 @@
     certificate:
       margin: 0.7071067811865476     # Kavli's 1/sqrt(2)
       unmodelled_delay: 0.0          # s; > 0 adds the nominal loop with this delay to the model set
-      max_lifted_samples: 2500       # the 9 s trial has 22,501 samples: lifted test skipped
+      max_lifted_samples: 100000     # matrix-free lifted test up to this trial length (22,501 here: ~1 s); 0 = off
+      # unmodelled_modes: frequency_hz [Hz] and damping [zeta], two lists of equal length: each pair adds the
+      # loop with a transmission mode w^2/(s^2 + 2 zeta w s + w^2) inside the PD (variants/deluca_1989_modes.yaml)

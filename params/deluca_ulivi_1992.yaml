@@ -9,9 +9,10 @@
   ros__parameters:
     scenario:
       name: deluca_ulivi_1992
+      robot: deluca_ulivi_1992_elastic  # ilc run: params/sim_deluca_ulivi_1992_elastic.yaml + params/controller_deluca_ulivi_1992_elastic.yaml
       description: "De Luca & Ulivi 1992 - elastic-joint two-link arm, motor PD, learning on the link reference, filters (20)"
       trials: 51                     # Figs. 5-8 show k = 1, 9, 18, 51
-    joints: [link1, link2]
+    joints: [joint1, joint2]         # the link angles, named as the simulator publishes them
     sample_period: 0.0025            # T_c
     plant:
       model: elastic_arm_1992
@@ -36,12 +37,12 @@
     law:
       type: reference_learning
       alpha:                         # (20), with the time lead T_d = 0.015 s
-        link1:
+        joint1:
           type: transfer_function
           num: [1.0, 26.0, 1760.0, 16000.0]           # 10 (0.1 s + 1)(s^2 + 16 s + 1600)
           den: [0.01, 7.4, 2240.0, 160000.0]          # (0.01 s + 1)(s^2 + 640 s + 160000)
           lead: 0.015
-        link2:
+        joint2:
           type: transfer_function
           num: [0.25, 6.5, 440.0, 4000.0]             # 2.5 (0.1 s + 1)(s^2 + 16 s + 1600)
           den: [0.01, 4.2, 720.0, 40000.0]            # (0.01 s + 1)(s^2 + 320 s + 40000)
@@ -59,4 +60,4 @@
           repeats: 4
     certificate:
       margin: 0.7071067811865476
-      max_lifted_samples: 2500       # 601 samples: the lifted test runs
+      max_lifted_samples: 100000     # matrix-free lifted test up to this trial length (601 here); 0 = off

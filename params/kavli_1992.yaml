@@ -53,4 +53,4 @@
       window: envelope               # amplitude/phase window spanned by the three models
       window_gain_factor: 1.0        # widen the window: gain x/÷ this factor ...
       window_phase_deg: 0.0          # ... and phase +/- this many degrees
-      max_lifted_samples: 2500
+      max_lifted_samples: 100000     # matrix-free lifted test up to this trial length (301 here); 0 = off

@@ -6,6 +6,7 @@
   ros__parameters:
     scenario:
       name: oh_bien_suh_1988_two_link
+      robot: oh_1988                 # ilc run: params/sim_oh_1988.yaml + params/controller_oh_1988.yaml
       description: "Oh, Bien, Suh 1988 Example 2 - two-link arm, tau = tau^N(modelled) + u_k, RLS + inverse model"
       trials: 20                     # "twenty iterative operations"
       tolerance: 0.017               # 1 deg, eq. (29)
@@ -34,7 +35,7 @@
       type: oh_1988_eq28
     law:
       type: oh_bien_suh
-      initial_A_model: double_integrator       # [[0, I], [0, 0]], (30)
+      initial_A_model: pd_closed_loop          # [[0, I], [0, 0]] (30): no PD here (controller.kp/kd, as ilc run gives the robot's)
       initial_B_model: modeled_inverse_inertia # [0; D~^-1(theta^D(t))], (30)
       initial_covariance: 100000.0             # S_0 = diag(100000, ...), (31)
       forgetting: 0.93                         # alpha_k^i = 0.93, (31)

@@ -127,6 +127,9 @@ class Arm1989Loop:
         if feedback_timing == "continuous" and not linear:
             raise ILCInputError("continuous feedback needs the linear arm (no gravity, friction, "
                                 "quantisation or limits)")
+        if p.transmission and not (linear and feedback_timing == "sampled"):
+            raise ILCInputError("transmission modes are simulated on the linear arm (no gravity, friction, "
+                                "quantisation or limits) under the sampled PD")
         self.feedback_timing = feedback_timing
         self.linear = linear
         self.initial_jitter = float(initial_jitter)
@@ -138,6 +141,8 @@ class Arm1989Loop:
         x0 = np.concatenate([reference.position[0], np.zeros(n)])
         if self.initial_jitter:
             x0[:n] += rng.normal(0.0, self.initial_jitter, n)
+        if self.arm.parameters.transmission:
+            return self._run_compliant(reference, feedforward, x0)
         if self.linear:
             return self._run_linear(reference, feedforward, x0)
         return self._run_stepwise(reference, feedforward, x0)
@@ -182,6 +187,34 @@ class Arm1989Loop:
         command = feedback + feedforward
         acceleration = (command - self.arm.damping * qdot) / self.arm.inertia
         return _Run(q, states, feedforward.copy(), command, feedback, qdot, acceleration,
+                    np.zeros(q.shape, dtype=bool))
+
+    def _run_compliant(self, reference, feedforward, x0) -> _Run:
+        """The linear arm with transmission modes under the sampled PD: per joint the exact ZOH
+        recursion of [q, qdot, mode torques and rates], u = kp (q_d - q) + kd (qdot_d - qdot) + v.
+        ``states`` holds [q, qdot] of every joint, then each joint's mode states."""
+        period, n = reference.sample_period, self.arm.n_joints
+        phi, gamma = self.arm.compliant_discretize(period)
+        size = phi.shape[1]
+        gains = np.zeros((n, size))
+        gains[:, 0], gains[:, 1] = self.pd.kp, self.pd.kd
+        closed = phi - gamma[:, :, None] * gains[:, None, :]
+        # deviations from rest at (q0, 0), held by w = kp q0 with u = 0: every mode torque 0
+        w = (self.pd.kp * _extend(reference.position) + self.pd.kd * _extend(reference.velocity)
+             + _extend(feedforward) - self.pd.kp * x0[:n])
+        history = np.empty((w.shape[0], n, size))
+        state = np.zeros((n, size))
+        state[:, 1] = x0[n:]
+        for k in range(w.shape[0]):
+            history[k] = state
+            state = np.einsum("jab,jb->ja", closed, state) + gamma * w[k][:, None]
+        q, qdot = history[:-1, :, 0] + x0[:n], history[:-1, :, 1]
+        acting = history[:-1, :, size - 2]
+        states = np.concatenate([history[:, :, 0] + x0[:n], history[:, :, 1],
+                                 history[:, :, 2:].reshape(w.shape[0], -1)], axis=1)
+        feedback = self.pd.kp * (reference.position - q) + self.pd.kd * (reference.velocity - qdot)
+        acceleration = (acting - self.arm.damping * qdot) / self.arm.inertia
+        return _Run(q, states, feedforward.copy(), feedback + feedforward, feedback, qdot, acceleration,
                     np.zeros(q.shape, dtype=bool))
 
     def _run_stepwise(self, reference, feedforward, x0) -> _Run:

@@ -36,13 +36,24 @@ def max_abs(run, joint):
 # --- De Luca, Paesano, Ulivi 1989 ---------------------------------------------------------
 def test_1989_alpha_beta_certificate_on_the_table_1_loops():
     analysis = analyze(scenario("deluca_paesano_ulivi_1989.yaml"))
-    assert analysis.verdict == "converges_monotonically"
+    # inside the unit circle, no margin to spare; the peaks refined between grid points (the
+    # 0.625 Hz grid printed 0.925 at 4.375 Hz and 0.916 at 5.0 Hz)
+    expected = {"joint2": (0.925159, 4.60568), "joint3": (0.916085, 4.86367)}
     for entry in analysis.entries:
-        assert 0.9 < entry.max_contraction < 0.93          # inside the unit circle, no margin to spare
-        assert 3.0 < entry.max_contraction_hz < 6.0
+        peak, peak_hz = expected[entry.name]
+        assert entry.max_contraction == pytest.approx(peak, abs=1e-6)
+        assert entry.max_contraction_hz == pytest.approx(peak_hz, abs=1e-5)
         assert entry.bands_above_1 == []
         # alpha = 0.25 leaves |1 - 0.25 w| = 0.75 at low frequency: above Kavli's 0.707 up to beta's corner
-        assert entry.bands_above_margin[0][0] == 0.0 and 17.0 < entry.bands_above_margin[0][1] < 21.0
+        assert entry.bands_above_margin[0][0] == 0.0 and 18.7 < entry.bands_above_margin[0][1] < 18.95
+        # the lifted test of the whole 9 s trial (22,501 samples): beta runs causally from a past
+        # held at the trial's first sample, so the memory's sample 0 is kept whatever is learned
+        # (spectral radius exactly 1, marginal) and feeds beta's 8 ms transient (sigma_max 3.34)
+        assert entry.n_samples == 22501
+        assert entry.lifted_spectral_radius == pytest.approx(1.0, abs=1e-12)
+        assert 3.3 < entry.lifted_max_singular_value < 3.4
+    # converges (not monotonically in the lifted 2-norm: the first sample)
+    assert analysis.verdict == "converges"
 
 
 def test_1989_error_falls_every_trial_over_twelve_trials():
@@ -72,8 +83,56 @@ def test_1989_beta_one_is_not_certified_once_a_small_delay_is_unmodelled():
     # and the paper's beta pulls the same delayed loop back inside
     filtered = analyze(scenario("deluca_paesano_ulivi_1989.yaml",
                                 overrides=["certificate.unmodelled_delay=0.0016"]))
-    assert filtered.verdict == "converges_monotonically"
+    assert filtered.verdict == "converges"   # the marginal first sample of the lifted test, as above
     assert max(entry.max_contraction for entry in filtered.entries) < 0.95
+
+
+def mode_overrides(frequency_hz, in_plant=False):
+    sections = ("certificate", "plant") if in_plant else ("certificate",)
+    return [override for section in sections for override in (
+        f"{section}.unmodelled_modes.frequency_hz=[{frequency_hz}]", f"{section}.unmodelled_modes.damping=[0.05]")]
+
+
+def test_1989_transmission_modes_in_the_model_set():
+    """A compliant drive the Table 1 model lacks, H = w^2/(s^2 + 0.1 w s + w^2) inside the PD loop.
+    With beta only joint 3's 30 Hz mode pokes out of the circle, in a 0.11 Hz band (narrower than
+    a step of the old 0.625 Hz grid); with beta = 1 every mode does, from ~22-33 Hz to Nyquist."""
+    expected = {  # (beta, mode Hz): {joint: (peak, at Hz)}
+        ("beta", 30): {"joint2": (0.924403, 4.5804), "joint3": (1.004546, 30.1265)},
+        ("beta", 40): {"joint2": (0.924890, 4.5953), "joint3": (0.915626, 4.8492)},
+        ("beta", 60): {"joint2": (0.925174, 4.6042), "joint3": (0.916024, 4.8610)},
+        ("one", 30): {"joint2": (1.375112, 29.9682), "joint3": (1.558611, 29.9719)},
+        ("one", 40): {"joint2": (1.204744, 39.9426), "joint3": (1.269030, 39.9463)},
+        ("one", 60): {"joint2": (1.107285, 59.8921), "joint3": (1.132082, 59.8959)},
+    }
+    for (beta, frequency), peaks in expected.items():
+        files = ("deluca_paesano_ulivi_1989.yaml",) + (("variants/deluca_1989_beta_one.yaml",) if beta == "one" else ())
+        analysis = analyze(scenario(*files, overrides=mode_overrides(f"{frequency}.0")
+                                    + ["certificate.unmodelled_delay=0.0"]), lifted=False)
+        for joint, (peak, peak_hz) in peaks.items():
+            entry = entries_by_model(analysis, joint)[f"nominal with {frequency} Hz mode (zeta 0.05)"]
+            assert entry.max_contraction == pytest.approx(peak, abs=2e-6), (beta, frequency, joint)
+            assert entry.max_contraction_hz == pytest.approx(peak_hz, abs=2e-4), (beta, frequency, joint)
+            assert (entry.verdict == "may_diverge") == (peak > 1.0)
+    band = entries_by_model(analyze(scenario("deluca_paesano_ulivi_1989.yaml", overrides=mode_overrides("30.0")),
+                                    lifted=False), "joint3")["nominal with 30 Hz mode (zeta 0.05)"].bands_above_1
+    assert len(band) == 1 and 30.06 < band[0][0] < band[0][1] < 30.19
+
+
+@pytest.mark.slow
+def test_1989_simulated_compliant_drive_shows_what_the_certificate_predicts():
+    """The numpy arm with the 30 Hz mode in its drives: beta = 1 diverges after ~18 trials, the
+    error growing by the certificate's peak per trial; with beta it learns as the rigid arm does."""
+    one = run_learning(scenario("deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_beta_one.yaml",
+                                overrides=mode_overrides("30.0", in_plant=True) + ["scenario.trials=26"]))
+    errors = rms(one, "joint3")
+    assert 15 <= int(np.argmin(errors)) <= 20 and errors[-1] > 10 * errors.min()
+    assert (errors[-1] / errors[-6]) ** 0.2 == pytest.approx(1.56, abs=0.08)   # certificate: 1.559 per trial
+    with_beta = run_learning(scenario("deluca_paesano_ulivi_1989.yaml",
+                                      overrides=mode_overrides("30.0", in_plant=True) + ["scenario.trials=26"]))
+    rigid = run_learning(scenario("deluca_paesano_ulivi_1989.yaml", overrides=["scenario.trials=26"]))
+    for joint in ("joint2", "joint3"):
+        np.testing.assert_allclose(rms(with_beta, joint), rms(rigid, joint), rtol=0.01)
 
 
 # --- Kavli 1992 --------------------------------------------------------------------------
@@ -160,7 +219,7 @@ def test_1992_filters_on_the_linearised_elastic_loops():
 
 def test_1992_learning_on_the_position_reference():
     run = run_learning(scenario("deluca_ulivi_1992.yaml"))
-    for joint in ("link1", "link2"):
+    for joint in ("joint1", "joint2"):
         errors = max_abs(run, joint)
         assert errors[8] < 0.5 * errors[0]       # "halved in just 9 trials"
         assert errors[17] < 0.2 * errors[0]      # reduced several times by trial 18

@@ -19,13 +19,18 @@ bodies of their own:
       I1 + m1 d1^2 = a1 - a3 - I_r2 - (m2 + m_r2) l1^2.
 The two free choices (uniform link 2, d1 = l1/2) and the rotor masses change
 nothing in eq. (13): only the products above enter the dynamics.
+
+The end of the module holds the other compliance the simulator knows: transmission modes of a
+drive (``CompliantDrives``), the torque reaching a joint through w^2/(s^2 + 2 zeta w s + w^2).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Tuple
+from typing import Sequence, Tuple
+
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,3 +123,119 @@ def derive_bodies(coefficients: ElasticArmCoefficients = ElasticArmCoefficients(
 def rotor_radius(body: BodyInertia) -> float:
     """Radius of a solid disc with the body's mass and axial inertia (visual only)."""
     return math.sqrt(2.0 * body.inertia / body.mass)
+
+
+# --- compliant drives: transmission modes between commanded and acting torque -------------
+#
+# A drive whose transmission is compliant delivers to its joint not the commanded torque u but
+# tau(s) = H(s) u(s), H = w^2 / (s^2 + 2 zeta w s + w^2) per mode (modes in series): the model the
+# engine's certificate puts in its model set (ilc_core.models.transmission). The simulator holds u
+# over each physics step, so the modes' state is advanced exactly over the step (zero-order hold)
+# and the joint gets the mode's torque averaged over the step (PyBullet holds a torque over its
+# step; the average passes the same impulse). numpy only: sim_bridge needs no scipy, hence the
+# small matrix exponential below.
+
+
+@dataclasses.dataclass(frozen=True)
+class TransmissionMode:
+    """One mode of one joint's drive."""
+
+    joint: str
+    frequency_hz: float
+    damping: float
+
+    def __post_init__(self):
+        if not (math.isfinite(self.frequency_hz) and self.frequency_hz > 0.0):
+            raise ValueError(f"transmission mode of {self.joint}: frequency_hz must be positive, "
+                             f"got {self.frequency_hz!r}")
+        if not (math.isfinite(self.damping) and self.damping > 0.0):
+            raise ValueError(f"transmission mode of {self.joint}: damping must be positive, got {self.damping!r}")
+
+
+def transmission_modes(joints, frequencies_hz, dampings) -> Tuple[TransmissionMode, ...]:
+    """Modes from flat lists (parameter files hold no nested lists): every pair of
+    ``frequencies_hz`` and ``dampings`` is one mode in series in the drive of each of ``joints``."""
+    if len(frequencies_hz) != len(dampings):
+        raise ValueError(f"transmission modes: {len(frequencies_hz)} frequencies but {len(dampings)} dampings")
+    return tuple(TransmissionMode(str(joint), float(f), float(z)) for joint in joints
+                 for f, z in zip(frequencies_hz, dampings))
+
+
+def _matrix_exponential(matrix: np.ndarray) -> np.ndarray:
+    """e^M by scaling and squaring with a Taylor series (M small: a few modes' states). After
+    scaling ||M|| <= 1/2, 20 terms leave a truncation error below 1e-24."""
+    norm = float(np.abs(matrix).sum(axis=1).max()) if matrix.size else 0.0
+    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    scaled = matrix / 2.0 ** squarings
+    result = term = np.eye(matrix.shape[0])
+    for order in range(1, 21):
+        term = term @ scaled / order
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+class CompliantDrives:
+    """The transmission modes of some joints, advanced one physics step at a time.
+
+    ``joints``: the order of the torque vectors ``advance`` takes and returns (the simulator's
+    internal joint order); joints without a mode pass their torque through unchanged."""
+
+    def __init__(self, modes: Sequence[TransmissionMode], joints: Sequence[str], step: float):
+        joints = list(joints)
+        unknown = sorted({mode.joint for mode in modes} - set(joints))
+        if unknown:
+            raise ValueError(f"transmission modes for joint(s) {unknown}, which take no effort commands "
+                             f"(actuated joints: {joints})")
+        self.modes = tuple(modes)
+        self._step = float(step)
+        self._columns = np.array([index for index, joint in enumerate(joints)
+                                  if any(mode.joint == joint for mode in modes)], dtype=int)
+        chains = [[mode for mode in modes if mode.joint == joints[index]] for index in self._columns]
+        self._blocks = [self._discretised(chain) for chain in chains]
+        self.reset()
+
+    def _discretised(self, chain):
+        """(phi, gamma, output, mean_state, mean_input) of one joint's chain over one step: x+ = phi x +
+        gamma u; acting torque output @ x; its mean over the step output @ (mean_state x + mean_input u)."""
+        size = 2 * len(chain)
+        a, b, output = np.zeros((size, size)), np.zeros(size), np.zeros(size)
+        for index, mode in enumerate(chain):
+            row, w = 2 * index, 2.0 * math.pi * mode.frequency_hz
+            a[row, row + 1] = 1.0
+            a[row + 1, row], a[row + 1, row + 1] = -w * w, -2.0 * mode.damping * w
+            if index:
+                a[row + 1, row - 2] = w * w    # driven by the previous mode's torque
+            else:
+                b[row + 1] = w * w             # the first mode by the commanded torque
+        output[size - 2] = 1.0
+        # [x; u; integral of x]' = [[A, B, 0], [0, 0, 0], [I, 0, 0]] [x; u; integral]: one
+        # exponential gives the state after the step and its integral over it (Van Loan)
+        augmented = np.zeros((2 * size + 1, 2 * size + 1))
+        augmented[:size, :size], augmented[:size, size] = a, b
+        augmented[size + 1:, :size] = np.eye(size)
+        exponential = _matrix_exponential(augmented * self._step)
+        return (exponential[:size, :size], exponential[:size, size], output,
+                exponential[size + 1:, :size] / self._step, exponential[size + 1:, size] / self._step)
+
+    def reset(self) -> None:
+        """Every mode at rest, no torque (the simulator's reset: no command)."""
+        self._states = [np.zeros(block[0].shape[0]) for block in self._blocks]
+
+    def advance(self, commanded: np.ndarray) -> np.ndarray:
+        """Torques acting over the next physics step (each joint's mean) for ``commanded`` held over it."""
+        acting = np.array(commanded, dtype=float)
+        for column, (phi, gamma, output, mean_state, mean_input), state in zip(self._columns, self._blocks,
+                                                                                self._states):
+            u = commanded[column]
+            acting[column] = output @ (mean_state @ state + mean_input * u)
+            state[:] = phi @ state + gamma * u
+        return acting
+
+    def acting(self, commanded: np.ndarray) -> np.ndarray:
+        """The torque each joint receives now (end of the last step); others: ``commanded``."""
+        acting = np.array(commanded, dtype=float)
+        for column, block, state in zip(self._columns, self._blocks, self._states):
+            acting[column] = block[2] @ state
+        return acting

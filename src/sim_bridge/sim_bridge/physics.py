@@ -15,6 +15,9 @@ Per physics step the simulator
      Featherstone step then produces exactly that qdd,
   4. applies everything by TORQUE_CONTROL (PyBullet's default velocity motors
      are disabled with zero force) and calls stepSimulation.
+A compliant drive (``transmission_modes``, ``elastic.CompliantDrives``) puts transmission modes
+between the motor command u and the torque that acts on the joint, advanced exactly per
+physics step; that torque is then what acts (and what is published as the joint's effort).
 PyBullet's own link and joint damping are set to zero, and its 100 rad/s joint
 speed clamp is lifted, so that every torque on a joint is one listed above.
 """
@@ -31,6 +34,7 @@ import numpy as np
 from .bullet import import_pybullet, stdout_captured
 from .disturbances import ExternalTorqueProfile, FrictionModel, SensorModel, per_joint
 from .dynamics import JointSpaceDynamics
+from .elastic import CompliantDrives, TransmissionMode
 from .errors import SimulatorInputError
 from .options import JointStateSample, JointValues, SimulatorOptions
 from .robots import (ElasticTransmission, RobotSpec, get_robot, looks_like_path, mapping,
@@ -46,9 +50,13 @@ class ArmSimulator:
     """A torque-controlled arm in PyBullet, advanced one control period per ``step()``.
 
     ``ArmSimulator("oh_1988", control_period=2.5e-3)`` or ``ArmSimulator(options)``.
+    ``transmission_modes``: compliant drives, ``elastic.TransmissionMode(joint, frequency_hz,
+    damping)`` per mode (modes of one joint act in series); None: the robot's own (none).
     """
 
-    def __init__(self, robot: Union[str, SimulatorOptions] = "oh_1988", **overrides):
+    def __init__(self, robot: Union[str, SimulatorOptions] = "oh_1988",
+                 transmission_modes: Optional[Sequence[TransmissionMode]] = None, **overrides):
+        self._transmission_modes = tuple(transmission_modes) if transmission_modes is not None else None
         options = robot if isinstance(robot, SimulatorOptions) else SimulatorOptions(robot=robot)
         if overrides:
             try:
@@ -230,6 +238,12 @@ class ArmSimulator:
         self._friction = FrictionModel(disturbances.friction, pub) if disturbances.friction.enabled else None
         self._needs_dynamics = bool(np.any(self._armature > 0) or np.any(self._damping > 0)
                                     or self._friction is not None)
+        modes = self.spec.transmission_modes if self._transmission_modes is None else self._transmission_modes
+        try:
+            self._drives = CompliantDrives(modes, self.actuated_joint_names, self.physics_time_step) if modes else None
+        except ValueError as error:
+            raise SimulatorInputError(str(error)) from None
+        self.transmission_modes: Tuple[TransmissionMode, ...] = tuple(modes)
 
     def _published(self, internal_values: np.ndarray) -> np.ndarray:
         return internal_values[self._order]
@@ -383,9 +397,15 @@ class ArmSimulator:
             motor_torque = np.zeros(len(self._internal_names))
             motor_torque[self._actuated] = applied
         for substep in range(self.substeps):
+            if self._drives is not None:  # the drives' modes deliver their own torque, step by step
+                if self._rigid_in_order:
+                    motor_torque = self._drives.advance(applied)
+                else:
+                    motor_torque[self._actuated] = self._drives.advance(applied)
             self._physics_step(motor_torque, now + substep * self.physics_time_step)
         self._step_count += 1
-        self._applied = applied
+        # what acts on the joints: the command, or the drives' torque at the end of the step
+        self._applied = applied if self._drives is None else self._drives.acting(applied)
         self._sample()
         return self._measured
 
@@ -507,6 +527,8 @@ class ArmSimulator:
         self._saturated = ()
         self._timed_out = ()
         self._sensor.reseed(seed)
+        if self._drives is not None:
+            self._drives.reset()
         self._sample()
         return self._measured
 
@@ -533,6 +555,7 @@ class ArmSimulator:
             "viscous_damping": dict(zip(self.joint_names, self._published(self._damping).tolist())),
             "armature": dict(zip(self.joint_names, self._published(self._armature).tolist())),
             "elastic_transmissions": [dataclasses.asdict(t) for t in self.spec.elastic],
+            "transmission_modes": [dataclasses.asdict(mode) for mode in self.transmission_modes],
             "disturbances": {
                 "measurement_noise": self.options.disturbances.measurement_noise.enabled,
                 "quantisation": self.options.disturbances.quantisation.enabled,

@@ -1,8 +1,8 @@
 """The robots the simulator knows by name, and where their URDF files are.
 
 A robot is a URDF plus what URDF cannot say: reflected rotor inertia
-(armature), spring gravity compensation, elastic transmissions, defaults for
-the control period and the initial configuration. Angles are in rad, torques
+(armature), spring gravity compensation, elastic transmissions, compliant drives
+(transmission modes), defaults for the control period and the initial configuration. Angles are in rad, torques
 in N m, all in the joint coordinates of the paper the robot comes from.
 """
 
@@ -13,7 +13,7 @@ import os
 import pathlib
 from typing import Iterable, List, Mapping, Optional, Sequence, Tuple
 
-from .elastic import ElasticArmCoefficients
+from .elastic import ElasticArmCoefficients, TransmissionMode
 from .errors import SimulatorInputError, UrdfNotFoundError
 
 PYBULLET_DATA_PREFIX = "pybullet_data:"
@@ -49,6 +49,9 @@ class RobotSpec:
     gravity_compensation_fraction: float = 0.0
     elastic: Tuple[ElasticTransmission, ...] = ()
     reference: str = ""
+    # compliant drives: modes between the commanded and the acting torque (none on the shipped
+    # robots; ArmSimulator(..., transmission_modes=...) adds them)
+    transmission_modes: Tuple[TransmissionMode, ...] = ()
 
 
 _ELASTIC = ElasticArmCoefficients()

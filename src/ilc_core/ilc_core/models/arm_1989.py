@@ -21,6 +21,9 @@ Options, all off by default because the paper gives no numbers for them:
   * Coulomb friction F_c sign(qdot) and static (breakaway) friction F_s: a
     joint at rest (|qdot| below ``stick_velocity``) whose net drive torque is
     below F_s stays stuck for the step.
+  * transmission modes (``transmission``): a compliant drive, the torque acting on the joint
+    being the commanded torque through H(s) = w^2/(s^2 + 2 zeta w s + w^2) per mode
+    (``models.transmission``); the state then carries each mode's torque and its rate.
   * quantisation of the measurements: position 16 bit per 2 pi rad
     (LSB 2 pi / 65536 = 9.59e-5 rad); velocity "11-bit/(rad/sec)" read as
     2^11 counts per rad/s (LSB 1/2048 = 4.88e-4 rad/s: a sign + 11-bit
@@ -38,6 +41,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..trial import ILCInputError
+from .transmission import TransmissionChain, closed_loop_with_transmission
 
 __all__ = ["Arm1989Parameters", "Arm1989", "POSITION_LSB", "VELOCITY_LSB"]
 
@@ -72,6 +76,7 @@ class Arm1989Parameters:
     position_resolution: Optional[float] = None  # rad per level, e.g. POSITION_LSB
     velocity_resolution: Optional[float] = None  # rad/s per level, e.g. VELOCITY_LSB
     effort_limit: Optional[tuple] = None       # N m per joint on the total command
+    transmission: TransmissionChain = TransmissionChain()  # modes between commanded and acting torque
 
     @property
     def kp(self) -> np.ndarray:
@@ -250,12 +255,42 @@ class Arm1989:
         """p(s) = 1 / (J s^2 + D s) as (num, den), highest power first."""
         return np.array([1.0]), np.array([self.inertia[joint], self.damping[joint], 0.0])
 
-    def closed_loop_transfer(self, joint: int, kp=None, kd=None):
-        """w_i(s) = (K_D s + K_P) / (J s^2 + (D + K_D) s + K_P), eq. (16); torque gains."""
+    def closed_loop_transfer(self, joint: int, kp=None, kd=None, transmission: Optional[TransmissionChain] = None):
+        """w_i(s) = (K_D s + K_P) / (J s^2 + (D + K_D) s + K_P), eq. (16); torque gains.
+
+        ``transmission``: the loop with those modes between the PD's torque and the joint
+        (C P H / (1 + C P H)); None is the rigid loop of eq. (16) whatever this arm's own
+        transmission (the certificate's nominal model is the paper's)."""
         kp = self.parameters.kp[joint] if kp is None else float(kp)
         kd = self.parameters.kd[joint] if kd is None else float(kd)
+        if transmission:
+            return closed_loop_with_transmission(self.inertia[joint], self.damping[joint], kp, kd, transmission)
         return (np.array([kd, kp]),
                 np.array([self.inertia[joint], self.damping[joint] + kd, kp]))
+
+    def compliant_discretize(self, sample_period: Optional[float] = None):
+        """Exact zero-order-hold matrices of a joint with this arm's transmission, per joint:
+        (phi, gamma) of shapes (n_joints, 2 + 2m, 2 + 2m) and (n_joints, 2 + 2m) for the state
+        [q, qdot, tau_1, tau_1', ...] with the commanded torque held over the period."""
+        if not self.parameters.transmission:
+            raise ILCInputError("compliant_discretize: this arm has no transmission modes (use discretize)")
+        period = float(self.parameters.sample_period if sample_period is None else sample_period)
+        key = ("compliant", period)
+        if key not in self._discrete_cache:
+            chain_a, chain_b, chain_c = self.parameters.transmission.state_space()
+            size = 2 + chain_a.shape[0]
+            phi, gamma = np.empty((self.n_joints, size, size)), np.empty((self.n_joints, size))
+            for i in range(self.n_joints):
+                augmented = np.zeros((size + 1, size + 1))
+                augmented[0, 1] = 1.0
+                augmented[1, 1] = -self.damping[i] / self.inertia[i]
+                augmented[1, 2:size] = chain_c / self.inertia[i]   # the acting torque drives the joint
+                augmented[2:size, 2:size] = chain_a
+                augmented[2:size, size] = chain_b                  # the commanded torque drives the chain
+                exponential = expm(augmented * period)
+                phi[i], gamma[i] = exponential[:size, :size], exponential[:size, size]
+            self._discrete_cache[key] = (phi, gamma)
+        return self._discrete_cache[key]
 
     def feedforward_transfer(self, joint: int, kp=None, kd=None):
         """p / (1 + p c) = 1 / (J s^2 + (D + K_D) s + K_P): from the effort memory v to q (eq. 3)."""

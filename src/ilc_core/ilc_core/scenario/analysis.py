@@ -2,9 +2,11 @@
 
 Linear time-invariant laws (De Luca-Paesano-Ulivi, Kavli, reference learning, model
 inverse, Arimoto on an LTI plant) get the frequency test |beta - alpha w| over the
-plant's model set (and Kavli's amplitude/phase window when asked) plus the lifted
-finite-trial test; laws on time-varying multivariable plants (Oh-Bien-Suh, Arimoto on
-the 1988 plants) get the time-domain condition ||I - Gamma C B(t)|| < 1.
+plant's model set (and Kavli's amplitude/phase window when asked) on one grid that resolves
+every joint's filters and models, plus the lifted finite-trial test at the trial's full length
+(matrix-free, up to ``certificate.max_lifted_samples``); laws on time-varying multivariable
+plants (Oh-Bien-Suh, Arimoto on the 1988 plants) get the time-domain condition
+||I - Gamma C B(t)|| < 1.
 """
 
 from __future__ import annotations
@@ -14,9 +16,13 @@ from typing import Optional
 
 import numpy as np
 
-from ilc_core import certificate, laws, time_varying
-from ilc_core.certificate import AmplitudePhaseWindow, Certificate, frequency_grid
+from ilc_core import certificate, frequency_grid, laws, time_varying
+from ilc_core.certificate import AmplitudePhaseWindow, Certificate
 from ilc_formats.parameter_files import ParameterError
+
+# The lifted test runs matrix-free in O(N) per product: a 10^5-sample trial (100 s at 1 kHz)
+# takes seconds. Above this, or with certificate.max_lifted_samples: 0, it is skipped.
+DEFAULT_MAX_LIFTED_SAMPLES = 100_000
 
 WINDOWS = ("none", "envelope")
 
@@ -36,8 +42,10 @@ class TimeVaryingEntry:
         index = int(np.argmax(self.rho))
         data = {"name": self.name, "model": self.model, "max_contraction": float(self.rho[index]),
                 "max_contraction_hz": None, "max_contraction_time_s": float(self.time[index]),
+                "max_contraction_tolerance_hz": None, "refined_peaks": [],
                 "bands_above_1": [], "bands_above_margin": [], "lifted_spectral_radius": None,
-                "lifted_max_singular_value": None, "verdict": self.verdict, "summary": self.summary}
+                "lifted_max_singular_value": None, "lifted_structure": None, "lifted_methods": None,
+                "verdict": self.verdict, "summary": self.summary}
         if include_curves:
             data["time_s"] = self.time.tolist()
             data["contraction"] = self.rho.tolist()
@@ -52,6 +60,7 @@ class Analysis:
     summary: str
     freqs_hz: Optional[np.ndarray] = None
     lifted_note: str = ""
+    grid: Optional[frequency_grid.GridComposition] = None
 
     def to_dict(self, include_curves: bool = False) -> dict:
         scenario = self.scenario
@@ -64,7 +73,7 @@ class Analysis:
                 "law": scenario.law.name, "sample_period": scenario.plant.sample_period,
                 "n_samples": scenario.plant.reference.n_samples, "margin": scenario.margin,
                 "verdict": self.verdict, "summary": self.summary, "lifted_note": self.lifted_note,
-                "joints": joints}
+                "grid": None if self.grid is None else self.grid.to_dict(), "joints": joints}
 
 
 def residual_bands(entry, freqs_hz) -> dict:
@@ -89,27 +98,49 @@ def _window(scenario, freqs) -> Optional[dict]:
         return None
     gain_factor = section.number("window_gain_factor", 1.0, minimum=1.0)
     phase_deg = section.number("window_phase_deg", 0.0, minimum=0.0)
-    windows = {}
-    for joint, models in scenario.plant.certificate_models.items():
-        envelope = AmplitudePhaseWindow.envelope(models, freqs, scenario.plant.sample_period)
-        windows[joint] = AmplitudePhaseWindow(freqs, envelope.gain_low / gain_factor, envelope.gain_high * gain_factor,
-                                              envelope.phase_low_deg - phase_deg, envelope.phase_high_deg + phase_deg)
-    return windows
+    return {joint: AmplitudePhaseWindow.envelope(models, freqs, scenario.plant.sample_period).widened(gain_factor,
+                                                                                                      phase_deg)
+            for joint, models in scenario.plant.certificate_models.items()}
 
 
-def _linear(scenario) -> Analysis:
+def scenario_grid(scenario) -> frequency_grid.FrequencyGrid:
+    """One grid for every joint: it resolves each joint's filters and models, and holds the
+    DFT frequencies of the scenario's trial."""
     plant = scenario.plant
-    freqs = frequency_grid(plant.sample_period, scenario.parameters.integer("certificate.frequency_points", 2001,
-                                                                            minimum=2))
-    n_samples = plant.reference.n_samples
-    lifted_samples = n_samples if n_samples <= scenario.max_lifted_samples else None
-    note = "" if lifted_samples else (
-        f"lifted test skipped: the trial has {n_samples} samples, more than certificate.max_lifted_samples "
-        f"= {scenario.max_lifted_samples} (dense N x N matrices)")
+    objects = []
+    for joint, models in plant.certificate_models.items():
+        terms = scenario.law.contraction_terms(joint)
+        objects += [terms.memory_filter, terms.learning_filter] + list(models.values())
+    log_points = scenario.parameters.integer("certificate.frequency_points", frequency_grid.DEFAULT_LOG_POINTS,
+                                             minimum=2)
+    return frequency_grid.resolving_grid(plant.sample_period, objects, plant.reference.n_samples, log_points)
+
+
+def lifted_trial_length(scenario, lifted: bool = True):
+    """(samples the lifted test runs for, or None; why not, or "")."""
+    n_samples = scenario.plant.reference.n_samples
+    limit = scenario.parameters.integer("certificate.max_lifted_samples", DEFAULT_MAX_LIFTED_SAMPLES, minimum=0)
+    if not lifted:
+        return None, "lifted test not asked for (analyze(..., lifted=False))"
+    if limit == 0:
+        return None, "lifted test off (certificate.max_lifted_samples = 0)"
+    if n_samples > limit:
+        return None, (f"lifted test skipped: the trial has {n_samples} samples, more than "
+                      f"certificate.max_lifted_samples = {limit}")
+    return n_samples, ""
+
+
+def _linear(scenario, lifted: bool) -> Analysis:
+    plant = scenario.plant
+    grid = scenario_grid(scenario)
+    lifted_samples, note = lifted_trial_length(scenario, lifted)
     result: Certificate = certificate.certify(
-        scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=freqs, n_samples=lifted_samples,
-        margin=scenario.margin, windows=_window(scenario, freqs))
-    return Analysis(scenario, result.entries, result.verdict, result.summary, freqs, note)
+        scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=grid.freqs_hz, n_samples=lifted_samples,
+        margin=scenario.margin, windows=_window(scenario, grid.freqs_hz))
+    notes = [note] + sorted({f"{entry.name} [{entry.model}]: {entry.lifted_note}" for entry in result.entries
+                             if getattr(entry, "lifted_note", "")})
+    return Analysis(scenario, result.entries, result.verdict, result.summary, grid.freqs_hz,
+                    "; ".join(text for text in notes if text), grid.composition)
 
 
 def _time_varying(scenario) -> Analysis:
@@ -148,7 +179,10 @@ def _time_varying(scenario) -> Analysis:
                     lifted_note="time-varying plant: lifted test not computed")
 
 
-def analyze(scenario) -> Analysis:
+def analyze(scenario, lifted: bool = True) -> Analysis:
+    """The scenario's certificate. ``lifted`` False skips the lifted test (a caller certifying
+    many laws quickly, e.g. the learner narrowing a bandwidth); so does
+    ``certificate.max_lifted_samples: 0``."""
     if scenario.plant.certificate_models is not None:
-        return _linear(scenario)
+        return _linear(scenario, lifted)
     return _time_varying(scenario)

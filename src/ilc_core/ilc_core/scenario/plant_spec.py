@@ -23,8 +23,10 @@ from ilc_core.models.arm_1989 import Arm1989, Arm1989Parameters
 from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
 from ilc_core.models.kavli_servo import KavliServo
 from ilc_core.models.ltv_1988 import LTV1988
+from ilc_core.models.transmission import TransmissionChain
 from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
 from ilc_core.simulation import Arm1989Loop, ElasticArmLoop, KavliLoop, TorqueLoop
+from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters
 
 PLANT_MODELS = ("geared_arm_1989", "kavli_ar4_servo", "elastic_arm_1992", "two_link_1988", "ltv_1988")
@@ -88,6 +90,26 @@ def _optional_per_joint(section: Parameters, name: str, n: int):
     return tuple(section.per_joint(name, n)) if section.has(name) else None
 
 
+def transmission_modes(section: Parameters) -> TransmissionChain:
+    """``<section>.unmodelled_modes.frequency_hz`` and ``.damping``: two flat lists of equal length
+    (ROS parameters hold no nested lists), one transmission mode per pair; none when absent."""
+    modes = section.section("unmodelled_modes")
+    frequencies, dampings = modes.numbers("frequency_hz", []), modes.numbers("damping", [])
+    try:
+        return TransmissionChain.from_lists(frequencies, dampings)
+    except ILCInputError as error:
+        raise ParameterError(f"{section.source}: {modes.prefix}: {error}") from None
+
+
+def _refuse_modes(p: Parameters, plant_model: str) -> None:
+    """The modes sit between a commanded and an acting torque inside a joint's loop: refused
+    (not ignored) on plants whose models have no such torque."""
+    for section in ("plant", "certificate"):
+        if transmission_modes(p.section(section)):
+            raise ParameterError(f"{p.source}: {section}.unmodelled_modes is defined for plant.model "
+                                 f"geared_arm_1989 (a torque between its PD and the joint); {plant_model} has none")
+
+
 def _geared_arm_1989(p: Parameters) -> PlantSetup:
     plant, controller = p.section("plant"), p.section("controller")
     names = _joint_names(p, ("joint2", "joint3"))
@@ -99,24 +121,33 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
         kp, kd = controller.per_joint("kp_amp", n), controller.per_joint("kd_amp", n)
         torque_constant = controller.per_joint("torque_constant", n)
     resolution = plant.section("quantisation")
-    arm = Arm1989(Arm1989Parameters(
-        joint_names=names, inertia=tuple(plant.per_joint("inertia", n)), damping=tuple(plant.per_joint("damping", n)),
-        kp_amp=tuple(kp), kd_amp=tuple(kd), torque_constant=tuple(torque_constant), sample_period=period,
-        residual_gravity=tuple(plant.per_joint("residual_gravity", n, 0.0)),
-        coulomb_friction=tuple(plant.per_joint("coulomb_friction", n, 0.0)),
-        static_friction=tuple(plant.per_joint("static_friction", n, 0.0)),
-        position_resolution=resolution.number("position", 0.0, minimum=0.0) or None,
-        velocity_resolution=resolution.number("velocity", 0.0, minimum=0.0) or None,
-        effort_limit=_optional_per_joint(controller, "effort_limit", n)))
-    loop = Arm1989Loop(arm, feedback_timing=controller.string("feedback_timing", "sampled"),
-                       initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
+    try:
+        arm = Arm1989(Arm1989Parameters(
+            joint_names=names, inertia=tuple(plant.per_joint("inertia", n)),
+            damping=tuple(plant.per_joint("damping", n)), kp_amp=tuple(kp), kd_amp=tuple(kd),
+            torque_constant=tuple(torque_constant), sample_period=period,
+            residual_gravity=tuple(plant.per_joint("residual_gravity", n, 0.0)),
+            coulomb_friction=tuple(plant.per_joint("coulomb_friction", n, 0.0)),
+            static_friction=tuple(plant.per_joint("static_friction", n, 0.0)),
+            position_resolution=resolution.number("position", 0.0, minimum=0.0) or None,
+            velocity_resolution=resolution.number("velocity", 0.0, minimum=0.0) or None,
+            effort_limit=_optional_per_joint(controller, "effort_limit", n),
+            transmission=transmission_modes(plant)))
+        loop = Arm1989Loop(arm, feedback_timing=controller.string("feedback_timing", "sampled"),
+                           initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
+    except ILCInputError as error:
+        raise ParameterError(f"{p.source}: {error}") from None
     delay = p.number("certificate.unmodelled_delay", 0.0, minimum=0.0)
+    modes = transmission_modes(p.section("certificate"))
     models = {}
     for index, joint in enumerate(names):
         num, den = arm.closed_loop_transfer(index)
         models[joint] = {"nominal": systems.TransferFunction(num, den)}
         if delay > 0.0:
             models[joint][f"nominal with {delay * 1e3:g} ms delay"] = systems.TransferFunction(num, den, lead=-delay)
+        for mode in modes.modes:  # each mode one more member of the model set, inside the PD loop
+            models[joint][f"nominal with {mode.describe()}"] = systems.TransferFunction(
+                *arm.closed_loop_transfer(index, transmission=TransmissionChain((mode,))))
     return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
 
 
@@ -255,4 +286,7 @@ _BUILDERS = {"geared_arm_1989": _geared_arm_1989, "kavli_ar4_servo": _kavli_ar4_
 
 
 def build_plant(parameters: Parameters) -> PlantSetup:
-    return _BUILDERS[parameters.string("plant.model", choices=PLANT_MODELS)](parameters)
+    model = parameters.string("plant.model", choices=PLANT_MODELS)
+    if model != "geared_arm_1989":
+        _refuse_modes(parameters, model)
+    return _BUILDERS[model](parameters)

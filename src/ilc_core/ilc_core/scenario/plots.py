@@ -7,6 +7,7 @@ import pathlib
 
 import numpy as np
 
+from ilc_core.peak_search import PEAK_FLOOR
 from ilc_core.trial import ILCInputError
 
 
@@ -55,6 +56,40 @@ def _circles(axes, margin):
               label=f"margin {margin:.3g}")
 
 
+def _entry(analysis, joint, model_name):
+    return next((entry for entry in analysis.entries if entry.name == joint and entry.model == model_name), None)
+
+
+def _band_edges(entry) -> list:
+    """Band edges strictly inside the grid's range (a band reaching 0 Hz or Nyquist has no edge there)."""
+    low, high = entry.freqs_hz[0], entry.freqs_hz[-1]
+    return sorted({edge for band in entry.bands_above_1 + entry.bands_above_margin for edge in band
+                   if low < edge < high})
+
+
+def _mark_on_magnitude(axes, entry, color) -> None:
+    # a contraction of 1e-13 (an exact model) still has a "maximum": rounding, not worth a mark
+    peaks = [peak for peak in entry.refined_peaks if peak.frequency_hz > 0.0 and peak.value >= PEAK_FLOOR]
+    axes.plot([peak.frequency_hz for peak in peaks], [peak.value for peak in peaks], "o", color=color,
+              markersize=4, markerfacecolor="none")
+    for low, high in entry.bands_above_1:
+        axes.axvspan(max(low, entry.freqs_hz[1]), high, color=color, alpha=0.15, linewidth=0)
+    for edge in _band_edges(entry):
+        axes.axvline(edge, color=color, linestyle=":", linewidth=0.8)
+
+
+def _mark_on_nyquist(axes, entry, terms, model, period, color) -> None:
+    from ilc_core import certificate
+    peaks = np.array([peak.frequency_hz for peak in entry.refined_peaks if peak.value >= PEAK_FLOOR])
+    if peaks.size:
+        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, peaks, period)
+        axes.plot(values.real, values.imag, "o", color=color, markersize=4, markerfacecolor="none")
+    edges = np.array(_band_edges(entry))
+    if edges.size:
+        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, edges, period)
+        axes.plot(values.real, values.imag, "x", color=color, markersize=5)
+
+
 def plot_analysis(analysis, path) -> pathlib.Path:
     """Nyquist of beta - alpha w, |beta - alpha w| against frequency, Bode of the filters."""
     from ilc_core import certificate, filters
@@ -79,17 +114,25 @@ def plot_analysis(analysis, path) -> pathlib.Path:
         terms = law.contraction_terms(joint)
         for model_name, model in models.items():
             curve = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, freqs, period)
-            nyquist.plot(curve.real, curve.imag, label=f"{joint} [{model_name}]")
-    nyquist.set(xlabel="Re", ylabel="Im", title="Nyquist of beta - alpha w (memory - learning x plant)")
+            line, = nyquist.plot(curve.real, curve.imag, label=f"{joint} [{model_name}]")
+            entry = _entry(analysis, joint, model_name)
+            if entry is not None:
+                _mark_on_nyquist(nyquist, entry, terms, model, period, line.get_color())
+    nyquist.set(xlabel="Re", ylabel="Im", title="Nyquist of beta - alpha w: refined peaks (o), band edges (x)")
     nyquist.set_aspect("equal", adjustable="datalim")
     nyquist.legend(fontsize=7)
 
     for entry in analysis.entries:
-        magnitude.plot(freqs[1:], entry.contraction[1:], label=f"{entry.name} [{entry.model}]")
+        line, = magnitude.plot(freqs[1:], entry.contraction[1:], label=f"{entry.name} [{entry.model}]")
+        _mark_on_magnitude(magnitude, entry, line.get_color())
     magnitude.axhline(1.0, color="black", linewidth=1.0)
     magnitude.axhline(scenario.margin, color="grey", linestyle="--", linewidth=1.0)
+    worst = max(analysis.entries, key=lambda entry: entry.max_contraction)
+    magnitude.annotate(f"{worst.max_contraction:.4g} at {worst.max_contraction_hz:.5g} Hz",
+                       (worst.max_contraction_hz, worst.max_contraction), textcoords="offset points",
+                       xytext=(8, 8), fontsize=7)
     magnitude.set(xscale="log", xlabel="frequency (Hz)", ylabel="|beta - alpha w|",
-                  title=f"contraction: {analysis.verdict.replace('_', ' ')}")
+                  title=f"contraction: {analysis.verdict.replace('_', ' ')} (bands above 1 shaded)")
     magnitude.legend(fontsize=7)
 
     for joint in plant.joint_names:
