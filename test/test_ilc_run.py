@@ -18,7 +18,10 @@ from ilc_core.learning.admission import identity_of
 from ilc_bringup.run_plan import learned_scenario
 from ilc_test_support import PARAMS, wait_until
 
-ROBOT_SCENARIOS = ["deluca_paesano_ulivi_1989", "oh_bien_suh_1988_two_link", "deluca_ulivi_1992"]
+ROBOT_SCENARIOS = ["deluca_paesano_ulivi_1989", "oh_bien_suh_1988_two_link", "deluca_ulivi_1992", "kavli_kuka_iiwa"]
+# The KUKA's yaw axes hold still and are not learned: their small errors may grow with the others'
+# motion (the scenario file says why); the arm's error norm falls.
+NOT_LEARNED = {"kavli_kuka_iiwa": {"lbr_iiwa_joint_1", "lbr_iiwa_joint_3", "lbr_iiwa_joint_7"}}
 
 
 def ilc(*arguments, env, timeout=600, **options):
@@ -58,8 +61,11 @@ def test_a_short_run_of_each_robot_scenario_converges(scenario, ros_env, tmp_pat
     summary = json.loads(result.stdout)
     assert [t["trial"] for t in summary["trials"]] == [1, 2, 3]
     first, last = summary["trials"][0], summary["trials"][-1]
-    for joint in summary["joints"]:
+    for joint in set(summary["joints"]) - NOT_LEARNED.get(scenario, set()):
         assert last["rms"][joint] < first["rms"][joint], (joint, first, last)
+    norm = lambda trial: sum(value ** 2 for value in trial["rms"].values())  # noqa: E731
+    # two updates: the slowest, De Luca-Ulivi's elastic arm, falls to 0.63 (the engine says the same)
+    assert norm(last) < 0.8 * norm(first)
     for key in ("scenario", "law", "joints", "unit", "sample_period", "n_samples", "tolerance", "trials_to_tolerance"):
         assert key in summary
     assert all(t["action"] in ("updated", "held") and t["verdict"] for t in summary["trials"])

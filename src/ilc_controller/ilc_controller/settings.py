@@ -206,26 +206,11 @@ def feedback_law_from_parameters(values: Mapping[str, Any], settings: Controller
         raise ParameterError(f"{source}: {error}") from None
 
 
-def _scaled(reference: trajectories.Reference, joints, scale, offset) -> trajectories.Reference:
-    """offset + scale x reference, one column per joint (a one-axis profile is used for every joint)."""
-    columns = np.zeros(len(joints), dtype=int) if reference.n_joints == 1 else np.arange(len(joints))
-    return trajectories.Reference(
-        tuple(joints), reference.sample_period, offset + scale * reference.position[:, columns],
-        scale * reference.velocity[:, columns], scale * reference.acceleration[:, columns], unit="rad",
-        description=f"{reference.description}, x {scale.tolist()} + {offset.tolist()}")
-
-
-def _scale_and_offset(values: Mapping[str, Any], n: int, source: str):
-    return (np.asarray(per_joint(values.get("reference.scale", 1.0), n, "reference.scale", source)),
-            np.asarray(per_joint(values.get("reference.offset", 0.0), n, "reference.offset", source)))
-
-
 def reference_from_parameters(values: Mapping[str, Any], settings: ControllerSettings,
                               source: str = "parameters") -> trajectories.Reference:
     """The reference of every trial, on the control period's grid, for the tracked joints."""
-    joints, period, n = settings.joints, settings.sample_period, len(settings.joints)
+    joints, period = settings.joints, settings.sample_period
     kind = values["reference.type"]
-    section = Parameters(values, source).section("reference")
     if kind in ("csv", "bag") and not values.get("reference.path"):
         raise ParameterError(f"{source}: parameter 'reference.path' is required with reference.type {kind!r}")
     try:
@@ -237,12 +222,10 @@ def reference_from_parameters(values: Mapping[str, Any], settings: ControllerSet
             if reference.joint_names != tuple(joints):
                 raise ParameterError(f"{source}: reference deluca_1989_fig5 is for joints "
                                      f"{list(reference.joint_names)}, the controller's are {list(joints)}")
-        elif kind == "kavli_1992":
-            reference = trajectories.kavli_1992_reference(period, section.number("delay", 0.5, minimum=0.0),
-                                                          section.number("final_hold", 0.0, minimum=0.0))
         else:
-            # The scenario files' reference.* keys, read by the learner's own builder.
-            used = {"type", "unit", "path", *REFERENCE_KEYS.get(kind, ())}
+            # The scenario files' reference.* keys, read by the core's builder (the learner's too, so
+            # that both build the same reference, scale and offset included).
+            used = {"type", "unit", "path", "scale", "offset", *REFERENCE_KEYS.get(kind, ())}
             keys = {key: value for key, value in values.items()
                     if key.startswith("reference.") and key.split(".", 1)[1] in used}
             reference = build_reference(Parameters(keys, source).section("reference"), joints, period)
@@ -250,9 +233,6 @@ def reference_from_parameters(values: Mapping[str, Any], settings: ControllerSet
         raise
     except ILCInputError as error:
         raise ParameterError(f"{source}: reference: {error}") from None
-    scale, offset = _scale_and_offset(values, n, source)
-    if kind == "kavli_1992" or np.any(scale != 1.0) or np.any(offset != 0.0):
-        reference = _scaled(reference, joints, scale, offset)
     if not math.isclose(reference.sample_period, period, rel_tol=1e-12):
         raise ParameterError(f"{source}: reference sampled at {reference.sample_period} s, control period {period} s")
     return reference
@@ -275,8 +255,9 @@ def values_in_force(values: Mapping[str, Any], settings: ControllerSettings, sou
             in_force[name] = list(per_joint(value, n, name, source)) if key in _PER_JOINT_REFERENCE else float(value)
         else:
             in_force[name] = values.get(name, PLACEHOLDER)
-    scale, offset = _scale_and_offset(values, n, source)
-    in_force["reference.scale"], in_force["reference.offset"] = scale.tolist(), offset.tolist()
+    for key, default in (("scale", 1.0), ("offset", 0.0)):  # as the core's builder applies them
+        name = f"reference.{key}"
+        in_force[name] = list(per_joint(values.get(name, default), n, name, source))
     return in_force
 
 

@@ -357,6 +357,20 @@ def oh_1988_example1_reference(sample_period: float = 0.001) -> Reference:
                                           description="Oh, Bien, Suh 1988, Example 1, eq. (20)")
 
 
+def scaled(reference: Reference, joint_names: Sequence[str], scale, offset, unit: Optional[str] = None) -> Reference:
+    """offset + scale x ``reference``, one column per joint; a one-axis profile (Kavli's) drives
+    every joint. Kavli's profile is in resolver units: the scale makes it radians on a robot."""
+    names = tuple(joint_names)
+    if reference.n_joints not in (1, len(names)):
+        raise ILCInputError(f"a reference of {reference.n_joints} joints cannot drive {len(names)} joints {list(names)}")
+    columns = np.zeros(len(names), dtype=int) if reference.n_joints == 1 else np.arange(len(names))
+    scale, offset = np.asarray(scale, dtype=float), np.asarray(offset, dtype=float)
+    return Reference(names, reference.sample_period, offset + scale * reference.position[:, columns],
+                     scale * reference.velocity[:, columns], scale * reference.acceleration[:, columns],
+                     unit=unit or reference.unit,
+                     description=f"{reference.description}, x {scale.tolist()} + {offset.tolist()}")
+
+
 def reference_from_samples(time, positions, joint_names: Sequence[str], sample_period: float,
                            boundary: str = "not-a-knot", unit: str = "rad",
                            description: str = "") -> Reference:

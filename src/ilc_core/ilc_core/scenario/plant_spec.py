@@ -56,6 +56,25 @@ def _joint_names(parameters: Parameters, default) -> tuple:
 
 
 def build_reference(section: Parameters, joint_names, sample_period: float) -> trajectories.Reference:
+    """The reference of ``reference.*``; ``scale`` and ``offset`` (per joint) map a profile onto the
+    joints as offset + scale x profile (Kavli's one-axis profile in resolver units onto a robot's
+    joints in radians, as the controller plays it)."""
+    reference = _profile(section, joint_names, sample_period)
+    n, names = len(joint_names), tuple(joint_names)
+    scale, offset = np.asarray(section.per_joint("scale", n, 1.0)), np.asarray(section.per_joint("offset", n, 0.0))
+    # identity scale and no offset change nothing (and say nothing in the description)
+    if np.any(scale != 1.0) or np.any(offset != 0.0) or (reference.n_joints == 1 and reference.joint_names != names):
+        try:
+            return trajectories.scaled(reference, names, scale, offset, "rad" if np.any(scale != 1.0) else None)
+        except ILCInputError as error:
+            raise ParameterError(f"{section.source}: reference: {error}") from None
+    if reference.joint_names != names:
+        raise ParameterError(f"{section.source}: reference {section.string('type')!r} is defined for joints "
+                             f"{list(reference.joint_names)}, the scenario's joints are {list(joint_names)}")
+    return reference
+
+
+def _profile(section: Parameters, joint_names, sample_period: float) -> trajectories.Reference:
     kind = section.string("type", choices=REFERENCE_TYPES)
     n = len(joint_names)
     scale = math.pi / 180.0 if section.string("unit", "rad", choices=("rad", "deg")) == "deg" else 1.0
@@ -79,11 +98,7 @@ def build_reference(section: Parameters, joint_names, sample_period: float) -> t
                     section.number("final_hold", 0.0, minimum=0.0)),
                 "oh_1988_eq28": lambda: trajectories.oh_1988_two_link_reference(sample_period),
                 "oh_1988_eq20": lambda: trajectories.oh_1988_example1_reference(sample_period)}
-    reference = builders[kind]()
-    if reference.joint_names != tuple(joint_names):
-        raise ParameterError(f"{section.source}: reference {kind!r} is defined for joints "
-                             f"{list(reference.joint_names)}, the scenario's joints are {list(joint_names)}")
-    return reference
+    return builders[kind]()
 
 
 def _optional_per_joint(section: Parameters, name: str, n: int):
@@ -139,9 +154,19 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
         raise ParameterError(f"{p.source}: {error}") from None
     delay = p.number("certificate.unmodelled_delay", 0.0, minimum=0.0)
     modes = transmission_modes(p.section("certificate"))
+    # The certificate's P is the loop the learned signal responds to. De Luca-Paesano-Ulivi learn
+    # from the feedback effort u', which responds to an effort memory v as -w v (w: eq. 16); Kavli's
+    # law learns from the position error, which responds to an effort memory through the loop from
+    # a feedforward effort to the position, 1 / (J s^2 + (D + K_D) s + K_P).
+    effort_input = p.string("law.type", "") == "kavli"
+    if effort_input and modes.modes:
+        raise ParameterError(f"{p.source}: certificate.unmodelled_modes are defined for the loop from the "
+                             "position reference (law.type de_luca_paesano_ulivi), not for Kavli's law on effort")
     models = {}
     for index, joint in enumerate(names):
         num, den = arm.closed_loop_transfer(index)
+        if effort_input:
+            num = np.array([1.0])
         models[joint] = {"nominal": systems.TransferFunction(num, den)}
         if delay > 0.0:
             models[joint][f"nominal with {delay * 1e3:g} ms delay"] = systems.TransferFunction(num, den, lead=-delay)
