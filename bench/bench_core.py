@@ -1,6 +1,6 @@
 """Benchmark of the ILC engine's hot paths against straightforward reference implementations.
 
-Run: /tmp/probe/v/bin/python bench/bench_core.py   (a few minutes on two cores)
+Run (workspace sourced): python bench/bench_core.py   (a few minutes on two cores)
 
 * one update of De Luca-Paesano-Ulivi (alpha = 0.25, zero-phase beta = 1/(1 + 0.008 s)) and of
   Kavli (27-tap 5 Hz FIR B and the 31-tap L = B P^-1) for 1, 2, 7 joints x 10^3..10^5 samples,

@@ -43,7 +43,7 @@ def best(function, repeats=REPEATS):
 
 def main() -> int:
     scenario = load_scenario([SCENARIO_1989])
-    trial_seconds = scenario.plant.reference.n_samples * scenario.plant.sample_period
+    trial_seconds = (scenario.plant.reference.n_samples - 1) * scenario.plant.sample_period
     work = pathlib.Path(tempfile.mkdtemp(prefix="bench_learner_"))
     try:
         first = LearningSession(scenario, work / "warm")
@@ -52,20 +52,19 @@ def main() -> int:
         bag = write_bag(work / "bags", trial, memory)
         print(f"1989 arm, Fig. 5 trial: {trial.n_samples} samples, {trial_seconds:g} s; bag {bag}")
 
-        started = time.perf_counter()
-        first.certificate(0)
-        certificate_seconds = time.perf_counter() - started
         read_seconds = best(lambda: read_trial_bag(bag))
         update_seconds = best(lambda: scenario.law.update(trial, memory))
-        whole = []
+        whole, certificates = [], []
         for repeat in range(REPEATS):
             session = LearningSession(load_scenario([SCENARIO_1989]), work / f"store_{repeat}")
+            started = time.perf_counter()
             session.certificate(0)  # cached in a running learner: computed once per law
+            certificates.append(time.perf_counter() - started)
             started = time.perf_counter()
             report = session.learn_bag(bag, trial_index=1)
             whole.append(time.perf_counter() - started)
             assert report.action.value == "updated", report.reason
-        whole_seconds = min(whole)
+        whole_seconds, certificate_seconds = min(whole), min(certificates)
         print(f"{'reading the bag (baseline: the I/O alone)':48s} {read_seconds * 1e3:8.1f} ms")
         print(f"{'the law update alone (arrays in memory)':48s} {update_seconds * 1e3:8.1f} ms")
         print(f"{'one whole update (bag, align, certify, law, commit)':48s} {whole_seconds * 1e3:8.1f} ms"

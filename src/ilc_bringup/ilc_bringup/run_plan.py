@@ -147,6 +147,11 @@ class RunPlan:
                    "trial": {"count": self.trials - self.first_trial + 1, "first_index": self.first_trial,
                              "directory": str(self.trial_directory), "start_delay": 0.5},
                    "learner": {"fallback": "wait", "timeout": WAIT_FOR_LEARNER_SEC}}}}
+        if self.layout == "separate":
+            # Each lockstep step crosses the processes twice; the EventsExecutor spends a fraction of
+            # the SingleThreadedExecutor's CPU per wake-up (the composed process spins it too).
+            run["/**/ilc_controller"]["ros__parameters"]["executor"] = "events"
+            run["/**/sim_bridge"] = {"ros__parameters": {"executor": "events"}}
         learner = dict(self.learner, **{"store.directory": str(self.store_directory),
                                         "trial.directory": str(self.trial_directory),
                                         "service.wait_timeout": WAIT_FOR_LEARNER_SEC})
@@ -173,7 +178,7 @@ class RunPlan:
         if self.layout == "composed":
             return [learner, ProcessSpec("sim_and_controller", "ilc_bringup", "sim_and_controller",
                                          self._files(self.robot.simulator, self.robot.controller, run))]
-        return [learner, ProcessSpec("simulator", "sim_bridge", "simulator", self._files(self.robot.simulator)),
+        return [learner, ProcessSpec("simulator", "sim_bridge", "simulator", self._files(self.robot.simulator, run)),
                 ProcessSpec("controller", "ilc_controller", "controller", self._files(self.robot.controller, run))]
 
     @classmethod

@@ -15,17 +15,25 @@ from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import read_trial_bag
 
 
-def _trial(plan, k):
-    path = plan.trial_directory / f"trial_{k:04d}"
-    try:
-        return read_trial_bag(path).trial if path.is_dir() else None
-    except ILCInputError:
-        return None
+class _Trials:
+    """Each trial bag read once for all the plots (a 9 s bag takes a third of a second)."""
+
+    def __init__(self, plan):
+        self._plan, self._read = plan, {}
+
+    def __getitem__(self, k):
+        if k not in self._read:
+            path = self._plan.trial_directory / f"trial_{k:04d}"
+            try:
+                self._read[k] = read_trial_bag(path).trial if path.is_dir() else None
+            except ILCInputError:
+                self._read[k] = None
+        return self._read[k]
 
 
-def plot_error_profiles(plan, scenario, last: int, path) -> pathlib.Path:
+def plot_error_profiles(bags: _Trials, scenario, last: int, path) -> pathlib.Path:
     shown = [k for k in sorted({1, 3, 6, last}) if 1 <= k <= last]
-    trials = {k: _trial(plan, k) for k in shown}
+    trials = {k: bags[k] for k in shown}
     joints = scenario.plant.joint_names
     pyplot = _pyplot()
     figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.6 * len(joints)), squeeze=False)
@@ -41,8 +49,8 @@ def plot_error_profiles(plan, scenario, last: int, path) -> pathlib.Path:
     return _save(figure, path)
 
 
-def plot_memory_against_feedback(plan, scenario, last: int, path) -> pathlib.Path:
-    trials = {k: _trial(plan, k) for k in (1, last)}
+def plot_memory_against_feedback(bags: _Trials, scenario, last: int, path) -> pathlib.Path:
+    trials = {k: bags[k] for k in (1, last)}
     joints = scenario.plant.joint_names
     pyplot = _pyplot()
     figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.6 * len(joints)), squeeze=False)
@@ -68,8 +76,8 @@ def plot_run(plan, scenario, reports) -> List[pathlib.Path]:
     if not reports:
         return []
     directory = plan.plot_directory
-    last = reports[-1].trial_index
+    last, bags = reports[-1].trial_index, _Trials(plan)
     return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png", scenario.plant.unit),
-            plot_error_profiles(plan, scenario, last, directory / "error_along_trial.png"),
-            plot_memory_against_feedback(plan, scenario, last, directory / "memory_vs_feedback.png"),
+            plot_error_profiles(bags, scenario, last, directory / "error_along_trial.png"),
+            plot_memory_against_feedback(bags, scenario, last, directory / "memory_vs_feedback.png"),
             plot_analysis(analyze(scenario), directory / "certificate.png")]

@@ -32,9 +32,13 @@ def _nodes(context):
     if LaunchConfiguration("layout").perform(context) == "composed":
         return [learner, Node(package="ilc_bringup", executable="sim_and_controller", output="screen",
                               parameters=[simulator, controller, run])]
+    # Across processes every lockstep step wakes the other process twice: the EventsExecutor costs
+    # a fraction of the SingleThreadedExecutor's CPU per wake-up (as ilc run --processes separate).
+    events = {"executor": "events"}
     return [learner,
-            Node(package="sim_bridge", executable="simulator", output="screen", parameters=[simulator]),
-            Node(package="ilc_controller", executable="controller", output="screen", parameters=[controller, run])]
+            Node(package="sim_bridge", executable="simulator", output="screen", parameters=[simulator, events]),
+            Node(package="ilc_controller", executable="controller", output="screen",
+                 parameters=[controller, run, events])]
 
 
 def generate_launch_description():

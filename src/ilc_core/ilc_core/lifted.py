@@ -43,19 +43,27 @@ def toeplitz_from_impulse(impulse_response, n_samples: int, anticausal=()) -> np
     return scipy.linalg.toeplitz(column, row)
 
 
+def discrete_plant(model, sample_period: float, method: str = "zoh"):
+    """A transfer function or FIR filter as a DiscreteTransferFunction at the trial's sample period
+    (checked); every other form of a plant is returned as it is."""
+    if isinstance(model, systems.TransferFunction):
+        model = model.discretize(sample_period, method)
+    if isinstance(model, systems.FIRFilter):
+        model = model.to_transfer_function()
+    if isinstance(model, systems.DiscreteTransferFunction) and not np.isclose(
+            model.sample_period, sample_period, rtol=1e-9, atol=0):
+        raise ILCInputError(f"plant is defined at {model.sample_period} s, trial sampled at {sample_period} s")
+    return model
+
+
 def plant_lifted_matrix(model, n_samples, sample_period, method: str = "zoh") -> np.ndarray:
     """Lifted matrix of a plant: TransferFunction (discretised by ``method``, default ZOH,
     the exact equivalent for a sampled, piecewise-constant input), DiscreteTransferFunction,
     systems.FIRFilter, a 1-D impulse response (lag 0 first), an N x N matrix, or a Filter."""
     n_samples = filters.check_n_samples(n_samples)
     period = systems.check_sample_period(sample_period)
-    if isinstance(model, systems.TransferFunction):
-        model = model.discretize(period, method)
-    if isinstance(model, systems.FIRFilter):
-        model = model.to_transfer_function()
+    model = discrete_plant(model, period, method)
     if isinstance(model, systems.DiscreteTransferFunction):
-        if not np.isclose(model.sample_period, period, rtol=1e-9, atol=0):
-            raise ILCInputError(f"plant is defined at {model.sample_period} s, trial sampled at {period} s")
         return toeplitz_from_impulse(model.impulse_response(n_samples), n_samples, model.anticausal_taps())
     if isinstance(model, filters.Filter):
         return model.lifted_matrix(n_samples, period)

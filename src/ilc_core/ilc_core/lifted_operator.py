@@ -280,13 +280,8 @@ def plant_operator(model, n_samples: int, sample_period: float, method: str = "z
     """The lifted map of a plant (the forms ``lifted.plant_lifted_matrix`` takes), from rest."""
     n_samples = filters.check_n_samples(n_samples)
     period = systems.check_sample_period(sample_period)
-    if isinstance(model, systems.TransferFunction):
-        model = model.discretize(period, method)
-    if isinstance(model, systems.FIRFilter):
-        model = model.to_transfer_function()
+    model = lifted.discrete_plant(model, period, method)
     if isinstance(model, systems.DiscreteTransferFunction):
-        if not np.isclose(model.sample_period, period, rtol=1e-9, atol=0):
-            raise ILCInputError(f"plant is defined at {model.sample_period} s, trial sampled at {period} s")
         return _discrete_plant(model, n_samples)
     if isinstance(model, filters.Filter):
         return filter_operator(model, n_samples, period)

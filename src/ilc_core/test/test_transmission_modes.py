@@ -46,7 +46,7 @@ def test_the_compliant_arm_matches_an_independent_integration():
     kp, kd = arm.parameters.kp, arm.parameters.kd
 
     def derivatives(_, state, joint, command):
-        q, qdot, modes = state[0], state[1], state[2:]
+        qdot, modes = state[1], state[2:]   # the position enters only through the command
         return np.r_[qdot, (chain_c @ modes - arm.damping[joint] * qdot) / arm.inertia[joint],
                      chain_a @ modes + chain_b * command]
 

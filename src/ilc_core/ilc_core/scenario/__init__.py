@@ -32,7 +32,6 @@ class Scenario:
     tolerance: float            # 0: none
     tolerance_on: str           # 'position' error, or 'state' (position and velocity, max-norm)
     margin: float
-    max_lifted_samples: int
     seed: int
     sources: tuple
     robot: str = ""             # the simulated robot of `ilc run` (params/sim_<robot>.yaml); "" when none
@@ -97,6 +96,5 @@ def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name:
         tolerance=section.number("tolerance", 0.0, minimum=0.0),
         tolerance_on=section.string("tolerance_on", "position", choices=TOLERANCE_SIGNALS),
         margin=parameters.number("certificate.margin", 2 ** -0.5, minimum=1e-6, maximum=1.0),
-        max_lifted_samples=parameters.integer("certificate.max_lifted_samples", 2500, minimum=0),
         seed=section.integer("seed", 0, minimum=0),
         sources=tuple(sources), robot=section.string("robot", ""))
