@@ -30,26 +30,33 @@ class SpinningExecutor:
 
     The MultiThreadedExecutor of rclpy 7.1.6 collapses at kHz rates and an
     executor left spinning in a daemon thread aborts the interpreter at exit,
-    hence one thread, always joined.
+    hence one thread, always joined. The thread stops spinning before the
+    executor is shut down: shutting it down under a running spin_once destroys
+    the guard condition that spin_once may be triggering (InvalidHandle).
     """
+
+    POLL_SEC = 0.05
 
     def __init__(self, context, *nodes):
         import rclpy.executors
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         for node in nodes:
             self.executor.add_node(node)
+        self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
     def _spin(self):
         import rclpy.executors
         with contextlib.suppress(rclpy.executors.ExternalShutdownException):
-            self.executor.spin()
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=self.POLL_SEC)
 
     def close(self):
-        self.executor.shutdown()
+        self._stop.set()
         self.thread.join(timeout=10)
         assert not self.thread.is_alive(), "executor thread did not stop"
+        self.executor.shutdown()
 
 
 class RosProcesses:
