@@ -28,6 +28,8 @@ SUBCOMMANDS = (
      "run the learning iteration on the scenario's numpy plant model, error per trial"),
     ("learn", "ilc_core.commands.learn",
      "learn from recorded trial bags offline, with the learner's guard and memory store"),
+    ("identify", "ilc_core.commands.identify",
+     "identify the loop the law learns through from trial bags that played different memories"),
 )
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import pathlib
 
 import numpy as np
@@ -14,6 +15,9 @@ import numpy as np
 from ilc_core.learning.records import ScenarioIdentity
 from ilc_core.trial import ILCInputError, TrialData
 from ilc_formats.parameter_files import Parameters
+
+
+REFERENCE_TOLERANCE = 1e-9  # rad: a bag's reference is the scenario's when it agrees to this
 
 
 class BagRefused(ILCInputError):
@@ -29,6 +33,22 @@ def identity_of(scenario) -> ScenarioIdentity:
 def parameters_digest(parameters: Parameters) -> str:
     text = json.dumps(parameters.as_dict(), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def mismatch(trial: TrialData, identity: ScenarioIdentity, reference: np.ndarray) -> str:
+    """What makes ``trial`` (joints already in the scenario's order) another scenario's; "" if nothing."""
+    if trial.joint_names != tuple(identity.joint_names):
+        return f"the bag's joints {list(trial.joint_names)} are not the scenario's {list(identity.joint_names)}"
+    if not math.isclose(trial.sample_period, identity.sample_period, rel_tol=1e-6):
+        return f"sample period {trial.sample_period:g} s, the scenario's is {identity.sample_period:g} s"
+    if trial.n_samples != identity.n_samples:
+        return f"{trial.n_samples} samples, the scenario's trial has {identity.n_samples}"
+    if trial.injection != identity.injection:
+        return f"memory injected as {trial.injection}, the scenario's law injects as {identity.injection}"
+    deviation = float(np.max(np.abs(trial.reference - reference)))
+    if deviation > REFERENCE_TOLERANCE:
+        return f"another reference: it differs from the scenario's by up to {deviation:.3g}"
+    return ""
 
 
 def reordered(trial: TrialData, joints) -> TrialData:

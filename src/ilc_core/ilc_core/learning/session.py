@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
-import math
 import pathlib
 import time
 from typing import Dict, List, Optional, Tuple
@@ -34,7 +33,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ilc_core.learning import bandwidth
-from ilc_core.learning.admission import BagRefused, confine, identity_of, parameters_digest, reordered
+from ilc_core.learning.admission import BagRefused, confine, identity_of, mismatch, parameters_digest, reordered
 from ilc_core.learning.guard import GuardSettings
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
 from ilc_core.learning.store import BestMemory, MemoryStore, StoreState
@@ -43,7 +42,6 @@ from ilc_core.trial import ILCInputError, Memory, MemoryProvenance, TrialData
 from ilc_core.trial_bag import read_trial_bag, read_trial_bags, trial_index_of
 from ilc_formats.parameter_files import Parameters
 
-REFERENCE_TOLERANCE = 1e-9  # rad: a bag's reference is the scenario's when it agrees to this
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,7 +195,7 @@ class LearningSession:
                     began: Optional[float] = None) -> LearningReport:
         began = time.perf_counter() if began is None else began
         k = int(trial.trial_index)
-        problem = self._mismatch(trial) or self._order_problem(k)
+        problem = mismatch(trial, self.identity, self._reference) or self._order_problem(k)
         if problem:
             return self._reject(k, bag_path, problem, began, dry_run)
         state = self.store.state
@@ -299,21 +297,6 @@ class LearningSession:
                                    f"certificate says {narrowed.verdict.replace('_', ' ')}")
         return None, (f"update held: the certificate says may diverge ({certificate.summary}), also with the "
                       f"bandwidth narrowed to {self.bandwidth_hz(self.guard.max_narrowings):.4g} Hz")
-
-    def _mismatch(self, trial: TrialData) -> str:
-        identity = self.identity
-        if trial.joint_names != self._joints:
-            return f"the bag's joints {list(trial.joint_names)} are not the scenario's {list(self._joints)}"
-        if not math.isclose(trial.sample_period, identity.sample_period, rel_tol=1e-6):
-            return f"sample period {trial.sample_period:g} s, the scenario's is {identity.sample_period:g} s"
-        if trial.n_samples != identity.n_samples:
-            return f"{trial.n_samples} samples, the scenario's trial has {identity.n_samples}"
-        if trial.injection != identity.injection:
-            return f"memory injected as {trial.injection}, the scenario's law injects as {identity.injection}"
-        deviation = float(np.max(np.abs(trial.reference - self._reference)))
-        if deviation > REFERENCE_TOLERANCE:
-            return f"another reference: it differs from the scenario's by up to {deviation:.3g}"
-        return ""
 
     def _order_problem(self, k: int) -> str:
         state = self.store.state

@@ -1,0 +1,94 @@
+"""`ilc identify BAG... --params PARAMS`: the loop the scenario's law learns through, from trial bags.
+
+The bags are trials of the scenario's reference that played different memories (consecutive
+learning trials, or trials with an excitation added); their differences give, per joint, the H1
+estimate of the loop with its coherence and random error, the bands the data inform, and an ARX
+model chosen by Akaike's criterion. The scenario says which signal the law learns from and is the
+check that every bag belongs to it.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ilc_core.commands.common import check_plot_argument, fmt, print_json
+from ilc_core.commands.learn import expand_bags
+from ilc_core.identification.from_trials import LearnedSignal, identify_trials
+from ilc_core.learning.admission import identity_of, mismatch, reordered
+from ilc_core.scenario import load_scenario
+from ilc_core.trial import ILCInputError
+from ilc_core.trial_bag import read_trial_bag
+
+def add_arguments(parser) -> None:
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="trial bag directories, or directories holding them")
+    parser.add_argument("--params", action="append", required=True, metavar="PARAMS",
+                        help="scenario parameter file(s), merged in order (repeatable)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                        help="override one parameter (repeatable)")
+    parser.add_argument("--segment", type=float, default=2.0, metavar="SECONDS",
+                        help="Welch segment length: the frequency resolution is 1 / SECONDS (default 2 s)")
+    parser.add_argument("--min-coherence", type=float, default=0.9, metavar="GAMMA2",
+                        help="the coherence from which the data inform the loop (default 0.9)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    parser.add_argument("--plot", metavar="FILE.png", help="write the estimate, its error band and the fit here")
+
+
+def read_trials(bags, scenario) -> list:
+    """Each bag's trial in the scenario's joint order, refused with the bag's name if it is not the scenario's."""
+    identity, reference = identity_of(scenario), scenario.plant.reference.position
+    trials = []
+    for bag in expand_bags(bags):
+        trial = read_trial_bag(bag).trial
+        if set(trial.joint_names) == set(identity.joint_names):
+            trial = reordered(trial, identity.joint_names)
+        problem = mismatch(trial, identity, reference)
+        if problem:
+            raise ILCInputError(f"{bag}: {problem}")
+        trials.append(trial)
+    return trials
+
+
+def run(args) -> int:
+    check_plot_argument(args.plot)
+    if not 0.0 < args.min_coherence < 1.0:
+        raise ILCInputError(f"--min-coherence must lie strictly between 0 and 1, got {args.min_coherence}")
+    scenario = load_scenario(args.params, args.overrides)
+    period = scenario.plant.sample_period
+    segment = int(round(args.segment / period))
+    signal = LearnedSignal.of_law(scenario.law.name)
+    result = identify_trials(read_trials(args.bags, scenario), signal, segment, args.min_coherence)
+    out = sys.stderr if args.json else sys.stdout
+    what = "-u' (feedback effort) per effort memory" if signal is LearnedSignal.FEEDBACK_EFFORT else "q per memory"
+    print(f"{scenario.name}: {what}, from {len(result.pairs)} trial pair(s) {result.pairs}; "
+          f"{fmt(1.0 / (segment * period))} Hz resolution, informed where coherence >= {args.min_coherence:g}",
+          file=out)
+    for joint, found in result.joints.items():
+        informed = ", ".join(f"{fmt(low)}-{fmt(high)} Hz" for low, high in found.informed_bands) or "nowhere"
+        model = (f"ARX{found.model.orders[:2]} (AIC), within {fmt(100 * found.model_deviation, 3)} % of H1 there"
+                 if found.model is not None else "no ARX model (the data determine none)")
+        print(f"  {joint}: informed {informed}; {model}", file=out, flush=True)
+    if args.plot:
+        from ilc_core.identification.plots import plot_identification
+        print(f"plot written to {plot_identification(result, scenario.name, args.plot)}", file=sys.stderr)
+    if args.json:
+        print_json({"scenario": scenario.name, "law": scenario.law.name, "signal": signal.value,
+                    "pairs": [list(pair) for pair in result.pairs], "minimum_coherence": args.min_coherence,
+                    "joints": {joint: _joint_json(found) for joint, found in result.joints.items()}})
+    return 0
+
+
+def _joint_json(found) -> dict:
+    estimate = found.estimate
+    return {"informed_bands_hz": [list(band) for band in found.informed_bands],
+            "n_averages": estimate.n_averages,
+            "frequencies_hz": estimate.frequencies.tolist(),
+            "magnitude": np.abs(estimate.response).tolist(),
+            "phase_deg": np.degrees(np.angle(estimate.response)).tolist(),
+            "coherence": estimate.coherence.tolist(),
+            "relative_error": estimate.relative_error().tolist(),
+            "arx": None if found.model is None else {
+                "a": found.model.a.tolist(), "b": found.model.b.tolist(), "delay": found.model.delay,
+                "sample_period": found.model.sample_period, "aic": found.model.aic,
+                "max_relative_deviation_from_h1": found.model_deviation}}

@@ -1,0 +1,16 @@
+"""Identifying the loop a law learns through, from recorded trials (ROS-free).
+
+* ``fit_arx`` / ``select_arx_order``: parametric ARX models by least squares (Kavli's AR(4) form);
+* ``estimate_frequency_response``: the nonparametric H1 estimate with its coherence;
+* ``identify_trials``: both per joint from the differences of trials that played different
+  memories (``ilc identify``).
+
+Designing the learning filters from an identification (``ilc design``) is not built yet.
+"""
+
+from .arx import ARXModel, fit_arx, select_arx_order
+from .frequency_response import FrequencyResponseEstimate, estimate_frequency_response
+from .from_trials import JointIdentification, LearnedSignal, TrialsIdentification, identify_trials
+
+__all__ = ["ARXModel", "FrequencyResponseEstimate", "JointIdentification", "LearnedSignal", "TrialsIdentification",
+           "estimate_frequency_response", "fit_arx", "identify_trials", "select_arx_order"]
