@@ -60,7 +60,7 @@ def test_a_multisine_trial_against_a_plain_one_recovers_w_where_it_excites(scena
         magnitude = np.array(found["magnitude"])[lines]
         bound = 3.0 * np.array(found["relative_error"])[lines] + 0.01  # see test_identification
         assert np.all(np.abs(magnitude - np.abs(truth)) / np.abs(truth) < bound)
-        assert found["arx"] is not None
+        assert found["arx"]["median_relative_deviation_from_h1"] < 0.02  # the fit follows H1 where informed
     assert "informed" in err
 
 

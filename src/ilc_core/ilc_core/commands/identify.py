@@ -66,7 +66,8 @@ def run(args) -> int:
           file=out)
     for joint, found in result.joints.items():
         informed = ", ".join(f"{fmt(low)}-{fmt(high)} Hz" for low, high in found.informed_bands) or "nowhere"
-        model = (f"ARX{found.model.orders[:2]} (AIC), within {fmt(100 * found.model_deviation, 3)} % of H1 there"
+        model = (f"ARX{found.model.orders[:2]} (AIC), {fmt(100 * found.model_median_deviation, 2)} % from H1 "
+                 f"there (median; at most {fmt(100 * found.model_deviation, 2)} %)"
                  if found.model is not None else "no ARX model (the data determine none)")
         print(f"  {joint}: informed {informed}; {model}", file=out, flush=True)
     if args.plot:
@@ -91,4 +92,5 @@ def _joint_json(found) -> dict:
             "arx": None if found.model is None else {
                 "a": found.model.a.tolist(), "b": found.model.b.tolist(), "delay": found.model.delay,
                 "sample_period": found.model.sample_period, "aic": found.model.aic,
-                "max_relative_deviation_from_h1": found.model_deviation}}
+                "max_relative_deviation_from_h1": found.model_deviation,
+                "median_relative_deviation_from_h1": found.model_median_deviation}}

@@ -47,6 +47,7 @@ class JointIdentification:
     informed_bands: List[tuple]           # (low Hz, high Hz) where the coherence reaches the threshold
     model: Optional[ARXModel]             # None when the data determine no ARX model
     model_deviation: Optional[float]      # max |ARX - H1| / |H1| over the informed bands
+    model_median_deviation: Optional[float] = None   # its median (the max sits where H1 is least sure)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,7 +92,7 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
         estimate = estimate_frequency_response([u for u, _ in moved], [y for _, y in moved],
                                                pairs[0][0].sample_period, segment_length)
         informed = estimate.informed(minimum_coherence) & (estimate.frequencies > 0)
-        model, deviation = None, None
+        model, deviation, median = None, None, None
         if informed.any():
             try:
                 model = select_arx_order([u for u, _ in moved], [y for _, y in moved], estimate.sample_period,
@@ -101,7 +102,9 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
             if model is not None:
                 fitted = model.frequency_response(estimate.frequencies[informed])
                 measured = estimate.response[informed]
-                deviation = float(np.max(np.abs(fitted - measured) / np.abs(measured)))
-        result[joint] = JointIdentification(joint, estimate, bands(informed, estimate.frequencies), model, deviation)
+                relative = np.abs(fitted - measured) / np.abs(measured)
+                deviation, median = float(np.max(relative)), float(np.median(relative))
+        result[joint] = JointIdentification(joint, estimate, bands(informed, estimate.frequencies), model, deviation,
+                                            median)
     return TrialsIdentification(signal, [(a.trial_index, b.trial_index) for a, b in pairs], minimum_coherence,
                                 result)
