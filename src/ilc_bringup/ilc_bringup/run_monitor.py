@@ -71,6 +71,9 @@ class RunMonitor:
             if signal_name:
                 raise RunStopped(signal_name)
             children.check()
+            # Read before the reports: a trial committed in between is then printed on this pass,
+            # not skipped by a completion seen after it.
+            finished = self.completed() >= self.plan.trials
             for k in self._learned():
                 if k in self._printed or k > self.plan.trials:
                     continue
@@ -80,7 +83,7 @@ class RunMonitor:
                 deadline = time.monotonic() + self._trial_bound()
                 if report.action == Action.REJECTED:  # it would be rejected again on every trial
                     raise ChildDied(f"the learner rejected trial {k}: {report.reason}; see {self.plan.log_directory}")
-            if self.completed() >= self.plan.trials:
+            if finished:
                 return
             if time.monotonic() > deadline:
                 waiting = self.next_trial()
