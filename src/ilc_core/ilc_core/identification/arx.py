@@ -111,12 +111,12 @@ def select_arx_order(inputs, outputs, sample_period: float, na_range: Sequence[i
     lag = max(max(na_range), delay + max(nb_range) - 1)
     # Fit every candidate on the same samples (the first ``lag`` of each record dropped), so that
     # the criteria compare like with like.
-    trimmed = [(u, y) for u, y in paired_records(inputs, outputs)]
+    records = paired_records(inputs, outputs)
     best, refused = None, None
     for na, nb in itertools.product(na_range, nb_range):
         shift = lag - max(na, delay + nb - 1)
         try:
-            model = fit_arx([u[shift:] for u, _ in trimmed], [y[shift:] for _, y in trimmed], sample_period,
+            model = fit_arx([u[shift:] for u, _ in records], [y[shift:] for _, y in records], sample_period,
                             na, nb, delay)
         except NotExcited as error:  # a lower order holds the data exactly: no criterion needed
             refused = error

@@ -82,21 +82,21 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
     """H1, coherence and an ARX model per joint from the differences of ``trials`` (one reference,
     one joint order, checked by the caller against the scenario)."""
     pairs = memory_pairs(trials)
+    # every joint's differences at once, one (Δv, Δy) of shape (n_samples, n_joints) per pair
+    differences = [(later.feedforward - earlier.feedforward, signal.of(later) - signal.of(earlier))
+                   for earlier, later in pairs]
     result = {}
     for column, joint in enumerate(pairs[0][0].joint_names):
-        inputs = [later.feedforward[:, column] - earlier.feedforward[:, column] for earlier, later in pairs]
-        outputs = [signal.of(later)[:, column] - signal.of(earlier)[:, column] for earlier, later in pairs]
-        moved = [(u, y) for u, y in zip(inputs, outputs) if np.any(u != u[0])]
+        moved = [(dv[:, column], dy[:, column]) for dv, dy in differences if np.any(dv[:, column] != dv[0, column])]
         if not moved:
             raise ILCInputError(f"identification: the memory of {joint} never changes between the trials given")
-        estimate = estimate_frequency_response([u for u, _ in moved], [y for _, y in moved],
-                                               pairs[0][0].sample_period, segment_length)
+        inputs, outputs = [u for u, _ in moved], [y for _, y in moved]
+        estimate = estimate_frequency_response(inputs, outputs, pairs[0][0].sample_period, segment_length)
         informed = estimate.informed(minimum_coherence) & (estimate.frequencies > 0)
         model, deviation, median = None, None, None
         if informed.any():
             try:
-                model = select_arx_order([u for u, _ in moved], [y for _, y in moved], estimate.sample_period,
-                                         ARX_NA, ARX_NB)
+                model = select_arx_order(inputs, outputs, estimate.sample_period, ARX_NA, ARX_NB)
             except NotExcited:
                 model = None
             if model is not None:
