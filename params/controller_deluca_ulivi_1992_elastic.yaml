@@ -25,3 +25,15 @@
       duration: 1.5
     watchdog:
       max_position_error: 0.5
+    # Identification trials (ilc identify): a seeded multisine added to the memory on the chosen
+    # trials, recorded in the bag (ilc.excitation); settable at run time
+    # (ros2 param set /ilc_controller excitation.kind multisine).
+    # excitation:
+    #   kind: none                   # none | multisine
+    #   trials: [0]                  # trial indices that carry it; [0]: every trial
+    #   amplitude: [1.0e-4, 1.0e-4]  # peak per joint, rad of reference offset: required here (no effort_limit
+    #                                # to derive the default from; with one: 2 % of it / kp)
+    #   band_hz: [0.5, 20.0]         # Hz, at most the Nyquist frequency
+    #   period: 2.0                  # s, a whole number of samples: lines every 1 / period Hz
+    #   seed: 1
+    #   ramp: 0.25                   # s of fade in and out

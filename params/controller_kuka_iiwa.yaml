@@ -24,3 +24,14 @@
       offset: [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0]
     watchdog:
       max_position_error: 0.5
+    # Identification trials (ilc identify): a seeded multisine added to the memory on the chosen
+    # trials, recorded in the bag (ilc.excitation); settable at run time
+    # (ros2 param set /ilc_controller excitation.kind multisine).
+    # excitation:
+    #   kind: none                   # none | multisine
+    #   trials: [0]                  # trial indices that carry it; [0]: every trial
+    #   amplitude: 0.0               # peak per joint, N m; 0 (default) = 2 % of effort_limit: 6 N m per joint
+    #   band_hz: [0.5, 20.0]         # Hz, at most the Nyquist frequency
+    #   period: 2.0                  # s, a whole number of samples: lines every 1 / period Hz
+    #   seed: 1
+    #   ramp: 0.25                   # s of fade in and out

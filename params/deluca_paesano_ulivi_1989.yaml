@@ -50,6 +50,14 @@
         num: [1.0]
         den: [0.008, 1.0]
         application: causal          # one causal pass, discretised (bilinear) at 400 us
+    excitation:                      # identification trials (ilc identify); the controller reads the same keys
+      kind: none                     # none | multisine: a seeded random-phase multisine added to the memory
+      trials: [2]                    # the trials that carry it when kind is multisine ([] = every trial)
+      amplitude: [9.14, 5.5]         # N m peak: 2 % of the controller's 10 A limit (457, 275 N m; the default
+                                     # where controller.effort_limit is given)
+      band_hz: [0.5, 20.0]           # lines every 1 / period Hz in this band
+      period: 2.0                    # s; ilc identify --segment 2 then sees whole periods
+      seed: 1
     certificate:
       margin: 0.7071067811865476     # Kavli's 1/sqrt(2)
       unmodelled_delay: 0.0          # s; > 0 adds the nominal loop with this delay to the model set

@@ -19,6 +19,10 @@
     effort_limits: [457.0, 275.0]   # N m: 10 A (assumed amplifier limit) x K_M of Table 1
     command_timeout: 0.05            # s of simulation time; an older effort command is dropped to 0 N m (<= 0: never)
     gravity_compensation_fraction: 0.9   # share of gravity carried by springs: springs carry 90 % of gravity (paper); the rest acts on the joints
+    perturbation:                    # the true arm vs Table 1 (the design never sees these); 1.0 = Table 1
+      inertia_scale: 1.0             # > 0, factor on J_i (one for all joints or [joint2, joint3]); via the rotor armature
+      damping_scale: 1.0             # > 0, factor on D_i (one for all joints or [joint2, joint3])
+      # e.g. params/sim_deluca_1989_perturbed.yaml: inertia_scale [1.3, 0.75], damping_scale [0.8, 1.25]
     disturbances:                    # all off by default; every key is listed so the node can declare it
       measurement_noise:             # Gaussian noise on the published positions/velocities
         enabled: false

@@ -5,11 +5,14 @@ trial, then the table, the ratios and the plots; everything of the run in one di
 Layouts: ``composed`` (default) runs the simulator and the controller in one process, on one
 EventsExecutor (lib/ilc_bringup/sim_and_controller), and the learner in its own; ``separate``
 runs the three nodes' own executables. Ctrl-C or SIGTERM stops every process it started and says
-how many trials completed; ``--resume DIR`` goes on from the run's store.
+how many trials completed; ``--resume DIR`` goes on from the run's store. ``--excite K,...`` makes
+trials K identification trials: the controller adds the scenario's excitation (excitation.*; by
+default a multisine at 2 % of the effort limit) to the memory they play, and records it in the bag.
 """
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import json
 import pathlib
@@ -39,6 +42,18 @@ def _params_directories():
     return [directory for directory in directories if directory.is_dir()]
 
 
+def trial_list(text: str) -> tuple:
+    """``--excite``: trial indices, comma-separated, each at least 1."""
+    try:
+        indices = tuple(int(item) for item in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be trial indices separated by commas (2 or 2,5), got {text!r}") \
+            from None
+    if any(k < 1 for k in indices):
+        raise argparse.ArgumentTypeError(f"trial indices count from 1, got {text!r}")
+    return indices
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("params", nargs="*", metavar="PARAMS",
                         help=f"scenario parameter file(s), merged in order (default: params/{DEFAULT_SCENARIO})")
@@ -49,6 +64,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--resume", metavar="DIR", help="go on with a stopped run from its store")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
                         help="override one of the learner's scenario parameters (repeatable)")
+    parser.add_argument("--excite", type=trial_list, default=(), metavar="K[,K...]",
+                        help="identification trials: the controller adds the scenario's excitation (excitation.*: "
+                             "a seeded multisine, by default 0.5-20 Hz at 2 %% of the effort limit) to the memory "
+                             "on trials K and records it in their bags, for ilc identify; the same as --set "
+                             "excitation.kind=multisine --set excitation.trials=[K,...]")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout (progress on stderr)")
 
 
@@ -60,7 +80,7 @@ def _plan(args) -> tuple:
         return plan_run(directory, [params / name for name in recorded["scenario_files"]], recorded["overrides"],
                         args.trials or recorded["trials"],
                         args.processes if args.processes != "composed" else recorded["layout"], [params],
-                        resumed=int(recorded.get("resumed", 0)) + 1)
+                        resumed=int(recorded.get("resumed", 0)) + 1, excite=(*recorded.get("excite", ()), *args.excite))
     paths = [pathlib.Path(p) for p in args.params] or [
         next((d / DEFAULT_SCENARIO for d in _params_directories() if (d / DEFAULT_SCENARIO).is_file()),
              pathlib.Path("params") / DEFAULT_SCENARIO)]
@@ -69,7 +89,8 @@ def _plan(args) -> tuple:
     directory = pathlib.Path(args.out or pathlib.Path("runs") / f"{name}-{stamp}").absolute()
     if (directory / "store").exists():
         raise ILCInputError(f"--out {directory} already holds a run: give another directory, or --resume it")
-    return plan_run(directory, paths, args.overrides, args.trials, args.processes, _params_directories())
+    return plan_run(directory, paths, args.overrides, args.trials, args.processes, _params_directories(),
+                    excite=args.excite)
 
 
 def run(args) -> int:

@@ -6,6 +6,7 @@ A run directory holds all of one run::
     params/                  the parameter files given (copies); learner.yaml, the learner's
                              parameters (the scenario on the controller's trajectory, see
                              ``learner_parameters``); run.yaml, the controller's run settings
+                             (and the scenario's excitation.*, when it excites trials)
     trials/                  the controller's trial bags (trial_0001, ...)
     store/                   the learner's memory store
     logs/<process>.log       every process's output
@@ -21,18 +22,19 @@ import datetime
 import json
 import pathlib
 import shutil
-from typing import List, Sequence
+from typing import List, Sequence, Tuple
 
 import yaml
 
 from ilc_core.learning.admission import identity_of
 from ilc_core.scenario import merge_parameters, scenario_from_parameters
 from ilc_core.trial import ILCInputError
-from ilc_formats.parameter_files import load_parameter_file
+from ilc_formats.parameter_files import load_parameter_file, nest
 
 from .processes import ProcessSpec
 
 LAYOUTS = ("composed", "separate")
+EXCITATION_PREFIX = "excitation."
 RUN_FILE = "run.json"
 WAIT_FOR_LEARNER_SEC = 600.0
 
@@ -90,15 +92,26 @@ def learner_parameters(scenario_files, overrides, controller_file) -> dict:
     return flat
 
 
-def _nested(flat: dict) -> dict:
-    nested: dict = {}
-    for key, value in sorted(flat.items()):
-        *parents, leaf = key.split(".")
-        section = nested
-        for parent in parents:
-            section = section.setdefault(parent, {})
-        section[leaf] = value
-    return nested
+def excitation_overrides(trials: Sequence[int]) -> List[str]:
+    """``ilc run --excite K,...``: the scenario's excitation, a multisine, on those trials, as the
+    overrides that say so for the learner's scenario and, through it, for the controller."""
+    if not trials:
+        return []
+    return ["excitation.kind=multisine", f"excitation.trials={sorted(set(int(k) for k in trials))}"]
+
+
+def controller_excitation(learner: dict) -> dict:
+    """The scenario's ``excitation.*`` for the controller, which plays it (its own keys only), or {}
+    when the scenario excites no trial. A scenario's ``trials: []`` (every trial) is the
+    controller's [0]: a ROS parameter cannot be an empty integer array."""
+    from ilc_controller.excitation_settings import EVERY_TRIAL
+    from ilc_controller.node_parameters import PARAMETERS
+    if learner.get("excitation.kind", "none") == "none":
+        return {}
+    flat = {key: value for key, value in learner.items() if key.startswith(EXCITATION_PREFIX) and key in PARAMETERS}
+    if not flat.get("excitation.trials", [EVERY_TRIAL]):
+        flat["excitation.trials"] = [EVERY_TRIAL]
+    return flat
 
 
 @dataclasses.dataclass
@@ -112,6 +125,7 @@ class RunPlan:
     first_trial: int = 1
     resumed: int = 0
     learner: dict = dataclasses.field(default_factory=dict)   # learner_parameters(...)
+    excite: Tuple[int, ...] = ()                              # the identification trials (--excite)
 
     @property
     def trial_directory(self) -> pathlib.Path:
@@ -147,6 +161,9 @@ class RunPlan:
                    "trial": {"count": self.trials - self.first_trial + 1, "first_index": self.first_trial,
                              "directory": str(self.trial_directory), "start_delay": 0.5},
                    "learner": {"fallback": "wait", "timeout": WAIT_FOR_LEARNER_SEC}}}}
+        excitation = controller_excitation(self.learner)
+        if excitation:  # the identification trials: the controller adds the scenario's excitation
+            run["/**/ilc_controller"]["ros__parameters"].update(nest(excitation))
         if self.layout == "separate":
             # Each lockstep step crosses the processes twice; the EventsExecutor spends a fraction of
             # the SingleThreadedExecutor's CPU per wake-up (the composed process spins it too).
@@ -157,13 +174,13 @@ class RunPlan:
                                         "service.wait_timeout": WAIT_FOR_LEARNER_SEC})
         (self.params_directory / "learner.yaml").write_text(
             "# written by ilc run: the scenario, on the controller's trajectory, and the run's directories\n"
-            + yaml.safe_dump({"/**/ilc_learner": {"ros__parameters": _nested(learner)}}))
+            + yaml.safe_dump({"/**/ilc_learner": {"ros__parameters": nest(learner)}}))
         (self.params_directory / "run.yaml").write_text(
             "# written by ilc run: the run's own settings, applied after the files above\n" + yaml.safe_dump(run))
         (self.directory / RUN_FILE).write_text(json.dumps({
             "scenario_files": [p.name for p in self.scenario_files], "overrides": self.overrides,
             "simulator_file": self.robot.simulator.name, "controller_file": self.robot.controller.name,
-            "trials": self.trials, "layout": self.layout, "resumed": self.resumed,
+            "trials": self.trials, "layout": self.layout, "resumed": self.resumed, "excite": list(self.excite),
             "started": datetime.datetime.now().isoformat(timespec="seconds")}, indent=1))
 
     def _files(self, *paths: pathlib.Path) -> List[str]:
@@ -189,14 +206,18 @@ class RunPlan:
             raise ILCInputError(f"--resume {directory}: not a run directory ({RUN_FILE}: {error})") from None
 
 
-def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0):
-    """(RunPlan, the scenario the learner learns: on the controller's trajectory) for a new run."""
+def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0, excite=()):
+    """(RunPlan, the scenario the learner learns: on the controller's trajectory) for a new run.
+    ``excite``: trials that carry the excitation, checked on the controller's loop (whose effort
+    limit gives its default amplitude; the scenario file may have none)."""
     from ilc_core.scenario import load_scenario
     files = [pathlib.Path(path).absolute() for path in scenario_files]
     given = load_scenario(files, list(overrides))
     plan = RunPlan(pathlib.Path(directory).absolute(), files, list(overrides),
-                   robot_files(given, [files[0].parent, *search]), trials or given.trials, layout, resumed=resumed)
-    plan.learner = learner_parameters(plan.scenario_files, plan.overrides, plan.robot.controller)
+                   robot_files(given, [files[0].parent, *search]), trials or given.trials, layout, resumed=resumed,
+                   excite=tuple(sorted(set(int(k) for k in excite))))
+    plan.learner = learner_parameters(plan.scenario_files, [*plan.overrides, *excitation_overrides(plan.excite)],
+                                      plan.robot.controller)
     return plan, scenario_from_parameters(plan.learner, " + ".join(map(str, files)), default_name=files[0].stem)
 
 

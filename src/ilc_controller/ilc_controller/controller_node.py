@@ -30,9 +30,11 @@ memory is fetched before the reset so the arm is never left unattended between t
 first command. When the learner does not answer within learner.timeout, learner.fallback decides
 (wait: abort the trial saying so; hold: replay the last memory played; zero: zeros); the log, the
 bag's custom_data (ilc.learner_fallback, ilc.memory_reason) and trial_finished say what was done.
-The gains, the effort limit and the error bound may be changed at run time (ros2 param set); a
-change is checked at once and applied at the next trial start. On shutdown (SIGINT, SIGTERM) during
-a trial, what was recorded is written as that trial's ``_aborted`` bag. Parameters:
+The gains, the effort limit, the error bound and the identification excitation (excitation.*: a
+multisine added to the memory on chosen trials, recorded as the bag's ilc.excitation) may be changed
+at run time (ros2 param set); a change is checked at once and applied at the next trial start. On
+shutdown (SIGINT, SIGTERM) during a trial, what was recorded is written as that trial's
+``_aborted`` bag. Parameters:
 node_parameters.py (`controller --help` lists them); the logic lives in the rclpy-free modules next
 to this one (settings, feedback_law, feedforward, trial_loop, service_call).
 """
@@ -65,6 +67,7 @@ from ilc_ros.parameters import declare_table, show_values_in_force, unknown_over
 from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
 from .bags import bag_path, finished_message
+from .excitation_settings import describe as describe_excitation, excitation_of_trial
 from .feedforward import PLAYED, REFUSED, choose_memory, describe, zero_memory
 from .node_parameters import NODE_NAME, PARAMETERS
 from .runtime_parameters import RuntimeParameters
@@ -166,10 +169,11 @@ class ControllerNode(Node):
     def _apply_runtime_values(self) -> None:
         changed = self._runtime.apply(self._built)
         if changed is not None:
-            self._built, s = changed, changed.settings
+            self._built, s, applied = changed, changed.settings, self._runtime.applied
             self.get_logger().info(f"trial {self.next_trial_index}: now kp {list(s.kp)}, kd {list(s.kd)}, effort "
                                    f"limit {list(s.effort_limit)}, max position error "
-                                   f"{self._runtime.applied['watchdog.max_position_error']}")
+                                   f"{applied['watchdog.max_position_error']}, excitation {applied['excitation.kind']} "
+                                   f"on trials {applied['excitation.trials']} ([0]: every trial)")
 
     # ------------------------------------------------------------------ trial sequence
     def start_trial(self) -> str:
@@ -247,8 +251,11 @@ class ControllerNode(Node):
             self._on_joint_state(raw)
 
     def _begin_running(self, reset_stamp_ns: Optional[int], first_state: Optional[bytes] = None) -> None:
-        s = self.settings
-        self.loop = TrialLoop(self.law, self.reference, self._choice, self.next_trial_index, s.max_position_error)
+        s, k = self.settings, self.next_trial_index
+        excitation = excitation_of_trial(s.excitation, k)
+        if excitation is not None:
+            self.get_logger().info(f"trial {k}: {describe_excitation(excitation, s.injection)}")
+        self.loop = TrialLoop(self.law, self.reference, self._choice, k, s.max_position_error, excitation=excitation)
         self.phase, self._reset_stamp_ns = Phase.RUNNING, None
         self._running_since = time.monotonic()
         self._watchdog.feed()

@@ -23,7 +23,9 @@ starts the same node:
 
 Settable at run time (``ros2 param set``, checked, applied at the next trial start, a bad value
 refused with the reason): the gains ``controller.kp`` / ``controller.kd``,
-``controller.effort_limit`` and ``watchdog.max_position_error``, which one tunes between trials.
+``controller.effort_limit`` and ``watchdog.max_position_error``, which one tunes between trials,
+and the identification trial's ``excitation.*`` (``ros2 param set /ilc_controller excitation.kind
+multisine`` excites the next trial).
 The rest is read-only: the joint set, the sample period and the reference fix the size and the
 meaning of every memory and bag, and the topics, services and timers are made once.
 """
@@ -47,7 +49,10 @@ REFERENCE_TYPES = ("deluca_1989_fig5", "back_and_forth_trapezoid", "quintic", "k
                    "oh_1988_eq20", "csv", "bag")
 DEFAULT_TRIAL_DIRECTORY = "ilc_trials"
 # Settable at run time, applied at the next trial start.
-RUNTIME_SETTABLE = ("controller.kp", "controller.kd", "controller.effort_limit", "watchdog.max_position_error")
+EXCITATION_KINDS = ("none", "multisine")
+RUNTIME_SETTABLE = ("controller.kp", "controller.kd", "controller.effort_limit", "watchdog.max_position_error",
+                    "excitation.kind", "excitation.trials", "excitation.amplitude", "excitation.band_hz",
+                    "excitation.period", "excitation.seed", "excitation.ramp")
 
 _T = ParameterType
 P = ParameterSpec
@@ -148,5 +153,22 @@ PARAMETERS = ParameterTable(NODE_NAME, [
       minimum=1e-3),
     _per_joint("watchdog.max_position_error", "rad: |q_d - q| above it aborts the trial", default=math.inf,
                minimum=0.0, unbounded=True, read_only=False),
+    # The identification trial (excitation_settings.py): the scenario files' excitation.* keys.
+    P("excitation.kind", "none", "none | multisine: a seeded random-phase multisine of low crest factor added to "
+      "the memory on the trials of excitation.trials (recorded in the bag as ilc.excitation)",
+      choices=EXCITATION_KINDS, read_only=False),
+    P("excitation.trials", FROM_NODE, "trial indices that carry the excitation while excitation.kind is multisine; "
+      "[0] (the default, shown when none are given): every trial", type=_T.INTEGER_ARRAY, minimum=0,
+      read_only=False),
+    _per_joint("excitation.amplitude", "peak in the memory's unit (N m for effort, rad for position_reference "
+               "injection); 0.0: the safe default, 2 % of controller.effort_limit (over controller.kp for "
+               "position_reference)", default=0.0, minimum=0.0, read_only=False),
+    P("excitation.band_hz", [0.5, 20.0], "[low, high] Hz of the multisine's lines (at most the Nyquist "
+      "frequency)", minimum=0.0, read_only=False),
+    P("excitation.period", 2.0, "s, a whole number of control periods: the lines lie every 1 / period Hz",
+      minimum=1e-6, read_only=False),
+    P("excitation.seed", 1, "seed of the random phases (joint j uses seed + j)", minimum=0, read_only=False),
+    P("excitation.ramp", 0.25, "s of raised-cosine fade in and out at the trial's ends", minimum=0.0,
+      read_only=False),
     *executor_parameters(),
 ])

@@ -19,10 +19,12 @@ from ilc_core import trajectories
 from ilc_core.control import amp_gains_to_torque
 from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
 from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
+from ilc_core.identification.excitation import ExcitationSchedule
 from ilc_core.scenario.plant_spec import build_reference
 from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters
 
+from .excitation_settings import excitation_schedule, trial_indices, trials_in_force
 from .feedback_law import FeedbackLaw
 from .node_parameters import DEFAULT_TRIAL_DIRECTORY, PARAMETERS
 
@@ -65,6 +67,7 @@ class ControllerSettings:
     learner_fallback: str
     state_timeout: float
     max_position_error: Optional[np.ndarray]  # rad per joint; None: no bound
+    excitation: Optional[ExcitationSchedule] = None   # the identification trials; None: excitation.kind none
 
     @property
     def effort_limit_or_none(self) -> Optional[Tuple[float, ...]]:
@@ -138,7 +141,7 @@ def settings_from_parameters(values: Mapping[str, Any], source: str = "parameter
     n = len(joints)
     kp, kd = gains(values, n, source)
     directory = pathlib.Path(values.get("trial.directory") or DEFAULT_TRIAL_DIRECTORY).expanduser().resolve()
-    return ControllerSettings(
+    settings = ControllerSettings(
         joints=joints, actuated_joints=actuated, fed_back_joints=fed_back,
         sample_period=p.number("sample_period", strictly_positive=True),
         injection=p.string("controller.injection"), controller_type=p.string("controller.type"),
@@ -155,6 +158,13 @@ def settings_from_parameters(values: Mapping[str, Any], source: str = "parameter
         learner_fallback=p.string("learner.fallback"),
         state_timeout=p.number("watchdog.state_timeout", strictly_positive=True),
         max_position_error=bound(values["watchdog.max_position_error"], n, "watchdog.max_position_error", source))
+    return with_excitation(settings, values, source)
+
+
+def with_excitation(settings: ControllerSettings, values: Mapping[str, Any], source: str) -> ControllerSettings:
+    """``settings`` with the excitation of ``values`` (its safe amplitude from their gains and limit)."""
+    return dataclasses.replace(settings, excitation=excitation_schedule(
+        values, settings.injection, settings.sample_period, settings.kp, settings.effort_limit_or_none, source))
 
 
 def _in_joint_order(model_function, model_joints, joints):
@@ -246,6 +256,7 @@ def values_in_force(values: Mapping[str, Any], settings: ControllerSettings, sou
         "controller.fed_back_joints": list(settings.fed_back_joints),
         "controller.kp": list(settings.kp), "controller.kd": list(settings.kd),
         "trial.directory": settings.directory,
+        "excitation.trials": trials_in_force(trial_indices(values.get("excitation.trials", ()), source)),
     }
     used = REFERENCE_KEYS.get(values["reference.type"], {})
     for key in _PER_JOINT_REFERENCE + _SCALAR_REFERENCE:
@@ -273,7 +284,8 @@ def build_controller(given: Mapping[str, Any], source: str = "parameters", check
 
 def with_runtime_values(controller: Controller, changed: Mapping[str, Any], source: str = "parameters") -> Controller:
     """``controller`` with settable parameters changed (``node_parameters.RUNTIME_SETTABLE``,
-    checked by the table already): the law rebuilt; ParameterError naming a value that does not fit."""
+    checked by the table already): the law and the excitation rebuilt; ParameterError naming a
+    value that does not fit."""
     values = dict(controller.values, **changed)
     settings, n = controller.settings, len(controller.settings.joints)
     kp = per_joint(values["controller.kp"], n, "controller.kp", source) if "controller.kp" in values else settings.kp
@@ -282,6 +294,9 @@ def with_runtime_values(controller: Controller, changed: Mapping[str, Any], sour
         settings, kp=kp, kd=kd,
         effort_limit=per_joint(values["controller.effort_limit"], n, "controller.effort_limit", source, positive=True),
         max_position_error=bound(values["watchdog.max_position_error"], n, "watchdog.max_position_error", source))
+    settings = with_excitation(settings, values, source)
     law = feedback_law_from_parameters(values, settings, source)
-    in_force = dict(controller.in_force, **{"controller.kp": list(kp), "controller.kd": list(kd)})
+    in_force = dict(controller.in_force, **{
+        "controller.kp": list(kp), "controller.kd": list(kd),
+        "excitation.trials": trials_in_force(trial_indices(values.get("excitation.trials", ()), source))})
     return Controller(settings, law, controller.reference, in_force, values)

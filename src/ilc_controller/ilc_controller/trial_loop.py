@@ -5,7 +5,10 @@ command to send (or None for a state that is not the trial's next sample). Sampl
 stamped t0 + n T (t0 the stamp of the first state after the reset); as in
 ``ilc_core.simulation`` the row n of the record holds that state and what was computed
 from it. The loop ends after the reference's last sample; an error above the bound, a joint
-missing from the states or a skipped sample raises TrialAborted. No rclpy here.
+missing from the states or a skipped sample raises TrialAborted. On an identification trial the
+feedforward applied is the memory plus the excitation; the bag records the memory alone as
+memory_played and the excitation's numbers as custom data ``ilc.excitation``, which regenerate it
+exactly. No rclpy here.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from ilc_core.identification.excitation import CUSTOM_DATA_KEY, Excitation
 from ilc_core.trajectories import Reference, quintic_point_to_point
 from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
 
@@ -55,10 +59,12 @@ class SilenceWatchdog:
 
 
 class TrialLoop:
-    """Plays ``reference`` with the memory of ``choice`` through ``law``, recording every sample."""
+    """Plays ``reference`` with the memory of ``choice`` (plus ``excitation``, if any) through
+    ``law``, recording every sample."""
 
     def __init__(self, law: FeedbackLaw, reference: Reference, choice: MemoryChoice, trial_index: int,
-                 max_position_error: Optional[np.ndarray] = None, keep_raw_states: bool = True):
+                 max_position_error: Optional[np.ndarray] = None, keep_raw_states: bool = True,
+                 excitation: Optional[Excitation] = None):
         if reference.joint_names != law.tracked:
             raise ValueError(f"reference joints {list(reference.joint_names)} are not the law's {list(law.tracked)}")
         self.law, self.reference, self.choice, self.trial_index = law, reference, choice, int(trial_index)
@@ -68,7 +74,10 @@ class TrialLoop:
         self.stamps_ns = np.zeros(self.n_samples, dtype=np.int64)
         self.position, self.velocity = np.zeros(shape), np.zeros(shape)
         self.feedback, self.command, self.error = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-        self.feedforward = np.ascontiguousarray(choice.values, dtype=float)
+        self.excitation = excitation if excitation is not None and excitation.enabled else None
+        self.feedforward = np.array(choice.values, dtype=float)   # v_k as applied (a copy: the memory stays)
+        if self.excitation is not None:
+            self.feedforward += self.excitation.signal(self.n_samples, reference.sample_period, n_joints)
         self.raw_states: Optional[List[bytes]] = [] if keep_raw_states else None
         self.count = 0                       # samples done
         self._start_ns: Optional[int] = None
@@ -133,6 +142,9 @@ class TrialLoop:
         if outcome == OUTCOME_COMPLETE and not self.finished:
             outcome, abort_reason = OUTCOME_ABORTED, abort_reason or f"ended after {self.count} of {self.n_samples} samples"
         raw = self.raw_states if self.raw_states is not None and len(self.raw_states) == self.count else None
+        custom = dict(extra_custom_data or {})
+        if self.excitation is not None:
+            custom[CUSTOM_DATA_KEY] = self.excitation.to_json()
         return TrialRecording(
             trial_index=self.trial_index, joint_names=self.law.tracked, actuated_joint_names=self.law.actuated,
             sample_period=self.reference.sample_period, n_samples=self.n_samples, stamps_ns=self.stamps_ns,
@@ -141,7 +153,7 @@ class TrialLoop:
             feedforward=self.feedforward, command=self.command, memory=self.choice.memory,
             injection=self.law.injection, n_recorded=self.count, joint_states_raw=raw, outcome=outcome,
             abort_reason=abort_reason, memory_status=self.choice.status, memory_reason=self.choice.reason,
-            extra_custom_data=dict(extra_custom_data or {}))
+            extra_custom_data=custom)
 
 
 def repositioning_loop(law: FeedbackLaw, reference: Reference, names: Sequence[str], positions,

@@ -30,6 +30,8 @@ SUBCOMMANDS = (
      "learn from recorded trial bags offline, with the learner's guard and memory store"),
     ("identify", "ilc_core.commands.identify",
      "identify the loop the law learns through from trial bags that played different memories"),
+    ("design", "ilc_core.commands.design",
+     "design a filter-pair law's filters from an identified loop, with a certified margin"),
 )
 
 

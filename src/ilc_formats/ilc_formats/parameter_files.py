@@ -84,6 +84,27 @@ def flatten(parameters: Mapping[str, Any], source: str = "parameters", prefix: s
     return flat
 
 
+def nest(flat: Mapping[str, Any]) -> dict:
+    """{'a.b.c': value} -> nested mappings, the inverse of :func:`flatten`."""
+    nested: dict = {}
+    for key, value in sorted(flat.items()):
+        *parents, leaf = key.split(".")
+        section = nested
+        for parent in parents:
+            section = section.setdefault(parent, {})
+        section[leaf] = value
+    return nested
+
+
+def parameter_file_text(flat: Mapping[str, Any], header: str = "", node: str = WILDCARD) -> str:
+    """A parameter file for ``node`` holding ``flat`` (checked as ROS 2 parameters), ``header`` as
+    its leading comment block."""
+    checked = {key: _check_value(key, value, "parameters to write") for key, value in flat.items()}
+    comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
+    return comment + yaml.safe_dump({node: {"ros__parameters": nest(checked)}}, sort_keys=False,
+                                    default_flow_style=None, width=120)
+
+
 def load_parameter_file(path, node_name: Optional[str] = None) -> dict:
     """Read a ROS 2 parameter file into a flat {dotted name: value} mapping.
 

@@ -16,6 +16,7 @@ from ilc_ros.node_main import executor_parameters
 
 from .disturbances import FRICTION_MODELS, JointFriction, MeasurementNoise, Quantisation, per_joint
 from .parameters import STEPPING_MODES
+from .perturbation import DAMPING_SCALE, INERTIA_SCALE
 
 NODE_NAME = "sim_bridge"
 # Kept as the default so that `ros2 run sim_bridge simulator` shows something at once; said so
@@ -80,6 +81,11 @@ SIMULATOR_PARAMETERS = ParameterTable(NODE_NAME, [
     P("disturbances.friction.smoothing_velocity", JointFriction.smoothing_velocity, "rad/s, tanh width"),
     P("disturbances.friction.stribeck_velocity", JointFriction.stribeck_velocity, "rad/s, Stribeck decay"),
     P("disturbances.friction.stick_velocity", JointFriction.stick_velocity, "rad/s, sticking threshold"),
+    # The true arm differs from the nominal one (what the design tools are told); 1.0 = nominal.
+    P(INERTIA_SCALE, 1.0, "> 0, factor on each joint's true inertia J_i about its axis (robots that state J_i: "
+      "deluca_1989), one for all joints or one per joint (joint_names order)", type=_T.NUMBER_OR_LIST),
+    P(DAMPING_SCALE, 1.0, "> 0, factor on each joint's true viscous damping D_i, one for all joints or one per "
+      "joint (joint_names order)", type=_T.NUMBER_OR_LIST),
 ])
 
 # How the simulator is driven and published, not what it simulates.

@@ -8,6 +8,7 @@ from typing import Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .disturbances import Disturbances
+from .perturbation import Perturbation
 
 Vector3 = Tuple[float, float, float]
 JointValues = Union[Mapping[str, float], Sequence[float]]
@@ -29,6 +30,7 @@ class SimulatorOptions:
     command_timeout: float = 0.05                # s of simulation time; inf disables
     gravity_compensation_fraction: Optional[float] = None
     disturbances: Disturbances = Disturbances()
+    perturbation: Perturbation = Perturbation()  # true J and D differ from the robot's nominal ones
     urdf_search_dirs: Tuple[str, ...] = ()
 
 

@@ -14,6 +14,7 @@ from typing import Any, Dict, Mapping, Tuple
 
 from .disturbances import Disturbances, ExternalTorque, JointFriction, MeasurementNoise, Quantisation
 from .errors import SimulatorInputError
+from .perturbation import DAMPING_SCALE, INERTIA_SCALE, Perturbation
 from .physics import ArmSimulator, SimulatorOptions
 
 STEPPING_MODES = ("lockstep", "realtime")
@@ -30,6 +31,7 @@ _SECTIONS = {
     "friction": (JointFriction, {"enabled", "model", "viscous", "coulomb", "static", "smoothing_velocity",
                                  "stribeck_velocity", "stick_velocity"}),
 }
+_PERTURBATION = {INERTIA_SCALE: "inertia_scale", DAMPING_SCALE: "damping_scale"}
 
 
 def _flatten(params: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
@@ -65,7 +67,8 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
     """(options, node settings) from ROS parameters; unknown keys are an error."""
     flat = _flatten(_unwrap(params))
     known = set(_TOP_LEVEL) | set(NODE_KEYS) | {
-        f"disturbances.{section}.{field}" for section, (_, fields) in _SECTIONS.items() for field in fields}
+        f"disturbances.{section}.{field}" for section, (_, fields) in _SECTIONS.items() for field in fields
+    } | set(_PERTURBATION)
     unknown = sorted(set(flat) - known)
     if unknown and not ignore_unknown:
         raise SimulatorInputError(f"unknown sim_bridge parameter(s) {unknown}")
@@ -84,6 +87,8 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
                 values[field] = tuple(value)
         sections[section] = cls(**values)
     disturbances = Disturbances(**sections)
+    perturbation = Perturbation(**{field: tuple(flat[key]) if isinstance(flat[key], list) else flat[key]
+                                   for key, field in _PERTURBATION.items() if key in flat})
 
     def optional(key, convert=lambda v: v):
         value = flat.get(key)
@@ -107,6 +112,7 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
         command_timeout=timeout,
         gravity_compensation_fraction=optional("gravity_compensation_fraction", float),
         disturbances=disturbances,
+        perturbation=perturbation,
     )
     node = {key: flat[key] for key in NODE_KEYS if key in flat}
     node.setdefault("stepping_mode", mode)

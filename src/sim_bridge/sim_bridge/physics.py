@@ -20,6 +20,8 @@ between the motor command u and the torque that acts on the joint, advanced exac
 physics step; that torque is then what acts (and what is published as the joint's effort).
 PyBullet's own link and joint damping are set to zero, and its 100 rad/s joint
 speed clamp is lifted, so that every torque on a joint is one listed above.
+``options.perturbation`` (perturbation.py) scales the true joint inertia J_i (through the
+armature) and damping D_i away from the robot's nominal values.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from .dynamics import JointSpaceDynamics
 from .elastic import CompliantDrives, TransmissionMode
 from .errors import SimulatorInputError
 from .options import JointStateSample, JointValues, SimulatorOptions
+from .perturbation import JointScales, perturbed_inertia_targets, resolve
 from .robots import (ElasticTransmission, RobotSpec, get_robot, looks_like_path, mapping,
                      resolve_urdf)
 
@@ -200,8 +203,10 @@ class ArmSimulator:
         self._elastic_motors = np.array([internal.index(t.motor_joint) for t in transmissions], dtype=int)
         self._stiffness = np.array([t.stiffness for t in transmissions], dtype=float)
 
+        # The true arm may differ from the nominal one (perturbation.py): factors in published order.
+        self.perturbation: JointScales = resolve(options.perturbation, published)
         # URDF damping and effort are in PyBullet coordinates; published = PyBullet / scale.
-        self._damping = self._urdf_damping * scale ** 2
+        self._damping = self._urdf_damping * scale ** 2 * self._internal(self.perturbation.damping)
         urdf_limits = dict(zip(internal, self._urdf_effort * scale))
         if options.effort_limits is None:
             limits = np.array([urdf_limits[name] for name in actuated])
@@ -255,7 +260,8 @@ class ArmSimulator:
 
     def _armature_from_spec(self) -> np.ndarray:
         armature = np.zeros(len(self._internal_names))
-        targets = mapping(self.spec.joint_inertia)
+        targets = perturbed_inertia_targets(self.spec.name, mapping(self.spec.joint_inertia), self.perturbation)
+        self.joint_inertia: Dict[str, float] = dict(targets)  # J_i in force at q = 0 (stated joints only)
         if not targets:
             return armature
         own = np.diag(self._dynamics.mass_matrix(np.zeros(len(self._internal_names))))
@@ -263,8 +269,11 @@ class ArmSimulator:
             i = self._internal_names.index(name)
             armature[i] = inertia - own[i]
             if armature[i] < 0:
-                raise SimulatorInputError(f"robot {self.spec.name}: joint {name} target inertia {inertia} "
-                                          f"is below the links' own {own[i]:.6g} kg m^2")
+                factor = self.perturbation.inertia[self.perturbation.joint_names.index(name)]
+                raise SimulatorInputError(f"robot {self.spec.name}: joint {name} target inertia {inertia:.6g} "
+                                          f"is below the links' own {own[i]:.6g} kg m^2"
+                                          + (f" (perturbation.inertia_scale {factor:g} is too small)"
+                                             if factor != 1.0 else ""))
         return armature
 
     def _initial_positions(self, override: Optional[JointValues]) -> Dict[str, float]:
@@ -554,6 +563,8 @@ class ArmSimulator:
             "gravity_compensation_fraction": self.gravity_compensation_fraction,
             "viscous_damping": dict(zip(self.joint_names, self._published(self._damping).tolist())),
             "armature": dict(zip(self.joint_names, self._published(self._armature).tolist())),
+            "joint_inertia": dict(self.joint_inertia),
+            "perturbation": self.perturbation.as_dict(),
             "elastic_transmissions": [dataclasses.asdict(t) for t in self.spec.elastic],
             "transmission_modes": [dataclasses.asdict(mode) for mode in self.transmission_modes],
             "disturbances": {

@@ -64,6 +64,7 @@ from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS, topic_qos
 from .errors import SimulatorInputError
 from .node_parameters import DEFAULT_ROBOT, NODE_NAME, PARAMETERS, SIMULATOR_KEYS, values_in_force
 from .parameters import simulator_from_parameters
+from .perturbation import describe as describe_perturbation
 
 WARNING_THROTTLE_SEC = 1.0
 DIAGNOSTICS_PERIOD_SEC = 1.0
@@ -147,6 +148,9 @@ class SimulatorNode(Node):
             f"{info['joint_names']}, commands to {info['actuated_joint_names']}, control period "
             f"{simulator.time_step:g} s x {simulator.substeps} substeps, command timeout "
             f"{simulator.command_timeout:g} s, effort limits {info['effort_limits']}")
+        if simulator.perturbation.active:  # the one line that says the true arm is not the nominal one
+            self.get_logger().info(describe_perturbation(simulator.perturbation, info["joint_inertia"],
+                                                         info["viscous_damping"]))
         self._publish_state(force_clock=True)
 
     def _on_parameter_change(self, name: str, value) -> Optional[str]:

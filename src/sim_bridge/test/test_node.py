@@ -333,12 +333,27 @@ def test_pause_stops_stepping_and_publishing_and_resume_restarts_the_loop(rig):
     ({"substeps": 2.5}, "'substeps' (integer"),
     ({"robot": "oh_1988", "effort_limits": [1.0]}, "effort_limits"),
     ({"joint_names": ["joint1", "joint2"]}, "does not match"),
+    ({"perturbation.damping_scale": 0.0}, "perturbation.damping_scale"),
+    ({"perturbation.inertia_scale": [1.3, 0.75, 1.0]}, "perturbation.inertia_scale"),
 ])
 def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, parameters, problem):
     with pytest.raises((SimulatorInputError, ILCInputError)) as caught:
         SimulatorNode(context=ros_context, parameter_overrides=[
             Parameter(name, value=value) for name, value in parameters.items()])
     assert problem in str(caught.value)
+
+
+def test_node_declares_the_perturbation_parameters_with_their_values(rig):
+    simulator, _ = rig(**{"perturbation.inertia_scale": [1.3, 0.75], "perturbation.damping_scale": 0.8})
+    assert list(simulator.get_parameter("perturbation.inertia_scale").value) == [1.3, 0.75]
+    assert simulator.get_parameter("perturbation.damping_scale").value == 0.8
+    info = simulator.simulator.robot_info()
+    assert info["joint_inertia"] == pytest.approx({"joint2": 1.3 * 82.5, "joint3": 0.75 * 26.0})
+    assert info["viscous_damping"] == pytest.approx({"joint2": 0.8 * 130.0, "joint3": 0.8 * 100.0})
+    nominal, _ = rig("nominal")  # not given: declared with the default, the Table 1 arm
+    assert [nominal.get_parameter(f"perturbation.{name}").value for name in ("inertia_scale", "damping_scale")] \
+        == [1.0, 1.0]
+    assert not nominal.simulator.perturbation.active
 
 
 def test_clock_period_changes_at_run_time_and_the_simulation_parameters_do_not(rig):

@@ -9,6 +9,7 @@ check that every bag belongs to it.
 
 from __future__ import annotations
 
+import pathlib
 import sys
 
 import numpy as np
@@ -16,10 +17,12 @@ import numpy as np
 from ilc_core.commands.common import check_plot_argument, fmt, print_json
 from ilc_core.commands.learn import expand_bags
 from ilc_core.identification.from_trials import LearnedSignal, identify_trials
+from ilc_core.identification.identified_loop import UNKNOWN_GAIN_FACTOR, identified_loop
 from ilc_core.learning.admission import identity_of, mismatch, reordered
 from ilc_core.scenario import load_scenario
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import read_trial_bag
+from ilc_formats.parameter_files import flatten, parameter_file_text
 
 def add_arguments(parser) -> None:
     parser.add_argument("bags", nargs="+", metavar="BAG", help="trial bag directories, or directories holding them")
@@ -31,6 +34,12 @@ def add_arguments(parser) -> None:
                         help="Welch segment length: the frequency resolution is 1 / SECONDS (default 2 s)")
     parser.add_argument("--min-coherence", type=float, default=0.9, metavar="GAMMA2",
                         help="the coherence from which the data inform the loop (default 0.9)")
+    parser.add_argument("--out", metavar="ID.yaml",
+                        help="write the identified loop with its uncertainty as the plant.identified parameter "
+                             "section (for ilc design, or ilc analyze PARAMS ID.yaml)")
+    parser.add_argument("--unknown-gain", type=float, default=UNKNOWN_GAIN_FACTOR, metavar="FACTOR",
+                        help="where the data do not inform the loop, assume any phase and a gain up to FACTOR "
+                             f"times the model's (default {UNKNOWN_GAIN_FACTOR:g})")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--plot", metavar="FILE.png", help="write the estimate, its error band and the fit here")
 
@@ -50,8 +59,24 @@ def read_trials(bags, scenario) -> list:
     return trials
 
 
+def write_identified(loop, path, scenario_name: str) -> pathlib.Path:
+    flat = flatten({"plant": {"identified": loop.to_parameters()}})
+    bands = "; ".join(f"{joint} {', '.join(f'{low:g}-{high:g} Hz' for low, high in each.informed_bands())}"
+                      for joint, each in loop.joints.items())
+    header = (f"The loop of {scenario_name} identified by ilc identify from {loop.source}.\n"
+              f"Informed: {bands}; elsewhere unknown (any phase, gain up to {loop.unknown_gain_factor:g}x the "
+              "model).\nGive it after the scenario's file: ilc design --params PARAMS --identified THIS, or "
+              "ilc analyze PARAMS THIS.")
+    target = pathlib.Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(parameter_file_text(flat, header))
+    return target
+
+
 def run(args) -> int:
     check_plot_argument(args.plot)
+    if not args.unknown_gain >= 1.0:
+        raise ILCInputError(f"--unknown-gain must be at least 1, got {args.unknown_gain}")
     if not 0.0 < args.min_coherence < 1.0:
         raise ILCInputError(f"--min-coherence must lie strictly between 0 and 1, got {args.min_coherence}")
     scenario = load_scenario(args.params, args.overrides)
@@ -70,6 +95,9 @@ def run(args) -> int:
                  f"there (median; at most {fmt(100 * found.model_deviation, 2)} %)"
                  if found.model is not None else "no ARX model (the data determine none)")
         print(f"  {joint}: informed {informed}; {model}", file=out, flush=True)
+    if args.out:
+        loop = identified_loop(result, args.unknown_gain, source=" ".join(str(bag) for bag in args.bags))
+        print(f"identified loop written to {write_identified(loop, args.out, scenario.name)}", file=sys.stderr)
     if args.plot:
         from ilc_core.identification.plots import plot_identification
         print(f"plot written to {plot_identification(result, scenario.name, args.plot)}", file=sys.stderr)

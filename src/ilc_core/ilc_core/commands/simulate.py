@@ -13,6 +13,9 @@ def add_arguments(parser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--trials", type=trial_count, metavar="K",
                         help="number of trials, at least 1 (default: scenario.trials)")
+    parser.add_argument("--record", metavar="DIR",
+                        help="write each trial's bag into DIR (trial_0001, ...), as the controller records it, "
+                             "for ilc identify / ilc learn")
 
 
 def run(args) -> int:
@@ -23,6 +26,12 @@ def run(args) -> int:
     out = sys.stderr if args.json else sys.stdout
     print(f"{scenario.name}: {scenario.law.name}, {scenario.plant.reference.n_samples} samples at "
           f"{scenario.plant.sample_period:g} s; tracking error in {scenario.plant.unit}", file=out)
+    schedule = scenario.excitation
+    if schedule is not None:
+        excitation = schedule.excitation
+        print(f"excitation: {excitation.kind.value}, peak {list(excitation.amplitude)}, "
+              f"{excitation.band_hz[0]:g}-{excitation.band_hz[1]:g} Hz every {1 / excitation.period:g} Hz, seed "
+              f"{excitation.seed}, on trial(s) {list(schedule.trials) or 'all'}", file=out)
     print("trial  " + "  ".join(f"{name + ' rms':>14} {name + ' max':>14}" for name in names), file=out)
 
     def progress(summary):
@@ -30,7 +39,9 @@ def run(args) -> int:
         flag = "" if summary.within_tolerance is None else ("  within tolerance" if summary.within_tolerance else "")
         print(f"{summary.trial:5d}  {cells}{flag}", file=out, flush=True)
 
-    result = run_learning(scenario, args.trials, on_trial=progress)
+    result = run_learning(scenario, args.trials, on_trial=progress, record=args.record)
+    if args.record:
+        print(f"bags written to {args.record}", file=sys.stderr)
     for name in names:
         print(f"{name}: rms error trial {result.summaries[-1].trial} / trial 1 = "
               f"{fmt(result.error_ratio(name))}", file=out)

@@ -20,6 +20,8 @@ from .. import systems
 from ..trial import ILCInputError
 from .arx import paired_records
 
+INPUT_FLOOR_DB = -40.0
+
 
 @dataclasses.dataclass(frozen=True)
 class FrequencyResponseEstimate:
@@ -28,6 +30,7 @@ class FrequencyResponseEstimate:
     coherence: np.ndarray        # 0 .. 1
     n_averages: int              # Welch segments over all records
     sample_period: float
+    input_power: Optional[np.ndarray] = None   # the input's spectral density S_uu (summed over records)
 
     def relative_error(self) -> np.ndarray:
         """The standard random error of |H1| relative to |H1| (inf where the coherence is 0)."""
@@ -35,9 +38,15 @@ class FrequencyResponseEstimate:
         with np.errstate(divide="ignore"):
             return np.sqrt((1.0 - coherence) / (2.0 * self.n_averages * coherence))
 
-    def informed(self, minimum_coherence: float = 0.9) -> np.ndarray:
-        """Where the data inform the response (the coherence at least ``minimum_coherence``)."""
-        return self.coherence >= minimum_coherence
+    def informed(self, minimum_coherence: float = 0.9, input_floor_db: float = INPUT_FLOOR_DB) -> np.ndarray:
+        """Where the data inform the response: the coherence at least ``minimum_coherence``, and the
+        input within ``input_floor_db`` of its strongest line. The second matters on quiet data
+        (a simulation without noise is coherent everywhere): a frequency the excitation reaches only
+        by leakage is not one the design should rely on."""
+        informed = self.coherence >= minimum_coherence
+        if self.input_power is not None and np.any(self.input_power > 0):
+            informed &= self.input_power >= np.max(self.input_power) * 10.0 ** (input_floor_db / 10.0)
+        return informed
 
 
 def estimate_frequency_response(inputs, outputs, sample_period: float, segment_length: Optional[int] = None,
@@ -70,4 +79,5 @@ def estimate_frequency_response(inputs, outputs, sample_period: float, segment_l
     with np.errstate(divide="ignore", invalid="ignore"):
         response = np.where(auto_u > 0, cross / auto_u, np.nan)
         coherence = np.where((auto_u > 0) & (auto_y > 0), np.abs(cross) ** 2 / (auto_u * auto_y), 0.0)
-    return FrequencyResponseEstimate(frequencies, response, np.clip(coherence, 0.0, 1.0), averages, period)
+    return FrequencyResponseEstimate(frequencies, response, np.clip(coherence, 0.0, 1.0), averages, period,
+                                     np.asarray(auto_u))

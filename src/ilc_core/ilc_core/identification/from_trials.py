@@ -15,6 +15,7 @@ import enum
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
+import scipy.signal
 
 from ..trial import ILCInputError, TrialData
 from .arx import ARXModel, NotExcited, select_arx_order
@@ -48,6 +49,9 @@ class JointIdentification:
     model: Optional[ARXModel]             # None when the data determine no ARX model
     model_deviation: Optional[float]      # max |ARX - H1| / |H1| over the informed bands
     model_median_deviation: Optional[float] = None   # its median (the max sits where H1 is least sure)
+    model_miss: Optional[np.ndarray] = None      # |G - G_model| / |G_model| per frequency, estimated
+    model_miss_error: Optional[np.ndarray] = None   # its standard error (the noise's share)
+    first_error_psd: Optional[np.ndarray] = None   # spectral density of the earliest trial's tracking error
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +81,32 @@ def memory_pairs(trials: Sequence[TrialData]) -> List[tuple]:
     return pairs
 
 
+def model_error(model: ARXModel, inputs, outputs, segment_length: int) -> tuple:
+    """The model's error per frequency, relative to the model, and its standard error.
+
+    The model is simulated from rest on each record's input (the trials start from rest, so no
+    transient is cut) and its simulation error e = y - m is referred to the input as H1 is:
+    S_ue / S_uu estimates G - G_model, with a leakage bias only as large as that difference
+    (H1 of y itself is biased at the lowest lines by a memory change that does not repeat in the
+    segment). Its standard error, sqrt(S_ee / (2 n S_uu)), is the noise's share."""
+    options = dict(fs=1.0 / model.sample_period, nperseg=segment_length, noverlap=segment_length // 2,
+                   window="hann", detrend=False)
+    cross = input_power = error_power = 0.0
+    averages = 0
+    for u, y in zip(inputs, outputs):
+        error = y - scipy.signal.lfilter(np.r_[np.zeros(model.delay), model.b], model.a, u)
+        frequencies, s_ue = scipy.signal.csd(u, error, **options)
+        cross = cross + s_ue
+        input_power = input_power + scipy.signal.welch(u, **options)[1]
+        error_power = error_power + scipy.signal.welch(error, **options)[1]
+        averages += 1 + max(0, (u.size - segment_length) // (segment_length - segment_length // 2))
+    magnitude = np.abs(model.frequency_response(frequencies))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        miss = np.where(input_power > 0, np.abs(cross) / input_power / magnitude, np.inf)
+        standard = np.where(input_power > 0, np.sqrt(error_power / (2.0 * averages * input_power)) / magnitude, np.inf)
+    return miss, standard
+
+
 def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_length: int,
                     minimum_coherence: float = 0.9) -> TrialsIdentification:
     """H1, coherence and an ARX model per joint from the differences of ``trials`` (one reference,
@@ -86,14 +116,19 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
     differences = [(later.feedforward - earlier.feedforward, signal.of(later) - signal.of(earlier))
                    for earlier, later in pairs]
     result = {}
-    for column, joint in enumerate(pairs[0][0].joint_names):
+    first = pairs[0][0]
+    period = first.sample_period
+    # what there is to learn: the earliest trial's tracking error, per frequency (the design's weight)
+    first_psd = scipy.signal.welch(first.error, fs=1.0 / period, nperseg=segment_length,
+                                   noverlap=segment_length // 2, axis=0, detrend=False)[1]
+    for column, joint in enumerate(first.joint_names):
         moved = [(dv[:, column], dy[:, column]) for dv, dy in differences if np.any(dv[:, column] != dv[0, column])]
         if not moved:
             raise ILCInputError(f"identification: the memory of {joint} never changes between the trials given")
         inputs, outputs = [u for u, _ in moved], [y for _, y in moved]
         estimate = estimate_frequency_response(inputs, outputs, pairs[0][0].sample_period, segment_length)
         informed = estimate.informed(minimum_coherence) & (estimate.frequencies > 0)
-        model, deviation, median = None, None, None
+        model, deviation, median, miss, miss_error = None, None, None, None, None
         if informed.any():
             try:
                 model = select_arx_order(inputs, outputs, estimate.sample_period, ARX_NA, ARX_NB)
@@ -104,7 +139,8 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
                 measured = estimate.response[informed]
                 relative = np.abs(fitted - measured) / np.abs(measured)
                 deviation, median = float(np.max(relative)), float(np.median(relative))
+                miss, miss_error = model_error(model, inputs, outputs, segment_length)
         result[joint] = JointIdentification(joint, estimate, bands(informed, estimate.frequencies), model, deviation,
-                                            median)
+                                            median, miss, miss_error, first_psd[:, column])
     return TrialsIdentification(signal, [(a.trial_index, b.trial_index) for a, b in pairs], minimum_coherence,
                                 result)

@@ -13,7 +13,7 @@ import pathlib
 import numpy as np
 
 from ilc_core.learning.records import ScenarioIdentity
-from ilc_core.trial import ILCInputError, TrialData
+from ilc_core.trial import ILCInputError, Memory, TrialData
 from ilc_formats.parameter_files import Parameters
 
 
@@ -62,6 +62,23 @@ def reordered(trial: TrialData, joints) -> TrialData:
             series[name] = value[:, columns]
     series["joint_names"] = tuple(joints)
     return TrialData(**series)
+
+
+def played_memory(trial: TrialData, played, joints) -> Memory:
+    """What ``trial`` played, in the order ``joints`` (the recorded feedforward if the bag has no
+    memory message: a user's own recording)."""
+    joints = tuple(joints)
+    if played is not None and set(played.joint_names) == set(joints) and played.n_samples == trial.n_samples:
+        columns = [played.joint_names.index(joint) for joint in joints]
+        return dataclasses.replace(played, joint_names=joints, values=played.values[:, columns])
+    return Memory(joints, trial.sample_period, trial.feedforward, trial_index=0, injection=trial.injection)
+
+
+def with_applied_values(played: Memory, trial: TrialData) -> Memory:
+    """``played`` (in the trial's joint order) holding what the trial applied, its recorded
+    feedforward: the memory plus an identification excitation. Its trial index, injection and
+    provenance stay the memory's."""
+    return dataclasses.replace(played, values=np.array(trial.feedforward, dtype=float))
 
 
 def confine(bag_path, trial_directory) -> pathlib.Path:

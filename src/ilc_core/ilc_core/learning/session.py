@@ -19,6 +19,9 @@ For each trial k, in order:
    ``allow_may_diverge``: the bandwidth is narrowed step by step until the certificate passes
    (then UPDATED, saying so), and when no narrowing passes the memory is HELD;
 4. the new memory, its report and provenance, and the guard's state are committed together.
+
+An identification trial (its bag records ``ilc.excitation``) is learned from the input it applied,
+memory + excitation: an ILC step from that input, whose excitation share the law's contraction decays.
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ilc_core.learning import bandwidth
-from ilc_core.learning.admission import BagRefused, confine, identity_of, mismatch, parameters_digest, reordered
+from ilc_core.identification.excitation import Excitation, excitation_of_recording
+from ilc_core.learning.admission import (BagRefused, confine, identity_of, mismatch, parameters_digest,
+                                         played_memory, reordered, with_applied_values)
 from ilc_core.learning.guard import GuardSettings
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
 from ilc_core.learning.store import BestMemory, MemoryStore, StoreState
@@ -41,7 +46,6 @@ from ilc_core.scenario.analysis import analyze
 from ilc_core.trial import ILCInputError, Memory, MemoryProvenance, TrialData
 from ilc_core.trial_bag import read_trial_bag, read_trial_bags, trial_index_of
 from ilc_formats.parameter_files import Parameters
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,17 +193,22 @@ class LearningSession:
         trial = reordered(record.trial, self._joints)
         if trial.trial_index != k:
             trial = dataclasses.replace(trial, trial_index=k)
-        return self.learn_trial(trial, record.memory, path, dry_run, began)
+        try:
+            excitation = excitation_of_recording(record.custom_data)
+        except ILCInputError as error:
+            return self._reject(k, path, str(error), began, dry_run)
+        return self.learn_trial(trial, record.memory, path, dry_run, began, excitation)
 
     def learn_trial(self, trial: TrialData, played: Optional[Memory], bag_path: str = "", dry_run: bool = False,
-                    began: Optional[float] = None) -> LearningReport:
+                    began: Optional[float] = None, excitation: Optional[Excitation] = None) -> LearningReport:
+        """Learn from ``trial``, which played the memory ``played`` (plus ``excitation``, if any)."""
         began = time.perf_counter() if began is None else began
         k = int(trial.trial_index)
         problem = mismatch(trial, self.identity, self._reference) or self._order_problem(k)
         if problem:
             return self._reject(k, bag_path, problem, began, dry_run)
         state = self.store.state
-        played = self._played_memory(trial, played)
+        played = played_memory(trial, played, self._joints)
         norms = trial.error_norms()
         rms = tuple(norms["rms"][joint] for joint in self._joints)
         error_norm = float(np.sqrt(np.mean(np.square(rms))))
@@ -215,6 +224,9 @@ class LearningSession:
         common = dict(trial_index=k, bag_path=bag_path, joint_names=self._joints, rms_error=rms,
                       max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints))
         notes = () if played_ours else (f"trial {k} did not play the memory served for it ({self.describe_memory(served_id)})",)
+        if excitation is not None:
+            notes += (f"identification trial ({excitation.kind.value}, seed {excitation.seed}): an update starts "
+                      "from the input it applied, memory + excitation",)
         if grows and streak >= self.guard.growth_trials:
             return self._roll_back(state, common, error_norm, streak, best, notes, began, dry_run)
         if state.frozen:
@@ -239,7 +251,7 @@ class LearningSession:
             law = copy.deepcopy(law)
         certificate = self.certificate(narrowings)
         try:
-            memory = law.update(trial, played).memory
+            memory = law.update(trial, with_applied_values(played, trial) if excitation else played).memory
         except ILCInputError as error:  # e.g. a signal the law needs was not recorded
             return self._reject(k, bag_path, f"the {law.name} update refused the trial: {error}", began, dry_run)
         memory = dataclasses.replace(memory, provenance=self._provenance(memory, k, bag_path, certificate, rms,
@@ -307,14 +319,6 @@ class LearningSession:
         if k < state.next_trial_index:
             return f"trial {k} is older than the next trial expected, {state.next_trial_index}: trials are learned in order"
         return ""
-
-    def _played_memory(self, trial: TrialData, played: Optional[Memory]) -> Memory:
-        """What trial k played, in the scenario's joint order (the recorded feedforward if the bag has
-        no memory message: a user's own recording)."""
-        if played is not None and set(played.joint_names) == set(self._joints) and played.n_samples == trial.n_samples:
-            columns = [played.joint_names.index(joint) for joint in self._joints]
-            return dataclasses.replace(played, joint_names=self._joints, values=played.values[:, columns])
-        return Memory(self._joints, trial.sample_period, trial.feedforward, trial_index=0, injection=trial.injection)
 
     def _provenance(self, memory: Memory, k: int, bag_path: str, certificate: CertificateRecord, rms,
                     narrowings: int) -> MemoryProvenance:

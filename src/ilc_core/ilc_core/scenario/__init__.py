@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
 import yaml
 
 from ilc_core.laws import UpdateLaw
+from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters, flatten, load_parameter_file
+from ilc_core.identification.excitation import ExcitationSchedule
+from ilc_core.scenario.excitation_spec import excitation_schedule
 from ilc_core.scenario.law_spec import build_law
 from ilc_core.scenario.plant_spec import PlantSetup, build_plant
 
@@ -35,6 +38,7 @@ class Scenario:
     seed: int
     sources: tuple
     robot: str = ""             # the simulated robot of `ilc run` (params/sim_<robot>.yaml); "" when none
+    excitation: Optional[ExcitationSchedule] = None   # identification trials (excitation.*)
 
 
 def parse_override(text: str) -> tuple:
@@ -88,6 +92,12 @@ def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name:
     plant = build_plant(parameters)
     law = build_law(parameters, plant)
     section = parameters.section("scenario")
+    excitation = excitation_schedule(parameters, plant.joint_names, plant.loop.injection)
+    if excitation is not None:  # refuse a period or band the trial's sampling cannot play, now
+        try:
+            excitation.excitation.signal(8 * len(plant.joint_names), plant.sample_period)
+        except ILCInputError as error:
+            raise ParameterError(f"{source}: {error}") from None
     return Scenario(
         name=section.string("name", default_name),
         description=section.string("description", ""),
@@ -97,4 +107,4 @@ def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name:
         tolerance_on=section.string("tolerance_on", "position", choices=TOLERANCE_SIGNALS),
         margin=parameters.number("certificate.margin", 2 ** -0.5, minimum=1e-6, maximum=1.0),
         seed=section.integer("seed", 0, minimum=0),
-        sources=tuple(sources), robot=section.string("robot", ""))
+        sources=tuple(sources), robot=section.string("robot", ""), excitation=excitation)

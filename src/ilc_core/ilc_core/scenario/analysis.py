@@ -92,6 +92,9 @@ def residual_bands(entry, freqs_hz) -> dict:
 
 
 def _window(scenario, freqs) -> Optional[dict]:
+    identified = scenario.plant.identified
+    if identified is not None:  # what the trials left uncertain is part of what they say
+        return {joint: loop.window(freqs, identified.unknown_gain_factor) for joint, loop in identified.joints.items()}
     section = scenario.parameters.section("certificate")
     kind = section.string("window", "none", choices=WINDOWS)
     if kind == "none":
@@ -136,7 +139,8 @@ def _linear(scenario, lifted: bool) -> Analysis:
     lifted_samples, note = lifted_trial_length(scenario, lifted)
     result: Certificate = certificate.certify(
         scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=grid.freqs_hz, n_samples=lifted_samples,
-        margin=scenario.margin, windows=_window(scenario, grid.freqs_hz))
+        margin=scenario.margin, windows=_window(scenario, grid.freqs_hz),
+        window_interior=plant.identified is not None)
     notes = [note] + sorted({f"{entry.name} [{entry.model}]: {entry.lifted_note}" for entry in result.entries
                              if getattr(entry, "lifted_note", "")})
     return Analysis(scenario, result.entries, result.verdict, result.summary, grid.freqs_hz,

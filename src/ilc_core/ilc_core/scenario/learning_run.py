@@ -8,12 +8,16 @@ the next memory. No ROS, no PyBullet: the plant is the scenario's model.
 from __future__ import annotations
 
 import dataclasses
+import pathlib
 from typing import Callable, Optional
 
 import numpy as np
 
+from ilc_core.identification.excitation import CUSTOM_DATA_KEY
 from ilc_core.simulation import simulate_trial
-from ilc_core.trial import Memory, TrialData
+from ilc_core.trial import ILCInputError, Memory, TrialData
+from ilc_core.trial_bag import write_trial_bag
+from ilc_core.trial_bag.from_trial import recording_from_trial
 
 
 @dataclasses.dataclass
@@ -82,9 +86,41 @@ def kept_trial_indices(trials: int) -> set:
     return {index for index in (1, 2, 3, 6, trials // 2, trials) if 1 <= index <= trials}
 
 
+def played_memory(scenario, memory: Memory, trial_index: int) -> Memory:
+    """What trial ``trial_index`` plays: the memory, plus the excitation on an identification trial.
+    The law then learns from what was played (an ILC step from the applied input), as the learner
+    does from an excitation trial's bag."""
+    schedule = scenario.excitation
+    if schedule is None or not schedule.applies_to(trial_index):
+        return memory
+    excitation = schedule.excitation.signal(memory.n_samples, memory.sample_period, len(memory.joint_names))
+    return dataclasses.replace(memory, values=memory.values + excitation)
+
+
+def _write_bag(directory: pathlib.Path, scenario, trial: TrialData, memory: Memory, played: Memory) -> None:
+    recording = recording_from_trial(trial, memory)
+    if played is not memory:
+        recording.extra_custom_data = {CUSTOM_DATA_KEY: scenario.excitation.excitation.to_json()}
+    write_trial_bag(bag_path(directory, trial.trial_index), recording)
+
+
+def bag_path(directory, trial_index: int) -> pathlib.Path:
+    """``<directory>/trial_<k>``, the controller's name; an existing one is refused, not overwritten."""
+    path = pathlib.Path(directory).resolve() / f"trial_{trial_index:04d}"
+    if path.exists():
+        raise ILCInputError(f"{path} exists already: record into a new or empty directory")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def run_learning(scenario, trials: Optional[int] = None,
-                 on_trial: Optional[Callable[[TrialSummary], None]] = None) -> LearningRun:
+                 on_trial: Optional[Callable[[TrialSummary], None]] = None, record=None) -> LearningRun:
+    """``trials`` learning trials on the scenario's plant; ``record``: a directory to write each
+    trial's bag into, as the controller does (``ilc simulate --record``)."""
     trials = scenario.trials if trials is None else int(trials)
+    if record is not None:
+        for index in range(1, trials + 1):  # refused before the first trial, not after the fifth
+            bag_path(record, index)
     plant = scenario.plant
     reset = getattr(scenario.law, "reset", None)
     if callable(reset):  # estimator state must not leak between runs
@@ -94,7 +130,10 @@ def run_learning(scenario, trials: Optional[int] = None,
     keep = kept_trial_indices(trials)
     summaries, errors, kept = [], [], {}
     for index in range(1, trials + 1):
-        trial = simulate_trial(plant.loop, plant.reference, memory, seed=scenario.seed + index, trial_index=index)
+        played = played_memory(scenario, memory, index)
+        trial = simulate_trial(plant.loop, plant.reference, played, seed=scenario.seed + index, trial_index=index)
+        if record is not None:
+            _write_bag(pathlib.Path(record), scenario, trial, memory, played)
         summary = _summary(trial, index, scenario)
         summaries.append(summary)
         errors.append(trial.error)
@@ -102,5 +141,5 @@ def run_learning(scenario, trials: Optional[int] = None,
             kept[index] = trial
         if on_trial is not None:
             on_trial(summary)
-        memory = scenario.law.update(trial, memory).memory
+        memory = scenario.law.update(trial, played).memory
     return LearningRun(scenario, summaries, errors, kept, memory)

@@ -25,6 +25,7 @@ from ilc_core.models.kavli_servo import KavliServo
 from ilc_core.models.ltv_1988 import LTV1988
 from ilc_core.models.transmission import TransmissionChain
 from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
+from ilc_core.scenario.identified_spec import MODEL_NAME, identified_from_parameters
 from ilc_core.simulation import Arm1989Loop, ElasticArmLoop, KavliLoop, TorqueLoop
 from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters
@@ -46,6 +47,7 @@ class PlantSetup:
     # B(t) of x' = A(t) x + B(t) u on the reference, x = [q; q'], shape (n_samples, 2 m, m)
     input_matrix: Optional[Callable[[str], np.ndarray]] = None
     unit: str = "rad"
+    identified: Optional[object] = None   # an IdentifiedLoop (plant.identified): the certificate's model
 
 
 def _joint_names(parameters: Parameters, default) -> tuple:
@@ -125,6 +127,20 @@ def _refuse_modes(p: Parameters, plant_model: str) -> None:
                                  f"geared_arm_1989 (a torque between its PD and the joint); {plant_model} has none")
 
 
+def _perturbed(nominal: Arm1989Parameters, section: Parameters) -> Arm1989Parameters:
+    """The simulated arm of ``plant.perturbation.inertia_scale`` / ``damping_scale`` (per joint, default
+    1): the true arm differs from the stated one, and only the simulation knows by how much (the
+    certificate's models and every design stay with the stated J and D, as on a real robot)."""
+    n = len(nominal.joint_names)
+    inertia = np.asarray(section.per_joint("inertia_scale", n, 1.0))
+    damping = np.asarray(section.per_joint("damping_scale", n, 1.0))
+    if np.any(inertia <= 0.0) or np.any(damping <= 0.0):
+        raise ParameterError(f"{section.source}: {section.prefix}.inertia_scale and damping_scale must be > 0, got "
+                             f"{inertia.tolist()} and {damping.tolist()}")
+    return dataclasses.replace(nominal, inertia=tuple((inertia * nominal.inertia).tolist()),
+                               damping=tuple((damping * nominal.damping).tolist()))
+
+
 def _geared_arm_1989(p: Parameters) -> PlantSetup:
     plant, controller = p.section("plant"), p.section("controller")
     names = _joint_names(p, ("joint2", "joint3"))
@@ -137,7 +153,7 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
         torque_constant = controller.per_joint("torque_constant", n)
     resolution = plant.section("quantisation")
     try:
-        arm = Arm1989(Arm1989Parameters(
+        nominal = Arm1989Parameters(
             joint_names=names, inertia=tuple(plant.per_joint("inertia", n)),
             damping=tuple(plant.per_joint("damping", n)), kp_amp=tuple(kp), kd_amp=tuple(kd),
             torque_constant=tuple(torque_constant), sample_period=period,
@@ -147,8 +163,10 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
             position_resolution=resolution.number("position", 0.0, minimum=0.0) or None,
             velocity_resolution=resolution.number("velocity", 0.0, minimum=0.0) or None,
             effort_limit=_optional_per_joint(controller, "effort_limit", n),
-            transmission=transmission_modes(plant)))
-        loop = Arm1989Loop(arm, feedback_timing=controller.string("feedback_timing", "sampled"),
+            transmission=transmission_modes(plant))
+        arm = Arm1989(nominal)
+        simulated = Arm1989(_perturbed(nominal, plant.section("perturbation")))
+        loop = Arm1989Loop(simulated, feedback_timing=controller.string("feedback_timing", "sampled"),
                            initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
     except ILCInputError as error:
         raise ParameterError(f"{p.source}: {error}") from None
@@ -314,4 +332,15 @@ def build_plant(parameters: Parameters) -> PlantSetup:
     model = parameters.string("plant.model", choices=PLANT_MODELS)
     if model != "geared_arm_1989":
         _refuse_modes(parameters, model)
-    return _BUILDERS[model](parameters)
+        if parameters.section("plant.perturbation").names():
+            raise ParameterError(f"{parameters.source}: plant.perturbation is defined for plant.model "
+                                 f"geared_arm_1989, not {model}")
+    setup = _BUILDERS[model](parameters)
+    identified = identified_from_parameters(parameters, setup.joint_names, setup.sample_period)
+    if identified is not None:
+        if setup.certificate_models is None:
+            raise ParameterError(f"{parameters.source}: plant.identified is a linear loop per joint; plant.model "
+                                 f"{model} is certified in the time domain")
+        setup.identified = identified
+        setup.certificate_models = {joint: {MODEL_NAME: loop.model()} for joint, loop in identified.joints.items()}
+    return setup
