@@ -69,6 +69,10 @@ def add_arguments(parser) -> None:
                              "a seeded multisine, by default 0.5-20 Hz at 2 %% of the effort limit) to the memory "
                              "on trials K and records it in their bags, for ilc identify; the same as --set "
                              "excitation.kind=multisine --set excitation.trials=[K,...]")
+    parser.add_argument("--sim-params", action="append", default=[], metavar="FILE",
+                        help="another simulator parameter file, after the robot's sim_<robot>.yaml (repeatable): "
+                             "what the simulated robot really is, e.g. params/sim_deluca_1989_perturbed.yaml; the "
+                             "learner and the controller never see it")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout (progress on stderr)")
 
 
@@ -80,7 +84,8 @@ def _plan(args) -> tuple:
         return plan_run(directory, [params / name for name in recorded["scenario_files"]], recorded["overrides"],
                         args.trials or recorded["trials"],
                         args.processes if args.processes != "composed" else recorded["layout"], [params],
-                        resumed=int(recorded.get("resumed", 0)) + 1, excite=(*recorded.get("excite", ()), *args.excite))
+                        resumed=int(recorded.get("resumed", 0)) + 1, excite=(*recorded.get("excite", ()), *args.excite),
+                        simulator_extra=[params / name for name in recorded.get("simulator_extra", [])])
     paths = [pathlib.Path(p) for p in args.params] or [
         next((d / DEFAULT_SCENARIO for d in _params_directories() if (d / DEFAULT_SCENARIO).is_file()),
              pathlib.Path("params") / DEFAULT_SCENARIO)]
@@ -90,7 +95,7 @@ def _plan(args) -> tuple:
     if (directory / "store").exists():
         raise ILCInputError(f"--out {directory} already holds a run: give another directory, or --resume it")
     return plan_run(directory, paths, args.overrides, args.trials, args.processes, _params_directories(),
-                    excite=args.excite)
+                    excite=args.excite, simulator_extra=args.sim_params)
 
 
 def run(args) -> int:

@@ -126,6 +126,9 @@ class RunPlan:
     resumed: int = 0
     learner: dict = dataclasses.field(default_factory=dict)   # learner_parameters(...)
     excite: Tuple[int, ...] = ()                              # the identification trials (--excite)
+    # more simulator files after the robot's (--sim-params): what the simulated robot really is, e.g.
+    # params/sim_deluca_1989_perturbed.yaml; the learner and the controller never read them
+    simulator_extra: Tuple[pathlib.Path, ...] = ()
 
     @property
     def trial_directory(self) -> pathlib.Path:
@@ -150,7 +153,7 @@ class RunPlan:
     def write(self) -> None:
         """run.json, and the parameter files copied into params/ with the run's own settings."""
         self.params_directory.mkdir(parents=True, exist_ok=True)
-        for path in (*self.scenario_files, self.robot.simulator, self.robot.controller):
+        for path in (*self.scenario_files, self.robot.simulator, *self.simulator_extra, self.robot.controller):
             target = self.params_directory / path.name
             if path.resolve() != target.resolve():
                 shutil.copyfile(path, target)
@@ -181,6 +184,7 @@ class RunPlan:
             "scenario_files": [p.name for p in self.scenario_files], "overrides": self.overrides,
             "simulator_file": self.robot.simulator.name, "controller_file": self.robot.controller.name,
             "trials": self.trials, "layout": self.layout, "resumed": self.resumed, "excite": list(self.excite),
+            "simulator_extra": [p.name for p in self.simulator_extra],
             "started": datetime.datetime.now().isoformat(timespec="seconds")}, indent=1))
 
     def _files(self, *paths: pathlib.Path) -> List[str]:
@@ -194,8 +198,10 @@ class RunPlan:
         learner = ProcessSpec("learner", "ilc_learner", "learner", self._files(self.params_directory / "learner.yaml"))
         if self.layout == "composed":
             return [learner, ProcessSpec("sim_and_controller", "ilc_bringup", "sim_and_controller",
-                                         self._files(self.robot.simulator, self.robot.controller, run))]
-        return [learner, ProcessSpec("simulator", "sim_bridge", "simulator", self._files(self.robot.simulator, run)),
+                                         self._files(self.robot.simulator, *self.simulator_extra,
+                                                     self.robot.controller, run))]
+        return [learner, ProcessSpec("simulator", "sim_bridge", "simulator",
+                                     self._files(self.robot.simulator, *self.simulator_extra, run)),
                 ProcessSpec("controller", "ilc_controller", "controller", self._files(self.robot.controller, run))]
 
     @classmethod
@@ -206,7 +212,8 @@ class RunPlan:
             raise ILCInputError(f"--resume {directory}: not a run directory ({RUN_FILE}: {error})") from None
 
 
-def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0, excite=()):
+def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0, excite=(),
+             simulator_extra=()):
     """(RunPlan, the scenario the learner learns: on the controller's trajectory) for a new run.
     ``excite``: trials that carry the excitation, checked on the controller's loop (whose effort
     limit gives its default amplitude; the scenario file may have none)."""
@@ -215,10 +222,23 @@ def plan_run(directory, scenario_files, overrides, trials, layout, search, resum
     given = load_scenario(files, list(overrides))
     plan = RunPlan(pathlib.Path(directory).absolute(), files, list(overrides),
                    robot_files(given, [files[0].parent, *search]), trials or given.trials, layout, resumed=resumed,
-                   excite=tuple(sorted(set(int(k) for k in excite))))
+                   excite=tuple(sorted(set(int(k) for k in excite))),
+                   simulator_extra=_simulator_files(simulator_extra))
     plan.learner = learner_parameters(plan.scenario_files, [*plan.overrides, *excitation_overrides(plan.excite)],
                                       plan.robot.controller)
     return plan, scenario_from_parameters(plan.learner, " + ".join(map(str, files)), default_name=files[0].stem)
+
+
+def _simulator_files(paths) -> tuple:
+    files = tuple(pathlib.Path(path).absolute() for path in paths)
+    for path in files:
+        if not path.is_file():
+            raise ILCInputError(f"--sim-params {path}: no such file")
+        load_parameter_file(path, "sim_bridge")   # refused now, with its reason, not in the child
+    names = [path.name for path in files]
+    if len(set(names)) != len(names):
+        raise ILCInputError(f"--sim-params: two files named alike ({names}); the run copies them by name")
+    return files
 
 
 def learned_scenario(run_directory):

@@ -75,7 +75,8 @@ def test_the_design_learns_faster_than_the_paper_and_is_within_the_margin_on_the
     # the paper's ratio after 12 trials, reached here by trial 6 of the designed run (+1 excitation trial)
     reached = 1 + int(np.argmax(np.all(ratios <= PAPER_RATIO, axis=1)))
     assert np.all(ratios[reached - 1] <= PAPER_RATIO) and reached + 1 < 12
-    # the speed goal: 100x within 8 trials counting the excitation trial (trial 1 is the plain trial)
+    # the speed goal: 100x within 8 trials counting the excitation trial (trial 1 is the plain trial;
+    # the README gives the trial it is reached on)
     hundredfold = 1 + int(np.argmax(np.all(ratios <= 0.01, axis=1)))
     assert np.all(ratios[hundredfold - 1] <= 0.01) and hundredfold + 1 <= 8
     verdict = certificate.certify(scenario.law, {joint: true_loop(scenario, index)
@@ -102,6 +103,23 @@ def test_a_mode_the_excitation_never_reaches_is_cut_off_by_the_memory_filter(tmp
         terms = scenario.law.contraction_terms(joint)
         memory = np.abs(systems.frequency_response(terms.memory_filter, np.array([40.0]), scenario.plant.sample_period))
         assert memory[0] < 0.05                   # B forgets at the mode: it is not learned through
+
+
+def test_each_form_is_designed_within_the_margin_and_the_plot_is_written(tuned, tmp_path):
+    identified, _ = tuned
+    for form in ("lead", "inverse"):
+        out = tmp_path / f"{form}.yaml"
+        assert main(["design", "--params", SCENARIO_1989, "--identified", str(identified), "--out", str(out),
+                     "--form", form, "--plot", str(tmp_path / f"{form}.png")]) == 0
+        scenario = load_scenario([str(out)], TRUE_ARM)
+        stage = "law.alpha.joint2.inverse.type" if form == "inverse" else "law.alpha.joint2.lead"
+        assert scenario.parameters.section("").has(stage)
+        assert (tmp_path / f"{form}.png").stat().st_size > 20_000
+        verdict = certificate.certify(scenario.law, {joint: true_loop(scenario, index)
+                                                     for index, joint in enumerate(scenario.plant.joint_names)},
+                                      scenario.plant.sample_period, margin=scenario.margin)
+        assert all(entry.max_contraction <= scenario.margin for entry in verdict.entries)
+        assert "certificate: converges" in out.read_text()
 
 
 def test_design_refuses_what_it_cannot_design(tuned, tmp_path, capsys):

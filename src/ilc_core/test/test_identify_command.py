@@ -94,3 +94,12 @@ def test_bags_that_cannot_identify_the_loop_are_refused_with_the_reason(scenario
     status, _, err = identify(capsys, tmp_path / "same", "--params", SCENARIO_1989,
                               "--set", "reference.scale=1.1")
     assert status == 2 and "another reference" in err and "trial_0001" in err
+
+
+def test_trials_shorter_than_the_segment_are_refused_naming_the_segment(scenario, tmp_path, capsys):
+    plant = scenario.plant
+    n = plant.reference.n_samples
+    bag_of(tmp_path / "bags", scenario, np.zeros((n, 2)), 1)
+    bag_of(tmp_path / "bags", scenario, np.full((n, 2), 1.0), 2)
+    status, _, err = identify(capsys, tmp_path / "bags", "--params", SCENARIO_1989, "--segment", 20)
+    assert status == 2 and "shorter than --segment 20 s" in err and len(err.splitlines()) == 1

@@ -3,7 +3,8 @@ identified loop, with a certified margin.
 
 The scenario's file gives the robot, its reference and its law's form; the identified file (``ilc
 identify --out``) the loop and its uncertainty. The design (``ilc_core.design``) chooses, per
-joint, the gain, time lead and memory-filter cut-off that learn most in five trials while the
+joint, the learning filter's form (a gain with a time lead, or the model's inverse), its gain and
+lead and the memory filter's cut-off that learn most in five trials while the
 contraction stays within the margin over the whole uncertainty window. The output is the
 scenario's file with the designed law and the identified loop in it: the learner, ``ilc
 simulate`` and ``ilc analyze`` take it as it is, and its leading comment holds the certificate.
@@ -11,18 +12,20 @@ simulate`` and ``ilc analyze`` take it as it is, and its leading comment holds t
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 import sys
 
-from ilc_core.commands.common import fmt, print_json
-from ilc_core.design import design_filter_pairs
+from ilc_core.commands.common import check_plot_argument, fmt, print_json
+from ilc_core.design.filter_pair import LearningForm, design_curves, design_filter_pairs
 from ilc_core.scenario import merge_parameters, scenario_from_parameters
 from ilc_core.scenario.analysis import analyze
 from ilc_core.scenario.identified_spec import identified_from_parameters
 from ilc_core.trial import ILCInputError
-from ilc_formats.parameter_files import Parameters, parameter_file_text
+from ilc_formats.parameter_files import Parameters, flatten, parameter_file_text
 
 # the law's keys for the learning filter L and the memory filter B
+INVERSE_RETRIES = 3          # lower inverse gains tried after a failed lifted test, before the lead
 FILTER_PAIR_KEYS = {"de_luca_paesano_ulivi": ("alpha", "beta"), "reference_learning": ("alpha", "beta"),
                     "kavli": ("learning_filter", "memory_filter")}
 
@@ -38,7 +41,12 @@ def add_arguments(parser) -> None:
                         help="the law to design (default: the scenario's law.type)")
     parser.add_argument("--margin", type=float, help="the contraction bound (default: certificate.margin)")
     parser.add_argument("--order", type=int, default=2, help="Butterworth order of the memory filter (default 2)")
-    parser.add_argument("--no-lead", action="store_true", help="design without a time lead")
+    parser.add_argument("--form", choices=("any", "lead", "inverse"), default="any",
+                        help="the learning filter: lead (gain x time lead x B), inverse (gain x B x the identified "
+                             "model's stable inverse, Kavli's L = B P^-1) or any (default: whichever learns more)")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="write each joint's designed contraction in the circle, against frequency with its "
+                             "worst case over the window, and the error predicted trial by trial")
     parser.add_argument("--json", action="store_true", help="print the design and its certificate as JSON")
 
 
@@ -49,18 +57,50 @@ def _filter(gain: float, den: list, lead: float) -> dict:
     return section
 
 
+def _learning_filter(design) -> dict:
+    den = design.butterworth_den()
+    if design.form is LearningForm.LEAD:
+        return _filter(design.gain, den, design.lead)
+    a, b, delay = design.inverse
+    return {"type": "cascade", "stages": ["band", "inverse"], "band": _filter(design.gain, den, 0.0),
+            "inverse": {"type": "arx_inverse", "a": [float(v) for v in a], "b": [float(v) for v in b],
+                        "delay": int(delay)}}
+
+
 def designed_parameters(flat: dict, law_type: str, designs: dict) -> dict:
     """``flat`` with its law replaced by the designed filter pairs, one sub-section per joint."""
     learning, memory = FILTER_PAIR_KEYS[law_type]
     result = {key: value for key, value in flat.items() if not key.startswith("law.")}
     result["law.type"] = law_type
     for joint, design in designs.items():
-        den = design.butterworth_den()
-        for key, value in _filter(design.gain, den, design.lead).items():
-            result[f"law.{learning}.{joint}.{key}"] = value
-        for key, value in _filter(1.0, den, 0.0).items():
-            result[f"law.{memory}.{joint}.{key}"] = value
+        result.update(flatten({f"law.{learning}.{joint}": _learning_filter(design),
+                               f"law.{memory}.{joint}": _filter(1.0, design.butterworth_den(), 0.0)}))
     return result
+
+
+def _describe(design) -> str:
+    if design.form is LearningForm.LEAD:
+        learning = f"L = {fmt(design.gain)} x lead {fmt(design.lead * 1e3)} ms x B"
+    else:
+        learning = f"L = {fmt(design.gain)} x B x P^-1 (the ARX model's stable inverse)"
+    return (f"{learning}, B cut-off {fmt(design.cutoff_hz)} Hz; worst |B - L w| {fmt(design.worst_contraction)}; "
+            f"predicted RMS ratio after 5 trials {fmt(design.predicted_ratio)}; error below 1 % up to "
+            f"{fmt(design.bandwidth_hz)} Hz")
+
+
+def _only(identified, joints):
+    return dataclasses.replace(identified, joints={joint: identified.joints[joint] for joint in joints})
+
+
+def _certified(flat, law_type, designs, margin, name, identified, args):
+    """The designed parameters, their scenario and its certificate."""
+    designed = designed_parameters(flat, law_type, designs)
+    designed["certificate.margin"] = margin
+    designed["scenario.name"] = f"{name}_designed"
+    designed["scenario.description"] = f"{name}: filters designed by ilc design on the loop identified from " \
+                                       f"{identified.source or args.identified}"
+    scenario = scenario_from_parameters(designed, args.out, sources=(args.out,))
+    return designed, scenario, analyze(scenario)
 
 
 def run(args) -> int:
@@ -78,23 +118,36 @@ def run(args) -> int:
         raise ILCInputError(f"{args.identified}: no plant.identified section (write it with ilc identify --out), "
                             "or the scenario gives no joints and sample_period")
     margin = flat.get("certificate.margin", 2 ** -0.5) if args.margin is None else args.margin
-    designs = design_filter_pairs(identified, float(margin), args.order, lead=not args.no_lead)
-    designed = designed_parameters(flat, law_type, designs)
-    designed["certificate.margin"] = float(margin)
+    check_plot_argument(args.plot)
+    forms = tuple(LearningForm) if args.form == "any" else (LearningForm(args.form),)
+    designs = design_filter_pairs(identified, float(margin), args.order, forms)
     name = str(flat.get("scenario.name", pathlib.Path(args.params[0]).stem))
-    designed["scenario.name"] = f"{name}_designed"
-    designed["scenario.description"] = f"{name}: filters designed by ilc design on the loop identified from " \
-                                       f"{identified.source or args.identified}"
-    scenario = scenario_from_parameters(designed, args.out, sources=(args.out,))
-    analysis = analyze(scenario)
     out = sys.stderr if args.json else sys.stdout
-    lines = [f"{scenario.name}: {law_type}, L = gain x lead x B, B = zero-phase Butterworth (order {args.order}); "
-             f"margin {float(margin):.4g} over the identified window"]
-    for joint, design in designs.items():
-        lines.append(f"  {joint}: gain {fmt(design.gain)}, lead {fmt(design.lead * 1e3)} ms, B cut-off "
-                     f"{fmt(design.cutoff_hz)} Hz; worst |B - L w| {fmt(design.worst_contraction)}; predicted RMS "
-                     f"ratio after 5 trials {fmt(design.predicted_ratio)}; error below 1 % up to "
-                     f"{fmt(design.bandwidth_hz)} Hz")
+    designed, scenario, analysis = _certified(flat, law_type, designs, float(margin), name, identified, args)
+    # The frequency test holds by construction; the lifted map of the whole trial can still fail at
+    # the trial's edges (an inverse's end transient). Such joints are designed again without the
+    # inverse, and a design no form certifies is not written.
+    caps = {}
+    for _ in range(INVERSE_RETRIES + 1):
+        failing = {entry.name for entry in analysis.entries if entry.verdict == "may_diverge"}
+        redo = sorted(joint for joint in failing if designs[joint].form is LearningForm.INVERSE)
+        if not redo:
+            break
+        caps.update({joint: 0.8 * designs[joint].gain for joint in redo})
+        retry = forms if len(caps) and all(caps[joint] >= 0.5 for joint in redo) else \
+            tuple(form for form in forms if form is LearningForm.LEAD)
+        if not retry:
+            break
+        print(f"the lifted test fails for {redo} with the model inverse ({analysis.summary}); designing them "
+              + ("again with the inverse's gain at most " + ", ".join(f"{caps[j]:.3g}" for j in redo)
+                 + " (or the lead)" if LearningForm.INVERSE in retry else "with the time lead"), file=out, flush=True)
+        designs.update(design_filter_pairs(_only(identified, redo), float(margin), args.order, retry, caps))
+        designed, scenario, analysis = _certified(flat, law_type, designs, float(margin), name, identified, args)
+    if analysis.verdict == "may_diverge":
+        raise ILCInputError(f"no design passes the certificate: {analysis.summary}; nothing written")
+    lines = [f"{scenario.name}: {law_type}, B = zero-phase Butterworth (order {args.order}); margin "
+             f"{float(margin):.4g} over the identified window"]
+    lines += [f"  {joint}: {_describe(design)}" for joint, design in designs.items()]
     lines.append(f"certificate: {analysis.verdict}")
     lines += [f"  {entry.summary}" for entry in analysis.entries if entry.verdict != "converges_monotonically"][:6]
     if analysis.lifted_note:
@@ -108,9 +161,16 @@ def run(args) -> int:
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(parameter_file_text(designed, header))
     print(f"design written to {target}", file=sys.stderr)
+    if args.plot:
+        from ilc_core.design.plots import plot_design
+        curves = {joint: design_curves(identified.joints[joint], design, identified.unknown_gain_factor)
+                  for joint, design in designs.items()}
+        print(f"plot written to {plot_design(curves, designs, float(margin), scenario.name, args.plot)}",
+              file=sys.stderr)
     if args.json:
         print_json({"scenario": scenario.name, "law": law_type, "margin": float(margin), "verdict": analysis.verdict,
-                    "joints": {joint: {"gain": d.gain, "lead_s": d.lead, "cutoff_hz": d.cutoff_hz, "order": d.order,
+                    "joints": {joint: {"form": d.form.value, "gain": d.gain, "lead_s": d.lead,
+                                       "cutoff_hz": d.cutoff_hz, "order": d.order,
                                        "worst_contraction": d.worst_contraction,
                                        "predicted_ratio_after_5": d.predicted_ratio, "bandwidth_hz": d.bandwidth_hz}
                                for joint, d in designs.items()},

@@ -83,7 +83,12 @@ def run(args) -> int:
     period = scenario.plant.sample_period
     segment = int(round(args.segment / period))
     signal = LearnedSignal.of_law(scenario.law.name)
-    result = identify_trials(read_trials(args.bags, scenario), signal, segment, args.min_coherence)
+    trials = read_trials(args.bags, scenario)
+    shortest = min(trial.n_samples for trial in trials)
+    if segment > shortest:
+        raise ILCInputError(f"the trials are {shortest * period:g} s long, shorter than --segment {args.segment:g} s: "
+                            "give a shorter --segment (the frequency resolution is 1 / segment)")
+    result = identify_trials(trials, signal, segment, args.min_coherence)
     out = sys.stderr if args.json else sys.stdout
     what = "-u' (feedback effort) per effort memory" if signal is LearnedSignal.FEEDBACK_EFFORT else "q per memory"
     print(f"{scenario.name}: {what}, from {len(result.pairs)} trial pair(s) {result.pairs}; "

@@ -15,6 +15,8 @@ holds a sub-section per joint name. Types and their keys:
     time_lead                 seconds
     inverse_ar                coefficients [a0..a4], or model: the name of an AR model of the
                               plant set (Kavli's anticausal inverse of z^-1/A(z^-1))
+    arx_inverse               a, b, delay: the stable non-causal inverse of z^-delay b / a (an
+                              identified ARX model; ilc design writes it)
     cascade                   stages: [names of sub-sections, applied in order]
 
 FIR-like filters take ``padding`` (constant | reflect | reflect_odd | zero | periodic):
@@ -29,11 +31,13 @@ from __future__ import annotations
 from typing import Callable, Optional
 
 from ilc_core import filters, systems
+from ilc_core.inverse_filter import StableInverse
+from ilc_core.trial import ILCInputError
 from ilc_core.laws import inverse_ar_model
 from ilc_formats.parameter_files import ParameterError, Parameters
 
 FILTER_TYPES = ("gain", "transfer_function", "discrete_transfer_function", "fir", "windowed_sinc", "wcam",
-                "time_lead", "inverse_ar", "cascade")
+                "time_lead", "inverse_ar", "arx_inverse", "cascade")
 
 ArModelLookup = Callable[[str], list]
 
@@ -85,6 +89,11 @@ def build_filter(section: Parameters, sample_period: float,
             coefficients = ar_models(section.string("model"))
         return filters.FIR(inverse_ar_model(coefficients, sample_period), padding=_padding(section),
                            end=section.string("end", "hold", choices=filters.END_POLICIES))
+    if kind == "arx_inverse":
+        try:
+            return StableInverse(section.numbers("a"), section.numbers("b"), section.integer("delay", 0, minimum=0))
+        except ILCInputError as error:
+            raise ParameterError(f"{section.source}: {section.prefix}: {error}") from None
     stages = section.strings("stages")
     if not stages:
         raise ParameterError(f"{section.source}: {section.prefix}.stages is empty")
