@@ -278,9 +278,12 @@ def test_a_simulator_stepping_in_realtime_is_followed_sample_by_sample(pair):
     assert trial.n_samples == 301 and trial.sample_period == pytest.approx(0.01, abs=1e-15)
     lockstep = direct_recording("kuka_iiwa", {})
     # Not bit for bit: a command that comes late leaves the previous one acting for part of a tick,
-    # and on a busy machine ticks come late (0.022 rad seen in a quiet CI run); the bound is a few
-    # hundredths of the arm's motion.
-    assert np.max(np.abs(trial.position - lockstep.position)) < 0.06
+    # and on a busy machine ticks come late: 0.022 rad from lockstep in a quiet CI run, 0.077 with two
+    # CI runs sharing the two cores. The bound is the PD's own tracking error on this trial (0.108
+    # rad): late ticks may cost as much again, not more. Samples are followed one by one regardless
+    # (a missed one aborts the trial).
+    tracking_error = np.max(np.abs(lockstep.reference_position - lockstep.position))
+    assert np.max(np.abs(trial.position - lockstep.position)) < tracking_error
 
 
 def test_an_unanswered_learner_request_is_sent_again_within_the_timeout(pair, ros_context, spin):
