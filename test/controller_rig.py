@@ -9,6 +9,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ilc_controller.controller_node import ControllerNode
+from ilc_controller.trial_loop import Phase
 from ilc_core.memory_message import build_memory_message
 from ilc_ros.messages import MESSAGE_CLASSES
 from ilc_ros.qos import ANNOUNCE_QOS, LATCHED_QOS
@@ -68,3 +69,13 @@ def make_pair(context, robot, trial_directory, namespace="", controller_override
     controller = ControllerNode(context=context, namespace=namespace, parameter_overrides=parameters(
         PARAMS / f"controller_{robot}.yaml", "ilc_controller", **settings))
     return sim, controller
+
+
+def run_one_trial(controller, timeout=60.0):
+    """Start one trial on an idle ``controller`` (spun elsewhere) and wait for its TrialFinished."""
+    count = controller.finished_count
+    wait_until(lambda: controller.phase is Phase.IDLE, timeout, "the controller to be idle")
+    future = controller.executor.create_task(controller.start_trial)
+    wait_until(future.done, 10, "the trial to start")
+    wait_until(lambda: controller.finished_count > count, timeout, "trial_finished")
+    return controller.finished[-1]

@@ -18,7 +18,7 @@ from ilc_controller.direct import play_trial  # noqa: E402
 from ilc_controller.excitation_settings import excitation_of_trial  # noqa: E402
 from ilc_controller.feedforward import MemoryChoice  # noqa: E402
 from ilc_controller.settings import build_controller  # noqa: E402
-from ilc_controller.trial_loop import Phase, TrialLoop  # noqa: E402
+from ilc_controller.trial_loop import TrialLoop  # noqa: E402
 from ilc_core.identification.excitation import CUSTOM_DATA_KEY, Excitation  # noqa: E402
 from ilc_core.memory_message import memory_from_message  # noqa: E402
 from ilc_core.trial_bag import read_trial_bag  # noqa: E402
@@ -32,15 +32,6 @@ JOINTS, PERIOD, N = ("joint1", "joint2"), 2.5e-3, 401
 SHAPE = {"excitation.period": 0.5, "excitation.band_hz": [2.0, 60.0], "excitation.seed": 5, "excitation.ramp": 0.1}
 
 
-def run_one_trial(controller, timeout=60.0):
-    count = controller.finished_count
-    rig.wait_until(lambda: controller.phase is Phase.IDLE, timeout, "the controller to be idle")
-    future = controller.executor.create_task(controller.start_trial)
-    rig.wait_until(future.done, 10, "the trial to start")
-    rig.wait_until(lambda: controller.finished_count > count, timeout, "trial_finished")
-    return controller.finished[-1]
-
-
 def test_an_excitation_trial_records_what_regenerates_it_and_plays_it_on_that_trial_only(ros_context, spin,
                                                                                           tmp_path):
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, PERIOD, N, [1.0, -0.5], k))
@@ -48,14 +39,14 @@ def test_an_excitation_trial_records_what_regenerates_it_and_plays_it_on_that_tr
     spinner = spin(sim, controller, learner.node)
     try:
         assert list(controller.get_parameter("excitation.trials").value) == [0]  # the value in force: every trial
-        plain = read_trial_bag(run_one_trial(controller).bag_path)
+        plain = read_trial_bag(rig.run_one_trial(controller).bag_path)
         assert CUSTOM_DATA_KEY not in plain.custom_data
         np.testing.assert_array_equal(plain.trial.feedforward, plain.memory.values)
 
         results = controller.set_parameters([Parameter("excitation.kind", value="multisine"),
                                              Parameter("excitation.trials", value=[2, 4])])
         assert all(result.successful for result in results), [result.reason for result in results]
-        finished = run_one_trial(controller)
+        finished = rig.run_one_trial(controller)
         assert finished.outcome == finished.OUTCOME_COMPLETE and finished.trial_index == 2
         record = read_trial_bag(finished.bag_path)
         excitation = Excitation.from_json(record.custom_data[CUSTOM_DATA_KEY])
@@ -67,7 +58,7 @@ def test_an_excitation_trial_records_what_regenerates_it_and_plays_it_on_that_tr
         np.testing.assert_array_equal(record.memory.values, np.tile([1.0, -0.5], (N, 1)))  # memory_played: alone
         assert record.memory.provenance.law == "constant_test"
 
-        third = read_trial_bag(run_one_trial(controller).bag_path)
+        third = read_trial_bag(rig.run_one_trial(controller).bag_path)
         assert CUSTOM_DATA_KEY not in third.custom_data and third.trial.trial_index == 3
     finally:
         spinner.close()

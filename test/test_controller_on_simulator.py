@@ -21,7 +21,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 from ilc_controller.direct import play_trial  # noqa: E402
 from ilc_controller.feedforward import MemoryChoice, zero_memory  # noqa: E402
 from ilc_controller.settings import build_controller  # noqa: E402
-from ilc_controller.trial_loop import Phase, TrialLoop  # noqa: E402
+from ilc_controller.trial_loop import TrialLoop  # noqa: E402
 from ilc_formats import topics  # noqa: E402
 from ilc_formats.stamps import to_nanoseconds  # noqa: E402
 from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS, STATE_QOS, topic_qos  # noqa: E402
@@ -73,20 +73,11 @@ def pair(ros_context, spin, tmp_path):
             node.destroy_node()
 
 
-def run_one_trial(controller, timeout=60.0):
-    count = controller.finished_count
-    rig.wait_until(lambda: controller.phase is Phase.IDLE, timeout, "the controller to be idle")
-    future = controller.executor.create_task(controller.start_trial)
-    rig.wait_until(future.done, 10, "the trial to start")
-    rig.wait_until(lambda: controller.finished_count > count, timeout, "trial_finished")
-    return controller.finished[-1]
-
-
 @pytest.mark.parametrize("robot", rig.ROBOTS)
 def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_matches_the_pd_alone(pair, robot):
     overrides = SHORT_1989 if robot == "deluca_1989" else {}
     _, controller = pair(robot, **overrides)
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     assert finished.memory_trial_index == 0 and finished.trial_index == 1
     record = read_trial_bag(finished.bag_path)
@@ -137,7 +128,7 @@ def test_a_constant_feedforward_from_the_learner_shows_in_the_applied_command(pa
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(
         ("joint2", "joint1"), period, n, [-0.5, 1.5], trial_index=k))  # the learner's own joint order
     _, controller = pair("oh_1988", learner=learner)
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 1
     assert learner.requests == [(1, list(joints))]
     rig.wait_until(lambda: learner.finished, 10, "the learner to hear trial_finished")
@@ -158,7 +149,7 @@ def test_a_constant_feedforward_from_the_learner_shows_in_the_applied_command(pa
 def test_a_memory_that_does_not_fit_is_refused_and_the_trial_plays_zeros_saying_why(pair, ros_context):
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, 2.5e-3, 400, [1.0, 1.0], k))
     _, controller = pair("oh_1988", learner=learner)
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 0
     record = read_trial_bag(finished.bag_path)
     assert record.custom_data["ilc.memory_status"] == "refused"
@@ -183,7 +174,7 @@ def test_the_watchdog_aborts_the_trial_when_the_simulator_is_paused(pair, ros_co
     executor.add_node(probe)
     assert pause.wait_for_service(timeout_sec=10)
     try:
-        finished = run_one_trial(controller)
+        finished = rig.run_one_trial(controller)
         # the probe hears the zero command only while its node is spun
         rig.wait_until(lambda: commands and not any(commands[-1].effort), 5, "the zero command")
     finally:
@@ -210,7 +201,7 @@ def test_joint_order_differences_between_simulator_and_controller_are_handled_by
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(("joint1", "joint2"), 2.5e-3, 201,
                                                                                  [2.0, -1.0], k))
     _, controller = pair("oh_1988", learner=learner, **reversed_order)
-    record = read_trial_bag(run_one_trial(controller).bag_path)
+    record = read_trial_bag(rig.run_one_trial(controller).bag_path)
     assert record.trial.joint_names == ("joint2", "joint1")
     np.testing.assert_array_equal(record.trial.feedforward[0], [-1.0, 2.0])
     memory = memory_from_message(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 201, [2.0, -1.0]))
@@ -239,7 +230,7 @@ def test_a_memory_pushed_on_the_topic_is_played_when_the_service_has_none(pair, 
     _, controller = pair("oh_1988", learner=learner, **{"trial.storage": "sqlite3"})
     learner.topic.publish(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 401, [0.25, 0.75], trial_index=1))
     rig.wait_until(lambda: controller._topic_memory is not None, 10, "the memory on feedforward_memory")
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.memory_trial_index == 1 and pathlib.Path(finished.bag_path, "trial_0001.db3").is_file()
     record = read_trial_bag(finished.bag_path)
     assert "from the topic" in record.custom_data["ilc.memory_reason"]
@@ -252,7 +243,7 @@ def test_move_mode_repositions_the_arm_with_the_pd_before_the_recorded_trial(pai
                  "reference.type": "quintic", "reference.start": [0.2, -0.6], "reference.final": [0.3, -0.5],
                  "reference.move_time": 0.3, "reference.duration": 0.4}
     sim, controller = pair("oh_1988", **overrides)
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     trial = read_trial_bag(finished.bag_path).trial
     assert np.max(np.abs(trial.position[0] - [0.2, -0.6])) < 0.02  # repositioned before sample 0
@@ -263,7 +254,7 @@ def test_move_mode_repositions_the_arm_with_the_pd_before_the_recorded_trial(pai
 def test_without_a_reset_the_trial_starts_from_the_state_the_robot_is_in(pair):
     # reset.mode none: the arm rests at the simulator's initial (0, -5/6), which is where (28) starts.
     sim, controller = pair("oh_1988", **{"reset.mode": "none"})
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     trial = read_trial_bag(finished.bag_path).trial
     np.testing.assert_array_equal(trial.position, direct_recording("oh_1988", {}).position)
@@ -272,7 +263,7 @@ def test_without_a_reset_the_trial_starts_from_the_state_the_robot_is_in(pair):
 def test_a_simulator_stepping_in_realtime_is_followed_sample_by_sample(pair):
     # 10 ms ticks leave the loop slack on a loaded machine; the states queue (depth 10) if it lags.
     sim, controller = pair("kuka_iiwa", sim_overrides={"stepping_mode": "realtime"})
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     trial = read_trial_bag(finished.bag_path).trial
     assert trial.n_samples == 301 and trial.sample_period == pytest.approx(0.01, abs=1e-15)
@@ -301,7 +292,7 @@ def test_an_unanswered_learner_request_is_sent_again_within_the_timeout(pair, ro
     learner = rig.MemoryServer(ros_context, slow_first)
     spin(learner.node)  # its own thread: the slow answer must not stall the control loop
     _, controller = pair("oh_1988", **{"learner.timeout": 1.0})
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 1
     assert [request[0] for request in learner.requests] == [1, 1]
     record = read_trial_bag(finished.bag_path)
@@ -340,7 +331,7 @@ def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node
     spin(probe)
     sim, controller = pair("oh_1988", use_sim_time=use_sim_time)
     before = time.time_ns()
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     after = time.time_ns()
     rig.wait_until(lambda: memories and announced, 10, "memory_played and trial_finished at the probe")
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
@@ -384,7 +375,7 @@ def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(p
     assert all(result.successful for result in set_parameters(call_service, client, controller__kp=[200.0, 80.0],
                                                               controller__kd=5.0))
     tuned = {"controller.kp": [200.0, 80.0], "controller.kd": 5.0}
-    first = read_trial_bag(run_one_trial(controller).bag_path).trial
+    first = read_trial_bag(rig.run_one_trial(controller).bag_path).trial
     assert controller.settings.kp == (200.0, 80.0) and controller.settings.kd == (5.0, 5.0)
     np.testing.assert_array_equal(first.position, direct_recording("oh_1988", tuned).position)
     original = direct_recording("oh_1988", {})
@@ -401,13 +392,13 @@ def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(p
     assert task.done() and task.exception() is None
     second = read_trial_bag(controller.finished[-1].bag_path).trial
     np.testing.assert_array_equal(second.position, first.position)
-    third = read_trial_bag(run_one_trial(controller).bag_path).trial
+    third = read_trial_bag(rig.run_one_trial(controller).bag_path).trial
     np.testing.assert_array_equal(third.position, original.position)
 
 
 def test_a_silent_learner_aborts_the_trial_with_the_reason_when_the_fallback_is_wait(pair):
     sim, controller = pair("oh_1988", **{"learner.fallback": "wait", "learner.timeout": 0.5})
-    finished = run_one_trial(controller)
+    finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_ABORTED
     assert "did not answer within 0.5 s (learner.fallback wait)" in finished.abort_reason
     assert finished.bag_path.endswith("trial_0001_aborted") and sim.step_count == 0  # nothing was played
@@ -426,11 +417,11 @@ def test_a_learner_that_goes_silent_is_replaced_by_the_last_memory_played_when_t
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, period, n, [0.5, -0.5],
                                                                                trial_index=k))
     _, controller = pair("oh_1988", learner=learner, **{"learner.fallback": "hold", "learner.timeout": 0.5})
-    first = run_one_trial(controller)
+    first = rig.run_one_trial(controller)
     assert first.memory_trial_index == 1
     gone = controller.executor.create_task(lambda: learner.node.destroy_service(learner.service))
     rig.wait_until(gone.done, 10, "the learner's service to go")
-    second = run_one_trial(controller)
+    second = rig.run_one_trial(controller)
     assert second.outcome == second.OUTCOME_COMPLETE and second.memory_trial_index == 1
     record = read_trial_bag(second.bag_path)
     assert record.custom_data["ilc.learner_fallback"] == "hold" and record.custom_data["ilc.memory_status"] == "played"
