@@ -11,11 +11,9 @@ memory the offset whose P action is that effort (2 % of the limit / controller.k
 
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping, Optional, Sequence, Tuple
 
-from ilc_core.identification.excitation import (Excitation, ExcitationKind, ExcitationSchedule,
-                                                default_amplitude)
+from ilc_core.identification.excitation import Excitation, ExcitationKind, ExcitationSchedule, safe_amplitude
 from ilc_core.trial import INJECTION_EFFORT, ILCInputError
 from ilc_formats.parameter_files import ParameterError
 
@@ -34,50 +32,12 @@ def trial_indices(value: Sequence[int], source: str) -> Tuple[int, ...]:
     return () if indices in ((), (EVERY_TRIAL,)) else tuple(sorted(set(indices)))
 
 
-def safe_amplitude(injection: str, effort_limit: Optional[Sequence[float]], kp: Sequence[float],
-                   source: str) -> Tuple[float, ...]:
-    """The default peak per joint: 2 % of the effort limit, as an effort or as the reference offset
-    whose P action it is; ParameterError asking for excitation.amplitude when there is no limit."""
-    n = len(kp)
-    finite = None if effort_limit is None or any(math.isinf(limit) for limit in effort_limit) else effort_limit
-    try:
-        effort = default_amplitude(finite, n)
-    except ILCInputError:
-        raise ParameterError(f"{source}: parameter 'excitation.amplitude' is not given (0.0) and "
-                             "controller.effort_limit does not bound every joint, so no safe default can be "
-                             "derived from it: give excitation.amplitude (the peak per joint, "
-                             f"{'N m' if injection == INJECTION_EFFORT else 'rad'})") from None
-    if injection == INJECTION_EFFORT:
-        return effort
-    if any(not gain > 0.0 for gain in kp):
-        raise ParameterError(f"{source}: parameter 'excitation.amplitude' is not given (0.0) and controller.kp "
-                             f"{list(kp)} has a zero gain to turn the effort limit into a reference offset: give "
-                             "excitation.amplitude (rad per joint)")
-    return tuple(peak / gain for peak, gain in zip(effort, kp))
-
-
 def _per_joint(value, n: int, source: str) -> Tuple[float, ...]:
     values = [float(value)] * n if isinstance(value, (int, float)) else [float(item) for item in value]
     if len(values) != n:
         raise ParameterError(f"{source}: parameter 'excitation.amplitude' needs one value, or one per joint ({n}), "
                              f"got {len(values)}")
     return tuple(values)
-
-
-def check_sampling(excitation: Excitation, sample_period: float, source: str) -> None:
-    """Refuse a band or a period the control period cannot play, naming the parameter."""
-    low, high = excitation.band_hz
-    nyquist = 0.5 / sample_period
-    if high > nyquist:
-        raise ParameterError(f"{source}: parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz reaches above the "
-                             f"Nyquist frequency {nyquist:g} Hz of the {sample_period:g} s control period")
-    samples = excitation.period / sample_period
-    if abs(samples - round(samples)) > 1e-9 * samples or round(samples) < 4:
-        raise ParameterError(f"{source}: parameter 'excitation.period' {excitation.period:g} s is not a whole "
-                             f"number (>= 4) of {sample_period:g} s control periods")
-    if not excitation.lines_hz(sample_period).size:
-        raise ParameterError(f"{source}: parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz holds no multiple "
-                             f"of 1 / excitation.period = {1.0 / excitation.period:g} Hz")
 
 
 def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period: float, kp: Sequence[float],
@@ -99,10 +59,13 @@ def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period
                            float(values.get("excitation.ramp", 0.25)))
     except ILCInputError as error:
         raise ParameterError(f"{source}: excitation: {error}") from None
-    check_sampling(shape, sample_period, source)
-    if kind is ExcitationKind.NONE:
-        return None
-    amplitude = given if any(given) else safe_amplitude(injection, effort_limit, kp, source)
+    try:
+        shape.check_sampling(sample_period)
+        if kind is ExcitationKind.NONE:
+            return None
+        amplitude = given if any(given) else safe_amplitude(injection, effort_limit, kp, n)
+    except ILCInputError as error:
+        raise ParameterError(f"{source}: {error}") from None
     return ExcitationSchedule(Excitation(kind, amplitude, shape.band_hz, shape.period, shape.seed, shape.ramp),
                               trials)
 

@@ -14,11 +14,12 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import math
 from typing import Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..trial import ILCInputError
+from ..trial import INJECTION_EFFORT, ILCInputError
 
 CLIPPING_ITERATIONS = 30
 EFFORT_FRACTION = 0.02        # default peak: 2 % of each joint's effort limit
@@ -71,6 +72,21 @@ class Excitation:
         lines = np.arange(max(first, 1), last + 1) / self.period
         return lines[lines < nyquist]
 
+    def check_sampling(self, sample_period: float) -> None:
+        """Refuse a band or a period that ``sample_period`` cannot play, naming the parameter."""
+        low, high = self.band_hz
+        nyquist = 0.5 / sample_period
+        if high > nyquist:
+            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz reaches above the Nyquist "
+                                f"frequency {nyquist:g} Hz of the {sample_period:g} s control period")
+        samples = self.period / sample_period
+        if abs(samples - round(samples)) > 1e-9 * samples or round(samples) < 4:
+            raise ILCInputError(f"parameter 'excitation.period' {self.period:g} s is not a whole number (>= 4) of "
+                                f"{sample_period:g} s control periods")
+        if not self.lines_hz(sample_period).size:
+            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz holds no multiple of 1 / "
+                                f"excitation.period = {1.0 / self.period:g} Hz")
+
     def signal(self, n_samples: int, sample_period: float, n_joints: Optional[int] = None) -> np.ndarray:
         """The excitation, shape (n_samples, n_joints); zeros when it is disabled."""
         n_joints = len(self.amplitude) if n_joints is None else int(n_joints)
@@ -79,14 +95,9 @@ class Excitation:
         values = np.zeros((int(n_samples), n_joints))
         if not self.enabled:
             return values
+        self.check_sampling(sample_period)
         period_samples = int(round(self.period / sample_period))
-        if abs(period_samples * sample_period - self.period) > 1e-9 * self.period or period_samples < 4:
-            raise ILCInputError(f"excitation period {self.period:g} s is not a whole number (>= 4) of "
-                                f"{sample_period:g} s samples")
         lines = self.lines_hz(sample_period)
-        if not lines.size:
-            raise ILCInputError(f"excitation band {list(self.band_hz)} Hz holds no multiple of 1 / period = "
-                                f"{1.0 / self.period:g} Hz below Nyquist")
         bins = np.rint(lines * self.period).astype(int)
         envelope = _fade(int(n_samples), sample_period, self.ramp)
         for joint, peak in enumerate(self.amplitude):
@@ -150,16 +161,27 @@ def _fade(n_samples: int, sample_period: float, ramp: float) -> np.ndarray:
     return envelope
 
 
-def default_amplitude(effort_limit: Optional[Sequence[float]], n_joints: int,
-                      fraction: float = EFFORT_FRACTION) -> Tuple[float, ...]:
-    """The safe default peak: ``fraction`` of each joint's effort limit."""
-    if effort_limit is None:
-        raise ILCInputError("excitation.amplitude is not given and the controller has no effort_limit to derive "
-                            "a safe one from: give excitation.amplitude per joint")
-    limits = tuple(float(value) for value in effort_limit)
-    if len(limits) != n_joints:
-        raise ILCInputError(f"effort_limit has {len(limits)} values for {n_joints} joints")
-    return tuple(fraction * value for value in limits)
+def safe_amplitude(injection: str, effort_limit: Optional[Sequence[float]], kp: Optional[Sequence[float]],
+                   n_joints: int, fraction: float = EFFORT_FRACTION) -> Tuple[float, ...]:
+    """The default peak per joint when ``excitation.amplitude`` is not given: ``fraction`` of the
+    effort limit, as an effort (effort memories) or as the reference offset whose P action it is
+    (position-reference memories: over kp). Refused, asking for excitation.amplitude, when there is
+    no finite limit for every joint or, for a reference memory, no positive P gain."""
+    unit = "N m" if injection == INJECTION_EFFORT else "rad"
+    limits = None if effort_limit is None else tuple(float(value) for value in effort_limit)
+    if limits is None or len(limits) != n_joints or any(math.isinf(limit) for limit in limits):
+        raise ILCInputError(f"parameter 'excitation.amplitude' is not given (0.0) and controller.effort_limit does "
+                            "not bound every joint, so no safe default can be derived from it: give "
+                            f"excitation.amplitude (the peak per joint, {unit})")
+    effort = tuple(fraction * limit for limit in limits)
+    if injection == INJECTION_EFFORT:
+        return effort
+    gains = () if kp is None else tuple(float(gain) for gain in kp)
+    if len(gains) != n_joints or any(not gain > 0.0 for gain in gains):
+        raise ILCInputError(f"parameter 'excitation.amplitude' is not given (0.0) and controller.kp {list(gains)} "
+                            "holds no positive gain per joint to turn the effort limit into a reference offset: "
+                            "give excitation.amplitude (rad per joint)")
+    return tuple(peak / gain for peak, gain in zip(effort, gains))
 
 
 def excitation_of_recording(custom_data: Mapping[str, str]) -> Optional[Excitation]:

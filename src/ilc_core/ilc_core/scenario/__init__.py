@@ -14,7 +14,6 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 import yaml
 
 from ilc_core.laws import UpdateLaw
-from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters, flatten, load_parameter_file
 from ilc_core.identification.excitation import ExcitationSchedule
 from ilc_core.scenario.excitation_spec import excitation_schedule
@@ -92,12 +91,7 @@ def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name:
     plant = build_plant(parameters)
     law = build_law(parameters, plant)
     section = parameters.section("scenario")
-    excitation = excitation_schedule(parameters, plant.joint_names, plant.loop.injection)
-    if excitation is not None:  # refuse a period or band the trial's sampling cannot play, now
-        try:
-            excitation.excitation.signal(8 * len(plant.joint_names), plant.sample_period)
-        except ILCInputError as error:
-            raise ParameterError(f"{source}: {error}") from None
+    excitation = excitation_schedule(parameters, plant.joint_names, plant.loop.injection, plant.sample_period)
     return Scenario(
         name=section.string("name", default_name),
         description=section.string("description", ""),
