@@ -12,7 +12,7 @@ from ilc_core.learning.plots import plot_reports
 from ilc_core.scenario.analysis import analyze
 from ilc_core.scenario.plots import _pyplot, _save, plot_analysis
 from ilc_core.trial import ILCInputError
-from ilc_core.trial_bag import read_trial_bag
+from ilc_core.trial_bag import bag_name, read_trial_bag
 
 
 class _Trials:
@@ -23,7 +23,7 @@ class _Trials:
 
     def __getitem__(self, k):
         if k not in self._read:
-            path = self._plan.trial_directory / f"trial_{k:04d}"
+            path = self._plan.trial_directory / bag_name(k)
             try:
                 self._read[k] = read_trial_bag(path).trial if path.is_dir() else None
             except ILCInputError:

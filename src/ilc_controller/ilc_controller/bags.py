@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pathlib
 
-from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
+from ilc_core.trial_bag import OUTCOME_COMPLETE, TrialRecording, bag_name
 
 from .feedforward import PLAYED
 
@@ -13,8 +13,7 @@ def bag_path(directory, trial_index: int, outcome: str) -> pathlib.Path:
     """``<directory>/trial_<k>`` (``trial_<k>_aborted`` for an aborted trial), absolute. An existing
     one (from an earlier run into the same directory) is never overwritten: the first free of
     ``trial_<k>.1``, ``.2``, ... is used instead. The directory is created."""
-    base = pathlib.Path(directory).resolve() / (f"trial_{trial_index:04d}"
-                                                + ("_aborted" if outcome == OUTCOME_ABORTED else ""))
+    base = pathlib.Path(directory).resolve() / bag_name(trial_index, outcome)
     path, copy = base, 1
     while path.exists():
         path, copy = base.with_name(f"{base.name}.{copy}"), copy + 1

@@ -16,7 +16,7 @@ import numpy as np
 from ilc_core.identification.excitation import CUSTOM_DATA_KEY
 from ilc_core.simulation import simulate_trial
 from ilc_core.trial import ILCInputError, Memory, TrialData
-from ilc_core.trial_bag import write_trial_bag
+from ilc_core.trial_bag import bag_name, write_trial_bag
 from ilc_core.trial_bag.from_trial import recording_from_trial
 
 
@@ -106,7 +106,7 @@ def _write_bag(directory: pathlib.Path, scenario, trial: TrialData, memory: Memo
 
 def bag_path(directory, trial_index: int) -> pathlib.Path:
     """``<directory>/trial_<k>``, the controller's name; an existing one is refused, not overwritten."""
-    path = pathlib.Path(directory).resolve() / f"trial_{trial_index:04d}"
+    path = pathlib.Path(directory).resolve() / bag_name(trial_index)
     if path.exists():
         raise ILCInputError(f"{path} exists already: record into a new or empty directory")
     path.parent.mkdir(parents=True, exist_ok=True)

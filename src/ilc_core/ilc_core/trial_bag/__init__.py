@@ -57,11 +57,12 @@ simulation clock restarts at every reset.
 from ilc_core.trial_bag.reader import TrialRecord, read_trial_bag, read_trial_bags, reference_from_bag, trial_index_of
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY, LATCHED_QOS,
                                        OUTCOME_ABORTED, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, SIGNAL_QOS, STORAGES,
-                                       STREAM_QOS, TOPIC_QOS, TOPICS, TRIAL_FINISHED, TrialBagError, typestore)
+                                       STREAM_QOS, TOPIC_QOS, TOPICS, TRIAL_FINISHED, TrialBagError, bag_name,
+                                       typestore)
 from ilc_core.trial_bag.writer import TrialRecording, custom_data, memory_message, set_ros_distro, write_trial_bag
 
 __all__ = ["FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
            "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES", "STREAM_QOS", "TOPIC_QOS",
-           "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord", "TrialRecording", "custom_data",
+           "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord", "TrialRecording", "bag_name", "custom_data",
            "memory_message", "read_trial_bag", "read_trial_bags", "reference_from_bag", "set_ros_distro",
            "trial_index_of", "typestore", "write_trial_bag"]

@@ -32,6 +32,12 @@ TOPICS = {
 }
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 OUTCOME_COMPLETE, OUTCOME_ABORTED = "complete", "aborted"
+
+
+def bag_name(trial_index: int, outcome: str = OUTCOME_COMPLETE) -> str:
+    """The directory name of trial k's bag: ``trial_<k>``, ``trial_<k>_aborted`` for an aborted trial
+    (the controller writes it, ``ilc simulate --record`` too, and the run's plots read it)."""
+    return f"trial_{int(trial_index):04d}" + ("_aborted" if outcome == OUTCOME_ABORTED else "")
 # What rosbag2 of the distribution whose type store the bags use writes as ros_distro.
 ROS_DISTRO = "jazzy"
 
