@@ -25,7 +25,11 @@ from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import Parameters, flatten, parameter_file_text
 
 # the law's keys for the learning filter L and the memory filter B
-INVERSE_RETRIES = 3          # lower inverse gains tried after a failed lifted test, before the lead
+# After the lifted test fails an inverse design: its gain is capped at INVERSE_GAIN_STEP of the failed
+# one, down to MIN_INVERSE_GAIN, at most INVERSE_RETRIES times; then the lead is tried.
+INVERSE_RETRIES = 3
+INVERSE_GAIN_STEP = 0.8
+MIN_INVERSE_GAIN = 0.5
 FILTER_PAIR_KEYS = {"de_luca_paesano_ulivi": ("alpha", "beta"), "reference_learning": ("alpha", "beta"),
                     "kavli": ("learning_filter", "memory_filter")}
 
@@ -133,14 +137,16 @@ def run(args) -> int:
         redo = sorted(joint for joint in failing if designs[joint].form is LearningForm.INVERSE)
         if not redo:
             break
-        caps.update({joint: 0.8 * designs[joint].gain for joint in redo})
-        retry = forms if len(caps) and all(caps[joint] >= 0.5 for joint in redo) else \
-            tuple(form for form in forms if form is LearningForm.LEAD)
-        if not retry:
+        caps.update({joint: INVERSE_GAIN_STEP * designs[joint].gain for joint in redo})
+        if all(caps[joint] >= MIN_INVERSE_GAIN for joint in redo):
+            retry, how = forms, "again with the inverse's gain at most " + ", ".join(f"{caps[j]:.3g}" for j in redo)
+            how += " (or the lead)" if LearningForm.LEAD in forms else ""
+        elif LearningForm.LEAD in forms:
+            retry, how = (LearningForm.LEAD,), "with the time lead"
+        else:
             break
-        print(f"the lifted test fails for {redo} with the model inverse ({analysis.summary}); designing them "
-              + ("again with the inverse's gain at most " + ", ".join(f"{caps[j]:.3g}" for j in redo)
-                 + " (or the lead)" if LearningForm.INVERSE in retry else "with the time lead"), file=out, flush=True)
+        print(f"the lifted test fails for {redo} with the model inverse ({analysis.summary}); designing them {how}",
+              file=out, flush=True)
         designs.update(design_filter_pairs(_only(identified, redo), float(margin), args.order, retry, caps))
         designed, scenario, analysis = _certified(flat, law_type, designs, float(margin), name, identified, args)
     if analysis.verdict == "may_diverge":
