@@ -4,11 +4,18 @@ conftest puts this directory on sys.path)."""
 from __future__ import annotations
 
 import contextlib
+import errno
+import functools
+import os
 import pathlib
+import shutil
 import signal
 import subprocess
+import tempfile
 import threading
 import time
+
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "params"
@@ -111,3 +118,59 @@ def call_idempotent_service(client, request, timeout=10.0, resend_after=2.0):
         if future.done():
             return future.result()
     raise AssertionError(f"no response from {client.srv_name} within {timeout} s")
+
+
+# ------------------------------------------------------------------ a small disk of a test's own
+FILLER = ".filler"  # the file fill_disk writes
+
+
+@functools.lru_cache(maxsize=None)
+def private_tmpfs_problem() -> str:
+    """Why a tmpfs cannot be mounted in a private mount namespace here ("" when it can): root and
+    util-linux's unshare are needed (CI runs as root)."""
+    if os.geteuid() != 0:
+        return "mounting a tmpfs in a private mount namespace needs root (CI runs as root)"
+    if shutil.which("unshare") is None or shutil.which("mount") is None:
+        return "no unshare or mount command (util-linux) on this machine"
+    with tempfile.TemporaryDirectory() as probe:
+        try:
+            result = subprocess.run(["unshare", "-m", "--propagation", "private", "mount", "-t", "tmpfs",
+                                     "-o", "size=64k", "tmpfs", probe], capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired) as error:
+            return f"unshare -m could not run: {error}"
+    if result.returncode != 0:
+        return f"unshare -m + mount -t tmpfs failed here: {result.stderr.strip() or result.returncode}"
+    return ""
+
+
+def run_on_small_disk(mountpoint, size: str, argv, env=None, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """``argv`` run (output captured, text) in a mount namespace of its own (``unshare -m``, private
+    propagation) where a tmpfs of ``size`` (e.g. "400k") is mounted at ``mountpoint``: a disk that
+    fills up, seen by that command and its children only, and gone with them. The test is skipped,
+    saying why, where that cannot be done."""
+    problem = private_tmpfs_problem()
+    if problem:
+        pytest.skip(problem)
+    pathlib.Path(mountpoint).mkdir(parents=True, exist_ok=True)
+    script = 'mount -t tmpfs -o "size=$1" tmpfs "$2" && shift 2 && exec "$@"'
+    return subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script, "sh", size,
+                           str(mountpoint), *map(str, argv)], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def fill_disk(directory, leave_bytes: int = 0) -> pathlib.Path:
+    """Fill the file system of ``directory`` with one file (``FILLER`` in it), leaving ``leave_bytes``
+    free (in whole blocks of the file system: give a multiple of its block size); delete the file to
+    free the space again."""
+    filler = pathlib.Path(directory) / FILLER
+    with open(filler, "wb", buffering=0) as handle:  # unbuffered: what a write took is on the disk
+        for chunk in (b"\0" * 1048576, b"\0" * 4096, b"\0"):
+            try:
+                while handle.write(chunk):
+                    pass
+            except OSError as error:  # full: on to a smaller chunk, for the last block
+                if error.errno != errno.ENOSPC:
+                    raise
+        if leave_bytes:
+            handle.truncate(max(handle.tell() - int(leave_bytes), 0))
+    return filler

@@ -1,10 +1,11 @@
-"""Where a trial's bag goes, and the TrialFinished that announces it. No rclpy here."""
+"""Where a trial's bag goes, its writing, and the TrialFinished that announces it. No rclpy here."""
 
 from __future__ import annotations
 
 import pathlib
+import shutil
 
-from ilc_core.trial_bag import OUTCOME_COMPLETE, TrialRecording, bag_name
+from ilc_core.trial_bag import OUTCOME_COMPLETE, TrialRecording, bag_name, write_trial_bag
 
 from .feedforward import PLAYED
 
@@ -12,12 +13,39 @@ from .feedforward import PLAYED
 def bag_path(directory, trial_index: int, outcome: str) -> pathlib.Path:
     """``<directory>/trial_<k>`` (``trial_<k>_aborted`` for an aborted trial), absolute. An existing
     one (from an earlier run into the same directory) is never overwritten: the first free of
-    ``trial_<k>.1``, ``.2``, ... is used instead. The directory is created."""
+    ``trial_<k>.1``, ``.2``, ... is used instead."""
     base = pathlib.Path(directory).resolve() / bag_name(trial_index, outcome)
     path, copy = base, 1
     while path.exists():
         path, copy = base.with_name(f"{base.name}.{copy}"), copy + 1
-    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+class BagNotWritten(Exception):
+    """A trial's bag could not be written (``cause``); the message is the announcement's abort reason."""
+
+    def __init__(self, path: pathlib.Path, cause: BaseException):
+        what = cause.strerror if isinstance(cause, OSError) and cause.strerror else f"{type(cause).__name__}: {cause}"
+        super().__init__(f"the trial's bag could not be written ({path}: {what})")
+        self.path, self.cause = path, cause
+
+    @property
+    def is_a_bug(self) -> bool:
+        """Not the machine's refusal (a full disk, a read-only file system, no permission): ours."""
+        return not isinstance(self.cause, OSError)
+
+
+def write_bag(directory, recording: TrialRecording, storage: str) -> pathlib.Path:
+    """Write ``recording`` as its trial's new bag in ``directory`` (created if missing) at ``bag_path``;
+    returns the path. A write that fails raises BagNotWritten, after removing what it wrote (best
+    effort): no half bag is left for a reader, and the space it took is free again."""
+    path = bag_path(directory, recording.trial_index, recording.outcome)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_trial_bag(path, recording, storage)
+    except Exception as error:
+        shutil.rmtree(path, ignore_errors=True)
+        raise BagNotWritten(path, error) from error
     return path
 
 

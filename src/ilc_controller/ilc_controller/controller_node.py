@@ -34,7 +34,8 @@ The gains, the effort limit, the error bound and the identification excitation (
 multisine added to the memory on chosen trials, recorded as the bag's ilc.excitation) may be changed
 at run time (ros2 param set); a change is checked at once and applied at the next trial start. On
 shutdown (SIGINT, SIGTERM) during a trial, what was recorded is written as that trial's
-``_aborted`` bag. Parameters:
+``_aborted`` bag. A bag that cannot be written (a full disk) is removed, and its trial announced
+aborted with the reason (never as a trial to learn from); the automatic sequence stops. Parameters:
 node_parameters.py (`controller --help` lists them); the logic lives in the rclpy-free modules next
 to this one (settings, feedback_law, feedforward, trial_loop, service_call).
 """
@@ -42,7 +43,9 @@ to this one (settings, feedback_law, feedforward, trial_loop, service_call).
 from __future__ import annotations
 
 import collections
+import dataclasses
 import time
+import traceback
 from typing import Dict, Optional
 
 import numpy as np
@@ -56,7 +59,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
-from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, write_trial_bag
+from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE
 from ilc_formats import topics
 from ilc_formats.joint_state_cdr import JointStateReader, read_stamp
 from ilc_formats.stamps import NANOSECONDS, split_nanoseconds, to_nanoseconds
@@ -66,7 +69,7 @@ from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
 from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
-from .bags import bag_path, finished_message
+from .bags import BagNotWritten, finished_message, write_bag
 from .excitation_settings import describe as describe_excitation, excitation_of_trial
 from .feedforward import PLAYED, REFUSED, choose_memory, describe, zero_memory
 from .node_parameters import NODE_NAME, PARAMETERS
@@ -337,12 +340,11 @@ class ControllerNode(Node):
             "ilc.learner_fallback": self._fallback})
         recording.memory_stamp_ns = self._memory_stamp_ns
         loop_wall = time.monotonic() - self._running_since if self._running_since is not None else 0.0
-        path = bag_path(s.directory, k, recording.outcome)
-        writing = time.monotonic()
+        writing, written = time.monotonic(), True
         try:
-            write_trial_bag(path, recording, s.storage)
-        except Exception as error:  # a full disk must not take the node down
-            self.get_logger().error(f"trial {k}: could not write the bag {path}: {error}")
+            path = write_bag(s.directory, recording, s.storage)
+        except BagNotWritten as error:  # a full disk must not take the node down, nor pass for a trial
+            path, recording, written = error.path, self._not_recorded(recording, error), False
         self.last_timing = {"samples": loop.count, "simulated_s": loop.count * s.sample_period,
                             "loop_wall_s": loop_wall, "bag_write_s": time.monotonic() - writing}
         message = finished_message(TrialFinished, duration_message, recording, path, self.get_clock().now().to_msg())
@@ -353,13 +355,27 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"trial {k} {recording.outcome}{': ' + recording.abort_reason if recording.abort_reason else ''} "
             f"({loop.count} of {loop.n_samples} samples, {timing['simulated_s']:.3f} s simulated in "
-            f"{timing['loop_wall_s']:.3f} s wall, bag written in {timing['bag_write_s']:.3f} s) -> {path}")
+            f"{timing['loop_wall_s']:.3f} s wall, bag {'written' if written else 'not written'} in "
+            f"{timing['bag_write_s']:.3f} s) -> {path}")
         self.loop, self._choice, self.phase, self._running_since = None, None, Phase.IDLE, None
         self.next_trial_index = k + 1
         if self.trials_to_run:
             self.trials_to_run -= 1
             if self.trials_to_run:
                 self.start_trial()
+
+    def _not_recorded(self, recording, error: BagNotWritten):
+        """The trial whose bag could not be written, as announced: aborted, saying why (a trial learned
+        from nothing would be lost); the automatic sequence stops like after an abort."""
+        log = self.get_logger()
+        if error.is_a_bug:
+            log.error(f"trial {recording.trial_index}: {error}:\n{''.join(traceback.format_exception(error.cause))}")
+        else:
+            log.error(f"trial {recording.trial_index}: {error}; the trial sequence stops (free space, then "
+                      "~/run_trial)")
+        self.trials_to_run = 0
+        reason = str(error) if recording.outcome == OUTCOME_COMPLETE else f"{recording.abort_reason}; {error}"
+        return dataclasses.replace(recording, outcome=OUTCOME_ABORTED, abort_reason=reason)
 
     def on_shutdown(self) -> None:
         """Called by node_main before the node is destroyed (SIGINT, SIGTERM): a trial under way is

@@ -103,7 +103,7 @@ def test_a_commit_interrupted_at_any_write_leaves_the_last_committed_state(tmp_p
         monkeypatch.setattr(store_module.os, name, dying(name))
     try:
         store.commit(learned(committed, 2), report(2), memory(3, seed=5))
-    except OSError:
+    except StoreError:  # the failed write, said in one sentence (a real crash: the SIGKILL test below)
         pass
     monkeypatch.undo()
     reloaded = MemoryStore(tmp_path, IDENTITY)

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
+
+from ilc_core.trial import ILCInputError
 
 
 def add_scenario_arguments(parser) -> None:
@@ -48,8 +52,18 @@ def _finite(value):
 
 
 def print_json(data) -> None:
-    json.dump(_finite(data), sys.stdout, indent=2)
-    sys.stdout.write("\n")
+    """``data`` as JSON on stdout; a stdout that cannot be written (a file on a full disk) is an
+    ILCInputError saying so, not a traceback."""
+    try:
+        json.dump(_finite(data), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        sys.stdout.flush()
+    except OSError as error:
+        # What is left in the buffer would fail again at exit, with a warning: to /dev/null instead
+        # (the Python documentation's idiom for a broken pipe).
+        with contextlib.suppress(OSError, ValueError):  # ValueError: no descriptor (a captured stdout)
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise ILCInputError(f"cannot write the JSON result to stdout: {error.strerror or error}") from None
 
 
 def fmt(value, digits: int = 4) -> str:

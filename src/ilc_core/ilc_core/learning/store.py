@@ -16,6 +16,11 @@ final name, and the directory fsynced; a memory bag is written as a temporary di
 renamed the same way. The manifest is written last, so a crash at any instant leaves the last
 committed manifest and every file it names intact; a memory or report written after it
 (before the crash) is not named by it, is ignored, and is replaced by the next commit.
+
+A write that fails (a full disk, a quota, a read-only file system) is not a crash: the commit
+raises StoreError naming the file and the reason, the files it had written and no manifest names
+are removed (so that freeing space is enough for the next commit), and ``state`` stays the last
+committed one.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import json
 import os
 import pathlib
 import shutil
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import BinaryIO, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -47,6 +52,11 @@ SUBDIRECTORIES = ("memories", "reports", "law_state")
 
 class StoreError(ILCInputError):
     """A store that cannot be used: another scenario's, damaged, or not writable."""
+
+
+class StoreWriteError(StoreError):
+    """A write the store's file system refused (full, over quota, read-only): the last committed
+    state is unchanged, and the same commit can be made again once the cause is gone."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,25 +126,43 @@ def _fsync_tree(path: pathlib.Path) -> None:
     _fsync_directory(path)
 
 
+def _atomic_write(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
+    """``path`` holds either its old content or what ``write`` writes, whenever the process dies;
+    a write that fails removes its temporary file (a crash leaves it, for the next commit to replace)."""
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    try:
+        with open(temporary, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        _remove(temporary)
+        raise
+    _fsync_directory(path.parent)
+
+
 def atomic_write_text(path: pathlib.Path, text: str) -> None:
     """``path`` holds either its old content or ``text``, whenever the process dies."""
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    with open(temporary, "w") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
-    _fsync_directory(path.parent)
+    _atomic_write(path, lambda handle: handle.write(text.encode()))
 
 
 def _atomic_write_arrays(path: pathlib.Path, arrays: Mapping[str, np.ndarray]) -> None:
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    with open(temporary, "wb") as handle:
-        np.savez(handle, **{key: np.asarray(value) for key, value in arrays.items()})
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
-    _fsync_directory(path.parent)
+    _atomic_write(path, lambda handle: np.savez(handle, **{key: np.asarray(value) for key, value in arrays.items()}))
+
+
+def _reason(error: OSError) -> str:
+    """An OSError's own words ("No space left on device"), without the errno and path Python adds."""
+    return error.strerror or str(error) or type(error).__name__
+
+
+def _remove(path: pathlib.Path) -> None:
+    """Best effort: a file or directory tree gone (one that cannot be removed is left to the next commit)."""
+    with contextlib.suppress(OSError):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def _replace_directory(temporary: pathlib.Path, target: pathlib.Path) -> None:
@@ -264,34 +292,68 @@ class MemoryStore:
                memory: Optional[Memory] = None, stamp_ns: int = 0,
                law_state: Optional[Mapping[str, np.ndarray]] = None) -> None:
         """Make ``state`` (and the new ``report``/``memory``/``law_state`` it names) the store's
-        content, atomically."""
-        if memory is not None:
-            if memory.trial_index in self.state.memories:
-                raise StoreError(f"memory store {self.directory}: a memory for trial {memory.trial_index} is "
-                                 "already committed; committed memories are never overwritten")
-            temporary = self.memory_path(memory.trial_index).with_name(
-                f".memory_{memory.trial_index:04d}.{os.getpid()}.partial")
-            if temporary.exists():
-                shutil.rmtree(temporary)
-            write_memory_bag(temporary, memory, stamp_ns, self._typestore)
-            _replace_directory(temporary, self.memory_path(memory.trial_index))
-            self._memories[memory.trial_index] = memory
-        if report is not None:
-            atomic_write_text(self.report_path(report.trial_index), json.dumps(report.to_dict(), indent=1))
+        content, atomically. A write that fails raises StoreError and changes nothing committed."""
+        if memory is not None and memory.trial_index in self.state.memories:
+            raise StoreError(f"memory store {self.directory}: a memory for trial {memory.trial_index} is "
+                             "already committed; committed memories are never overwritten")
         if law_state is not None:
-            name = f"after_{report.trial_index if report is not None else 0:04d}.npz"
-            _atomic_write_arrays(self.directory / "law_state" / name, law_state)
-            state = dataclasses.replace(state, law_state=name)
-        self._write_manifest(state)
+            state = dataclasses.replace(
+                state, law_state=f"after_{report.trial_index if report is not None else 0:04d}.npz")
+        uncommitted: List[pathlib.Path] = []  # written by this commit, named by no committed manifest
+        target = self.directory / MANIFEST
+        try:
+            if memory is not None:
+                target = self.memory_path(memory.trial_index)
+                temporary = target.with_name(f".memory_{memory.trial_index:04d}.{os.getpid()}.partial")
+                uncommitted += [temporary, target]
+                _remove(temporary)
+                write_memory_bag(temporary, memory, stamp_ns, self._typestore)
+                _replace_directory(temporary, target)
+            if report is not None:
+                target = self.report_path(report.trial_index)
+                if report.trial_index not in self.state.learned:
+                    uncommitted.append(target)
+                atomic_write_text(target, json.dumps(report.to_dict(), indent=1))
+            if law_state is not None:
+                target = self.directory / "law_state" / state.law_state
+                if state.law_state != self.state.law_state:
+                    uncommitted.append(target)
+                _atomic_write_arrays(target, law_state)
+            target = self.directory / MANIFEST
+            atomic_write_text(target, self._manifest_text(state))
+        except OSError as error:
+            raise self._failed_commit(state, target, error, uncommitted) from None
+        if memory is not None:
+            self._memories[memory.trial_index] = memory
         self.state = state
 
-    def _write_manifest(self, state: StoreState) -> None:
-        data = {"schema": SCHEMA, "identity": self.identity.to_dict(), "state": state.to_dict()}
+    def _failed_commit(self, state: StoreState, target: pathlib.Path, error: OSError,
+                       uncommitted: List[pathlib.Path]) -> StoreError:
+        """The StoreError of a commit whose write of ``target`` failed, after cleaning up."""
+        reason = _reason(error)
         try:
-            atomic_write_text(self.directory / MANIFEST, json.dumps(data, indent=1))
+            on_disk = StoreState.from_dict(json.loads((self.directory / MANIFEST).read_text())["state"])
+        except (OSError, ValueError, KeyError, TypeError):
+            on_disk = None  # unreadable now: remove nothing a manifest might name
+        if target.name == MANIFEST and state != self.state and on_disk == state:  # only the last fsync failed
+            self.state = state
+            return StoreError(f"memory store {self.directory}: the commit is in {MANIFEST}, but its directory "
+                              f"could not be synced ({reason}): it may not survive a power loss")
+        if on_disk == self.state:  # as committed before: nothing written here is named by it
+            for path in uncommitted:
+                _remove(path)
+        return StoreWriteError(f"memory store {self.directory}: cannot write {target} ({reason}); the last "
+                               "committed state is unchanged")
+
+    def _manifest_text(self, state: StoreState) -> str:
+        return json.dumps({"schema": SCHEMA, "identity": self.identity.to_dict(), "state": state.to_dict()}, indent=1)
+
+    def _write_manifest(self, state: StoreState) -> None:
+        try:
+            atomic_write_text(self.directory / MANIFEST, self._manifest_text(state))
         except OSError as error:
-            raise StoreError(f"memory store {self.directory}: cannot write {MANIFEST} ({error}); the last "
-                             "committed state is unchanged") from None
+            raise StoreWriteError(f"memory store {self.directory}: cannot write {self.directory / MANIFEST} "
+                                  f"({_reason(error)}); the last committed state is unchanged") from None
 
     def reset(self) -> None:
         """Forget every memory and report (the files go, the manifest first)."""
