@@ -28,7 +28,7 @@ import yaml
 
 from ilc_core.learning.admission import identity_of
 from ilc_core.scenario import merge_parameters, scenario_from_parameters
-from ilc_core.trial import ILCInputError
+from ilc_core.trial import INJECTION_EFFORT, ILCInputError
 from ilc_formats.parameter_files import load_parameter_file, nest
 
 from .processes import ProcessSpec
@@ -66,11 +66,14 @@ def robot_files(scenario, search: Sequence[pathlib.Path]) -> RobotFiles:
 # (its certificate's models and its laws use the controller's gains).
 TRAJECTORY_KEYS = ("joints", "sample_period")
 LOOP_PREFIXES = ("reference.", "controller.")
+# The learner's largest |memory| per joint: the controller's effort limit unless the scenario sets it.
+SAFETY_LIMIT = "guard.max_abs"
 
 
 def learner_parameters(scenario_files, overrides, controller_file) -> dict:
     """The learner's flat parameters: the scenario (files, then --set), with the joints, sample
-    period and reference of the controller's file. ILCInputError when the scenario's law cannot
+    period and reference of the controller's file, and (unless the scenario sets it) the safety
+    envelope's guard.max_abs from the controller's effort limit. ILCInputError when the scenario's law cannot
     learn what the controller plays (other joints, injection) or the two references differ."""
     from ilc_controller.settings import build_controller
     controller_values = load_parameter_file(controller_file, "ilc_controller")
@@ -89,6 +92,9 @@ def learner_parameters(scenario_files, overrides, controller_file) -> dict:
     if reference.shape != scenario.plant.reference.position.shape or \
             float(abs(reference - scenario.plant.reference.position).max()) > 1e-9:
         raise ILCInputError(f"{source}: the scenario builds another reference than {controller_file.name} plays")
+    if identity.injection == INJECTION_EFFORT and SAFETY_LIMIT not in flat and settings.effort_limit_or_none:
+        # the safety envelope: no effort memory larger than the controller can apply (.inf: that joint unbounded)
+        flat[SAFETY_LIMIT] = list(settings.effort_limit)
     return flat
 
 

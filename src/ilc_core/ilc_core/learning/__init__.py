@@ -4,15 +4,18 @@
   divergence guard (``session.GuardSettings``), into the store;
 * ``store.MemoryStore``: every trial's memory, report and provenance, crash-safe;
 * ``records``: the typed reports and certificates the store keeps and the node publishes;
-* ``bandwidth``: how the guard narrows a filter-pair law's learning bandwidth.
+* ``bandwidth``: how the guard narrows a filter-pair law's learning bandwidth;
+* ``envelope.SafetyEnvelope``: the limits a memory must keep before it is served (guard.max_*).
 """
 
 from ilc_core.learning.records import Action, CertificateRecord, JointCertificateRecord, LearningReport, ScenarioIdentity
 from ilc_core.learning.admission import BagRefused, confine
+from ilc_core.learning.envelope import EnvelopeAction, EnvelopeOutcome, EnvelopeRecord, SafetyEnvelope
 from ilc_core.learning.guard import GuardSettings
-from ilc_core.learning.session import LearningSession, ServedMemory
+from ilc_core.learning.session import LawMayDiverge, LearningSession, ServedMemory
 from ilc_core.learning.store import MemoryStore, StoreError, StoreState, read_memory
 
-__all__ = ["Action", "BagRefused", "CertificateRecord", "GuardSettings", "JointCertificateRecord", "LearningReport",
-           "LearningSession", "MemoryStore", "ScenarioIdentity", "ServedMemory", "StoreError", "StoreState", "confine",
+__all__ = ["Action", "BagRefused", "CertificateRecord", "EnvelopeAction", "EnvelopeOutcome", "EnvelopeRecord",
+           "GuardSettings", "JointCertificateRecord", "LawMayDiverge", "LearningReport", "LearningSession",
+           "MemoryStore", "SafetyEnvelope", "ScenarioIdentity", "ServedMemory", "StoreError", "StoreState", "confine",
            "read_memory"]

@@ -1,11 +1,15 @@
 """The divergence guard's settings (scenario or learner parameters ``guard.*``); what it does is
-in ``session``: roll back when the error grows, narrow the band, stop after too many rollbacks."""
+in ``session``: roll back when the error grows, narrow the band, stop after too many rollbacks,
+and keep every memory it serves inside the safety envelope (``envelope``)."""
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Optional, Sequence, Tuple
 
-from ilc_formats.parameter_files import Parameters
+from ilc_core.learning.envelope import EnvelopeAction, SafetyEnvelope, limit_values
+from ilc_core.trial import INJECTION_EFFORT, ILCInputError
+from ilc_formats.parameter_files import ParameterError, Parameters
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,16 +23,72 @@ class GuardSettings:
     max_rollbacks: int = 3            # then learning stops at the best memory
     allow_may_diverge: bool = False   # apply an update whose certificate says may_diverge
     lifted_max_samples: int = 2500    # the longest trial whose lifted test certifies each law tried
+    # The safety envelope, in the memory's unit, one value for every joint or one per joint; 0 or
+    # .inf: no limit. max_abs None: the scenario's controller.effort_limit for an effort memory
+    # (``default_max_abs``), no limit for a position-reference one.
+    max_abs: Optional[Tuple[float, ...]] = None
+    max_rate: Tuple[float, ...] = (0.0,)     # unit/s
+    max_change: Tuple[float, ...] = (0.0,)   # from the memory played last
+    # Hold, not clip, by default: a memory outside its limits says something went wrong (a law
+    # retuned too far, a bad trial), and the memory in force was checked and played. A clipped
+    # memory is one no law learned and no certificate covers (the clip is a nonlinearity), and
+    # serving it would let learning go on past the fault; holding keeps the last memory known to be
+    # within the limits, and every report says which limit it hit until an operator acts.
+    envelope_action: EnvelopeAction = EnvelopeAction.HOLD
+
+    def __post_init__(self):
+        if self.max_abs is not None:
+            object.__setattr__(self, "max_abs", limit_values("max_abs", self.max_abs))
+        object.__setattr__(self, "max_rate", limit_values("max_rate", self.max_rate))
+        object.__setattr__(self, "max_change", limit_values("max_change", self.max_change))
+        if not isinstance(self.envelope_action, EnvelopeAction):
+            choices = [action.value for action in EnvelopeAction]
+            if self.envelope_action not in choices:
+                raise ILCInputError(f"parameter 'guard.envelope_action' is {self.envelope_action!r}; expected one "
+                                    f"of {choices}")
+            object.__setattr__(self, "envelope_action", EnvelopeAction(self.envelope_action))
+
+    def envelope(self, joint_names: Sequence[str], default_max_abs: Tuple[float, ...] = (0.0,)) -> SafetyEnvelope:
+        """The envelope on ``joint_names``; ILCInputError naming the parameter when a list has
+        another length than the joints."""
+        return SafetyEnvelope(tuple(joint_names), default_max_abs if self.max_abs is None else self.max_abs,
+                              self.max_rate, self.max_change, self.envelope_action)
 
     @classmethod
     def from_parameters(cls, parameters: Parameters) -> "GuardSettings":
         guard = parameters.section("guard")
         defaults = cls()
-        return cls(growth_tolerance=guard.number("growth_tolerance", defaults.growth_tolerance, minimum=1.0),
-                   growth_trials=guard.integer("growth_trials", defaults.growth_trials, minimum=1),
-                   narrowing_factor=guard.number("narrowing_factor", defaults.narrowing_factor, minimum=0.01,
-                                                 maximum=0.99),
-                   max_narrowings=guard.integer("max_narrowings", defaults.max_narrowings, minimum=0),
-                   max_rollbacks=guard.integer("max_rollbacks", defaults.max_rollbacks, minimum=0),
-                   allow_may_diverge=guard.boolean("allow_may_diverge", defaults.allow_may_diverge),
-                   lifted_max_samples=guard.integer("lifted_max_samples", defaults.lifted_max_samples, minimum=0))
+        envelope_action = guard.string("envelope_action", defaults.envelope_action.value,
+                                       choices=[action.value for action in EnvelopeAction])
+        try:
+            return cls(growth_tolerance=guard.number("growth_tolerance", defaults.growth_tolerance, minimum=1.0),
+                       growth_trials=guard.integer("growth_trials", defaults.growth_trials, minimum=1),
+                       narrowing_factor=guard.number("narrowing_factor", defaults.narrowing_factor, minimum=0.01,
+                                                     maximum=0.99),
+                       max_narrowings=guard.integer("max_narrowings", defaults.max_narrowings, minimum=0),
+                       max_rollbacks=guard.integer("max_rollbacks", defaults.max_rollbacks, minimum=0),
+                       allow_may_diverge=guard.boolean("allow_may_diverge", defaults.allow_may_diverge),
+                       lifted_max_samples=guard.integer("lifted_max_samples", defaults.lifted_max_samples, minimum=0),
+                       max_abs=guard.raw("max_abs", None), max_rate=guard.raw("max_rate", defaults.max_rate),
+                       max_change=guard.raw("max_change", defaults.max_change), envelope_action=envelope_action)
+        except ParameterError:
+            raise
+        except ILCInputError as error:  # an envelope limit: say where it was given
+            raise ParameterError(f"{parameters.source}: {error}") from None
+
+
+def default_max_abs(parameters: Parameters, n_joints: int, injection: str) -> Tuple[float, ...]:
+    """guard.max_abs when it is not given: for an effort memory, the scenario's controller.effort_limit
+    (more than the amplifier delivers is never worth learning; ``ilc run`` gives the controller file's);
+    no limit for a position-reference memory, or without an effort limit (the learner knows no other)."""
+    controller = parameters.section("controller")
+    if injection != INJECTION_EFFORT or not controller.has("effort_limit"):
+        return (0.0,)
+    try:
+        limits = limit_values("max_abs", controller.raw("effort_limit"))  # .inf allowed: no limit
+    except ILCInputError:
+        limits = ()
+    if len(limits) not in (1, n_joints) or not all(limits):
+        raise ParameterError(f"{parameters.source}: parameter 'controller.effort_limit' must be one positive "
+                             f"value, or one per joint ({n_joints}), got {controller.raw('effort_limit')!r}")
+    return limits

@@ -16,6 +16,7 @@ from typing import Dict, Mapping, Optional, Tuple
 import numpy as np
 
 from ilc_core.certificate import VERDICTS
+from ilc_core.learning.envelope import EnvelopeRecord
 
 
 class Action(enum.Enum):
@@ -108,6 +109,7 @@ class LearningReport:
     learning_bandwidth_hz: Optional[float] = None
     update_seconds: float = 0.0
     notes: Tuple[str, ...] = ()
+    envelope: Optional[EnvelopeRecord] = None   # the safety envelope's check of the memory learned (None: none made)
 
     @property
     def error_norm(self) -> float:
@@ -124,6 +126,7 @@ class LearningReport:
         data = dataclasses.asdict(self)
         data["action"] = self.action.value
         data["certificate"] = None if self.certificate is None else self.certificate.to_dict()
+        data["envelope"] = None if self.envelope is None else self.envelope.to_dict()
         return data
 
     @classmethod
@@ -132,6 +135,8 @@ class LearningReport:
         values["action"] = Action(values["action"])
         values["certificate"] = (None if values.get("certificate") is None
                                  else CertificateRecord.from_dict(values["certificate"]))
+        # reports stored before the safety envelope have no "envelope"
+        values["envelope"] = None if values.get("envelope") is None else EnvelopeRecord.from_dict(values["envelope"])
         for key in ("joint_names", "rms_error", "max_abs_error", "notes"):
             values[key] = tuple(values.get(key, ()))
         return cls(**values)
