@@ -16,6 +16,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (rosbag2 bags without rosbag2) has no rosdep key: pip install rosbags==0.11.9 -->
+  <!-- mcap (the CRC check of a rosbag2-written MCAP) neither: pip install mcap==1.6.0 -->
 
   <test_depend>python3-pytest</test_depend>
 

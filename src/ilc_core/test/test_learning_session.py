@@ -117,7 +117,7 @@ def test_a_truncated_mcap_is_refused(first_trial):
     bag = write_bag(bags, trial, memory)
     data = next(bag.glob("*.mcap"))
     os.truncate(data, data.stat().st_size // 2)
-    assert_refused(session, session.learn_bag(bag), "cannot read the bag")
+    assert_refused(session, session.learn_bag(bag), "trial_0001.mcap does not match its sha256 digest")
 
 
 def test_a_bag_without_the_signal_the_law_learns_from_is_refused(first_trial):

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from ilc_core.trial import Memory, MemoryProvenance
+from ilc_core.trial_bag.mutations import unseal_bag as unseal
 from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.trial_bag import (STREAM_QOS, TrialBagError, TrialRecording, read_trial_bag,
                                    read_trial_bags, reference_from_bag, typestore, write_trial_bag)
@@ -121,8 +122,13 @@ def test_damaged_bags_and_missing_data_are_refused_naming_the_problem(tmp_path):
     good = write_trial_bag(tmp_path / "good", recording(), "mcap")
     data = next(good.glob("*.mcap"))
     data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
-    with pytest.raises(TrialBagError, match="cannot read the bag"):
+    with pytest.raises(TrialBagError, match="good.mcap does not match its sha256 digest"):
         read_trial_bag(good)
+    unsealed = unseal(write_trial_bag(tmp_path / "unsealed", recording(), "mcap"))  # as a user's recording
+    data = next(unsealed.glob("*.mcap"))
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    with pytest.raises(TrialBagError, match=r"unsealed.mcap fails its MCAP check \(EndOfFile"):  # walked to its end
+        read_trial_bag(unsealed)
 
     nan = recording()
     nan.position[17, 1] = math.nan

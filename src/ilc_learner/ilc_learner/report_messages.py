@@ -44,7 +44,7 @@ def report_message(report: LearningReport, stamp) -> TrialReport:
     message = TrialReport(
         trial_index=int(report.trial_index), bag_path=report.bag_path, joint_names=list(report.joint_names),
         rms_error=[float(v) for v in report.rms_error], max_abs_error=[float(v) for v in report.max_abs_error],
-        action=ACTIONS[report.action], action_reason=report.reason,
+        action=ACTIONS[report.action], action_reason=report.reason, notes=list(report.notes),
         next_memory_trial_index=int(report.memory_in_force),  # the memory served next: the trial it was learned for
         certificate=certificate_message(report.certificate))
     message.header.stamp = stamp

@@ -18,6 +18,9 @@ uint8 ACTION_ROLLED_BACK = 3
 # corrupt, mismatched); ROLLED_BACK: the error grew and an earlier memory was restored.
 uint8 action
 string action_reason
+# What else the learner noticed, one sentence each: e.g. "unverified bag: ..." for a bag without
+# a digest or CRC (learned from all the same unless trial.require_digest), an identification trial.
+string[] notes
 
 # Trial index of the memory the learner will serve next.
 uint32 next_memory_trial_index

@@ -17,6 +17,7 @@ from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout
 from ilc_core.memory_message import memory_from_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, TrialData
 from ilc_core import trajectories
+from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, load_metadata, verify_bag
 from ilc_core.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
                                           OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
 
@@ -33,6 +34,7 @@ class TrialRecord:
     bag_path: pathlib.Path
     n_samples_planned: Optional[int]
     notes: List[str]
+    integrity: BagIntegrity = BagIntegrity(Integrity.UNVERIFIED, "not checked")
 
 
 @dataclasses.dataclass
@@ -172,10 +174,14 @@ def _segments(reference: List[_JointStateBlock], memories: List[_Message]):
 
 def _sample_grid(bag, stamps: np.ndarray, given: Optional[float]):
     """(sample period in s, stamp of sample 0, sample count) of a trial's reference stamps."""
+    from_metadata = given is not None
     if given is None:
         if stamps.size < 2:
             raise TrialBagError(f"{bag}: a trial of {stamps.size} sample(s) has no sample period")
         given = round(float(np.median(np.diff(stamps)))) * 1e-9
+    if not (math.isfinite(given) and given > 0.0):
+        raise TrialBagError(f"{bag}: the sample period is {given!r} s (from "
+                            f"{'ilc.sample_period' if from_metadata else 'the reference stamps'}): not a trial")
     period_ns = given * 1e9
     start = int(stamps[0])
     index = np.rint((stamps - start) / period_ns)
@@ -185,6 +191,17 @@ def _sample_grid(bag, stamps: np.ndarray, given: Optional[float]):
         raise TrialBagError(f"{bag}: reference stamp {stamps[bad] * 1e-9:.9f} s is not on the {given:g} s "
                             f"sample grid starting at {start * 1e-9:.9f} s")
     return given, start, int(index[-1]) + 1
+
+
+def _check_in_order(bag, role: str, chosen_logs: np.ndarray) -> None:
+    """The messages chosen for samples 0..n-1 of a topic must have been logged in that order (one
+    publisher, one sample after the other): stamps that say otherwise mean a damaged or reordered
+    recording, whose values would land on the wrong samples."""
+    back = np.flatnonzero(np.diff(chosen_logs) < 0)
+    if back.size:
+        sample = int(back[0])
+        raise TrialBagError(f"{bag}: {role} stamps go back in the recording (the message of sample {sample + 1} "
+                            f"was logged before that of sample {sample}): the recording is out of order or damaged")
 
 
 def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, window, reference_logs,
@@ -197,7 +214,7 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
     """
     period, start, n = grid
     period_ns = period * 1e9
-    rows, samples, distances = [], [], []
+    rows, samples, logs, distances = [], [], [], []
     for block in blocks:
         data = block.arrays[field]
         index = np.rint((block.stamp_ns - start) / period_ns)
@@ -215,6 +232,7 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
         index = index[keep].astype(np.int64)
         rows.append(data[keep][:, [block.names.index(name) for name in names]])
         samples.append(index)
+        logs.append(block.log_ns[keep])
         distances.append(np.abs(block.log_ns[keep] - reference_logs[index]))
     if not rows and not required:
         return None
@@ -225,6 +243,9 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
         order = np.argsort(-distances, kind="stable")  # assigned farthest first: the closest is written last
         values[samples[order]] = rows[order]
         filled[samples] = True
+        chosen_logs = np.zeros(n, dtype=np.int64)
+        chosen_logs[samples[order]] = np.concatenate(logs)[order]
+        _check_in_order(bag, role, chosen_logs[filled])
     if not filled.all():
         gaps = np.flatnonzero(~filled)
         raise TrialBagError(f"{bag}: {role} {field} is missing {gaps.size} of {n} samples (first: sample "
@@ -244,18 +265,22 @@ def _memory_from_message(message) -> Memory:
 
 def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
                     actuated_joint_names: Optional[Sequence[str]] = None, topics: Mapping[str, str] = None,
-                    allow_aborted: bool = False) -> List[TrialRecord]:
+                    allow_aborted: bool = False, require_digest: bool = False) -> List[TrialRecord]:
     """Every trial in a bag (a controller's trial bag holds one), oldest first.
 
     ``joint_names`` orders (and selects) the joints by name; by default the reference's order.
-    Raises TrialBagError naming the problem for a corrupt bag, a missing topic or samples, NaNs,
-    or an aborted trial (unless ``allow_aborted``).
+    The bag's integrity is checked first (``integrity.verify_bag``: our seal, else MCAP CRCs);
+    each record says how (``integrity``), and an unverified bag adds a note.
+    Raises TrialBagError naming the problem for a corrupt bag (a digest or CRC that does not
+    match), a bag without a seal when ``require_digest``, a missing topic or samples, NaNs, or an
+    aborted trial (unless ``allow_aborted``).
     """
     bag = pathlib.Path(path)
     if not (bag / "metadata.yaml").is_file():
         raise TrialBagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
+    information = load_metadata(bag)
+    integrity = verify_bag(bag, require_digest=require_digest, information=information)
     try:
-        information = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
         # rosbag2's own Reader (one bag: no merging of several, as AnyReader does), decoding with
         # our type store; the per-message parsing of rosbags is most of the time of a 9 s trial
@@ -277,8 +302,11 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
         high = int(segments[k + 1][1][0]) if k + 1 < len(segments) else math.inf
         memories = [m for m in messages.get("memory_played", []) if low < m.log_ns <= logs[-1]]
         finished = [m for m in messages.get("trial_finished", []) if logs[-1] < m.log_ns < high]
-        records.append(_record(bag, custom, stamps, logs, (low, high), messages, memories, finished, joint_names,
-                               actuated_joint_names, allow_aborted))
+        record = _record(bag, custom, stamps, logs, (low, high), messages, memories, finished, joint_names,
+                         actuated_joint_names, allow_aborted)
+        if not integrity.verified:
+            record.notes.append(f"unverified bag: {integrity.detail} (trial.require_digest refuses such bags)")
+        records.append(dataclasses.replace(record, integrity=integrity))
     return records
 
 
@@ -309,12 +337,30 @@ def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool 
     return record
 
 
+def _names(text: str) -> List[str]:
+    names = json.loads(text)
+    if not isinstance(names, list) or not all(isinstance(name, str) for name in names):
+        raise ValueError(f"not a JSON list of names: {text!r}")
+    return names
+
+
+def _custom(bag, custom: Mapping[str, str], key: str, parse):
+    """``custom[key]`` parsed (None when the bag has no such key); TrialBagError when it does not parse."""
+    if key not in custom:
+        return None
+    try:
+        return parse(custom[key])
+    except (ValueError, TypeError) as error:
+        raise TrialBagError(f"{bag}: metadata.yaml's custom_data {key} = {custom[key]!r} is not valid "
+                            f"({error})") from None
+
+
 def _record(bag, custom, stamps, logs, window, messages, memories, finished, joint_names, actuated_joint_names,
             allow_aborted) -> TrialRecord:
     notes: List[str] = []
     reference_names = next(block.names for block in messages["reference"] if block.log_ns.size)
     names = list(joint_names) if joint_names else reference_names
-    grid = _sample_grid(bag, stamps, float(custom["ilc.sample_period"]) if "ilc.sample_period" in custom else None)
+    grid = _sample_grid(bag, stamps, _custom(bag, custom, "ilc.sample_period", float))
     n = grid[2]
     memory = _memory_from_message(memories[-1].message) if memories else None
 
@@ -330,7 +376,7 @@ def _record(bag, custom, stamps, logs, window, messages, memories, finished, joi
         injection = INJECTION_POSITION_REFERENCE if filled else INJECTION_EFFORT
     feedforward = series("applied_feedforward", "position" if injection == INJECTION_POSITION_REFERENCE else "effort")
     actuated = (list(actuated_joint_names) if actuated_joint_names else
-                json.loads(custom["ilc.actuated_joint_names"]) if "ilc.actuated_joint_names" in custom else None)
+                _custom(bag, custom, "ilc.actuated_joint_names", _names))
     reference = series("reference", "position")
     command = None
     if injection == INJECTION_POSITION_REFERENCE:  # TrialData.command: the reference actually played, y_d + mu
@@ -342,14 +388,14 @@ def _record(bag, custom, stamps, logs, window, messages, memories, finished, joi
                          "command not read")
     outcome = custom.get("ilc.outcome", OUTCOME_COMPLETE)
     reason = custom.get("ilc.abort_reason", "")
-    trial_index = int(custom["ilc.trial_index"]) if "ilc.trial_index" in custom else (
+    trial_index = _custom(bag, custom, "ilc.trial_index", int) if "ilc.trial_index" in custom else (
         memory.trial_index if memory is not None else 0)
     if finished:
         announcement = finished[0].message
         trial_index = trial_index or int(announcement.trial_index)
         if announcement.outcome == 1:
             outcome, reason = OUTCOME_ABORTED, announcement.abort_reason
-    planned = int(custom["ilc.n_samples"]) if "ilc.n_samples" in custom else (
+    planned = _custom(bag, custom, "ilc.n_samples", int) if "ilc.n_samples" in custom else (
         memory.n_samples if memory is not None else None)
     if planned is not None and n < planned and outcome != OUTCOME_ABORTED:
         outcome, reason = OUTCOME_ABORTED, f"recording ends after {n} of {planned} samples"

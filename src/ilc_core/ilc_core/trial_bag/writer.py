@@ -24,6 +24,7 @@ from rosbags.rosbag2 import Writer
 from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.memory_message import NANOSECONDS, build_memory_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
+from ilc_core.trial_bag.integrity import seal_bag
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, STORAGES,
                                        TOPIC_QOS, TOPICS, TrialBagError, typestore)
 
@@ -125,6 +126,7 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap", topi
             for target, messages in order:
                 writer.write(target, stamp, messages[i])
     set_ros_distro(path, storage)
+    seal_bag(path)  # last: the digest covers every byte written before it
     return path
 
 
