@@ -6,7 +6,9 @@ and parameter requests while a bag is read; results come back to the executor's 
 
 Topics
   trial_finished (sub, ilc_msgs/TrialFinished, reliable + transient local): each trial's bag; learned
-      from in order (an aborted trial's bag is reported REJECTED and never learned from).
+      from in order (an aborted trial's bag is reported REJECTED and never learned from). A trial the
+      store cannot take (a full disk) is logged, stays pending with the memory in force unchanged, and
+      is learned again, in order, before the next trial and every RETRY_PERIOD_SEC until it is.
   ~/trial_report (pub, ilc_msgs/TrialReport, reliable + transient local, depth 10): what was done with
       each trial; a late subscriber (or one after a restart) gets the last ten.
   feedforward_memory (pub, ilc_msgs/FeedforwardMemory, latched): the memory for the next trial, for
@@ -32,6 +34,7 @@ import dataclasses
 import pathlib
 import threading
 import time
+import traceback
 from typing import Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -42,7 +45,8 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from ilc_core.learning import Action, LearningReport, LearningSession
+from ilc_core.learning import Action, LawMayDiverge, LearningReport, LearningSession
+from ilc_core.learning.store import StoreWriteError
 from ilc_core.memory_message import build_memory_message, memory_from_message
 from ilc_core.scenario import scenario_from_parameters
 from ilc_core.trial import ILCInputError
@@ -58,6 +62,16 @@ from .node_parameters import (GUARD_KEYS, LEARNER_PARAMETERS, NODE_NAME, guard_s
 from .report_messages import certificate_message, report_message
 
 REPORTS_KEPT = topics.ANNOUNCEMENTS.depth
+RETRY_PERIOD_SEC = 5.0  # a trial the store could not take is learned again this often (and before the next)
+
+
+@dataclasses.dataclass(frozen=True)
+class PendingTrial:
+    """A trial to learn from (or, aborted, to note as rejected without reading its bag), in order."""
+
+    trial_index: int
+    bag_path: str
+    abort_reason: Optional[str] = None
 
 
 @dataclasses.dataclass
@@ -98,14 +112,20 @@ class LearnerNode(Node):
         store = pathlib.Path(values.get("store.directory", cwd / "ilc_learner_store")).expanduser().absolute()
         trials = pathlib.Path(values.get("trial.directory", cwd / "ilc_trials")).expanduser().absolute()
         show_values_in_force(self, LEARNER_PARAMETERS, {"store.directory": str(store), "trial.directory": str(trials)})
-        self._guard_values = {key: values[key] for key in GUARD_KEYS}
+        self._guard_values = {key: values[key] for key in GUARD_KEYS if key in values}  # guard.max_abs: FROM_NODE
         self.session = LearningSession(scenario, store, guard_settings(self._guard_values),
-                                       learner=self.get_fully_qualified_name(), trial_directory=trials)
+                                       learner=self.get_fully_qualified_name(), trial_directory=trials,
+                                       require_digest=values["trial.require_digest"])
         self._lock = threading.Lock()  # the session: the worker learns, the executor serves
+        if "guard.max_abs" not in values:  # the scenario's default, shown as in force (ros2 param get)
+            show_values_in_force(self, LEARNER_PARAMETERS, {"guard.max_abs": list(self.session.envelope.max_abs)})
         self._wait_timeout = values["service.wait_timeout"]
         self._watch = values["trial.watch"]
         self._announced: collections.OrderedDict = collections.OrderedDict()  # trial -> bag, not learned yet
         self._learning: Optional[int] = None
+        self._pending: collections.deque = collections.deque()  # PendingTrial, in order (worker thread)
+        self._store_problem = ""  # why the first of them is not learned yet ("": none is held back)
+        self._retry: Optional[concurrent.futures.Future] = None
         self._finished: collections.deque = collections.deque()  # reports from the worker, for the executor
         self._results: collections.deque = collections.deque()   # what _in_worker calls hand back
         self._waiters: List[Waiter] = []
@@ -128,6 +148,7 @@ class LearnerNode(Node):
         self._wake = self.create_guard_condition(self._collect_finished)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._expire_waiters, clock=steady)
+        self.create_timer(RETRY_PERIOD_SEC, self._retry_pending, clock=steady)
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics, clock=steady)
         if self._watch:
             self.create_timer(values["trial.watch_period"], self._look_at_trial_directory, clock=steady)
@@ -157,25 +178,81 @@ class LearnerNode(Node):
         self._worker.submit(self._learn, k, bag)
 
     def _note_aborted(self, k: int, bag: str, reason: str) -> None:
-        with self._lock:
-            report = self.session.note_aborted(k, bag, reason or "no reason given")
-        self._finished.append(report)
-        self._wake.trigger()
+        self._pending.append(PendingTrial(k, bag, reason or "no reason given"))
+        self._learn_pending()
 
-    def _learn(self, k: int, bag: str, dry_run: bool = False) -> Optional[LearningReport]:
-        self._learning = k
-        try:
-            with self._lock:
-                report = self.session.learn_bag(bag, trial_index=k, dry_run=dry_run)
-        except Exception as error:  # a bug, a full disk: the report says it, the store is as it was
+    def _learn(self, k: int, bag: str, dry_run: bool = False) -> LearningReport:
+        """Learn from trial k's bag, after any trial the store could not take yet (in order: learning k
+        first would leave that one behind for good). A dry run commits nothing and waits for nothing."""
+        if dry_run:
+            return self._learn_one(PendingTrial(k, bag), dry_run=True)
+        self._pending.append(PendingTrial(k, bag))
+        report = self._learn_pending()
+        if report is None:  # held back with the trials before it; what the service caller is told
             report = LearningReport(trial_index=k, bag_path=bag, action=Action.REJECTED,
-                                    reason=f"learning failed: {type(error).__name__}: {error}")
-        finally:
-            self._learning = None
-        if not dry_run:
+                                    reason=f"not learned yet: {self._store_problem}")
+        return report
+
+    def _learn_pending(self) -> Optional[LearningReport]:
+        """On the worker: the pending trials in order, each report for the executor to publish, until
+        the store refuses one. The report of the last one learned; None when one is still held back."""
+        report = None
+        while self._pending:
+            report = self._learn_one(self._pending[0])
+            if report is None:
+                return None
+            self._pending.popleft()
+            if self._store_problem:
+                self.get_logger().info(f"trial {report.trial_index}: the memory store takes trials again")
+                self._store_problem = ""
             self._finished.append(report)
             self._wake.trigger()
         return report
+
+    def _learn_one(self, trial: PendingTrial, dry_run: bool = False) -> Optional[LearningReport]:
+        """The report of ``trial``; None when the store could not take it (it stays pending)."""
+        k = trial.trial_index
+        self._learning = k
+        try:
+            with self._lock:
+                if trial.abort_reason is not None:
+                    return self.session.note_aborted(k, trial.bag_path, trial.abort_reason)
+                return self.session.learn_bag(trial.bag_path, trial_index=k, dry_run=dry_run)
+        except StoreWriteError as error:  # a full disk: nothing committed moved, the trial is tried again
+            self._hold_back(trial, error)
+            return None
+        except Exception as error:  # a damaged store, or a bug: the trial is rejected, the store as it was
+            if not isinstance(error, ILCInputError):
+                self.get_logger().error(f"trial {k}: learning failed:\n{traceback.format_exc()}")
+            return LearningReport(trial_index=k, bag_path=trial.bag_path, action=Action.REJECTED,
+                                  reason=f"learning failed: {type(error).__name__}: {error}")
+        finally:
+            self._learning = None
+
+    def _hold_back(self, trial: PendingTrial, error: StoreWriteError) -> None:
+        """Trial ``trial`` was learned but not committed. The estimate of a law that keeps one goes back
+        to the committed one, so that learning the trial again moves it once, not twice."""
+        with self._lock:
+            law = self.session.scenario.law
+            if law.has_state:
+                committed = self.session.store.law_state()
+                if committed is not None:
+                    law.load_state(committed)
+                else:  # nothing committed yet: the estimate the law starts from
+                    law.reset()
+            in_force = self.session.describe_memory(self.session.store.state.memory_in_force)
+        first, k = not self._store_problem, trial.trial_index
+        self._store_problem = f"the memory store could not take trial {k}: {error}"
+        if first:  # one line, not one per retry
+            done = "learned" if trial.abort_reason is None else "recorded as rejected"
+            self.get_logger().error(f"trial {k} not {done}: {error}; {in_force} stays in force, and trial {k} is "
+                                    f"{done} once the store can be written (free space; tried every "
+                                    f"{RETRY_PERIOD_SEC:g} s and before the next trial)")
+
+    def _retry_pending(self) -> None:
+        """Timer: a trial held back by the store is tried again (someone may have freed space)."""
+        if self._pending and (self._retry is None or self._retry.done()):
+            self._retry = self._worker.submit(self._learn_pending)
 
     def _in_worker(self, function) -> None:
         """Run ``function`` on the worker; what it returns is called in the executor's thread."""
@@ -196,7 +273,8 @@ class LearnerNode(Node):
             self._report_publisher.publish(report_message(report, self.get_clock().now().to_msg()))
             log = self.get_logger()
             summary = (f"trial {report.trial_index}: {report.action.value} ({report.reason}); next trial plays "
-                       f"{self.session.describe_memory(report.memory_in_force)}")
+                       f"{self.session.describe_memory(report.memory_in_force)}"
+                       + "".join(f"; note: {note}" for note in report.notes))
             if report.action == Action.UPDATED:  # (rclpy wants one severity per call site)
                 log.info(summary)
             else:
@@ -267,11 +345,14 @@ class LearnerNode(Node):
             self.get_logger().error(f"get_next_memory({k}): {error}")
             return response
         stamp = self.get_clock().now().to_msg()
-        response.success, response.message = True, served.message
+        message = served.message
+        if message and self._store_problem:  # why the trial before is not learned
+            message = f"{message} ({self._store_problem})"
+        response.success, response.message = True, message
         response.memory = build_memory_message(memory, MESSAGE_CLASSES, (stamp.sec, stamp.nanosec))
         response.certificate = certificate_message(served.certificate)
-        if served.message:  # never an older memory without saying so
-            self.get_logger().warning(f"get_next_memory({k}): {served.message}")
+        if message:  # never an older memory without saying so
+            self.get_logger().warning(f"get_next_memory({k}): {message}")
         return response
 
     def _publish_memory(self) -> None:
@@ -308,8 +389,13 @@ class LearnerNode(Node):
         return response
 
     def _on_reset_memory(self, request, response):
-        with self._lock:
-            response.message = self.session.reset()
+        try:
+            with self._lock:
+                response.message = self.session.reset()
+        except ILCInputError as error:  # e.g. a full disk: the store as it was
+            response.success, response.message = False, str(error)
+            self.get_logger().error(f"reset_memory: {error}")
+            return response
         response.success = True
         self.get_logger().warning(f"reset_memory: {response.message}")
         self._publish_memory()
@@ -318,9 +404,13 @@ class LearnerNode(Node):
     # ------------------------------------------------------------------ parameters at run time
     def _on_own_parameter(self, name: str, value) -> Optional[str]:
         if name in GUARD_KEYS:
-            self._guard_values[name] = value
-            with self._lock:
-                self.session.set_guard(guard_settings(self._guard_values))
+            values = dict(self._guard_values, **{name: value})
+            try:  # e.g. a guard.max_* list of another length than the joints: refused, the guard as it was
+                with self._lock:
+                    self.session.set_guard(guard_settings(values))
+            except ILCInputError as error:
+                return str(error)
+            self._guard_values = values
         return None
 
     def _on_scenario_parameter(self, name: str, value) -> Optional[str]:
@@ -328,8 +418,11 @@ class LearnerNode(Node):
         try:
             scenario = scenario_from_parameters(values, f"node {self.get_fully_qualified_name()}",
                                                 default_name=NODE_NAME)
-            with self._lock:
+            with self._lock:  # a law that may diverge is refused (unless guard.allow_may_diverge), nothing changed
                 message = self.session.retune(scenario)
+        except LawMayDiverge as error:
+            self.get_logger().warning(f"{name} = {value!r} {error}")
+            return f"{name} = {value!r} {error}"
         except ILCInputError as error:
             return str(error)
         self._scenario_values = values

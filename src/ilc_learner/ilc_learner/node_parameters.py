@@ -5,7 +5,8 @@ params/deluca_paesano_ulivi_1989.yaml``): every parameter it is given that is no
 is a scenario parameter (plant.*, law.*, reference.*, certificate.*, ...), declared with its
 value and checked by building the scenario. The law's parameters (law.*) and the guard's can be
 changed at run time (``ros2 param set``); the change is checked by building the law again and
-applies to the next update. Everything that fixes which trials belong to the store (joints,
+applies to the next update (a law whose certificate says may_diverge is refused, with the
+certificate's summary, unless guard.allow_may_diverge). Everything that fixes which trials belong to the store (joints,
 sample period, reference, plant) is read-only.
 """
 
@@ -14,6 +15,7 @@ from __future__ import annotations
 from ilc_formats.parameter_table import FROM_NODE, ParameterSpec, ParameterTable, ParameterType
 from ilc_ros.node_main import executor_parameters
 
+from ilc_core.learning.envelope import EnvelopeAction
 from ilc_core.learning.guard import GuardSettings
 
 NODE_NAME = "ilc_learner"
@@ -29,6 +31,9 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
     P("trial.watch", False, "also learn from every complete bag that appears in trial.directory, in trial order "
       "(bags a user records with ros2 bag record)"),
     P("trial.watch_period", 1.0, "s of wall time between looks at trial.directory", minimum=0.05, maximum=3600.0),
+    P("trial.require_digest", False, "refuse a bag without the ILC writers' digest (ilc.digest in metadata.yaml: "
+      "a user's own recording) instead of learning from it with an 'unverified bag' note; a sealed bag whose "
+      "digest does not match, or an MCAP whose CRCs do not, is always refused"),
     P("service.wait_timeout", 30.0, "s a get_next_memory request for trial k waits for trial k-1 to be learned "
       "(announced, or about to be) before it is answered with the memory in force, saying so",
       minimum=0.0, maximum=3600.0),
@@ -46,6 +51,18 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
     P("guard.lifted_max_samples", _GUARD.lifted_max_samples, "the longest trial whose lifted (finite-trial) test "
       "certifies each law the learner may apply; the frequency test is always computed. Longer trials take seconds "
       "per law: ilc analyze gives them at full length", minimum=0, maximum=10_000_000),
+    P("guard.max_abs", FROM_NODE, "safety envelope: the largest |memory| per joint, in the memory's unit (N m, or "
+      "rad for a position-reference memory), one value or one per joint; 0: no limit. Unless given: the scenario's "
+      "controller.effort_limit for an effort memory (ilc run gives the controller's), else none",
+      type=ParameterType.NUMBER_OR_LIST, minimum=0.0, unbounded=True, read_only=False),
+    P("guard.max_rate", 0.0, "safety envelope: the largest |d memory/dt| per joint, unit/s, one value or one per "
+      "joint; 0: no limit", type=ParameterType.NUMBER_OR_LIST, minimum=0.0, unbounded=True, read_only=False),
+    P("guard.max_change", 0.0, "safety envelope: the largest change per joint from the memory played last, "
+      "||v_k+1 - v_k||_inf, one value or one per joint; 0: no limit", type=ParameterType.NUMBER_OR_LIST,
+      minimum=0.0, unbounded=True, read_only=False),
+    P("guard.envelope_action", _GUARD.envelope_action.value, "a memory learned outside the safety envelope: hold "
+      "(the memory in force stays) or clip (served clipped into it); the report says which limits it exceeded",
+      choices=[action.value for action in EnvelopeAction], read_only=False),
     P("diagnostics_period", 1.0, "s of wall time between /diagnostics messages", minimum=0.1, maximum=3600.0),
     *executor_parameters(),
 ])
@@ -53,7 +70,9 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
 GUARD_KEYS = {"guard.growth_tolerance": "growth_tolerance", "guard.growth_trials": "growth_trials",
               "guard.narrowing_factor": "narrowing_factor", "guard.max_narrowings": "max_narrowings",
               "guard.max_rollbacks": "max_rollbacks", "guard.allow_may_diverge": "allow_may_diverge",
-              "guard.lifted_max_samples": "lifted_max_samples"}
+              "guard.lifted_max_samples": "lifted_max_samples", "guard.max_abs": "max_abs",
+              "guard.max_rate": "max_rate", "guard.max_change": "max_change",
+              "guard.envelope_action": "envelope_action"}
 # Scenario parameters a user may change between trials (the law and its filters); the rest fix
 # which trials belong to the store and are read-only.
 SETTABLE_SCENARIO_PREFIXES = ("law.",)
@@ -61,7 +80,8 @@ SCENARIO_DESCRIPTION = "scenario parameter, as in the scenario files (see ilc_co
 
 
 def guard_settings(values) -> GuardSettings:
-    return GuardSettings(**{field: values[key] for key, field in GUARD_KEYS.items()})
+    """The guard of the values in force (guard.max_abs absent: the scenario's default)."""
+    return GuardSettings(**{field: values[key] for key, field in GUARD_KEYS.items() if key in values})
 
 
 def scenario_parameter(name: str, value) -> ParameterSpec:

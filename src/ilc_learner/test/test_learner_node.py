@@ -196,3 +196,42 @@ def test_the_law_and_the_guard_are_settable_at_run_time_and_checked(rig):
     assert learner.set_parameters([Parameter("guard.growth_tolerance", value=1.5)])[0].successful
     assert learner.session.guard.growth_tolerance == 1.5
     assert not learner.set_parameters([Parameter("joints", value=["a", "b"])])[0].successful  # read-only
+
+
+def test_a_law_change_that_may_diverge_is_refused_with_its_certificate_unless_allowed(rig, tmp_path):
+    learner, controller = rig()
+    expected = LearningSession(short_1989("law.alpha.value=-3.0"), tmp_path / "reference_store").certificate(0)
+    assert expected.verdict == "may_diverge"
+    manifest = (learner.session.store.directory / "store.json").read_text()
+    refused = learner.set_parameters([Parameter("law.alpha.value", value=-3.0)])[0]
+    assert not refused.successful
+    assert refused.reason.startswith("law.alpha.value = -3.0 refused") and expected.summary in refused.reason
+    assert learner.session.scenario.law.alpha.shared.value == 0.25
+    assert learner.get_parameter("law.alpha.value").value == 0.25
+    assert (learner.session.store.directory / "store.json").read_text() == manifest  # nothing committed
+    assert learner.set_parameters([Parameter("guard.allow_may_diverge", value=True)])[0].successful
+    assert learner.set_parameters([Parameter("law.alpha.value", value=-3.0)])[0].successful
+    assert learner.session.scenario.law.alpha.shared.value == -3.0
+    assert learner.session.certificate(0).summary == expected.summary
+
+
+def test_the_safety_envelope_defaults_to_the_effort_limit_is_settable_and_holds_a_memory_saying_why(rig, tmp_path):
+    learner, controller = rig(controller__effort_limit=[457.0, 275.0])
+    assert list(learner.get_parameter("guard.max_abs").value) == [457.0, 275.0]  # the scenario's, shown in force
+    assert learner.session.envelope.max_abs == (457.0, 275.0)
+    refused = learner.set_parameters([Parameter("guard.max_change", value=[1.0, 2.0, 3.0])])[0]
+    assert not refused.successful and "'guard.max_change' needs one value, or one per joint (2" in refused.reason
+    assert not learner.set_parameters([Parameter("guard.max_rate", value=-1.0)])[0].successful
+    assert learner.session.envelope.max_change == (0.0, 0.0)
+    assert learner.set_parameters([Parameter("guard.max_change", value=100.0)])[0].successful
+    assert learner.session.envelope.max_change == (100.0, 100.0)
+    scenario, bags = short_1989(), tmp_path / "bags"
+    _, bag = play(controller, scenario, 1, bags)
+    controller.trial_done(1, bag)
+    wait_until(lambda: controller.reports, 20.0, "the trial report")
+    report = controller.reports[0]
+    assert report.action == TrialReport.ACTION_HELD and report.next_memory_trial_index == 0
+    assert report.action_reason.startswith("update held by the safety envelope (max_change 288.4 N m > 100 N m on "
+                                           "joint2")
+    response = controller.call("get_next_memory", trial_index=2)
+    assert response.success and not np.any(memory_from_message(response.memory).values)  # the zero memory

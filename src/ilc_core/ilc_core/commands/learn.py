@@ -4,6 +4,9 @@ Record trials on a robot, learn between them on a laptop: each bag (a trial bag 
 controller, or a directory of them) is learned from in trial order, exactly as the learner node
 learns from announced bags, into the same store: the next memory it writes is the one the node
 serves, unchanged (``--store`` may be the node's own store directory).
+
+A store that cannot be written (a full disk) stops the command with one line and status 2; every
+trial learned before it stays committed, and learning the remaining bags later goes on from there.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import pathlib
 import sys
 
 from ilc_core.commands.common import check_plot_argument, fmt, print_json
-from ilc_core.learning import GuardSettings, LearningSession
+from ilc_core.learning import GuardSettings, LearningSession, StoreError
 from ilc_core.scenario import load_scenario
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import trial_index_of
@@ -54,7 +57,8 @@ def run(args) -> int:
     check_plot_argument(args.plot)
     scenario = load_scenario(args.params, args.overrides)
     session = LearningSession(scenario, args.store, GuardSettings.from_parameters(scenario.parameters),
-                              learner="ilc learn")
+                              learner="ilc learn",
+                              require_digest=scenario.parameters.boolean("trial.require_digest", False))
     names = scenario.plant.joint_names
     out = sys.stderr if args.json else sys.stdout
     print(f"{scenario.name}: {scenario.law.name}; store {session.store.directory} (next trial "
@@ -63,7 +67,10 @@ def run(args) -> int:
           + "  action       certificate", file=out)
     reports = []
     for bag in expand_bags(args.bags):
-        report = session.learn_bag(bag, dry_run=args.dry_run)
+        try:
+            report = session.learn_bag(bag, dry_run=args.dry_run)
+        except StoreError as error:  # a full disk: the trials above are committed, this one is not
+            raise StoreError(f"{bag}: not learned: {error}") from None
         reports.append(report)
         rms, peak = report.rms(), report.max_abs()
         cells = "  ".join(f"{fmt(rms.get(name)):>14} {fmt(peak.get(name)):>14}" for name in names)
@@ -71,6 +78,8 @@ def run(args) -> int:
         print(f"{report.trial_index:5d}  {cells}  {report.action.value:<12} {verdict}", file=out, flush=True)
         if report.action.value != "updated":
             print(f"       {report.action.value}: {report.reason}", file=out)
+        for note in report.notes:
+            print(f"       note: {note}", file=out)
     served = session.memory_for(0)
     print(f"next: trial {session.store.state.next_trial_index} plays "
           f"{session.describe_memory(served.memory_id)}" + (f" ({served.message})" if served.message else ""), file=out)
@@ -93,4 +102,5 @@ def _trial_json(report) -> dict:
             "action": report.action.value, "reason": report.reason,
             "verdict": report.certificate.verdict if report.certificate is not None else None,
             "next_trial_index": report.next_trial_index, "memory_in_force": report.memory_in_force,
-            "learning_bandwidth_hz": report.learning_bandwidth_hz, "update_seconds": report.update_seconds}
+            "learning_bandwidth_hz": report.learning_bandwidth_hz, "update_seconds": report.update_seconds,
+            "notes": list(report.notes)}

@@ -18,7 +18,10 @@ For each trial k, in order:
    law with its current bandwidth). A ``may_diverge`` verdict is not applied unless
    ``allow_may_diverge``: the bandwidth is narrowed step by step until the certificate passes
    (then UPDATED, saying so), and when no narrowing passes the memory is HELD;
-4. the new memory, its report and provenance, and the guard's state are committed together.
+4. the new memory is checked against the safety envelope (``envelope``: guard.max_abs, max_rate,
+   and max_change from the memory the trial played): outside it, the update is HELD, or with
+   guard.envelope_action clip the memory is clipped into it (UPDATED, the reason says which limits);
+5. the new memory, its report and provenance, and the guard's state are committed together.
 
 An identification trial (its bag records ``ilc.excitation``) is learned from the input it applied,
 memory + excitation: an ILC step from that input, whose excitation share the law's contraction decays.
@@ -31,7 +34,7 @@ import dataclasses
 import json
 import pathlib
 import time
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -39,7 +42,8 @@ from ilc_core.learning import bandwidth
 from ilc_core.identification.excitation import Excitation, excitation_of_recording
 from ilc_core.learning.admission import (BagRefused, confine, identity_of, mismatch, parameters_digest,
                                          played_memory, reordered, with_applied_values)
-from ilc_core.learning.guard import GuardSettings
+from ilc_core.learning.envelope import EnvelopeOutcome, EnvelopeResult, SafetyEnvelope
+from ilc_core.learning.guard import GuardSettings, default_max_abs
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
 from ilc_core.learning.store import BestMemory, MemoryStore, StoreState
 from ilc_core.scenario.analysis import analyze
@@ -60,12 +64,22 @@ class ServedMemory:
     certificate: Optional[CertificateRecord]
 
 
+class LawMayDiverge(ILCInputError):
+    """A law change refused because its certificate says may_diverge (``certificate``: why)."""
+
+    def __init__(self, message: str, certificate: CertificateRecord):
+        super().__init__(message)
+        self.certificate = certificate
+
+
 class LearningSession:
     def __init__(self, scenario, store_directory, guard: GuardSettings = GuardSettings(),
-                 learner: str = "ilc learn", trial_directory=None):
+                 learner: str = "ilc learn", trial_directory=None, require_digest: bool = False):
         self.scenario = scenario
         self.guard = guard
         self.learner = learner
+        # refuse bags without our writer's seal (a user's recording) instead of learning with a note
+        self.require_digest = require_digest
         self.trial_directory = None if trial_directory is None else pathlib.Path(trial_directory).resolve()
         self.identity = identity_of(scenario)
         self.parameters_digest = parameters_digest(scenario.parameters)
@@ -73,6 +87,7 @@ class LearningSession:
         plant = scenario.plant
         self._joints = tuple(plant.joint_names)
         self._reference = plant.reference.position
+        self.envelope = self._envelope(guard)
         self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, plant.sample_period, self._joints)
                                    if bandwidth.is_narrowable(scenario.law) else None)
         self._laws: Dict[int, object] = {0: scenario.law}
@@ -105,13 +120,16 @@ class LearningSession:
             # The frequency test always; the lifted test of the whole trial only up to
             # guard.lifted_max_samples (seconds per law for a 9 s trial at 400 us, and the guard may
             # try a dozen narrowings; ilc analyze gives it at full length).
-            limit = min(self.guard.lifted_max_samples, self.scenario.parameters.integer(
-                "certificate.max_lifted_samples", self.guard.lifted_max_samples, minimum=0))
-            parameters = Parameters({**self.scenario.parameters.as_dict(), "certificate.max_lifted_samples": limit},
-                                    self.scenario.parameters.source)
-            scenario = dataclasses.replace(self.scenario, law=self.law(narrowings), parameters=parameters)
-            self._certificates[narrowings] = CertificateRecord.from_analysis(analyze(scenario), scenario.margin)
+            self._certificates[narrowings] = self._certificate_of(self.scenario, self.law(narrowings))
         return self._certificates[narrowings]
+
+    def _certificate_of(self, scenario, law) -> CertificateRecord:
+        limit = min(self.guard.lifted_max_samples, scenario.parameters.integer(
+            "certificate.max_lifted_samples", self.guard.lifted_max_samples, minimum=0))
+        parameters = Parameters({**scenario.parameters.as_dict(), "certificate.max_lifted_samples": limit},
+                                scenario.parameters.source)
+        scenario = dataclasses.replace(scenario, law=law, parameters=parameters)
+        return CertificateRecord.from_analysis(analyze(scenario), scenario.margin)
 
     # ----------------------------------------------------------------- serving
     def memory_for(self, trial_index: int) -> ServedMemory:
@@ -150,7 +168,8 @@ class LearningSession:
         except BagRefused as error:  # not a byte is read from outside the trial directory
             return self._reject(int(trial_index), str(bag_path), str(error), began, dry_run)
         try:
-            record = read_trial_bag(path, trial_index=trial_index or None, allow_aborted=True)
+            record = read_trial_bag(path, trial_index=trial_index or None, allow_aborted=True,
+                                    require_digest=self.require_digest)
         except ILCInputError as error:
             # the trial still ended: the announcement (or what the bag's metadata says) names it
             return self._reject(int(trial_index) or trial_index_of(path), str(path), str(error), began, dry_run)
@@ -168,7 +187,7 @@ class LearningSession:
         began = time.perf_counter()
         try:
             path = confine(bag_path, self.trial_directory) if self.trial_directory else pathlib.Path(bag_path)
-            records = read_trial_bags(path, allow_aborted=True)
+            records = read_trial_bags(path, allow_aborted=True, require_digest=self.require_digest)
         except ILCInputError as error:
             k = 0 if isinstance(error, BagRefused) else trial_index_of(bag_path)
             return [self._reject(k, str(bag_path), str(error), began, dry_run)]
@@ -197,10 +216,11 @@ class LearningSession:
             excitation = excitation_of_recording(record.custom_data)
         except ILCInputError as error:
             return self._reject(k, path, str(error), began, dry_run)
-        return self.learn_trial(trial, record.memory, path, dry_run, began, excitation)
+        return self.learn_trial(trial, record.memory, path, dry_run, began, excitation, bag_notes=record.notes)
 
     def learn_trial(self, trial: TrialData, played: Optional[Memory], bag_path: str = "", dry_run: bool = False,
-                    began: Optional[float] = None, excitation: Optional[Excitation] = None) -> LearningReport:
+                    began: Optional[float] = None, excitation: Optional[Excitation] = None,
+                    bag_notes: Sequence[str] = ()) -> LearningReport:
         """Learn from ``trial``, which played the memory ``played`` (plus ``excitation``, if any)."""
         began = time.perf_counter() if began is None else began
         k = int(trial.trial_index)
@@ -223,7 +243,8 @@ class LearningSession:
         streak = state.growth_streak + 1 if grows else 0
         common = dict(trial_index=k, bag_path=bag_path, joint_names=self._joints, rms_error=rms,
                       max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints))
-        notes = () if played_ours else (f"trial {k} did not play the memory served for it ({self.describe_memory(served_id)})",)
+        notes = tuple(bag_notes) + (() if played_ours else (
+            f"trial {k} did not play the memory served for it ({self.describe_memory(served_id)})",))
         if excitation is not None:
             notes += (f"identification trial ({excitation.kind.value}, seed {excitation.seed}): an update starts "
                       "from the input it applied, memory + excitation",)
@@ -254,14 +275,35 @@ class LearningSession:
             memory = law.update(trial, with_applied_values(played, trial) if excitation else played).memory
         except ILCInputError as error:  # e.g. a signal the law needs was not recorded
             return self._reject(k, bag_path, f"the {law.name} update refused the trial: {error}", began, dry_run)
+        checked = self.envelope.check(memory, played) if self.envelope.limited else None
+        if checked is not None and checked.held:
+            return self._held_by_envelope(state, common, checked, reason, best, streak, narrowings, notes, began,
+                                          dry_run)
+        if checked is not None and checked.record.outcome is EnvelopeOutcome.CLIPPED:
+            memory, reason = checked.memory, f"{reason}; clipped by the safety envelope: {checked.record.summary}"
         memory = dataclasses.replace(memory, provenance=self._provenance(memory, k, bag_path, certificate, rms,
-                                                                         narrowings))
+                                                                         narrowings, checked))
         new_state = self._advance(state, k, k + 1, best, streak, narrowings, new_memory=k + 1)
         report = LearningReport(**common, action=Action.UPDATED, reason=reason, next_trial_index=k + 1,
                                 memory_in_force=k + 1, certificate=certificate,
                                 learning_bandwidth_hz=self.bandwidth_hz(narrowings),
-                                update_seconds=time.perf_counter() - began, notes=notes)
+                                update_seconds=time.perf_counter() - began, notes=notes,
+                                envelope=None if checked is None else checked.record)
         return self._commit(new_state, report, memory, dry_run)
+
+    def _held_by_envelope(self, state: StoreState, common: dict, checked: EnvelopeResult, reason: str, best,
+                          streak: int, narrowings: int, notes, began, dry_run) -> LearningReport:
+        """The memory learned is outside the safety envelope: the memory in force stays (the law's
+        own estimate, if it keeps one, has still learned from the trial)."""
+        k = common["trial_index"]
+        new_state = self._advance(state, k, state.memory_in_force, best, streak, narrowings)
+        report = LearningReport(**common, action=Action.HELD, reason=(
+            f"update held by the safety envelope ({checked.record.summary}): "
+            f"{self.describe_memory(state.memory_in_force)} stays in force"), next_trial_index=k + 1,
+            memory_in_force=state.memory_in_force, certificate=self.certificate(narrowings),
+            learning_bandwidth_hz=self.bandwidth_hz(narrowings), update_seconds=time.perf_counter() - began,
+            notes=notes + (reason,), envelope=checked.record)
+        return self._commit(new_state, report, None, dry_run)
 
     def _roll_back(self, state: StoreState, common: dict, error_norm: float, streak: int, best, notes, began,
                    dry_run) -> LearningReport:
@@ -321,13 +363,15 @@ class LearningSession:
         return ""
 
     def _provenance(self, memory: Memory, k: int, bag_path: str, certificate: CertificateRecord, rms,
-                    narrowings: int) -> MemoryProvenance:
+                    narrowings: int, checked: Optional[EnvelopeResult] = None) -> MemoryProvenance:
         details = dict(memory.provenance.details)
         details.update({"certificate": certificate.verdict, "certificate_summary": certificate.summary,
                         "error_rms": json.dumps(dict(zip(self._joints, rms))),
                         "reference_digest": self.identity.reference_digest, "scenario": self.scenario.name})
         if narrowings:
             details["learning_bandwidth_hz"] = repr(self.bandwidth_hz(narrowings))
+        if checked is not None:
+            details["safety_envelope"] = f"{checked.record.outcome.value}: {checked.record.summary}"
         return MemoryProvenance(law=self.scenario.law.name, source_trial_index=k,
                                 source_bags=(bag_path,) if bag_path else (), learner=self.learner,
                                 parameters_digest=self.parameters_digest, details=details)
@@ -380,24 +424,34 @@ class LearningSession:
 
     def set_guard(self, guard: GuardSettings) -> None:
         """Another guard for the next update (a user changed guard.* at run time)."""
+        envelope = self._envelope(guard)  # ILCInputError (a list of the wrong length) before anything changes
         if guard.lifted_max_samples != self.guard.lifted_max_samples:
             self._certificates.clear()  # certified with another lifted limit: afresh
-        self.guard = guard
+        self.guard, self.envelope = guard, envelope
+
+    def _envelope(self, guard: GuardSettings) -> SafetyEnvelope:
+        return guard.envelope(self._joints, default_max_abs(self.scenario.parameters, len(self._joints),
+                                                            self.identity.injection))
 
     def retune(self, scenario) -> str:
         """Learn on with ``scenario``'s law (a user changed law.* at run time). The scenario must be
         the store's (same joints, sample period, reference, injection, law type); the guard starts
-        afresh: no narrowing, not frozen."""
+        afresh: no narrowing, not frozen. A law whose certificate says may_diverge is refused
+        (LawMayDiverge, nothing changed) unless ``guard.allow_may_diverge``."""
         identity = identity_of(scenario)
         problem = self.identity.mismatch(identity)
         if problem:
             raise ILCInputError(f"cannot learn on with this change: {problem}")
-        if scenario.law.has_state:
+        if scenario.law.has_state:  # the new law's own: the session is still as it was
             scenario.law.load_state(self.scenario.law.state())
+        certificate = self._certificate_of(scenario, scenario.law)  # before anything is committed
+        if certificate.verdict == "may_diverge" and not self.guard.allow_may_diverge:
+            raise LawMayDiverge(f"refused: the law would not be certified, it may diverge ({certificate.summary}); "
+                                "set guard.allow_may_diverge true to learn with it anyway", certificate)
         self.scenario = scenario
         self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, scenario.plant.sample_period, self._joints)
                                    if bandwidth.is_narrowable(scenario.law) else None)
-        self._laws, self._certificates = {0: scenario.law}, {}
+        self._laws, self._certificates = {0: scenario.law}, {0: certificate}
         self.parameters_digest = parameters_digest(scenario.parameters)
         state = self.store.state
         self.store.commit(dataclasses.replace(state, narrowings=0, rollbacks=0, frozen=False, growth_streak=0))

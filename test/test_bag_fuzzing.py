@@ -1,0 +1,64 @@
+"""Bag fuzzing, the CI-run version of scripts/fuzz_bags.py: 300 seeded mutations of real trial bags
+(MCAP and sqlite3 sealed by our writer, rosbag2's MCAP layout with CRCs), each fed to the reader,
+to `ilc learn`, and to the running learner node through ~/learn_from_bag and trial_finished; and
+the same mutations of a bag nothing can check. Not one is accepted with data that differ."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ilc_core.trial_bag.mutations import KINDS, REWRITES
+from ilc_test_support import ROOT
+
+pytestmark = pytest.mark.slow
+CASES = 300
+
+
+@pytest.fixture(scope="module")
+def fuzzed(tmp_path_factory):
+    from ilc_ros.ros_domain import claim_domain_id
+    import os
+    out = tmp_path_factory.mktemp("fuzz") / "fuzz.json"
+    with claim_domain_id() as domain_id:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        run = subprocess.run([sys.executable, str(ROOT / "scripts" / "fuzz_bags.py"), "--cases", str(CASES),
+                              "--seed", "1", "--json", str(out)], env=env, capture_output=True, text=True,
+                             timeout=1200)
+    print(run.stdout)  # the tables, for the log of a failing run
+    return run, json.loads(out.read_text())
+
+
+def test_no_mutated_bag_is_accepted_with_changed_data_nor_crashes_or_hangs_anything(fuzzed):
+    run, result = fuzzed
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
+    assert result["violations"] == []
+    checked = [case for case in result["cases"] if case["base"] != "unverified"]
+    assert len(checked) == CASES
+    ways = {"reader", "learn", "node:learn_from_bag", "node:trial_finished"}
+    assert all(set(case["outcomes"]) == ways for case in checked)
+    sealed = [case for case in checked if case["base"] != "mcap_crc"]
+    assert {outcome for case in sealed for outcome in case["outcomes"].values()} <= {"refused", "accepted, identical"}
+    # rewriting a rosbag2 MCAP's messages (another writer) drops its CRCs: then it reads as unverified, warned
+    warned = [case for case in checked if "accepted unverified, warned" in case["outcomes"].values()]
+    assert all(case["base"] == "mcap_crc" and case["kind"] in REWRITES for case in warned)
+    assert {case["kind"] for case in checked} == set(KINDS)
+    assert {case["base"] for case in checked} == {"mcap", "sqlite3", "mcap_crc"}
+    # every byte-level change of a sealed bag is refused, by the seal, in every way
+    for case in checked:
+        if case["base"] != "mcap_crc" and case["kind"] in ("truncate", "bit_flip_anywhere", "byte_run",
+                                                            "metadata_count_lie", "nan_inf"):
+            assert set(case["outcomes"].values()) == {"refused"}, case
+            assert "digest" in case["details"]["reader"], case
+    assert "0 invariant(s) broken" in run.stdout
+
+
+def test_a_bag_nothing_can_check_is_refused_under_require_digest_and_else_learned_only_with_a_warning(fuzzed):
+    _, result = fuzzed
+    unverified = [case for case in result["cases"] if case["base"] == "unverified"]
+    assert len(unverified) >= 40
+    assert all(case["outcomes"]["reader+require_digest"] == "refused" for case in unverified)
+    assert all("trial.require_digest is set" in case["details"]["reader+require_digest"] for case in unverified)
+    assert {case["outcomes"]["reader"] for case in unverified} <= {"refused", "accepted, identical",
+                                                                   "accepted unverified, warned"}
