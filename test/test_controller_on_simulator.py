@@ -15,6 +15,7 @@ from ilc_msgs.msg import FeedforwardMemory, TrialFinished  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
@@ -242,7 +243,7 @@ def test_move_mode_repositions_the_arm_with_the_pd_before_the_recorded_trial(pai
     overrides = {"reset.mode": "move", "reset.move_duration": 0.5, "reset.settle_time": 0.25,
                  "reference.type": "quintic", "reference.start": [0.2, -0.6], "reference.final": [0.3, -0.5],
                  "reference.move_time": 0.3, "reference.duration": 0.4}
-    sim, controller = pair("oh_1988", **overrides)
+    sim, controller = pair("oh_1988", **overrides, **{"between_trials.mode": "none"})  # the steps counted: no hold
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     trial = read_trial_bag(finished.bag_path).trial
@@ -323,11 +324,13 @@ def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node
     state they answer (the robot's time); trial_finished and memory_played (live and in the bag) with
     the node's ROS clock (simulation time under use_sim_time)."""
     probe = Node("stamp_probe", context=ros_context)
-    memories, announced, commands = [], [], []
+    memories, announced, commands, live_states = [], [], [], []
     probe.create_subscription(FeedforwardMemory, "ilc_controller/memory_played", memories.append,
                               topic_qos(topics.MEMORY_PLAYED))
     probe.create_subscription(TrialFinished, "trial_finished", announced.append, ANNOUNCE_QOS)
-    probe.create_subscription(JointState, "effort_commands", commands.append, STATE_QOS)
+    everything = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)  # none lost to the probe
+    probe.create_subscription(JointState, "effort_commands", commands.append, everything)
+    probe.create_subscription(JointState, "joint_states", live_states.append, everything)
     spin(probe)
     sim, controller = pair("oh_1988", use_sim_time=use_sim_time)
     before = time.time_ns()
@@ -340,7 +343,10 @@ def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node
     states = [stamp_ns(m) for m in bag["/joint_states"]]
     for name in ("/effort_commands", "/ilc_controller/reference", "/ilc_controller/tracking_error"):
         assert [stamp_ns(m) for m in bag[name]] == states, name
-    assert commands and {stamp_ns(m) for m in commands} <= set(states)  # live, as received
+    # live, as received: the trial's, and the hold's after it (between_trials.py), each the stamp of a state
+    sent = {stamp_ns(m) for m in list(commands)}
+    assert sent and {stamp for stamp in sent if stamp <= states[-1]} <= set(states)
+    rig.wait_until(lambda: sent <= {stamp_ns(m) for m in list(live_states)}, 10, "the states the commands answer")
     memory_live, memory_bag = stamp_ns(memories[-1]), stamp_ns(bag["/ilc_controller/memory_played"][0])
     announced_stamp = stamp_ns(announced[-1])
     assert memory_bag == memory_live and announced_stamp == stamp_ns(finished)

@@ -25,11 +25,16 @@ use_sim_time.
 
 A trial: ask the learner for memory v_k (GetNextMemory with the trial index and this node's joint
 order, asked again while it is silent), reset the robot, then answer every joint state with a
-command until the reference ends, record, write the bag (ilc_core.trial_bag) and announce it. The
-memory is fetched before the reset so the arm is never left unattended between the reset and the
-first command. When the learner does not answer within learner.timeout, learner.fallback decides
-(wait: abort the trial saying so; hold: replay the last memory played; zero: zeros); the log, the
-bag's custom_data (ilc.learner_fallback, ilc.memory_reason) and trial_finished say what was done.
+command until the reference ends, record, write the bag (ilc_core.trial_bag, on the writer's
+thread: bag_writer.py) and announce it once written; the next trial starts only after that (the
+learner learns from it first). The memory is fetched before the reset so the arm is never left
+unattended between the reset and the first command. Between trials the arm is held
+(between_trials.mode, between_trials.py: the PD at the reference's last sample, or where an
+aborted trial stopped; after a watchdog abort one zero command, then nothing), and the next
+trial takes the robot over once the last command sent is answered. When the learner does not
+answer within learner.timeout, learner.fallback decides (wait: abort the trial saying so; hold:
+replay the last memory played; zero: zeros); the log, the bag's custom_data (ilc.learner_fallback,
+ilc.memory_reason) and trial_finished say what was done.
 The gains, the effort limit, the error bound and the identification excitation (excitation.*: a
 multisine added to the memory on chosen trials, recorded as the bag's ilc.excitation) may be changed
 at run time (ros2 param set); a change is checked at once and applied at the next trial start. On
@@ -37,7 +42,7 @@ shutdown (SIGINT, SIGTERM) during a trial, what was recorded is written as that 
 ``_aborted`` bag. A bag that cannot be written (a full disk) is removed, and its trial announced
 aborted with the reason (never as a trial to learn from); the automatic sequence stops. Parameters:
 node_parameters.py (`controller --help` lists them); the logic lives in the rclpy-free modules next
-to this one (settings, feedback_law, feedforward, trial_loop, service_call).
+to this one (settings, feedback_law, feedforward, trial_loop, between_trials, bag_writer, service_call).
 """
 
 from __future__ import annotations
@@ -69,7 +74,9 @@ from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
 from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
+from .bag_writer import BagJob, BagWriter, WrittenBag
 from .bags import BagNotWritten, finished_message, write_bag
+from .between_trials import BetweenTrials, BetweenTrialsMode
 from .excitation_settings import describe as describe_excitation, excitation_of_trial
 from .feedforward import PLAYED, REFUSED, choose_memory, describe, zero_memory
 from .node_parameters import NODE_NAME, PARAMETERS
@@ -79,7 +86,7 @@ from .settings import build_controller
 from .signals import SignalPublishers
 from .trial_loop import Phase, SilenceWatchdog, TrialAborted, TrialLoop, repositioning_loop
 
-TICK_SEC = 0.02  # steady timer: watchdog, service deadlines
+TICK_SEC = 0.02  # steady timer: watchdog, service deadlines, bags written
 MAX_STATES_DURING_RESET = 1000
 FINISHED_HISTORY = 100  # TrialFinished messages kept in ``finished``
 
@@ -115,6 +122,10 @@ class ControllerNode(Node):
         self._finished_publisher = self.create_publisher(TrialFinished, topics.TRIAL_FINISHED_TOPIC.name,
                                                          topic_qos(topics.TRIAL_FINISHED_TOPIC))
         self._signals = SignalPublishers(self, s.joints, s.injection) if s.publish_signals else None
+        self._between = BetweenTrials(BetweenTrialsMode(s.between_trials), s.sample_period, s.state_timeout)
+        self._awaiting_hand_over = False      # the trial waits for the last command to be answered
+        self._bag_writer = BagWriter(write=write_bag)  # collected on the tick: EventsExecutor has no guard conditions
+        self._start_requested = False         # ~/run_trial while the bag is written: started after it
         self._reset_client = self.create_client(ResetJoints, s.reset_service) if s.reset_mode == "service" else None
         self._learner_client = self.create_client(GetNextMemory, s.learner_service)
         self.create_service(Trigger, "~/run_trial", self._on_run_trial)
@@ -144,9 +155,9 @@ class ControllerNode(Node):
             f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)}, feedforward added "
             f"to the {s.injection.replace('_', ' ')}; kp {list(s.kp)} N m/rad, kd {list(s.kd)} N m s/rad; reference: "
             f"{self.reference.description or values['reference.type']} ({self.reference.n_samples} samples at "
-            f"{s.sample_period:g} s); reset: {s.reset_mode}; learner {s.learner_service} (timeout "
-            f"{s.learner_timeout:g} s, fallback {s.learner_fallback}); bags in {s.directory} ({s.storage}); "
-            f"{s.trial_count} trial(s) from start-up")
+            f"{s.sample_period:g} s); reset: {s.reset_mode}; between trials: {s.between_trials}; learner "
+            f"{s.learner_service} (timeout {s.learner_timeout:g} s, fallback {s.learner_fallback}); bags in "
+            f"{s.directory} ({s.storage}); {s.trial_count} trial(s) from start-up")
 
     @property
     def settings(self):
@@ -180,7 +191,12 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ trial sequence
     def start_trial(self) -> str:
-        """Begin the next trial; returns what happens, or raises RuntimeError if one is running."""
+        """Begin the next trial; returns what happens, or raises RuntimeError if one is running. While
+        the last trial's bag is written, the next starts once it is announced."""
+        if self.phase is Phase.WRITING:
+            self._start_requested = True
+            k = self.next_trial_index
+            return f"trial {k + 1}: starts once the bag of trial {k} is written"
         if self.phase is not Phase.IDLE:
             raise RuntimeError(f"trial {self.next_trial_index} is {self.phase.value}")
         self._apply_runtime_values()
@@ -212,7 +228,14 @@ class ControllerNode(Node):
                                service_message=message, service_problem=problem, topic_message=self._topic_memory,
                                fallback=fallback, held=self._held)
         log = self.get_logger()
-        {PLAYED: log.info, REFUSED: log.error}.get(choice.status, log.warning)(f"trial {k}: {describe(choice)}")
+        line = f"trial {k}: {describe(choice)}"
+        # one severity per call site: rclpy refuses a call site whose severity changes between calls
+        if choice.status == PLAYED:
+            log.info(line)
+        elif choice.status == REFUSED:
+            log.error(line)
+        else:
+            log.warning(line)
         self._choice, self._fallback = choice, choice.fallback or "none"
         self._held = choice.memory if choice.status == PLAYED else None
         self._memory_stamp_ns = self.get_clock().now().nanoseconds
@@ -221,6 +244,17 @@ class ControllerNode(Node):
         self._reset()
 
     def _reset(self) -> None:
+        """The trial takes the robot from the hold once the last command sent is answered."""
+        self._between.stop()
+        self._awaiting_hand_over = True
+        self._reset_when_handed_over()
+
+    def _reset_when_handed_over(self) -> None:
+        if self._awaiting_hand_over and self._between.handed_over():
+            self._awaiting_hand_over = False
+            self._reset_now()
+
+    def _reset_now(self) -> None:
         s, start = self.settings, self.reference.position[0]
         latest, self._latest = self._latest, None
         if s.reset_mode == "service":
@@ -287,6 +321,11 @@ class ControllerNode(Node):
             self._latest = (stamp_ns, data)
             if phase is Phase.RESETTING and len(self._during_reset) < MAX_STATES_DURING_RESET:
                 self._during_reset.append((stamp_ns, data))
+            _, names, (positions, velocities, _) = self._reader.read(data, fields=(0, 1))
+            command = self._between.answer(stamp_ns, names, positions, velocities)
+            if command is not None:
+                self._command_publisher.publish(self._command_encoder.encode((sec, nanosec), command))
+            self._reset_when_handed_over()
             return
         if self._reset_stamp_ns is not None:
             # The simulator publishes the reset state (stamp = the reset's) before it answers: what came
@@ -298,7 +337,7 @@ class ControllerNode(Node):
         try:
             self._step(data, stamp_ns, (sec, nanosec), record=True)
         except TrialAborted as error:
-            self._abort(str(error))
+            self._abort(str(error), release=error.release)
             return
         if self.loop.finished:
             self._finish(OUTCOME_COMPLETE, "")
@@ -311,42 +350,71 @@ class ControllerNode(Node):
         if command is None:
             return
         self._command_publisher.publish(self._command_encoder.encode(stamp, command))
+        self._between.commanded(stamp_ns)
         if record and self._signals is not None:
             self._signals.publish(loop, n, *stamp)
 
     # ------------------------------------------------------------------ ending a trial
-    def _abort(self, reason: str) -> None:
+    def _abort(self, reason: str, release: bool = False) -> None:
+        """End the trial as aborted. ``release``: the feedback cannot be trusted (the watchdog), so the
+        arm gets one zero command and is not held after it (between_trials.py)."""
         commanding = self.phase in (Phase.RUNNING, Phase.MOVING) and self.loop is not None
-        self.get_logger().error(f"trial {self.next_trial_index} aborted: {reason}"
-                                + ("; commanding zero effort" if commanding else ""))
-        if commanding:
+        zero = commanding and (release or self._between.mode is not BetweenTrialsMode.HOLD)
+        self.get_logger().error(f"trial {self.next_trial_index} aborted: {reason}" + (
+            "; commanding zero effort" if zero else "; holding the arm where it stopped" if commanding else ""))
+        if zero:
             last = int(self.loop.stamps_ns[max(self.loop.count - 1, 0)])
-            zero = np.zeros(len(self.settings.actuated_joints))
-            self._command_publisher.publish(self._command_encoder.encode(split_nanoseconds(last), zero))
+            self._command_publisher.publish(self._command_encoder.encode(
+                split_nanoseconds(last), np.zeros(len(self.settings.actuated_joints))))
+            self._between.commanded(last)
         self.trials_to_run = 0  # an aborted trial stops the automatic sequence: someone should look
-        self._finish(OUTCOME_ABORTED, reason)
+        self._finish(OUTCOME_ABORTED, reason, release)
 
-    def _finish(self, outcome: str, reason: str) -> None:
+    def _finish(self, outcome: str, reason: str, release: bool = False) -> None:
+        """Hold the arm, hand the recording to the bag writer; the trial is announced once it is written."""
         s, k = self.settings, self.next_trial_index
-        self._pending = None
+        self._pending, self._awaiting_hand_over = None, False
+        self._hold_after_trial(outcome, release)
         if self.loop is None or self._choice is None or self.phase is not Phase.RUNNING:
             loop = TrialLoop(self.law, self.reference, self._choice or zero_memory(
                 s.joints, s.sample_period, self.reference.n_samples, s.injection, k, "none", reason), k)
         else:
             loop = self.loop
-        recording = loop.recording(outcome, reason, {
+        recording = loop.hand_over(outcome, reason, {
             "ilc.controller": s.controller_type, "ilc.node": self.get_fully_qualified_name(),
             "ilc.reference": self.reference.description or str(self._built.values["reference.type"]),
             "ilc.learner_fallback": self._fallback})
         recording.memory_stamp_ns = self._memory_stamp_ns
         loop_wall = time.monotonic() - self._running_since if self._running_since is not None else 0.0
-        writing, written = time.monotonic(), True
-        try:
-            path = write_bag(s.directory, recording, s.storage)
-        except BagNotWritten as error:  # a full disk must not take the node down, nor pass for a trial
-            path, recording, written = error.path, self._not_recorded(recording, error), False
-        self.last_timing = {"samples": loop.count, "simulated_s": loop.count * s.sample_period,
-                            "loop_wall_s": loop_wall, "bag_write_s": time.monotonic() - writing}
+        self.loop, self._choice, self.phase, self._running_since = None, None, Phase.WRITING, None
+        self._bag_writer.submit(BagJob(recording, s.directory, s.storage, loop_wall))
+
+    def _hold_after_trial(self, outcome: str, release: bool) -> None:
+        phase, loop, law = self.phase, self.loop, self.law
+        if release:
+            self._between.release()
+        elif phase is Phase.RUNNING and outcome == OUTCOME_COMPLETE:
+            self._between.hold(law, self.reference.position[-1])
+        elif phase in (Phase.RUNNING, Phase.MOVING) and loop is not None:
+            self._between.hold(law, loop.last_position)  # None: where the arm is at the next state
+        elif phase is Phase.RESETTING:
+            self._between.hold(law, None)  # the reset may have moved it, or not: where it is
+        else:
+            self._between.resume()  # not moved since the hold stopped for the hand-over
+
+    def _on_bags_written(self) -> None:
+        """In the executor's thread (the tick): announce each trial whose bag is written."""
+        for written in self._bag_writer.collect():
+            self._announce(written)
+
+    def _announce(self, written: WrittenBag) -> None:
+        s, recording, path = self.settings, written.job.recording, written.path
+        k = recording.trial_index
+        if written.failure is not None:  # a full disk must not take the node down, nor pass for a trial
+            recording = self._not_recorded(recording, written.failure)
+        count = recording.n_recorded
+        self.last_timing = {"samples": count, "simulated_s": count * s.sample_period,
+                            "loop_wall_s": written.job.loop_wall_s, "bag_write_s": written.write_seconds}
         message = finished_message(TrialFinished, duration_message, recording, path, self.get_clock().now().to_msg())
         self._finished_publisher.publish(message)
         self.finished.append(message)
@@ -354,15 +422,18 @@ class ControllerNode(Node):
         timing = self.last_timing
         self.get_logger().info(
             f"trial {k} {recording.outcome}{': ' + recording.abort_reason if recording.abort_reason else ''} "
-            f"({loop.count} of {loop.n_samples} samples, {timing['simulated_s']:.3f} s simulated in "
-            f"{timing['loop_wall_s']:.3f} s wall, bag {'written' if written else 'not written'} in "
+            f"({count} of {recording.n_samples} samples, {timing['simulated_s']:.3f} s simulated in "
+            f"{timing['loop_wall_s']:.3f} s wall, bag {'not written' if written.failure else 'written'} in "
             f"{timing['bag_write_s']:.3f} s) -> {path}")
-        self.loop, self._choice, self.phase, self._running_since = None, None, Phase.IDLE, None
-        self.next_trial_index = k + 1
+        self.phase, self.next_trial_index = Phase.IDLE, k + 1
+        requested, self._start_requested = self._start_requested, False
         if self.trials_to_run:
             self.trials_to_run -= 1
             if self.trials_to_run:
                 self.start_trial()
+                return
+        if requested:
+            self.start_trial()
 
     def _not_recorded(self, recording, error: BagNotWritten):
         """The trial whose bag could not be written, as announced: aborted, saying why (a trial learned
@@ -379,10 +450,20 @@ class ControllerNode(Node):
 
     def on_shutdown(self) -> None:
         """Called by node_main before the node is destroyed (SIGINT, SIGTERM): a trial under way is
-        aborted, and what it recorded is written as its ``_aborted`` bag and announced."""
-        self._auto_start_at = None
-        if self.phase is not Phase.IDLE:
-            self._abort(f"the node was shut down while the trial was {self.phase.value}")
+        aborted, what it recorded is written as its ``_aborted`` bag, and every bag handed to the
+        writer is written and announced before the node goes."""
+        self._auto_start_at, self.trials_to_run, self._start_requested = None, 0, False
+        if self.phase not in (Phase.IDLE, Phase.WRITING):
+            # release: nothing will hold the arm once the node is gone (one zero command, as before)
+            self._abort(f"the node was shut down while the trial was {self.phase.value}", release=True)
+        self._bag_writer.close()  # joined: the writes under way end
+        self._on_bags_written()   # the executor no longer spins: announced from here, its thread
+
+    def destroy_node(self):
+        writer = getattr(self, "_bag_writer", None)
+        if writer is not None:
+            writer.close()  # no thread left writing into a node that is gone
+        return super().destroy_node()
 
     # ------------------------------------------------------------------ services, timers
     def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
@@ -391,6 +472,7 @@ class ControllerNode(Node):
         self._on_tick()
 
     def _on_tick(self) -> None:
+        self._on_bags_written()
         pending = self._pending
         if pending is not None and pending.poll(time.monotonic(), self._on_service_answer) == "timeout":
             self._pending = None  # not there, or silent: a late answer is ignored
@@ -398,7 +480,8 @@ class ControllerNode(Node):
         if self.phase in (Phase.RUNNING, Phase.MOVING):
             expired = self._watchdog.expired()
             if expired:
-                self._abort(expired)
+                self._abort(expired, release=True)
+        self._reset_when_handed_over()  # (the robot went silent: not answered within the timeout)
         if self._auto_start_at is not None and time.monotonic() >= self._auto_start_at:
             self._auto_start_at = None
             self.start_trial()
@@ -423,7 +506,7 @@ class ControllerNode(Node):
         return response
 
     def _on_abort_trial(self, request, response):
-        if self.phase is Phase.IDLE:
+        if self.phase in (Phase.IDLE, Phase.WRITING):
             response.success, response.message = False, "no trial is running"
         else:
             k = self.next_trial_index
@@ -436,8 +519,9 @@ PROGRAM = NodeProgram(
     "controller",
     "The ILC trial runner: a PD controller (joint_pd or motor_pd) with a learned feedforward input. Before\n"
     "each trial it asks the learner for the memory, resets the robot, plays the reference answering every\n"
-    "joint state with a command, writes the trial's bag and announces it on trial_finished. It has no\n"
-    "robot of its own: joints, sample_period, reference.type and the gains are required\n"
-    "(params/controller_<robot>.yaml give them for the simulator's robots).",
+    "joint state with a command, writes the trial's bag and announces it on trial_finished; between\n"
+    "trials it holds the arm (between_trials.mode). It has no robot of its own: joints, sample_period,\n"
+    "reference.type and the gains are required (params/controller_<robot>.yaml give them for the\n"
+    "simulator's robots).",
     (ControllerNode,), (PARAMETERS,))
 main = main_for(PROGRAM)

@@ -38,6 +38,7 @@ from ilc_core.trial import INJECTIONS
 from ilc_formats.parameter_table import FROM_NODE, REQUIRED, ParameterSpec, ParameterTable, ParameterType
 from ilc_ros.node_main import executor_parameters
 
+from .between_trials import BETWEEN_TRIALS_MODES
 from .feedback_law import CONTROLLER_TYPES
 
 NODE_NAME = "ilc_controller"
@@ -149,6 +150,14 @@ PARAMETERS = ParameterTable(NODE_NAME, [
       "with the reason, so that a learning run never silently drops what was learned) | hold (replay the last "
       "memory played) | zero (zero feedforward). An answer without a memory (nothing learned yet) plays zeros",
       choices=LEARNER_FALLBACKS),
+    P("between_trials.mode", "hold", "what is commanded between trials (from a trial's end, while its bag is "
+      "written and the learner learns, to the next trial's reset), one command per joint state: hold (the "
+      "default: the PD with its modelled gravity, no feedforward, within controller.effort_limit, holds the "
+      "reference's last sample, or where an aborted trial stopped; a torque-controlled arm left without commands "
+      "falls or drifts once its driver's timeout drops the last effort) | zero (zero effort: an arm that holds "
+      "itself, with brakes or springs) | none (nothing). Never before the first trial, nor after a watchdog abort "
+      "(states lost, the error bound, a state not finite): the feedback cannot be trusted then, so one zero "
+      "command and silence leave the arm to the robot's own safety", choices=BETWEEN_TRIALS_MODES),
     P("watchdog.state_timeout", 0.5, "s of wall time without joint_states during a trial before it is aborted",
       minimum=1e-3),
     _per_joint("watchdog.max_position_error", "rad: |q_d - q| above it aborts the trial", default=math.inf,

@@ -68,6 +68,7 @@ class ControllerSettings:
     state_timeout: float
     max_position_error: Optional[np.ndarray]  # rad per joint; None: no bound
     excitation: Optional[ExcitationSchedule] = None   # the identification trials; None: excitation.kind none
+    between_trials: str = "hold"          # between_trials.mode (between_trials.py)
 
     @property
     def effort_limit_or_none(self) -> Optional[Tuple[float, ...]]:
@@ -157,6 +158,7 @@ def settings_from_parameters(values: Mapping[str, Any], source: str = "parameter
         learner_service=p.string("learner.service"), learner_timeout=p.number("learner.timeout", minimum=0.0),
         learner_fallback=p.string("learner.fallback"),
         state_timeout=p.number("watchdog.state_timeout", strictly_positive=True),
+        between_trials=p.string("between_trials.mode"),
         max_position_error=bound(values["watchdog.max_position_error"], n, "watchdog.max_position_error", source))
     return with_excitation(settings, values, source)
 

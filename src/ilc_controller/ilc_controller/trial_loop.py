@@ -28,17 +28,36 @@ from .feedforward import MemoryChoice, zero_memory
 
 
 class Phase(enum.Enum):
-    """Where the node's trial sequence is: fetch the memory, reset (or reposition), run, idle."""
+    """Where the node's trial sequence is: fetch the memory, reset (or reposition), run, write the
+    bag (on the writer's thread; the next trial waits for its announcement), idle."""
 
     IDLE = "idle"
     FETCHING = "fetching memory"
     RESETTING = "resetting"
     MOVING = "repositioning"
     RUNNING = "running"
+    WRITING = "writing its bag"
 
 
 class TrialAborted(Exception):
-    """The trial cannot go on; ``str()`` is the reason recorded and announced."""
+    """The trial cannot go on; ``str()`` is the reason recorded and announced. ``release``: the
+    feedback itself cannot be trusted (a tracking error beyond the bound, a state that is not
+    finite or lacks a joint), so the arm is let go rather than held (between_trials.py)."""
+
+    def __init__(self, reason: str, release: bool = False):
+        super().__init__(reason)
+        self.release = release
+
+
+def joint_indices(law: FeedbackLaw, names: Sequence[str]):
+    """(index of each tracked joint, of each fed-back joint) in a joint state naming ``names``;
+    TrialAborted (release) naming the joints it lacks."""
+    missing = [name for name in law.tracked + law.fed_back if name not in names]
+    if missing:
+        raise TrialAborted(f"joint_states has no joint(s) {sorted(set(missing))}; it names {list(names)}",
+                           release=True)
+    return (np.array([names.index(name) for name in law.tracked]),
+            np.array([names.index(name) for name in law.fed_back]))
 
 
 class SilenceWatchdog:
@@ -89,12 +108,13 @@ class TrialLoop:
     def finished(self) -> bool:
         return self.count >= self.n_samples
 
+    @property
+    def last_position(self) -> Optional[np.ndarray]:
+        """The tracked joints' position measured last (None before the first sample)."""
+        return self.position[self.count - 1].copy() if self.count else None
+
     def _index_joints(self, names: Sequence[str]) -> None:
-        missing = [name for name in self.law.tracked + self.law.fed_back if name not in names]
-        if missing:
-            raise TrialAborted(f"joint_states has no joint(s) {sorted(set(missing))}; it names {list(names)}")
-        self._tracked_index = np.array([names.index(name) for name in self.law.tracked])
-        self._fed_back_index = np.array([names.index(name) for name in self.law.fed_back])
+        self._tracked_index, self._fed_back_index = joint_indices(self.law, names)
         self._names_seen = names
 
     def step(self, stamp_ns: int, names: Sequence[str], positions, velocities,
@@ -115,12 +135,12 @@ class TrialLoop:
         positions, velocities = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
         if positions.size != len(names) or velocities.size != len(names):
             raise TrialAborted(f"joint_states at {stamp_ns * 1e-9:.6f} s has {len(names)} names, {positions.size} "
-                               f"positions and {velocities.size} velocities")
+                               f"positions and {velocities.size} velocities", release=True)
         n = index
         q, qd = positions[self._tracked_index], velocities[self._tracked_index]
         reference_position, reference_velocity = self.reference.position[n], self.reference.velocity[n]
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity")
+            raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity", release=True)
         self.law.compute(reference_position, reference_velocity, q, qd, positions[self._fed_back_index],
                          velocities[self._fed_back_index], self.feedforward[n], self.feedback[n], self.command[n])
         np.subtract(reference_position, q, out=self.error[n])
@@ -133,8 +153,19 @@ class TrialLoop:
             joint = int(np.argmax(np.abs(self.error[n]) - bound))
             raise TrialAborted(f"watchdog: tracking error {self.error[n, joint]:+.4f} rad of joint "
                                f"{self.law.tracked[joint]} at t = {n * self.reference.sample_period:.4f} s exceeds "
-                               f"the bound {bound[joint]:g} rad")
+                               f"the bound {bound[joint]:g} rad", release=True)
         return self.command[n]
+
+    def hand_over(self, outcome: str = OUTCOME_COMPLETE, abort_reason: str = "",
+                  extra_custom_data=None) -> TrialRecording:
+        """:meth:`recording`, for another thread to write: the loop's buffers become read-only, so that
+        nothing the writer reads can change under it (the loop records no more)."""
+        recording = self.recording(outcome, abort_reason, extra_custom_data)
+        for buffer in (self.stamps_ns, self.position, self.velocity, self.feedback, self.command, self.error,
+                       self.feedforward):
+            buffer.setflags(write=False)
+        self.raw_states = None  # the list is the recording's now
+        return recording
 
     def recording(self, outcome: str = OUTCOME_COMPLETE, abort_reason: str = "",
                   extra_custom_data=None) -> TrialRecording:
