@@ -2,7 +2,8 @@
 over DDS, each test on a ROS domain of its own. Short runs of every robot scenario converge; the
 JSON has the fields of `ilc simulate` plus the learner's action and verdict; Ctrl-C leaves no
 process and a consistent store that --resume finishes exactly as an uninterrupted run; a dead
-child and a bad parameter file are said in one line with a non-zero status."""
+learner is started again and the run learns what an uninterrupted one learns; another dead child
+and a bad parameter file are said with a non-zero status."""
 
 import json
 import os
@@ -125,14 +126,49 @@ def test_ctrl_c_mid_run_stops_everything_and_resume_finishes_like_an_uninterrupt
 
 
 @pytest.mark.slow
-def test_a_child_that_dies_stops_the_run_naming_it(ros_env, tmp_path):
+@pytest.mark.parametrize("victim, options", [("sim_and_controller", []), ("learner", ["--learner-restarts", 0])])
+def test_a_child_that_dies_stops_the_run_naming_it(victim, options, ros_env, tmp_path):
+    """The simulator and controller cannot be started again in the middle of a trial; nor the learner
+    when restarts are off."""
     run = tmp_path / "run"
-    process = start_ilc("run", PARAMS / "oh_bien_suh_1988_two_link.yaml", "--trials", 20, "--out", run, env=ros_env)
+    process = start_ilc("run", PARAMS / "oh_bien_suh_1988_two_link.yaml", "--trials", 20, "--out", run, *options,
+                        env=ros_env)
     wait_until(lambda: learned(run) or process.poll() is not None, 300, "the first trial")
-    learner = next(pid for pid in processes_of(run)
-                   if "ilc_learner/lib/ilc_learner/learner" in pathlib.Path(f"/proc/{pid}/cmdline").read_text())
-    os.kill(learner, signal.SIGKILL)
+    os.kill(child_of(run, victim), signal.SIGKILL)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 1
-    assert "process learner exited with status -9" in stderr and "learner.log" in stderr
+    assert f"process {victim} exited with status -9 (SIGKILL)" in stderr and f"{victim}.log" in stderr
+    assert f"go on with `ilc run --resume {run}`" in stderr
+    wait_until(lambda: not processes_of(run), 30, "no process of the run left")
+
+
+def child_of(run_directory, name):
+    """The pid of the run's process ``name`` (learner, sim_and_controller, ...)."""
+    return next(pid for pid in processes_of(run_directory)
+                if f"/lib/{'ilc_learner' if name == 'learner' else 'ilc_bringup'}/{name} "
+                in pathlib.Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " "))
+
+
+@pytest.mark.slow
+def test_a_learner_killed_mid_run_is_started_again_and_the_run_learns_what_an_uninterrupted_run_learns(
+        ros_env, tmp_path):
+    scenario = PARAMS / "oh_bien_suh_1988_two_link.yaml"
+    straight = ilc("run", scenario, "--trials", 4, "--out", tmp_path / "straight", env=ros_env)
+    assert straight.returncode == 0, straight.stderr
+    run = tmp_path / "killed"
+    process = start_ilc("run", scenario, "--trials", 4, "--out", run, env=ros_env)
+    wait_until(lambda: learned(run) or process.poll() is not None, 300, "the first trial")
+    os.kill(child_of(run, "learner"), signal.SIGKILL)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    restarts = [line for line in stderr.splitlines() if "starting it again" in line]
+    assert len(restarts) == 1 and restarts[0].startswith("ilc run: process learner exited with status -9 (SIGKILL)")
+    assert "(restart 1 of 3)" in restarts[0] and "learner.log" in restarts[0]
+    assert learned(run) == [1, 2, 3, 4]
+    identity = identity_of(learned_scenario(run))
+    final, reference = MemoryStore(run / "store", identity), MemoryStore(tmp_path / "straight" / "store", identity)
+    assert final.state.memory_for == reference.state.memory_for
+    for memory_id in reference.state.memories:  # every memory, bit for bit
+        np.testing.assert_array_equal(final.memory(memory_id).values, reference.memory(memory_id).values)
+    assert [r.action for r in final.reports()] == [r.action for r in reference.reports()]
     wait_until(lambda: not processes_of(run), 30, "no process of the run left")

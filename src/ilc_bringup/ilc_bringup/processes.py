@@ -1,5 +1,7 @@
 """The child processes of a run: installed executables, each with its log file, each in a process
-group of its own, stopped with SIGINT (then SIGKILL after a bound), and watched for dying."""
+group of its own, stopped with SIGINT (then SIGKILL after a bound), and watched for dying. A
+process whose spec is ``restartable`` (the learner: all it knows is in its crash-safe store) is
+started again when it dies, a bounded number of times, each restart said in one line."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import pathlib
 import signal
 import subprocess
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 from ilc_core.trial import ILCInputError
 
@@ -38,25 +40,45 @@ class ProcessSpec:
     package: str
     executable: str
     ros_arguments: Sequence[str]
+    restartable: bool = False   # may be started again when it dies (Children's ``restarts``)
 
     def command(self) -> List[str]:
         return [str(executable(self.package, self.executable)), "--ros-args", *self.ros_arguments]
+
+    def in_namespace(self, namespace: str) -> "ProcessSpec":
+        """The same process with every node of it in ``namespace`` (one robot of several: its topics,
+        services and parameter files, keyed /**/<node>, all apply there); named after the namespace."""
+        name = namespace.strip("/")
+        return dataclasses.replace(self, name=f"{name}_{self.name}",
+                                   ros_arguments=[*self.ros_arguments, "-r", f"__ns:=/{name}"])
 
 
 class ChildDied(RuntimeError):
     """A process of the run exited while the run needed it; the message names it and its log."""
 
 
-class Children:
-    """The running processes of one run (a context manager: leaves none behind)."""
+def exit_status(code: int) -> str:
+    """A Popen returncode in words: ``-9 (SIGKILL)`` for a signal, else the number."""
+    if code < 0:
+        with contextlib.suppress(ValueError):
+            return f"{code} ({signal.Signals(-code).name})"
+    return str(code)
 
-    def __init__(self, log_directory: pathlib.Path, environment: Optional[Dict[str, str]] = None):
+
+class Children:
+    """The running processes of one run (a context manager: leaves none behind). ``restarts``: how
+    often, in all, a restartable process that died is started again; ``say`` gets the line of each."""
+
+    def __init__(self, log_directory: pathlib.Path, environment: Optional[Dict[str, str]] = None,
+                 restarts: int = 0, say: Callable[[str], None] = print):
         self.log_directory = pathlib.Path(log_directory)
         self.log_directory.mkdir(parents=True, exist_ok=True)
         self.environment = dict(os.environ if environment is None else environment)
         self.environment.setdefault("PYTHONUNBUFFERED", "1")
         self.running: Dict[str, subprocess.Popen] = {}
         self.logs: Dict[str, pathlib.Path] = {}
+        self.specs: Dict[str, ProcessSpec] = {}
+        self.restarts_allowed, self.restarted, self.say = int(restarts), 0, say
         self._stopping = False
 
     def __enter__(self) -> "Children":
@@ -77,6 +99,7 @@ class Children:
         handle.close()
         self.running[spec.name] = process
         self.logs[spec.name] = log
+        self.specs[spec.name] = spec
         return process
 
     def tail(self, name: str, lines: int = LOG_TAIL_LINES) -> str:
@@ -87,14 +110,26 @@ class Children:
         return "\n".join(text[-lines:])
 
     def check(self) -> None:
-        """ChildDied if a process exited on its own."""
+        """A restartable process that exited on its own is started again while restarts are left;
+        ChildDied if any other exited (or restarts are used up)."""
         if self._stopping:
             return
-        for name, process in self.running.items():
+        for name, process in list(self.running.items()):
             code = process.poll()
-            if code is not None:
-                raise ChildDied(f"process {name} exited with status {code}; the last lines of "
-                                f"{self.logs[name]}:\n{self.tail(name)}")
+            if code is None:
+                continue
+            restartable = self.specs[name].restartable
+            if restartable and self.restarted < self.restarts_allowed:
+                self.restarted += 1
+                self.say(f"ilc run: process {name} exited with status {exit_status(code)}; starting it again "
+                         f"(restart {self.restarted} of {self.restarts_allowed}), it goes on from its store "
+                         f"(log: {self.logs[name]})")
+                self.start(self.specs[name])
+                continue
+            used_up = (f" after {self.restarted} restart(s) (at most {self.restarts_allowed})"
+                       if restartable else "")
+            raise ChildDied(f"process {name} exited with status {exit_status(code)}{used_up}; the last lines of "
+                            f"{self.logs[name]}:\n{self.tail(name)}")
 
     def stop_all(self, timeout: float = STOP_TIMEOUT_SEC) -> Dict[str, int]:
         """SIGINT to every process (newest first), SIGKILL to what is left after ``timeout``."""

@@ -5,7 +5,10 @@ trial, then the table, the ratios and the plots; everything of the run in one di
 Layouts: ``composed`` (default) runs the simulator and the controller in one process, on one
 EventsExecutor (lib/ilc_bringup/sim_and_controller), and the learner in its own; ``separate``
 runs the three nodes' own executables. Ctrl-C or SIGTERM stops every process it started and says
-how many trials completed; ``--resume DIR`` goes on from the run's store. ``--excite K,...`` makes
+how many trials completed; ``--resume DIR`` goes on from the run's store. A learner that dies is
+started again (``--learner-restarts``, each restart said on stderr): it goes on from its store while
+the controller waits for its answer; a simulator or controller that dies stops the run (exit 1),
+and ``--resume`` goes on. ``--excite K,...`` makes
 trials K identification trials: the controller adds the scenario's excitation (excitation.*; by
 default a multisine at 2 % of the effort limit) to the memory they play, and records it in the bag.
 """
@@ -25,7 +28,7 @@ from ilc_core.trial import ILCInputError
 
 from .processes import ChildDied, Children
 from .run_monitor import RunMonitor, RunStopped
-from .run_plan import LAYOUTS, RunPlan, plan_run
+from .run_plan import LAYOUTS, LEARNER_RESTARTS, RunPlan, plan_run
 
 HELP = "run the learning over ROS: simulator, controller and learner nodes, K trials, table and plots"
 DEFAULT_SCENARIO = "deluca_paesano_ulivi_1989.yaml"
@@ -54,6 +57,17 @@ def trial_list(text: str) -> tuple:
     return indices
 
 
+def restart_count(text: str) -> int:
+    """``--learner-restarts``: a count, 0 or more."""
+    try:
+        count = int(text)
+    except ValueError:
+        count = -1
+    if count < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number, 0 or more, got {text!r}")
+    return count
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("params", nargs="*", metavar="PARAMS",
                         help=f"scenario parameter file(s), merged in order (default: params/{DEFAULT_SCENARIO})")
@@ -73,6 +87,10 @@ def add_arguments(parser) -> None:
                         help="another simulator parameter file, after the robot's sim_<robot>.yaml (repeatable): "
                              "what the simulated robot really is, e.g. params/sim_deluca_1989_perturbed.yaml; the "
                              "learner and the controller never see it")
+    parser.add_argument("--learner-restarts", type=restart_count, default=LEARNER_RESTARTS, metavar="N",
+                        help="start a learner that died again, at most N times in all (default "
+                             f"{LEARNER_RESTARTS}; 0: its death stops the run): it goes on from its "
+                             "crash-safe store, and the controller waits for its answer meanwhile")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout (progress on stderr)")
 
 
@@ -115,7 +133,8 @@ def run(args) -> int:
         plan.write()
         print(f"{scenario.name}: {plan.trials} trials ({plan.layout} processes) in {plan.directory}"
               + (f", resuming at trial {plan.first_trial}" if plan.first_trial > 1 else ""), file=out)
-        with Children(plan.log_directory) as children:
+        with Children(plan.log_directory, restarts=args.learner_restarts,
+                      say=lambda line: print(line, file=sys.stderr, flush=True)) as children:
             for spec in plan.processes():
                 children.start(spec)
             try:
@@ -129,6 +148,8 @@ def run(args) -> int:
             except ChildDied as died:
                 children.stop_all()
                 print(f"ilc run: error: {died}", file=sys.stderr)
+                print(f"ilc run: {monitor.completed()} of {plan.trials} trials completed; go on with "
+                      f"`ilc run --resume {plan.directory}`", file=sys.stderr)
                 return 1
         return _finish(plan, scenario, monitor, args, out)
     finally:

@@ -17,6 +17,7 @@ from .processes import ChildDied
 POLL_SEC = 0.2
 STARTUP_ALLOWANCE_SEC = 120.0   # processes starting, discovery, the first certificate
 TRIAL_ALLOWANCE_SEC = 60.0      # per trial, on top of 20 x its simulated duration
+DYING_CHILD_SEC = 5.0           # after a rejected trial: whether a process is exiting (it aborted the trial)
 
 
 class RunStopped(Exception):
@@ -82,6 +83,7 @@ class RunMonitor:
                 self._progress(k, first, started)
                 deadline = time.monotonic() + self._trial_bound()
                 if report.action == Action.REJECTED:  # it would be rejected again on every trial
+                    self._name_a_dying_child(children)
                     raise ChildDied(f"the learner rejected trial {k}: {report.reason}; see {self.plan.log_directory}")
             if finished:
                 return
@@ -90,6 +92,15 @@ class RunMonitor:
                 raise RunTimeout(f"no report of trial {waiting} within the bound of {self._trial_bound():.0f} s "
                                  f"(waiting for the controller to play trial {waiting} and the learner to learn it); "
                                  f"see the logs in {self.plan.log_directory}")
+            time.sleep(POLL_SEC)
+
+    @staticmethod
+    def _name_a_dying_child(children) -> None:
+        """A trial is rejected, too, when its controller was stopped in the middle (SIGTERM: it aborts
+        the trial and exits): then ChildDied names that process and its log, the cause."""
+        deadline = time.monotonic() + DYING_CHILD_SEC
+        while time.monotonic() < deadline:
+            children.check()
             time.sleep(POLL_SEC)
 
     def _trial_bound(self) -> float:
@@ -138,7 +149,7 @@ class RunMonitor:
             entry = {"trial": report.trial_index, "rms": report.rms(), "max_abs": report.max_abs(),
                      "action": report.action.value,
                      "verdict": report.certificate.verdict if report.certificate is not None else None}
-            if tolerance:
+            if tolerance and report.action != Action.REJECTED:  # a rejected trial (aborted) has no errors
                 entry["within_tolerance"] = max(report.max_abs().values()) <= tolerance
             trials.append(entry)
         reached = next((t["trial"] for t in trials if t.get("within_tolerance")), None)

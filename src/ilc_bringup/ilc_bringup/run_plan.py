@@ -37,6 +37,7 @@ LAYOUTS = ("composed", "separate")
 EXCITATION_PREFIX = "excitation."
 RUN_FILE = "run.json"
 WAIT_FOR_LEARNER_SEC = 600.0
+LEARNER_RESTARTS = 3   # how often a learner that died is started again, by default (ilc run, the launch file)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,7 +166,13 @@ class RunPlan:
                 shutil.copyfile(path, target)
         # A learning run waits for the learner: the controller plays trial k only with the memory
         # learned from trial k-1 (fallback wait), however long learning takes (bounded by ilc run's
-        # own per-trial bound, which says what it waited for).
+        # own per-trial bound, which says what it waited for). The same wait covers a learner that
+        # died and that ilc run starts again (--learner-restarts): the controller sends its request
+        # again every few seconds while it is unanswered (ilc_controller/service_call.py), and the
+        # restarted learner, back on its store, hears the announcement of trial k-1 again (transient
+        # local) and answers once it has learned it. Not hold (it would replay trial k-1's memory as
+        # trial k's) nor zero (a trial spent on nothing, and learned from): the memory played is the
+        # one an uninterrupted run plays. WAIT_FOR_LEARNER_SEC is far longer than a restart.
         run = {"/**/ilc_controller": {"ros__parameters": {
                    "trial": {"count": self.trials - self.first_trial + 1, "first_index": self.first_trial,
                              "directory": str(self.trial_directory), "start_delay": 0.5},
@@ -201,7 +208,9 @@ class RunPlan:
 
     def processes(self) -> List[ProcessSpec]:
         run = self.params_directory / "run.yaml"
-        learner = ProcessSpec("learner", "ilc_learner", "learner", self._files(self.params_directory / "learner.yaml"))
+        # restartable: all the learner knows is in its crash-safe store (ilc run --learner-restarts)
+        learner = ProcessSpec("learner", "ilc_learner", "learner", self._files(self.params_directory / "learner.yaml"),
+                              restartable=True)
         if self.layout == "composed":
             return [learner, ProcessSpec("sim_and_controller", "ilc_bringup", "sim_and_controller",
                                          self._files(self.robot.simulator, *self.simulator_extra,

@@ -5,7 +5,9 @@
 
 scenario names a file params/<scenario>.yaml (the learner's), robot the pair params/sim_<robot>.yaml
 and params/controller_<robot>.yaml, both looked up in params_dir. ``ilc run`` does the same from
-a shell, and prints the table and the plots.
+a shell, and prints the table and the plots. A learner that dies is started again after
+learner_respawn_delay s, at most learner_respawns times (as ``ilc run`` does): it goes on from its
+crash-safe store, and the controller (learner.fallback wait) asks it again meanwhile.
 """
 
 import os
@@ -14,6 +16,8 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from ilc_bringup.run_plan import LEARNER_RESTARTS, WAIT_FOR_LEARNER_SEC
 
 
 def _nodes(context):
@@ -24,9 +28,14 @@ def _nodes(context):
     controller = os.path.join(params, f"controller_{robot}.yaml")
     trials = int(LaunchConfiguration("trials").perform(context))
     trial_directory = os.path.abspath(LaunchConfiguration("trial_directory").perform(context))
-    run = {"trial.count": trials, "trial.directory": trial_directory, "learner.fallback": "wait"}
+    # wait, for as long as ilc run waits: a respawned learner answers the request sent again
+    run = {"trial.count": trials, "trial.directory": trial_directory, "learner.fallback": "wait",
+           "learner.timeout": WAIT_FOR_LEARNER_SEC}
     learner = Node(package="ilc_learner", executable="learner", output="screen",
+                   respawn=True, respawn_delay=float(LaunchConfiguration("learner_respawn_delay").perform(context)),
+                   respawn_max_retries=int(LaunchConfiguration("learner_respawns").perform(context)),
                    parameters=[scenario, {"trial.directory": trial_directory,
+                                          "service.wait_timeout": WAIT_FOR_LEARNER_SEC,
                                           "store.directory": os.path.abspath(
                                               LaunchConfiguration("store_directory").perform(context))}])
     if LaunchConfiguration("layout").perform(context) == "composed":
@@ -55,5 +64,9 @@ def generate_launch_description():
         DeclareLaunchArgument("trial_directory", default_value="ilc_trials", description="where the bags go"),
         DeclareLaunchArgument("store_directory", default_value="ilc_learner_store",
                               description="the learner's memory store"),
+        DeclareLaunchArgument("learner_respawn_delay", default_value="2.0",
+                              description="s before a learner that died is started again"),
+        DeclareLaunchArgument("learner_respawns", default_value=str(LEARNER_RESTARTS),
+                              description="how often a learner that died is started again, at most"),
         OpaqueFunction(function=_nodes),
     ])

@@ -76,3 +76,23 @@ def test_every_argument_executable_and_parameter_file_it_names_exists(launch_mod
         for parameters in node.kwargs["parameters"]:
             if isinstance(parameters, str):
                 assert pathlib.Path(parameters).is_file(), parameters
+
+
+@pytest.mark.parametrize("layout", ["composed", "separate"])
+def test_the_learner_is_respawned_and_the_controller_waits_for_it(launch_module, layout):
+    """A learner that dies is started again (a bounded number of times, after a delay), as ilc run
+    does; meanwhile the controller waits for its answer (learner.fallback wait) for longer than that."""
+    from ilc_bringup.run_plan import LEARNER_RESTARTS, WAIT_FOR_LEARNER_SEC
+    entities = launch_module.generate_launch_description()
+    declared = {entity.args[0]: entity.kwargs["default_value"]
+                for entity in entities if "default_value" in entity.kwargs}
+    opaque = next(entity for entity in entities if "function" in entity.kwargs)
+    nodes = {node.kwargs["executable"]: node
+             for node in opaque.kwargs["function"](types.SimpleNamespace(values=dict(declared, layout=layout)))}
+    learner = nodes.pop("learner").kwargs
+    assert learner["respawn"] is True and learner["respawn_delay"] == 2.0
+    assert learner["respawn_max_retries"] == LEARNER_RESTARTS
+    assert not any(node.kwargs.get("respawn") for node in nodes.values())  # their death ends the run
+    controller = nodes["sim_and_controller" if layout == "composed" else "controller"].kwargs["parameters"]
+    run = next(parameters for parameters in controller if isinstance(parameters, dict) and "trial.count" in parameters)
+    assert run["learner.fallback"] == "wait" and run["learner.timeout"] == WAIT_FOR_LEARNER_SEC > 60.0

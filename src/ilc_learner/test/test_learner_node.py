@@ -4,6 +4,8 @@ scenario's numpy plant and written as the controller writes them; the node must 
 engine's LearningSession learns from the same bags, bit for bit."""
 
 
+import time
+
 import numpy as np
 import pytest
 
@@ -235,3 +237,18 @@ def test_the_safety_envelope_defaults_to_the_effort_limit_is_settable_and_holds_
                                            "joint2")
     response = controller.call("get_next_memory", trial_index=2)
     assert response.success and not np.any(memory_from_message(response.memory).values)  # the zero memory
+
+
+def test_at_shutdown_a_request_still_waiting_for_its_trial_is_not_served_an_older_memory(rig, tmp_path):
+    """SIGTERM while a request for trial 2 waits for trial 1 (it overtook the announcement): the
+    learner would serve the memory in force, trial 1's, to be played as trial 2's. It leaves the
+    request unanswered instead: the controller asks again, and a learner started again answers it."""
+    learner, controller = rig()
+    play(controller, short_1989(), 1, tmp_path / "bags")  # played and written; its announcement is still on its way
+    client = controller.clients["get_next_memory"]
+    waiting = client.call_async(GetNextMemory.Request(trial_index=2, joint_names=["joint2", "joint3"]))
+    wait_until(lambda: learner._waiters, 20.0, "the request waiting for trial 1")  # no other sign of it
+    learner.on_shutdown()  # what node_main calls on SIGINT / SIGTERM
+    time.sleep(1.0)  # an answer (the old behaviour) is sent at once
+    assert not waiting.done()
+    assert learner.session.store.state.next_trial_index == 1

@@ -1,0 +1,45 @@
+"""The kill matrix, the CI-run version of scripts/kill_matrix.py: 2 seeded kills of each process
+kind of a learning run (the learner, the composed simulator+controller, and with --processes
+separate the simulator and the controller alone), with SIGKILL and SIGTERM, in the learner's update,
+the store's commit, the bag write and the trial. A dead learner is started again by ilc run, any
+other death is finished by ilc run --resume; not one kill may lose or change a committed memory,
+learn from a partial or aborted bag, serve other memories than an uninterrupted run, or play a
+memory that is not its trial's."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ilc_test_support import ROOT
+
+pytestmark = pytest.mark.slow
+KINDS = ("learner", "sim_and_controller", "simulator", "controller")
+
+
+@pytest.fixture(scope="module")
+def matrix(tmp_path_factory):
+    out = tmp_path_factory.mktemp("kill_matrix") / "kills.json"
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "kill_matrix.py"), "--kills", "2", "--trials", "3",
+                          "--seed", "1", "--json", str(out)], capture_output=True, text=True, timeout=1800)
+    print(run.stdout)  # the table, for the log of a failing run
+    return run, json.loads(out.read_text())
+
+
+def test_no_kill_of_any_process_breaks_an_invariant(matrix):
+    run, result = matrix
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
+    assert result["violations"] == []
+    cases = result["cases"]
+    assert [case["kind"] for case in cases] == [kind for kind in KINDS for _ in range(2)]
+    assert all(case["outcome"] in ("recovered", "missed") for case in cases)
+    assert {case["signal"] for case in cases} == {"SIGKILL", "SIGTERM"}
+    assert {case["point"] for case in cases} == {"trial", "bag_write", "update", "commit"}
+    learner = [case for case in cases if case["kind"] == "learner"]
+    assert [(case["point"], case["signal"]) for case in learner] == [("update", "SIGKILL"), ("commit", "SIGTERM")]
+    landed = [case for case in cases if case["outcome"] == "recovered"]
+    assert len(landed) >= len(cases) // 2, run.stdout  # a phase missed (the machine stalled) is tried again
+    assert all(case["recovery"].startswith("learner started again 1x") for case in landed if case["kind"] == "learner")
+    assert all(case["recovery"] == "ilc run --resume" for case in landed if case["kind"] != "learner")
+    assert "0 invariant(s) broken" in run.stdout
