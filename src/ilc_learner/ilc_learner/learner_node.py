@@ -45,7 +45,7 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from ilc_core.learning import Action, LawMayDiverge, LearningReport, LearningSession
+from ilc_core.learning import Action, LawMayDiverge, LearningReport, LearningSession, RetentionPolicy
 from ilc_core.learning.store import StoreWriteError
 from ilc_core.memory_message import build_memory_message, memory_from_message
 from ilc_core.scenario import scenario_from_parameters
@@ -115,7 +115,10 @@ class LearnerNode(Node):
         self._guard_values = {key: values[key] for key in GUARD_KEYS if key in values}  # guard.max_abs: FROM_NODE
         self.session = LearningSession(scenario, store, guard_settings(self._guard_values),
                                        learner=self.get_fully_qualified_name(), trial_directory=trials,
-                                       require_digest=values["trial.require_digest"])
+                                       require_digest=values["trial.require_digest"],
+                                       retention=RetentionPolicy(values["retention.keep_last"],
+                                                                 values["retention.keep_every"],
+                                                                 values["retention.prune_bags"]))
         self._lock = threading.Lock()  # the session: the worker learns, the executor serves
         if "guard.max_abs" not in values:  # the scenario's default, shown as in force (ros2 param get)
             show_values_in_force(self, LEARNER_PARAMETERS, {"guard.max_abs": list(self.session.envelope.max_abs)})
@@ -448,10 +451,15 @@ class LearnerNode(Node):
         self._diagnostics.publish(message)
 
     def on_shutdown(self) -> None:
-        """Let a learning in progress finish (its commit is atomic either way), then stop the worker."""
-        for waiter in list(self._waiters):
-            self._release(waiter)
+        """Let a learning in progress finish (its commit is atomic either way), stop the worker, then
+        answer the requests whose memory is learned. One whose trial before is not learned is left
+        unanswered, not served an older memory that its caller would play as this trial's: the
+        caller asks again (the controller does while it waits), and a learner started again answers."""
         self._worker.shutdown(wait=True, cancel_futures=True)
+        next_trial = self.session.store.state.next_trial_index
+        for waiter in list(self._waiters):
+            if waiter.trial_index <= next_trial:
+                self._release(waiter)
 
     def destroy_node(self):
         self._worker.shutdown(wait=True, cancel_futures=True)

@@ -31,6 +31,12 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
     P("trial.watch", False, "also learn from every complete bag that appears in trial.directory, in trial order "
       "(bags a user records with ros2 bag record)"),
     P("trial.watch_period", 1.0, "s of wall time between looks at trial.directory", minimum=0.05, maximum=3600.0),
+    P("retention.keep_last", 0, "keep the memories learned for the last N trials (and the memory in force and the "
+      "best one, always); 0: keep every memory and bag", minimum=0, maximum=1_000_000),
+    P("retention.keep_every", 0, "with retention.keep_last: also keep the memory (and bag) of every trial whose "
+      "index is a multiple of this; 0: none", minimum=0, maximum=1_000_000),
+    P("retention.prune_bags", False, "with retention.keep_last: also delete the trial bags (inside trial.directory, "
+      "already learned from) of the trials whose memories go"),
     P("trial.require_digest", False, "refuse a bag without the ILC writers' digest (ilc.digest in metadata.yaml: "
       "a user's own recording) instead of learning from it with an 'unverified bag' note; a sealed bag whose "
       "digest does not match, or an MCAP whose CRCs do not, is always refused"),

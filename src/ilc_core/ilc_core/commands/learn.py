@@ -15,7 +15,7 @@ import pathlib
 import sys
 
 from ilc_core.commands.common import check_plot_argument, fmt, print_json
-from ilc_core.learning import GuardSettings, LearningSession, StoreError
+from ilc_core.learning import GuardSettings, LearningSession, RetentionPolicy, StoreError
 from ilc_core.scenario import load_scenario
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import trial_index_of
@@ -58,7 +58,8 @@ def run(args) -> int:
     scenario = load_scenario(args.params, args.overrides)
     session = LearningSession(scenario, args.store, GuardSettings.from_parameters(scenario.parameters),
                               learner="ilc learn",
-                              require_digest=scenario.parameters.boolean("trial.require_digest", False))
+                              require_digest=scenario.parameters.boolean("trial.require_digest", False),
+                              retention=RetentionPolicy.from_parameters(scenario.parameters))
     names = scenario.plant.joint_names
     out = sys.stderr if args.json else sys.stdout
     print(f"{scenario.name}: {scenario.law.name}; store {session.store.directory} (next trial "

@@ -45,7 +45,8 @@ from ilc_core.learning.admission import (BagRefused, confine, identity_of, misma
 from ilc_core.learning.envelope import EnvelopeOutcome, EnvelopeResult, SafetyEnvelope
 from ilc_core.learning.guard import GuardSettings, default_max_abs
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
-from ilc_core.learning.store import BestMemory, MemoryStore, StoreState
+from ilc_core.learning.retention import RetentionPolicy, apply_retention
+from ilc_core.learning.store import BestMemory, MemoryStore, StoreError, StoreState
 from ilc_core.scenario.analysis import analyze
 from ilc_core.trial import ILCInputError, Memory, MemoryProvenance, TrialData
 from ilc_core.trial_bag import read_trial_bag, read_trial_bags, trial_index_of
@@ -74,10 +75,12 @@ class LawMayDiverge(ILCInputError):
 
 class LearningSession:
     def __init__(self, scenario, store_directory, guard: GuardSettings = GuardSettings(),
-                 learner: str = "ilc learn", trial_directory=None, require_digest: bool = False):
+                 learner: str = "ilc learn", trial_directory=None, require_digest: bool = False,
+                 retention: RetentionPolicy = RetentionPolicy()):
         self.scenario = scenario
         self.guard = guard
         self.learner = learner
+        self.retention = retention  # what a long run keeps of the memories (and of the bags)
         # refuse bags without our writer's seal (a user's recording) instead of learning with a note
         self.require_digest = require_digest
         self.trial_directory = None if trial_directory is None else pathlib.Path(trial_directory).resolve()
@@ -406,7 +409,12 @@ class LearningSession:
                 dry_run: bool) -> LearningReport:
         if not dry_run:
             law_state = self.scenario.law.state() if self.scenario.law.has_state else None
+            previous = self.store.state
             self.store.commit(state, report, memory, law_state=law_state)
+            try:
+                apply_retention(self.retention, self.store, previous, self.trial_directory)
+            except StoreError:  # the trial is committed; what was not pruned is pruned with a later one
+                pass
         return report
 
     # ----------------------------------------------------------------- operator actions

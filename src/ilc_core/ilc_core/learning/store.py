@@ -355,6 +355,23 @@ class MemoryStore:
             raise StoreWriteError(f"memory store {self.directory}: cannot write {self.directory / MANIFEST} "
                                   f"({_reason(error)}); the last committed state is unchanged") from None
 
+    def prune(self, keep: AbstractSet[int]) -> int:
+        """Forget the committed memories not in ``keep`` (the retention policy's choice) and the law
+        states no manifest names any more: the manifest first, then the files, so a crash in between
+        leaves only files nothing names. Returns how many memories went."""
+        gone = [memory_id for memory_id in self.state.memories if memory_id not in keep]
+        if gone:
+            state = dataclasses.replace(self.state, memories=tuple(m for m in self.state.memories if m in keep))
+            self._write_manifest(state)
+            self.state = state
+            for memory_id in gone:
+                self._memories.pop(memory_id, None)
+                _remove(self.memory_path(memory_id))
+        for old in (self.directory / "law_state").glob("after_*.npz"):
+            if old.name != self.state.law_state:
+                _remove(old)
+        return len(gone)
+
     def reset(self) -> None:
         """Forget every memory and report (the files go, the manifest first)."""
         self._write_manifest(StoreState())
