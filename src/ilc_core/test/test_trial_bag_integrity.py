@@ -14,8 +14,8 @@ from learning_cases import recording_of, short_1989, simulated, write_bag
 from ilc_core.learning import Action, LearningSession
 from ilc_core.trial import Memory
 from ilc_core.trial_bag import TrialBagError, read_trial_bag, write_trial_bag
-from ilc_core.trial_bag.integrity import DIGEST_KEY, Integrity, seal_bag, verify_bag
-from ilc_core.trial_bag.mutations import data_file, rewrite_as_rosbag2_mcap, unseal_bag, write_metadata
+from ilc_core.trial_bag.integrity import DIGEST_KEY, Integrity, seal_bag, verify_bag, write_metadata
+from ilc_core.trial_bag.mutations import data_file, rewrite_as_rosbag2_mcap, unseal_bag
 
 
 @pytest.fixture(scope="module")
@@ -150,3 +150,27 @@ def test_an_unverified_bag_is_learned_with_a_note_or_refused_when_a_digest_is_re
     assert report.action is Action.REJECTED
     assert "carries no ilc.digest" in report.reason and "trial.require_digest is set" in report.reason
     assert strict.store.state.memories == () and strict.memory_for(2).memory_id == 0
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_zstd_compressed_bag_reads_as_the_same_trial_and_is_sealed_too(tmp_path, first_trial, storage):
+    trial, memory = first_trial
+    plain = read_trial_bag(write_trial_bag(tmp_path / "plain" / "trial_0001", recording_of(trial, memory), storage))
+    bag = write_trial_bag(tmp_path / "zstd" / "trial_0001", recording_of(trial, memory), storage, compression="zstd")
+    information = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    suffix = ".mcap" if storage == "mcap" else ".db3"
+    assert information["compression_mode"] == "file" and information["compression_format"] == "zstd"
+    assert information["relative_file_paths"] == [f"trial_0001{suffix}.zstd"]
+    assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", f"trial_0001{suffix}.zstd"]
+    compressed_size = (bag / f"trial_0001{suffix}.zstd").stat().st_size
+    assert compressed_size < 0.5 * next((tmp_path / "plain" / "trial_0001").glob(f"*{suffix}")).stat().st_size
+    record = read_trial_bag(bag)
+    assert record.integrity.status is Integrity.SEALED and same_trial(record.trial, plain.trial)
+    file = bag / f"trial_0001{suffix}.zstd"
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    file.write_bytes(bytes(data))
+    with pytest.raises(TrialBagError, match=rf"trial_0001{suffix}.zstd does not match its sha256 digest"):
+        read_trial_bag(bag)
+    with pytest.raises(TrialBagError, match="compression must be one of"):
+        write_trial_bag(tmp_path / "bad", recording_of(trial, memory), storage, compression="lz4")

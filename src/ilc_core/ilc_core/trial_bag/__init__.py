@@ -41,8 +41,12 @@ ilc.sample_period (s), ilc.n_samples (planned), ilc.n_recorded, ilc.injection (e
 position_reference), ilc.memory_status (played | none | refused), ilc.memory_trial_index,
 ilc.memory_reason, ilc.time_source (simulation), and from the controller ilc.controller,
 ilc.reference, ilc.node, ilc.learner_fallback (what was done when the learner did not answer:
-none | hold | zero | wait). An aborted trial's bag is also named ``..._aborted``; the reader refuses
-it unless asked (``allow_aborted``).
+none | hold | zero | wait); last, ilc.digest, the seal: the sha256 of every data file and of the
+metadata (``integrity``), which the reader checks before anything else (a rosbag2-written MCAP
+without it: its CRCs; a bag with neither is read with an "unverified bag" note, or refused under
+``require_digest``). An aborted trial's bag is also named ``..._aborted``; the reader refuses
+it unless asked (``allow_aborted``). ``compression="zstd"`` compresses the data file as rosbag2's
+file compression does (``<name>.mcap.zstd``).
 
 Reading a user's recording: the topics are found by their last name component (``reference``,
 ``joint_states``, ...; several trials in one recording are told apart by the reference stamps
@@ -59,9 +63,11 @@ from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TR
                                        OUTCOME_ABORTED, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, SIGNAL_QOS, STORAGES,
                                        STREAM_QOS, TOPIC_QOS, TOPICS, TRIAL_FINISHED, TrialBagError, bag_name,
                                        typestore)
-from ilc_core.trial_bag.writer import TrialRecording, custom_data, memory_message, set_ros_distro, write_trial_bag
+from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, seal_bag, verify_bag
+from ilc_core.trial_bag.writer import (COMPRESSIONS, TrialRecording, custom_data, memory_message, set_ros_distro,
+                                       write_trial_bag)
 
-__all__ = ["FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
+__all__ = ["BagIntegrity", "COMPRESSIONS", "Integrity", "seal_bag", "verify_bag", "FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
            "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES", "STREAM_QOS", "TOPIC_QOS",
            "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord", "TrialRecording", "bag_name", "custom_data",
            "memory_message", "read_trial_bag", "read_trial_bags", "reference_from_bag", "set_ros_distro",

@@ -110,6 +110,18 @@ def data_files(bag: pathlib.Path, information: Mapping) -> Dict[str, pathlib.Pat
     return files
 
 
+def write_metadata(bag: pathlib.Path, information: Mapping) -> None:
+    """``information`` as the bag's metadata.yaml, in rosbags' layout, replaced atomically."""
+    dumper = YAML(typ="safe")
+    dumper.default_flow_style = False  # as rosbags writes metadata.yaml
+    text = io.StringIO()
+    dumper.dump({"rosbag2_bagfile_information": dict(information)}, text)
+    metadata = pathlib.Path(bag) / "metadata.yaml"
+    temporary = metadata.with_name(f".metadata.yaml.{os.getpid()}.partial")
+    temporary.write_text(text.getvalue(), encoding="utf-8")
+    os.replace(temporary, metadata)
+
+
 def seal_bag(path) -> str:
     """Write the digest of every data file and of the metadata into ``path``'s metadata.yaml
     (custom_data ``ilc.digest``); returns the value. Call it on a closed bag, after every other
@@ -120,14 +132,7 @@ def seal_bag(path) -> str:
     seal = json.dumps({"algorithm": ALGORITHM, "metadata": _metadata_digest(information), "files": files},
                       sort_keys=True)
     information["custom_data"] = dict(information.get("custom_data") or {}, **{DIGEST_KEY: seal})
-    dumper = YAML(typ="safe")
-    dumper.default_flow_style = False  # as rosbags writes metadata.yaml
-    text = io.StringIO()
-    dumper.dump({"rosbag2_bagfile_information": information}, text)
-    metadata = bag / "metadata.yaml"
-    temporary = metadata.with_name(f".metadata.yaml.{os.getpid()}.partial")
-    temporary.write_text(text.getvalue(), encoding="utf-8")
-    os.replace(temporary, metadata)
+    write_metadata(bag, information)
     return seal
 
 

@@ -26,10 +26,9 @@ import shutil
 import struct
 from typing import Callable, Dict, List, Optional, Tuple
 
-from ruamel.yaml import YAML
 
 from ilc_formats.joint_state_cdr import JointStateLayout
-from ilc_core.trial_bag.integrity import DIGEST_KEY, load_metadata
+from ilc_core.trial_bag.integrity import DIGEST_KEY, load_metadata, write_metadata
 from ilc_core.trial_bag.schema import JOINT_STATE
 
 
@@ -44,14 +43,6 @@ class Mutation:
 # ------------------------------------------------------------------------------ helpers
 def _information_path(bag: pathlib.Path) -> pathlib.Path:
     return bag / "metadata.yaml"
-
-
-def write_metadata(bag: pathlib.Path, information: dict) -> None:
-    """Write ``information`` as the bag's metadata.yaml, in rosbags' layout."""
-    dumper = YAML(typ="safe")
-    dumper.default_flow_style = False
-    with open(_information_path(bag), "w", encoding="utf-8") as stream:
-        dumper.dump({"rosbag2_bagfile_information": information}, stream)
 
 
 def unseal_bag(path) -> pathlib.Path:
@@ -409,5 +400,5 @@ def rewrite_as_rosbag2_mcap(bag, chunk_size: int = 64 * 1024) -> pathlib.Path:
     return unseal_bag(bag)
 
 
-__all__ = ["KINDS", "MUTATIONS", "REWRITES", "Mutation", "data_file", "mutate", "rewrite_as_rosbag2_mcap", "second_bag",
-           "unseal_bag", "write_metadata"]
+__all__ = ["KINDS", "MUTATIONS", "REWRITES", "Mutation", "data_file", "mutate", "rewrite_as_rosbag2_mcap",
+           "second_bag", "unseal_bag"]

@@ -24,7 +24,7 @@ from rosbags.rosbag2 import Writer
 from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.memory_message import NANOSECONDS, build_memory_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
-from ilc_core.trial_bag.integrity import seal_bag
+from ilc_core.trial_bag.integrity import load_metadata, seal_bag, write_metadata
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, STORAGES,
                                        TOPIC_QOS, TOPICS, TrialBagError, typestore)
 
@@ -85,10 +85,13 @@ def custom_data(recording: TrialRecording) -> Dict[str, str]:
 
 
 def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap", topics: Mapping[str, str] = None,
-                    store=None) -> pathlib.Path:
-    """Write ``recording`` as a new rosbag2 directory at ``path``; returns the path."""
+                    store=None, compression: str = "none") -> pathlib.Path:
+    """Write ``recording`` as a new rosbag2 directory at ``path``; returns the path. ``compression``
+    ``zstd``: the data file compressed as rosbag2's file compression does (``<name>.mcap.zstd``)."""
     if storage not in STORAGES:
         raise TrialBagError(f"bag storage must be one of {sorted(STORAGES)}, got {storage!r}")
+    if compression not in COMPRESSIONS:
+        raise TrialBagError(f"bag compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
     store = store or typestore()
     names = dict({role: topic for role, (topic, _) in TOPICS.items()}, **dict(topics or {}))
     path = pathlib.Path(path)
@@ -126,8 +129,37 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap", topi
             for target, messages in order:
                 writer.write(target, stamp, messages[i])
     set_ros_distro(path, storage)
+    if compression == "zstd":
+        compress_data_files(path)
     seal_bag(path)  # last: the digest covers every byte written before it
     return path
+
+
+COMPRESSIONS = ("none", "zstd")
+
+
+def compress_data_files(path) -> None:
+    """rosbag2's file compression of a closed bag: each data file replaced by ``<file>.zstd`` (one
+    zstd frame of it), and metadata.yaml saying so (compression_mode file, compression_format zstd),
+    which rosbag2 and rosbags decompress on reading. Done after ``set_ros_distro``, which edits the
+    uncompressed file; the serialized copy of the metadata inside the file keeps saying uncompressed,
+    as rosbag2's own file compression leaves it."""
+    import zstandard
+    bag = pathlib.Path(path)
+    information = load_metadata(bag)
+    compressed = []
+    for name in information["relative_file_paths"]:
+        source = bag / name
+        target = source.with_name(source.name + ".zstd")
+        with open(source, "rb") as data, open(target, "wb") as out:
+            zstandard.ZstdCompressor(level=3).copy_stream(data, out)
+        source.unlink()
+        compressed.append(target.name)
+    information["relative_file_paths"] = compressed
+    for entry, name in zip(information.get("files") or [], compressed):
+        entry["path"] = name
+    information["compression_mode"], information["compression_format"] = "file", "zstd"
+    write_metadata(bag, information)
 
 
 # ------------------------------------------------------------------------------ ros_distro
