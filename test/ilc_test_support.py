@@ -6,11 +6,13 @@ from __future__ import annotations
 import contextlib
 import errno
 import functools
+import json
 import os
 import pathlib
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -174,3 +176,16 @@ def fill_disk(directory, leave_bytes: int = 0) -> pathlib.Path:
         if leave_bytes:
             handle.truncate(max(handle.tell() - int(leave_bytes), 0))
     return filler
+
+
+def run_json_script(script, *arguments, env=None, timeout=1800.0):
+    """(CompletedProcess, its JSON) of ``python <script> ... --json FILE``: the seeded scripts CI runs
+    shortened (bag fuzzing, the kill matrix, the soak). Their stdout, the tables, is printed for
+    the log of a failing test."""
+    with tempfile.TemporaryDirectory(prefix="ilc_script_") as work:
+        out = pathlib.Path(work) / "result.json"
+        run = subprocess.run([sys.executable, str(ROOT / script), *map(str, arguments), "--json", str(out)],
+                             env=env, capture_output=True, text=True, timeout=timeout)
+        print(run.stdout)
+        assert out.is_file(), f"{script} wrote no result (exit {run.returncode}):\n{run.stdout[-3000:]}{run.stderr[-3000:]}"
+        return run, json.loads(out.read_text())

@@ -3,31 +3,23 @@
 to `ilc learn`, and to the running learner node through ~/learn_from_bag and trial_finished; and
 the same mutations of a bag nothing can check. Not one is accepted with data that differ."""
 
-import json
-import subprocess
-import sys
+import os
 
 import pytest
 
 from ilc_core.trial_bag.mutations import KINDS, REWRITES
-from ilc_test_support import ROOT
+from ilc_ros.ros_domain import claim_domain_id
+from ilc_test_support import run_json_script
 
 pytestmark = pytest.mark.slow
 CASES = 300
 
 
 @pytest.fixture(scope="module")
-def fuzzed(tmp_path_factory):
-    from ilc_ros.ros_domain import claim_domain_id
-    import os
-    out = tmp_path_factory.mktemp("fuzz") / "fuzz.json"
+def fuzzed():
     with claim_domain_id() as domain_id:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        run = subprocess.run([sys.executable, str(ROOT / "scripts" / "fuzz_bags.py"), "--cases", str(CASES),
-                              "--seed", "1", "--json", str(out)], env=env, capture_output=True, text=True,
-                             timeout=1200)
-    print(run.stdout)  # the tables, for the log of a failing run
-    return run, json.loads(out.read_text())
+        return run_json_script("scripts/fuzz_bags.py", "--cases", CASES, "--seed", 1, env=env, timeout=1200)
 
 
 def test_no_mutated_bag_is_accepted_with_changed_data_nor_crashes_or_hangs_anything(fuzzed):

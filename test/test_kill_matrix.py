@@ -6,25 +6,17 @@ other death is finished by ilc run --resume; not one kill may lose or change a c
 learn from a partial or aborted bag, serve other memories than an uninterrupted run, or play a
 memory that is not its trial's."""
 
-import json
-import subprocess
-import sys
-
 import pytest
 
-from ilc_test_support import ROOT
+from ilc_test_support import run_json_script
 
 pytestmark = pytest.mark.slow
 KINDS = ("learner", "sim_and_controller", "simulator", "controller")
 
 
 @pytest.fixture(scope="module")
-def matrix(tmp_path_factory):
-    out = tmp_path_factory.mktemp("kill_matrix") / "kills.json"
-    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "kill_matrix.py"), "--kills", "2", "--trials", "3",
-                          "--seed", "1", "--json", str(out)], capture_output=True, text=True, timeout=1800)
-    print(run.stdout)  # the table, for the log of a failing run
-    return run, json.loads(out.read_text())
+def matrix():
+    return run_json_script("scripts/kill_matrix.py", "--kills", 2, "--trials", 3, "--seed", 1)
 
 
 def test_no_kill_of_any_process_breaks_an_invariant(matrix):

@@ -2,27 +2,20 @@
 retention policy on, and nothing grows per trial that should not; the 300-trial figures are the
 README's (python bench/soak.py)."""
 
-import json
 import os
-import subprocess
-import sys
 
 import pytest
 
-from ilc_test_support import ROOT
+from ilc_test_support import run_json_script
 
 pytestmark = pytest.mark.slow
 TRIALS = 32
 
 
 def test_a_long_run_keeps_its_files_threads_store_and_error_flat(ros_env, tmp_path):
-    out = tmp_path / "soak.json"
-    run = subprocess.run([sys.executable, str(ROOT / "bench" / "soak.py"), "--trials", str(TRIALS), "--no-pace",
-                          "--out", str(tmp_path / "run"), "--json", str(out)], env=dict(ros_env),
-                         capture_output=True, text=True, timeout=1200)
-    print(run.stdout)
-    assert run.returncode in (0, 1), run.stdout + run.stderr
-    found = json.loads(out.read_text())
+    run, found = run_json_script("bench/soak.py", "--trials", TRIALS, "--no-pace", "--out", tmp_path / "run",
+                                 env=dict(ros_env), timeout=1200)
+    assert run.returncode in (0, 1), run.stdout + run.stderr  # 1: a bound broken; each is judged below
     slopes = found["slopes"]
     for role in ("learner", "sim_and_controller"):
         assert slopes[f"{role} open files"] <= 0.05 and slopes[f"{role} threads"] <= 0.05, slopes
