@@ -35,14 +35,14 @@ class BagNotWritten(Exception):
         return not isinstance(self.cause, OSError)
 
 
-def write_bag(directory, recording: TrialRecording, storage: str) -> pathlib.Path:
+def write_bag(directory, recording: TrialRecording, storage: str, compression: str = "none") -> pathlib.Path:
     """Write ``recording`` as its trial's new bag in ``directory`` (created if missing) at ``bag_path``;
     returns the path. A write that fails raises BagNotWritten, after removing what it wrote (best
     effort): no half bag is left for a reader, and the space it took is free again."""
     path = bag_path(directory, recording.trial_index, recording.outcome)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_trial_bag(path, recording, storage)
+        write_trial_bag(path, recording, storage, compression=compression)
     except Exception as error:
         shutil.rmtree(path, ignore_errors=True)
         raise BagNotWritten(path, error) from error

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import time
 import traceback
 from typing import Dict, Optional
@@ -124,7 +125,8 @@ class ControllerNode(Node):
         self._signals = SignalPublishers(self, s.joints, s.injection) if s.publish_signals else None
         self._between = BetweenTrials(BetweenTrialsMode(s.between_trials), s.sample_period, s.state_timeout)
         self._awaiting_hand_over = False      # the trial waits for the last command to be answered
-        self._bag_writer = BagWriter(write=write_bag)  # collected on the tick: EventsExecutor has no guard conditions
+        # collected on the tick: EventsExecutor has no guard conditions
+        self._bag_writer = BagWriter(write=functools.partial(write_bag, compression=s.compression))
         self._start_requested = False         # ~/run_trial while the bag is written: started after it
         self._reset_client = self.create_client(ResetJoints, s.reset_service) if s.reset_mode == "service" else None
         self._learner_client = self.create_client(GetNextMemory, s.learner_service)

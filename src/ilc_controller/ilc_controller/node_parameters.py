@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 from ilc_core.trial import INJECTIONS
+from ilc_core.trial_bag.writer import COMPRESSIONS
 from ilc_formats.parameter_table import FROM_NODE, REQUIRED, ParameterSpec, ParameterTable, ParameterType
 from ilc_ros.node_main import executor_parameters
 
@@ -134,6 +135,8 @@ PARAMETERS = ParameterTable(NODE_NAME, [
       f"{DEFAULT_TRIAL_DIRECTORY}; a relative path is resolved against the working directory at start-up and "
       "shown absolute)", type=_T.STRING),
     P("trial.storage", "mcap", "bag storage", choices=STORAGES),
+    P("trial.compression", "none", "none | zstd: the bag's data file compressed as rosbag2's file compression does "
+      "(<name>.mcap.zstd, about 5x smaller; rosbag2, rosbags and the learner read it)", choices=COMPRESSIONS),
     P("trial.publish_signals", True, "publish reference, feedback_effort, applied_feedforward and tracking_error "
       "live every step (for ros2 bag record, plots); the bag has them either way"),
     P("reset.mode", "service", "service: call reset.service | move: a quintic repositioning move with the PD (a "

@@ -56,6 +56,7 @@ class ControllerSettings:
     start_delay: float
     directory: str                        # absolute
     storage: str
+    compression: str                      # none | zstd (ilc_core.trial_bag.COMPRESSIONS)
     publish_signals: bool
     reset_mode: str
     reset_service: str
@@ -150,7 +151,8 @@ def settings_from_parameters(values: Mapping[str, Any], source: str = "parameter
                                              positive=True),
         trial_count=p.integer("trial.count", minimum=0), first_index=p.integer("trial.first_index", minimum=1),
         start_delay=p.number("trial.start_delay", minimum=0.0), directory=str(directory),
-        storage=p.string("trial.storage"), publish_signals=p.boolean("trial.publish_signals"),
+        storage=p.string("trial.storage"), compression=p.string("trial.compression"),
+        publish_signals=p.boolean("trial.publish_signals"),
         reset_mode=p.string("reset.mode"), reset_service=p.string("reset.service"),
         reset_timeout=p.number("reset.timeout", strictly_positive=True),
         move_duration=p.number("reset.move_duration", strictly_positive=True),

@@ -149,6 +149,18 @@ def test_the_recording_handed_over_is_written_as_the_trial_s_bag_and_the_loop_ca
     np.testing.assert_array_equal(record.trial.position, loop.reference.position)
 
 
+def test_with_trial_compression_zstd_the_bag_is_written_compressed_and_reads_as_the_same_trial(tmp_path):
+    import functools
+    from ilc_controller.bags import write_bag
+    loop = played_loop(3)
+    writer = BagWriter(write=functools.partial(write_bag, compression="zstd"))  # as the node builds it
+    writer.submit(BagJob(loop.hand_over(), str(tmp_path), "mcap"))
+    writer.close()
+    (written,) = writer.collect()
+    assert sorted(p.name for p in written.path.iterdir()) == ["metadata.yaml", "trial_0003.mcap.zstd"]
+    np.testing.assert_array_equal(read_trial_bag(written.path).trial.position, loop.reference.position)
+
+
 def test_a_writer_lowers_the_interpreter_s_switch_interval_and_never_raises_it():
     before = sys.getswitchinterval()
     try:
