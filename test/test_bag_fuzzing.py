@@ -1,4 +1,4 @@
-"""Bag fuzzing, the CI-run version of scripts/fuzz_bags.py: 300 seeded mutations of real trial bags
+"""Bag fuzzing, the CI-run version of scripts/fuzz_bags.py: 126 seeded mutations of real trial bags
 (MCAP and sqlite3 sealed by our writer, rosbag2's MCAP layout with CRCs), each fed to the reader,
 to `ilc learn`, and to the running learner node through ~/learn_from_bag and trial_finished; and
 the same mutations of a bag nothing can check. Not one is accepted with data that differ."""
@@ -12,7 +12,9 @@ from ilc_ros.ros_domain import claim_domain_id
 from ilc_test_support import run_json_script
 
 pytestmark = pytest.mark.slow
-CASES = 300
+# The first 126 of the script's 300 seeded cases (each mutation kind twice on each of the three
+# layouts): the 300 of docs/reliability.md take 2-4 minutes here, too long for CI's 20.
+CASES = 126
 
 
 @pytest.fixture(scope="module")
