@@ -124,10 +124,10 @@ def test_a_slow_bag_write_does_not_stop_the_commands_and_the_next_trial_waits_fo
         pair, probe, ros_context, monkeypatch):
     writing, release = threading.Event(), threading.Event()
 
-    def slow_write(directory, recording, storage):  # a slow disk, as long as the test wants
+    def slow_write(directory, recording, storage, compression="none"):  # a slow disk, as long as the test wants
         writing.set()
         assert release.wait(120)
-        return write_bag(directory, recording, storage)
+        return write_bag(directory, recording, storage, compression)
 
     monkeypatch.setattr(controller_node, "write_bag", slow_write)
     asked = []  # (trial asked for, trials announced by then): both read on the executor's thread
