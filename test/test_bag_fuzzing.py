@@ -53,9 +53,10 @@ def test_a_bag_nothing_can_check_is_refused_under_require_digest_and_else_learne
     unverified = [case for case in result["cases"] if case["base"] == "unverified"]
     assert len(unverified) >= 40
     assert all(case["outcomes"]["reader+require_digest"] == "refused" for case in unverified)
-    # the reason: no digest; but second_bag puts a sealed bag of another trial in its place: refused for that
-    assert all("trial.require_digest is set" in case["details"]["reader+require_digest"]
-               or (case["kind"] == "second_bag" and "no trial 1 in the bag" in case["details"]["reader+require_digest"])
-               for case in unverified)
+    # every bag the reader would learn from without the option is refused for its missing digest (the
+    # others are refused as they are without it: an unreadable metadata.yaml, another trial's bag)
+    learnable = [case for case in unverified if case["outcomes"]["reader"] != "refused"]
+    assert learnable and all("trial.require_digest is set" in case["details"]["reader+require_digest"]
+                             for case in learnable)
     assert {case["outcomes"]["reader"] for case in unverified} <= {"refused", "accepted, identical",
                                                                    "accepted unverified, warned"}
