@@ -31,7 +31,7 @@ import json
 import os
 import pathlib
 import shutil
-from typing import BinaryIO, Callable, Dict, List, Mapping, Optional, Tuple
+from typing import AbstractSet, BinaryIO, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
