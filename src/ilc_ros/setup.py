@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="ILC developers",
     maintainer_email="dev@ilc.local",
-    description="The ROS layer every node shares: QoS profiles, encoders, node skeleton, parameter declaration.",
+    description="The ROS layer every node shares: QoS profiles, encoders, node skeleton, "
+                "parameter declaration.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
 )

@@ -26,7 +26,8 @@ class JointStateEncoder:
     def encode(self, seconds: float, sample) -> bytes:
         """The state as bytes for ``Publisher.publish``."""
         sec, nanosec = split_seconds(seconds)
-        return self._writer.write(sec, nanosec, sample.positions, sample.velocities, sample.efforts)
+        return self._writer.write(sec, nanosec, sample.positions, sample.velocities,
+                                  sample.efforts)
 
     def message(self, seconds: float, sample) -> JointState:
         """The state as a message object (for a service response)."""

@@ -17,9 +17,11 @@ from ilc_formats.stamps import split_seconds
 
 # rclpy's classes by the type names rosbags' type store uses
 MESSAGE_CLASSES = {
-    "ilc_msgs/msg/FeedforwardMemory": FeedforwardMemory, "ilc_msgs/msg/MemoryProvenance": MemoryProvenance,
+    "ilc_msgs/msg/FeedforwardMemory": FeedforwardMemory,
+    "ilc_msgs/msg/MemoryProvenance": MemoryProvenance,
     "std_msgs/msg/Header": Header, "std_msgs/msg/Float64MultiArray": Float64MultiArray,
-    "std_msgs/msg/MultiArrayLayout": MultiArrayLayout, "std_msgs/msg/MultiArrayDimension": MultiArrayDimension,
+    "std_msgs/msg/MultiArrayLayout": MultiArrayLayout,
+    "std_msgs/msg/MultiArrayDimension": MultiArrayDimension,
     "diagnostic_msgs/msg/KeyValue": KeyValue, "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,
 }

@@ -18,19 +18,17 @@ What it guarantees, for one node or several composed in one process (one executo
   SingleThreadedExecutor; ``events``: the experimental EventsExecutor, the fastest here, which
   only works as a ``spin_once`` loop in the main thread), its ``busy_wait`` parameter polls
   instead of sleeping. rclpy 7.1.6's MultiThreadedExecutor collapses at kHz rates: never used.
-  A program may default to another executor (``NodeProgram.default_executor``): given to rcl as
-  a parameter file before the user's, so that any file or ``-p`` of the user's wins and the
-  ``executor`` parameter shows the executor in force.
+  A program may default to another executor (``NodeProgram.default_executor``): its nodes
+  declare their ``executor`` parameter with that default (``parameters.set_program_defaults``),
+  so that any file or ``-p`` of the user's wins and the parameter shows the executor in force.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import signal
 import sys
-import tempfile
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -41,7 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 from ilc_formats.errors import ILCInputError
 from ilc_formats.parameter_table import ParameterSpec, ParameterTable
 
-from .parameters import remember_parameter_files, warn_about_parameter_files
+from .parameters import remember_parameter_files, set_program_defaults, warn_about_parameter_files
 
 EXECUTORS = ("single", "events")
 SPIN_TIMEOUT_SEC = 0.1  # how late a stop request may be noticed while nothing else happens
@@ -50,10 +48,14 @@ SPIN_TIMEOUT_SEC = 0.1  # how late a stop request may be noticed while nothing e
 def executor_parameters() -> List[ParameterSpec]:
     """The two entries every node's table carries, read by ``run_nodes``."""
     return [
-        ParameterSpec("executor", "single", "single: rclpy's SingleThreadedExecutor | events: the experimental "
-                      "EventsExecutor (faster; spun with spin_once in the main thread)", choices=EXECUTORS),
-        ParameterSpec("busy_wait", False, "poll for work (spin_once with a zero timeout) instead of sleeping "
-                      "until it arrives: saves a thread wake-up per message in lockstep for a whole CPU core"),
+        ParameterSpec("executor", "single",
+                      "single: rclpy's SingleThreadedExecutor | events: the experimental "
+                      "EventsExecutor (faster; spun with spin_once in the main thread)",
+                      choices=EXECUTORS),
+        ParameterSpec("busy_wait", False,
+                      "poll for work (spin_once with a zero timeout) instead of sleeping "
+                      "until it arrives: saves a thread wake-up per message in lockstep "
+                      "for a whole CPU core"),
     ]
 
 
@@ -69,7 +71,8 @@ class NodeProgram:
 
     def __post_init__(self):
         if self.default_executor is not None and self.default_executor not in EXECUTORS:
-            raise ValueError(f"default_executor must be one of {EXECUTORS}, got {self.default_executor!r}")
+            raise ValueError(f"default_executor must be one of {EXECUTORS}, "
+                             f"got {self.default_executor!r}")
 
 
 class StopRequest:
@@ -96,7 +99,8 @@ def _print_help(program: NodeProgram) -> None:
     if program.default_executor is not None:
         print(f"\nexecutor defaults to {program.default_executor!r} in this program")
     for parameters in program.tables:
-        print(f"\nparameters of {parameters.node_name} (--ros-args -p NAME:=VALUE or --params-file FILE):")
+        print(f"\nparameters of {parameters.node_name} "
+              "(--ros-args -p NAME:=VALUE or --params-file FILE):")
         print(parameters.help_text())
 
 
@@ -122,7 +126,8 @@ def _spin_timeout(nodes: Sequence[Node]) -> float:
     return 0.0 if busy else SPIN_TIMEOUT_SEC
 
 
-def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
+def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None,
+              exiting: bool = False) -> int:
     """Run ``program`` until SIGINT/SIGTERM; the exit status (0, or 1 when a node cannot start).
 
     ``exiting``: the process ends when this returns (a console script). SIGINT and SIGTERM are then
@@ -141,20 +146,22 @@ def run_nodes(program: NodeProgram, args: Optional[Sequence[str]] = None, exitin
         return _run(program, args, stop)
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, signal.SIG_IGN if exiting else handler if handler is not None else signal.SIG_DFL)
+            signal.signal(signum, signal.SIG_IGN if exiting
+                          else handler if handler is not None else signal.SIG_DFL)
 
 
 def _run(program: NodeProgram, args: List[str], stop: StopRequest) -> int:
-    defaults = _program_defaults(program)
-    if defaults is not None:  # first, so that the user's files and -p win
-        args = [*args[:1], "--ros-args", "--params-file", defaults, "--", *args[1:]]
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    finally:
-        if defaults is not None:
-            os.unlink(defaults)  # rcl has read it
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     remember_parameter_files(context, args)
+    set_program_defaults(context, _program_defaults(program))
+    try:
+        return _build_and_spin(program, context, stop)
+    finally:
+        set_program_defaults(context, {})  # the default context outlives this program's nodes
+
+
+def _build_and_spin(program: NodeProgram, context, stop: StopRequest) -> int:
     logger = rclpy.logging.get_logger(program.name)
     nodes: List[Node] = []
     try:
@@ -189,14 +196,9 @@ def _run(program: NodeProgram, args: List[str], stop: StopRequest) -> int:
     return 0
 
 
-def _program_defaults(program: NodeProgram) -> Optional[str]:
-    """A parameter file of the program's own defaults for every node (``/**``), or None."""
-    if program.default_executor is None:
-        return None
-    descriptor, path = tempfile.mkstemp(prefix=f"{program.name}_defaults_", suffix=".yaml")
-    with os.fdopen(descriptor, "w") as stream:
-        stream.write(f"/**:\n  ros__parameters:\n    executor: {program.default_executor}\n")
-    return path
+def _program_defaults(program: NodeProgram) -> Dict[str, str]:
+    """The program's own defaults for the entries of every node it builds (none, or executor)."""
+    return {} if program.default_executor is None else {"executor": program.default_executor}
 
 
 def _close(nodes: Sequence[Node], executor) -> None:

@@ -14,33 +14,50 @@ about once the nodes have declared their tables, naming the file and the section
 ignores such a file silently, and the usual cause is a file keyed for another node name or
 namespace. ``node_main`` tells which files were given (rclpy keeps only their merged values)
 and logs the warning, also before the FATAL line of a node that cannot start.
+
+Overrides (files, ``-p``, ``parameter_overrides``) are read with rclpy's public API only: a node
+declaring a table is created with ``automatically_declare_parameters_from_overrides=True``, so
+rclpy declares every override, undescribed, before the node runs. ``declare_table`` notes them,
+then re-declares each table entry among them with its descriptor (rclpy applies the override
+again); ``unknown_overrides`` names those left and undeclares them, so that ``ros2 param list``
+shows only the node's parameters. A node created without that option is refused as soon as one
+of its table's entries is seen overridden.
+
+A program may give every node it builds other defaults than the tables' (``node_main``:
+``NodeProgram.default_executor``, see :func:`set_program_defaults`); a file or ``-p`` still wins.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import weakref
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple
 
 import yaml
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.type_description_service import START_TYPE_DESCRIPTION_SERVICE_PARAM
 
 from ilc_formats.parameter_files import ParameterError, section_applies
-from ilc_formats.parameter_table import FROM_NODE, REQUIRED, ParameterSpec, ParameterTable, ParameterType
+from ilc_formats.parameter_table import (FROM_NODE, REQUIRED, ROS_NODE_PARAMETERS, ParameterSpec,
+                                         ParameterTable, ParameterType)
 
 _ROS_TYPES = {
     ParameterType.BOOL: Parameter.Type.BOOL, ParameterType.INTEGER: Parameter.Type.INTEGER,
     ParameterType.DOUBLE: Parameter.Type.DOUBLE, ParameterType.STRING: Parameter.Type.STRING,
-    ParameterType.BOOL_ARRAY: Parameter.Type.BOOL_ARRAY, ParameterType.INTEGER_ARRAY: Parameter.Type.INTEGER_ARRAY,
-    ParameterType.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY, ParameterType.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
+    ParameterType.BOOL_ARRAY: Parameter.Type.BOOL_ARRAY,
+    ParameterType.INTEGER_ARRAY: Parameter.Type.INTEGER_ARRAY,
+    ParameterType.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+    ParameterType.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
     ParameterType.NUMBER_OR_LIST: Parameter.Type.DOUBLE_ARRAY,
 }
-# Numbers YAML may write as integers, and "one number or one per joint": typed by the table's checks.
+# Numbers YAML may write as integers, and "one number or one per joint": typed by the table's
+# checks.
 _LOOSE = (ParameterType.DOUBLE, ParameterType.DOUBLE_ARRAY, ParameterType.NUMBER_OR_LIST)
 
 # Called with a changed parameter's checked value; returns None to accept, or the reason to refuse.
@@ -49,14 +66,18 @@ ChangeHandler = Callable[[str, Any], Optional[str]]
 
 def _descriptor(spec: ParameterSpec, read_only: bool) -> ParameterDescriptor:
     extra: Dict[str, Any] = {}
-    if spec.type is ParameterType.DOUBLE and spec.minimum is not None and spec.maximum is not None:
+    if (spec.type is ParameterType.DOUBLE and spec.minimum is not None
+            and spec.maximum is not None):
         extra["floating_point_range"] = [FloatingPointRange(from_value=float(spec.minimum),
-                                                            to_value=float(spec.maximum), step=0.0)]
-    if spec.type is ParameterType.INTEGER and spec.minimum is not None and spec.maximum is not None:
-        extra["integer_range"] = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+                                                            to_value=float(spec.maximum),
+                                                            step=0.0)]
+    if (spec.type is ParameterType.INTEGER and spec.minimum is not None
+            and spec.maximum is not None):
+        extra["integer_range"] = [IntegerRange(from_value=int(spec.minimum),
+                                               to_value=int(spec.maximum), step=1)]
     return ParameterDescriptor(description=spec.description, read_only=read_only,
-                               additional_constraints=spec.constraints(), dynamic_typing=spec.type in _LOOSE,
-                               **extra)
+                               additional_constraints=spec.constraints(),
+                               dynamic_typing=spec.type in _LOOSE, **extra)
 
 
 def _python_value(value: Any) -> Any:
@@ -67,6 +88,82 @@ def _source(node: Node) -> str:
     return f"node {node.get_fully_qualified_name()}"
 
 
+@dataclasses.dataclass
+class _Overrides:
+    """A node's parameters as rclpy declared them at its creation, before any table."""
+
+    given: Dict[str, Any]  # name -> value: the overrides, and rclpy's own (use_sim_time, ...)
+    pending: Set[str]      # overrides still declared as rclpy did, undescribed
+
+
+_OVERRIDES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_PROGRAM_DEFAULTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+# As rclpy's TypeDescriptionService describes it when no override declared it first.
+_TYPE_DESCRIPTION = "If enabled, start the ~/get_type_description service."
+
+
+def _overrides(node: Node) -> _Overrides:
+    """The node's overrides, noted at the first call: before the node declares any parameter."""
+    overrides = _OVERRIDES.get(node)
+    if overrides is None:
+        declared = node.get_parameters_by_prefix("")
+        overrides = _Overrides({name: parameter.value for name, parameter in declared.items()},
+                               {name for name in declared if name not in ROS_NODE_PARAMETERS})
+        _OVERRIDES[node] = overrides
+        _keep_type_description_read_only(node)
+    return overrides
+
+
+def _keep_type_description_read_only(node: Node) -> None:
+    """rclpy declares start_type_description_service read-only, unless an override declared it
+    first: then it is re-declared so, with its value (it is read once, at the node's creation)."""
+    name = START_TYPE_DESCRIPTION_SERVICE_PARAM
+    if node.has_parameter(name) and not node.describe_parameter(name).read_only:
+        value = node.get_parameter(name).value
+        node.undeclare_parameter(name)
+        node.declare_parameter(name, value, ParameterDescriptor(description=_TYPE_DESCRIPTION,
+                                                                read_only=True),
+                               ignore_override=True)
+
+
+def set_program_defaults(context, defaults: Mapping[str, Any]) -> None:
+    """Defaults a program gives the table entries of every node on ``context`` in place of the
+    tables' own (``{"executor": "events"}``); a file or ``-p`` still wins. Replaces what was set
+    before; ``{}`` clears it."""
+    _PROGRAM_DEFAULTS[context] = dict(defaults)
+
+
+def _overridden(value: Any, initial: Any) -> bool:
+    """Whether a just declared parameter has a value other than the one it was declared with."""
+    if value is None:
+        return False
+    if initial is None or isinstance(initial, Parameter.Type):
+        return True
+    return _python_value(value) != _python_value(initial)
+
+
+def _initial(spec: ParameterSpec, program_defaults: Mapping[str, Any]) -> Any:
+    """What ``spec`` is declared with: its default (the program's, if it gives one), else its
+    type (uninitialised), or nothing (NOT_SET) for the loosely typed numbers."""
+    if spec.has_default:
+        return program_defaults.get(spec.name, spec.default)
+    return None if spec.type in _LOOSE else _ROS_TYPES[spec.type]
+
+
+def _declare(node: Node, spec: ParameterSpec, initial: Any, source: str) -> Any:
+    """Declare ``spec`` (the override wins over ``initial``); its value, None if it has none."""
+    # FROM_NODE entries stay writable until show_values_in_force re-declares them.
+    read_only = spec.read_only and spec.default is not FROM_NODE
+    try:
+        node.declare_parameter(spec.name, initial, _descriptor(spec, read_only))
+        return node.get_parameter(spec.name).value
+    except ParameterUninitializedException:
+        return None
+    except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+        raise ParameterError(f"{source}: parameter {spec.name!r} ({spec.type.value}: "
+                             f"{spec.description}): {error}") from None
+
+
 def declare_table(node: Node, parameters: ParameterTable, on_change: Optional[ChangeHandler] = None
                   ) -> Dict[str, Any]:
     """Declare every entry on ``node``; return the values in force (flat dotted names), checked.
@@ -75,31 +172,36 @@ def declare_table(node: Node, parameters: ParameterTable, on_change: Optional[Ch
     of range raises ParameterError naming the node, the parameter and the problem. Entries the
     table marks settable (read_only False) are checked again on every change, then passed to
     ``on_change``, which may refuse with a reason.
+
+    ``node`` must be created with ``automatically_declare_parameters_from_overrides=True`` and
+    call this before declaring any parameter of its own (RuntimeError when an entry turns out
+    overridden although rclpy declared no override for it).
     """
     source = _source(node)
     note_node(node)
+    overrides = _overrides(node)
+    program_defaults = _PROGRAM_DEFAULTS.get(node.context, {})
     values: Dict[str, Any] = {}
     for spec in parameters:
-        # Without a default: by type (uninitialised), or NOT_SET for the loosely typed numbers.
-        initial = spec.default if spec.has_default else None if spec.type in _LOOSE else _ROS_TYPES[spec.type]
-        # FROM_NODE entries stay writable until show_values_in_force re-declares them.
-        read_only = spec.read_only and spec.default is not FROM_NODE
-        try:
-            node.declare_parameter(spec.name, initial, _descriptor(spec, read_only))
-            value = node.get_parameter(spec.name).value
-        except ParameterUninitializedException:
-            value = None
-        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
-            raise ParameterError(f"{source}: parameter {spec.name!r} ({spec.type.value}: {spec.description}): "
-                                 f"{error}") from None
+        if spec.name in overrides.pending:  # declared by rclpy from the override, undescribed
+            node.undeclare_parameter(spec.name)
+            overrides.pending.discard(spec.name)
+        initial = _initial(spec, program_defaults)
+        value = _declare(node, spec, initial, source)
+        if spec.name not in overrides.given and _overridden(value, initial):
+            raise RuntimeError(f"{source} has parameter {spec.name!r} overridden, but rclpy "
+                               "did not declare its overrides: create the node with "
+                               "automatically_declare_parameters_from_overrides=True")
         if value is None:
             if spec.default is REQUIRED:
-                raise ParameterError(f"{source}: parameter {spec.name!r} is required ({spec.description})")
+                raise ParameterError(f"{source}: parameter {spec.name!r} is required "
+                                     f"({spec.description})")
             continue
         values[spec.name] = spec.check(_python_value(value), source)
     settable = {spec.name: spec for spec in parameters if not spec.read_only}
     if settable:
-        node.add_on_set_parameters_callback(lambda changed: _check_changes(changed, settable, source, on_change))
+        node.add_on_set_parameters_callback(
+            lambda changed: _check_changes(changed, settable, source, on_change))
     return values
 
 
@@ -137,25 +239,33 @@ def show_values_in_force(node: Node, parameters: ParameterTable, values: Mapping
         value = spec.check(_python_value(value), _source(node))
         if node.has_parameter(name):
             node.undeclare_parameter(name)
-        node.declare_parameter(name, value, _descriptor(spec, spec.read_only), ignore_override=replace_overrides)
+        node.declare_parameter(name, value, _descriptor(spec, spec.read_only),
+                               ignore_override=replace_overrides)
 
 
 def unknown_overrides(node: Node, parameters: ParameterTable) -> list:
     """Overrides given to ``node`` (files, -p) that name none of its parameters: typos, or keys
-    of another node in a shared file section."""
-    return parameters.unknown(getattr(node, "_parameter_overrides", {}))
+    of another node in a shared file section. Called once the node declared its table(s): the
+    overrides no table re-declared are undeclared (rclpy declared them at the node's creation),
+    so that ``ros2 param list`` shows only the node's parameters."""
+    overrides = _overrides(node)
+    for name in sorted(overrides.pending):
+        node.undeclare_parameter(name)
+    overrides.pending.clear()
+    return parameters.unknown(overrides.given)
 
 
-# ------------------------------------------------------------------ parameter files given on the command line
-ROS_ARGUMENTS_WITH_VALUE = frozenset({"-r", "--remap", "-p", "--param", "-e", "--enclave", "--log-level",
-                                      "--log-file-name", "--log-config-file"})
+# ------------------------------------------------------- parameter files given on the command line
+ROS_ARGUMENTS_WITH_VALUE = frozenset({"-r", "--remap", "-p", "--param", "-e", "--enclave",
+                                      "--log-level", "--log-file-name", "--log-config-file"})
 _GIVEN: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 @dataclasses.dataclass
 class _GivenFiles:
     files: Tuple[str, ...]
-    nodes: List[Tuple[str, str]] = dataclasses.field(default_factory=list)  # (fully qualified name, name)
+    # (fully qualified name, name)
+    nodes: List[Tuple[str, str]] = dataclasses.field(default_factory=list)
 
 
 def parameter_file_arguments(args: Sequence[str]) -> List[str]:
@@ -187,8 +297,9 @@ def remember_parameter_files(context, args: Sequence[str]) -> None:
 def note_node(node: Node) -> None:
     """Count ``node`` among those the remembered files are for (``declare_table`` calls it)."""
     given = _GIVEN.get(node.context)
-    if given is not None:
-        given.nodes.append((node.get_fully_qualified_name(), node.get_name()))
+    entry = (node.get_fully_qualified_name(), node.get_name())
+    if given is not None and entry not in given.nodes:  # declare_table runs once per table
+        given.nodes.append(entry)
 
 
 def parameter_files_setting_nothing(context) -> List[Tuple[str, List[str], List[str]]]:
@@ -215,5 +326,5 @@ def warn_about_parameter_files(context, logger) -> None:
     given = _GIVEN.get(context)
     for path, keys, names in parameter_files_setting_nothing(context):
         forms = ", ".join(f"'/**/{short}' or '{name}'" for name, short in given.nodes)
-        logger.warning(f"parameter file {path} sets nothing for {', '.join(names)}: its sections are {keys} (a "
-                       f"section applies as '/**', {forms})")
+        logger.warning(f"parameter file {path} sets nothing for {', '.join(names)}: "
+                       f"its sections are {keys} (a section applies as '/**', {forms})")

@@ -10,7 +10,8 @@ from ilc_formats.topics import Topic, TopicQoS
 
 def qos_profile(qos: TopicQoS) -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
-                      reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+                      reliability=ReliabilityPolicy.RELIABLE if qos.reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local
                       else DurabilityPolicy.VOLATILE)
 

@@ -20,7 +20,8 @@ DOMAIN_IDS = range(1, 101)
 
 @contextlib.contextmanager
 def claim_domain_id():
-    """Yield a free domain id (searching from a pid-dependent start), locked until the block ends."""
+    """Yield a free domain id (searching from a pid-dependent start), locked until the block
+    ends."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
     start = os.getpid() % len(DOMAIN_IDS)
     for offset in range(len(DOMAIN_IDS)):
