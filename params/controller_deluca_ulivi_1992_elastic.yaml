@@ -13,6 +13,7 @@
       kp: [24000.0, 5300.0]          # K_P of (19), N m/rad
       kd: [1800.0, 450.0]            # K_V of (19), N m s/rad
       injection: position_reference
+      gravity_compensation: elastic_arm_1992   # e1(q) and K_E of the plant.* below (ilc_core.models.terms)
     plant:
       a: [11.743, 2.7, 2.4817, 70.656, 23.296, 0.1456, 189.17, 52.928]   # (16): e1 uses a7, a8
       stiffness: [29800.0, 14210.0]  # (17)

@@ -13,7 +13,7 @@
       kd: [28.0, 6.0]                # N m s/rad (about 0.7 damping on the arm's inertia at theta_D(0))
       effort_limit: [60.0, 30.0]     # N m, as the simulator's
       injection: effort
-      gravity_compensation: two_link_1988
+      gravity_compensation: two_link_1988   # G(q) of (27), ilc_core.models.terms
       gravity_model: {mass1: 1.8, mass2: 2.2, length: 0.45, gravity: 9.81}   # Table I, modelled
     reference:
       type: oh_1988_eq28             # 1 s, 401 samples

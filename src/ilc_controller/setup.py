@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="ILC developers",
     maintainer_email="dev@ilc.local",
-    description="Joint-space PD controller with a learned feedforward input, and the trial runner that records trial bags.",
+    description=("Joint-space PD controller with a learned feedforward input, and the trial runner"
+                 " that records trial bags."),
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={"console_scripts": ["controller = ilc_controller.controller_node:main"]},

@@ -33,13 +33,14 @@ from ilc_core.trial_bag import TrialRecording
 
 from .bags import BagNotWritten, write_bag
 
-SWITCH_INTERVAL = 0.0005  # s, the longest the executor's thread waits for the interpreter lock (see above)
+# s, the longest the executor's thread waits for the interpreter lock (see above)
+SWITCH_INTERVAL = 0.0005
 
 
 @dataclasses.dataclass(frozen=True)
 class BagJob:
-    """A trial's recording to write in ``directory`` (``storage``); ``loop_wall_s``, the trial loop's
-    wall time, is carried for the announcement's log."""
+    """A trial's recording to write in ``directory`` (``storage``); ``loop_wall_s``, the trial
+    loop's wall time, is carried for the announcement's log."""
 
     recording: TrialRecording
     directory: str
@@ -60,13 +61,17 @@ class WrittenBag:
 class BagWriter:
     """Writes the jobs submitted, one at a time in submission order, on a thread of its own."""
 
-    def __init__(self, on_written: Callable[[], None] = lambda: None, write=write_bag, clock=time.monotonic):
+    def __init__(self, on_written: Callable[[], None] = lambda: None, write=write_bag,
+                 clock=time.monotonic):
         self._on_written, self._write, self._clock = on_written, write, clock
-        if sys.getswitchinterval() > SWITCH_INTERVAL:  # lowered, never raised (the whole process's setting)
+        # lowered, never raised (the whole process's setting)
+        if sys.getswitchinterval() > SWITCH_INTERVAL:
             sys.setswitchinterval(SWITCH_INTERVAL)
-        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="bag_writer")
+        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1,
+                                                             thread_name_prefix="bag_writer")
         self._lock = threading.Lock()
-        self._futures: collections.deque = collections.deque()   # in submission order, until collected
+        # in submission order, until collected
+        self._futures: collections.deque = collections.deque()
 
     @property
     def busy(self) -> bool:
@@ -85,16 +90,18 @@ class BagWriter:
         began = self._clock()
         try:
             path, failure = self._write(job.directory, job.recording, job.storage), None
-        except BagNotWritten as error:  # write_bag's every failure: a full disk, or ours (is_a_bug)
+        except BagNotWritten as error:
+            # write_bag's every failure: a full disk, or ours (is_a_bug)
             path, failure = error.path, error
-        except Exception as error:  # another write function's: never lost in the future, nor announced as a bag
+        except Exception as error:
+            # another write function's: never lost in the future, nor announced as a bag
             path = pathlib.Path(job.directory)
             failure = BagNotWritten(path, error)
         return WrittenBag(job, pathlib.Path(path), failure, self._clock() - began)
 
     def collect(self) -> List[WrittenBag]:
-        """The bags written since the last call, in submission order (a job still being written holds
-        back the ones after it)."""
+        """The bags written since the last call, in submission order (a job still being written
+        holds back the ones after it)."""
         done = []
         with self._lock:
             while self._futures and self._futures[0].done():
@@ -102,5 +109,6 @@ class BagWriter:
         return done
 
     def close(self) -> None:
-        """Write what was submitted, then stop the thread (joined); ``collect`` still returns it."""
+        """Write what was submitted, then stop the thread (joined); ``collect`` still returns
+        it."""
         self._worker.shutdown(wait=True)

@@ -1,4 +1,5 @@
-"""Where a trial's bag goes, its writing, and the TrialFinished that announces it. No rclpy here."""
+"""Where a trial's bag goes, its writing, and the TrialFinished that announces it. No rclpy
+here."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from .feedforward import PLAYED
 
 
 def bag_path(directory, trial_index: int, outcome: str) -> pathlib.Path:
-    """``<directory>/trial_<k>`` (``trial_<k>_aborted`` for an aborted trial), absolute. An existing
-    one (from an earlier run into the same directory) is never overwritten: the first free of
-    ``trial_<k>.1``, ``.2``, ... is used instead."""
+    """``<directory>/trial_<k>`` (``trial_<k>_aborted`` for an aborted trial), absolute. An
+    existing one (from an earlier run into the same directory) is never overwritten: the first free
+    of ``trial_<k>.1``, ``.2``, ... is used instead."""
     base = pathlib.Path(directory).resolve() / bag_name(trial_index, outcome)
     path, copy = base, 1
     while path.exists():
@@ -22,23 +23,27 @@ def bag_path(directory, trial_index: int, outcome: str) -> pathlib.Path:
 
 
 class BagNotWritten(Exception):
-    """A trial's bag could not be written (``cause``); the message is the announcement's abort reason."""
+    """A trial's bag could not be written (``cause``); the message is the announcement's abort
+    reason."""
 
     def __init__(self, path: pathlib.Path, cause: BaseException):
-        what = cause.strerror if isinstance(cause, OSError) and cause.strerror else f"{type(cause).__name__}: {cause}"
+        what = (cause.strerror if isinstance(cause, OSError) and cause.strerror
+                else f"{type(cause).__name__}: {cause}")
         super().__init__(f"the trial's bag could not be written ({path}: {what})")
         self.path, self.cause = path, cause
 
     @property
     def is_a_bug(self) -> bool:
-        """Not the machine's refusal (a full disk, a read-only file system, no permission): ours."""
+        """Not the machine's refusal (a full disk, a read-only file system, no permission):
+        ours."""
         return not isinstance(self.cause, OSError)
 
 
-def write_bag(directory, recording: TrialRecording, storage: str, compression: str = "none") -> pathlib.Path:
-    """Write ``recording`` as its trial's new bag in ``directory`` (created if missing) at ``bag_path``;
-    returns the path. A write that fails raises BagNotWritten, after removing what it wrote (best
-    effort): no half bag is left for a reader, and the space it took is free again."""
+def write_bag(directory, recording: TrialRecording, storage: str,
+              compression: str = "none") -> pathlib.Path:
+    """Write ``recording`` as its trial's new bag in ``directory`` (created if missing) at
+    ``bag_path``; returns the path. A write that fails raises BagNotWritten, after removing what it
+    wrote (best effort): no half bag is left for a reader, and the space it took is free again."""
     path = bag_path(directory, recording.trial_index, recording.outcome)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -49,13 +54,17 @@ def write_bag(directory, recording: TrialRecording, storage: str, compression: s
     return path
 
 
-def finished_message(message_class, duration_message, recording: TrialRecording, path: pathlib.Path, stamp):
-    """The ilc_msgs/TrialFinished of ``recording`` (``message_class``), bag ``path``, header ``stamp``."""
+def finished_message(message_class, duration_message, recording: TrialRecording,
+                     path: pathlib.Path, stamp):
+    """The ilc_msgs/TrialFinished of ``recording`` (``message_class``), bag ``path``, header
+    ``stamp``."""
     message = message_class(
-        trial_index=int(recording.trial_index), bag_path=str(path), joint_names=list(recording.joint_names),
+        trial_index=int(recording.trial_index), bag_path=str(path),
+        joint_names=list(recording.joint_names),
         outcome=(message_class.OUTCOME_COMPLETE if recording.outcome == OUTCOME_COMPLETE
                  else message_class.OUTCOME_ABORTED), abort_reason=recording.abort_reason,
-        memory_trial_index=recording.memory.trial_index if recording.memory_status == PLAYED else 0,
+        memory_trial_index=(recording.memory.trial_index if recording.memory_status == PLAYED
+                            else 0),
         duration=duration_message(recording.n_recorded * recording.sample_period))
     message.header.stamp = stamp
     return message

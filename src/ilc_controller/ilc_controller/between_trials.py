@@ -48,7 +48,7 @@ from .trial_loop import TrialAborted, joint_indices
 PACE = 0.5  # of the control period: the shortest wall time between two commands between trials
 
 
-class BetweenTrialsMode(enum.Enum):
+class BetweenTrialsMode(enum.StrEnum):
     HOLD = "hold"
     ZERO = "zero"
     NONE = "none"
@@ -60,16 +60,19 @@ BETWEEN_TRIALS_MODES = tuple(mode.value for mode in BetweenTrialsMode)
 class BetweenTrials:
     """The commands between trials, one per joint state (see the module's docstring)."""
 
-    def __init__(self, mode: BetweenTrialsMode, sample_period: float, answer_timeout: float, clock=time.monotonic):
+    def __init__(self, mode: BetweenTrialsMode, sample_period: float, answer_timeout: float,
+                 clock=time.monotonic):
         self.mode = BetweenTrialsMode(mode)
-        self._min_interval, self.answer_timeout, self._clock = PACE * sample_period, float(answer_timeout), clock
+        self._min_interval, self.answer_timeout, self._clock = (PACE * sample_period,
+                                                                float(answer_timeout), clock)
         self._law: Optional[FeedbackLaw] = None
         self.target: Optional[np.ndarray] = None   # tracked joints' position held (hold mode)
         self._target_from_next_state = False
         self.commanding = False
         self._names_seen = None
         self._tracked_index = self._fed_back_index = None
-        self._last_command_ns: Optional[int] = None      # stamp of the last command sent (trial or hold)
+        # stamp of the last command sent (trial or hold)
+        self._last_command_ns: Optional[int] = None
         self._last_command_at = -np.inf                  # its wall time
         self._newest_state_ns: Optional[int] = None     # of the states received since that command
         self._handing_over_since: Optional[float] = None
@@ -77,13 +80,14 @@ class BetweenTrials:
 
     # ------------------------------------------------------------------ the trial sequence's side
     def commanded(self, stamp_ns: int) -> None:
-        """A command answering the state stamped ``stamp_ns`` was sent (by the trial or by this)."""
+        """A command answering the state stamped ``stamp_ns`` was sent (by the trial or by
+        this)."""
         self._last_command_ns, self._last_command_at = int(stamp_ns), self._clock()
         self._newest_state_ns = None  # the states before it answer nothing of it
 
     def hold(self, law: FeedbackLaw, position: Optional[Sequence[float]] = None) -> None:
-        """Command from the next state on, holding ``position`` (tracked joints; None: where the arm is
-        at the next state) with ``law``; nothing in mode none."""
+        """Command from the next state on, holding ``position`` (tracked joints; None: where the
+        arm is at the next state) with ``law``; nothing in mode none."""
         self._law, self._names_seen = law, None
         if position is not None:
             self.target, self._target_from_next_state = np.array(position, dtype=float), False
@@ -104,7 +108,8 @@ class BetweenTrials:
         self._handing_over_since = None
 
     def stop(self) -> None:
-        """The next trial takes the robot: no more commands; :meth:`handed_over` says when it may."""
+        """The next trial takes the robot: no more commands; :meth:`handed_over` says when it
+        may."""
         self.commanding, self._handing_over_since = False, self._clock()
 
     def handed_over(self) -> bool:
@@ -118,7 +123,8 @@ class BetweenTrials:
         return since is not None and self._clock() - since > self.answer_timeout
 
     # ------------------------------------------------------------------ per joint state
-    def answer(self, stamp_ns: int, names: Sequence[str], positions, velocities) -> Optional[np.ndarray]:
+    def answer(self, stamp_ns: int, names: Sequence[str], positions,
+               velocities) -> Optional[np.ndarray]:
         """The command for a joint state received between trials (actuated joints' order), or None:
         nothing to command, too soon after the last command (PACE), or a state it cannot use (a
         joint missing, a value not finite)."""
@@ -137,7 +143,8 @@ class BetweenTrials:
             except TrialAborted:
                 return None
             self._names_seen = names
-        positions, velocities = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
+        positions, velocities = (np.asarray(positions, dtype=float),
+                                 np.asarray(velocities, dtype=float))
         if positions.size != len(names) or velocities.size != len(names) or not (
                 np.all(np.isfinite(positions)) and np.all(np.isfinite(velocities))):
             return None
@@ -150,7 +157,8 @@ class BetweenTrials:
                 self.target, self._target_from_next_state = q.copy(), False
             rest = np.zeros(n)
             feedback, command = np.empty(n), np.empty(n)
-            law.compute(self.target, rest, q, velocities[self._tracked_index], positions[self._fed_back_index],
+            law.compute(self.target, rest, q, velocities[self._tracked_index],
+                        positions[self._fed_back_index],
                         velocities[self._fed_back_index], rest, feedback, command)
         self.commanded(stamp_ns)
         self.commands_sent += 1

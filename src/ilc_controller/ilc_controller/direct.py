@@ -31,5 +31,6 @@ def play_trial(simulator, loop: TrialLoop, reset: bool = True):
             return loop.recording("aborted", str(error))
         simulator.set_efforts_by_name(actuated, command, state.time)
         state = simulator.step()
-        assert abs(state.time * 1e9 - stamp_ns - period_ns) < 1.0, "simulator period differs from the loop's"
+        assert abs(state.time * 1e9 - stamp_ns - period_ns) < 1.0, \
+            "simulator period differs from the loop's"
     return loop.recording(OUTCOME_COMPLETE)

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping, Optional, Sequence, Tuple
 
-from ilc_core.identification.excitation import Excitation, ExcitationKind, ExcitationSchedule, safe_amplitude
+from ilc_core.identification.excitation import (Excitation, ExcitationKind, ExcitationSchedule,
+                                                safe_amplitude)
 from ilc_core.trial import INJECTION_EFFORT, ILCInputError
 from ilc_formats.parameter_files import ParameterError
 
@@ -27,20 +28,24 @@ def trial_indices(value: Sequence[int], source: str) -> Tuple[int, ...]:
     """``excitation.trials`` as the schedule's indices: () for every trial ([0] or [])."""
     indices = tuple(int(k) for k in value)
     if EVERY_TRIAL in indices and len(indices) > 1:
-        raise ParameterError(f"{source}: parameter 'excitation.trials' is {list(indices)}: [{EVERY_TRIAL}] means "
+        raise ParameterError(f"{source}: parameter 'excitation.trials' is {list(indices)}: "
+                             f"[{EVERY_TRIAL}] means "
                              "every trial; give either [0] or the trial indices (>= 1)")
     return () if indices in ((), (EVERY_TRIAL,)) else tuple(sorted(set(indices)))
 
 
 def _per_joint(value, n: int, source: str) -> Tuple[float, ...]:
-    values = [float(value)] * n if isinstance(value, (int, float)) else [float(item) for item in value]
+    values = ([float(value)] * n if isinstance(value, (int, float))
+              else [float(item) for item in value])
     if len(values) != n:
-        raise ParameterError(f"{source}: parameter 'excitation.amplitude' needs one value, or one per joint ({n}), "
+        raise ParameterError(f"{source}: parameter 'excitation.amplitude' needs one value, or one "
+                             f"per joint ({n}), "
                              f"got {len(values)}")
     return tuple(values)
 
 
-def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period: float, kp: Sequence[float],
+def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period: float,
+                        kp: Sequence[float],
                         effort_limit: Optional[Sequence[float]], source: str = "parameters"
                         ) -> Optional[ExcitationSchedule]:
     """The trials' excitation from the checked ``excitation.*`` values, or None when the kind is
@@ -51,11 +56,13 @@ def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period
     trials = trial_indices(values.get("excitation.trials", ()), source)
     band = list(values.get("excitation.band_hz", (0.5, 20.0)))
     if len(band) != 2:
-        raise ParameterError(f"{source}: parameter 'excitation.band_hz' must be [low, high] Hz, got {band}")
+        raise ParameterError(f"{source}: parameter 'excitation.band_hz' must be [low, high] Hz, "
+                             f"got {band}")
     given = _per_joint(values.get("excitation.amplitude", 0.0), n, source)
     try:
         shape = Excitation(ExcitationKind.MULTISINE, (1.0,) * n, (band[0], band[1]),
-                           float(values.get("excitation.period", 2.0)), int(values.get("excitation.seed", 1)),
+                           float(values.get("excitation.period", 2.0)),
+                           int(values.get("excitation.seed", 1)),
                            float(values.get("excitation.ramp", 0.25)))
     except ILCInputError as error:
         raise ParameterError(f"{source}: excitation: {error}") from None
@@ -66,11 +73,13 @@ def excitation_schedule(values: Mapping[str, Any], injection: str, sample_period
         amplitude = given if any(given) else safe_amplitude(injection, effort_limit, kp, n)
     except ILCInputError as error:
         raise ParameterError(f"{source}: {error}") from None
-    return ExcitationSchedule(Excitation(kind, amplitude, shape.band_hz, shape.period, shape.seed, shape.ramp),
+    return ExcitationSchedule(Excitation(kind, amplitude, shape.band_hz, shape.period, shape.seed,
+                                         shape.ramp),
                               trials)
 
 
-def excitation_of_trial(schedule: Optional[ExcitationSchedule], trial_index: int) -> Optional[Excitation]:
+def excitation_of_trial(schedule: Optional[ExcitationSchedule],
+                        trial_index: int) -> Optional[Excitation]:
     """The excitation trial ``trial_index`` carries, or None."""
     if schedule is None or not schedule.applies_to(trial_index):
         return None
@@ -78,7 +87,8 @@ def excitation_of_trial(schedule: Optional[ExcitationSchedule], trial_index: int
 
 
 def trials_in_force(schedule_trials: Tuple[int, ...]) -> list:
-    """``excitation.trials`` as ``ros2 param get`` shows it: the indices, or [0] for every trial."""
+    """``excitation.trials`` as ``ros2 param get`` shows it: the indices, or [0] for every
+    trial."""
     return list(schedule_trials) or [EVERY_TRIAL]
 
 
@@ -87,5 +97,6 @@ def describe(excitation: Excitation, injection: str) -> str:
     unit = "N m" if injection == INJECTION_EFFORT else "rad"
     low, high = excitation.band_hz
     return (f"identification excitation: {excitation.kind.value} added to the memory, peak "
-            f"{[float(f'{peak:.4g}') for peak in excitation.amplitude]} {unit}, band [{low:g}, {high:g}] Hz, period "
+            f"{[float(f'{peak:.4g}') for peak in excitation.amplitude]} {unit}, "
+            f"band [{low:g}, {high:g}] Hz, period "
             f"{excitation.period:g} s, seed {excitation.seed}")

@@ -27,7 +27,8 @@ class RuntimeParameters:
         return {name: _plain(self._node.get_parameter(name).value) for name in RUNTIME_SETTABLE}
 
     def check(self, controller: Controller, name: str, value) -> Optional[str]:
-        """None if ``name`` may become ``value`` (the table checked its type and range), else why not."""
+        """None if ``name`` may become ``value`` (the table checked its type and range),
+        else why not."""
         try:
             with_runtime_values(controller, dict(self.current(), **{name: value}), self._source)
         except ParameterError as error:
@@ -35,7 +36,8 @@ class RuntimeParameters:
         return None
 
     def apply(self, controller: Controller) -> Optional[Controller]:
-        """``controller`` with the changes made since the last call, or None when nothing changed."""
+        """``controller`` with the changes made since the last call, or None when
+        nothing changed."""
         current = self.current()
         if current == self.applied:
             return None

@@ -13,7 +13,8 @@ import dataclasses
 import time
 from typing import Any, Callable, List, Optional
 
-RESEND_AFTER_MAX = 2.0   # s: a slow server (a learner reading a bag) is asked again at most this often
+# s: a slow server (a learner reading a bag) is asked again at most this often
+RESEND_AFTER_MAX = 2.0
 RESEND_AFTER_MIN = 0.05
 
 
@@ -32,7 +33,8 @@ class PendingCall:
     sent_at: Optional[float] = None
 
     @classmethod
-    def start(cls, client, request, timeout: float, on_response, on_timeout, clock=time.monotonic) -> "PendingCall":
+    def start(cls, client, request, timeout: float, on_response, on_timeout,
+              clock=time.monotonic) -> "PendingCall":
         resend = min(max(timeout / 4.0, RESEND_AFTER_MIN), RESEND_AFTER_MAX)
         return cls(client, request, clock() + timeout, on_response, on_timeout, resend)
 

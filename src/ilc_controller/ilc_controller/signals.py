@@ -19,16 +19,19 @@ class SignalPublishers:
         self._position_field = injection == "position_reference"
         sizes = {"reference": (n, n, 0), "feedback_effort": (0, 0, n), "tracking_error": (n, n, 0),
                  "applied_feedforward": (n, 0, 0) if self._position_field else (0, 0, n)}
-        self._publishers = [(node.create_publisher(JointState, topics.CONTROLLER_SIGNALS[name].name,
+        self._publishers = [(node.create_publisher(JointState,
+                                                   topics.CONTROLLER_SIGNALS[name].name,
                                                    topic_qos(topics.CONTROLLER_SIGNALS[name])),
                              JointStateWriter(joints, sizes[name])) for name in ORDER]
 
     def publish(self, loop, n: int, sec: int, nanosec: int) -> None:
         """Sample ``n`` of the TrialLoop ``loop``, stamped (sec, nanosec)."""
         (reference, r), (feedback, f), (feedforward, v), (error, e) = self._publishers
-        reference.publish(r.write(sec, nanosec, loop.reference.position[n], loop.reference.velocity[n], ()))
+        reference.publish(r.write(sec, nanosec, loop.reference.position[n],
+                                  loop.reference.velocity[n], ()))
         feedback.publish(f.write(sec, nanosec, (), (), loop.feedback[n]))
         applied = loop.feedforward[n]
         feedforward.publish(v.write(sec, nanosec, applied, (), ()) if self._position_field
                             else v.write(sec, nanosec, (), (), applied))
-        error.publish(e.write(sec, nanosec, loop.error[n], loop.reference.velocity[n] - loop.velocity[n], ()))
+        error.publish(e.write(sec, nanosec, loop.error[n],
+                              loop.reference.velocity[n] - loop.velocity[n], ()))

@@ -28,11 +28,13 @@ from .feedforward import MemoryChoice, zero_memory
 
 
 class Phase(enum.Enum):
-    """Where the node's trial sequence is: fetch the memory, reset (or reposition), run, write the
-    bag (on the writer's thread; the next trial waits for its announcement), idle."""
+    """Where the node's trial sequence is (trial_runner.py): fetch the memory, wait for the
+    hand-over from the between-trials hold, reset (or reposition), run, write the bag (on the
+    writer's thread; the next trial waits for its announcement), idle."""
 
     IDLE = "idle"
     FETCHING = "fetching memory"
+    HANDING_OVER = "waiting for the hand-over"
     RESETTING = "resetting"
     MOVING = "repositioning"
     RUNNING = "running"
@@ -54,7 +56,8 @@ def joint_indices(law: FeedbackLaw, names: Sequence[str]):
     TrialAborted (release) naming the joints it lacks."""
     missing = [name for name in law.tracked + law.fed_back if name not in names]
     if missing:
-        raise TrialAborted(f"joint_states has no joint(s) {sorted(set(missing))}; it names {list(names)}",
+        raise TrialAborted(f"joint_states has no joint(s) {sorted(set(missing))}; it names "
+                           f"{list(names)}",
                            release=True)
     return (np.array([names.index(name) for name in law.tracked]),
             np.array([names.index(name) for name in law.fed_back]))
@@ -81,12 +84,15 @@ class TrialLoop:
     """Plays ``reference`` with the memory of ``choice`` (plus ``excitation``, if any) through
     ``law``, recording every sample."""
 
-    def __init__(self, law: FeedbackLaw, reference: Reference, choice: MemoryChoice, trial_index: int,
+    def __init__(self, law: FeedbackLaw, reference: Reference, choice: MemoryChoice,
+                 trial_index: int,
                  max_position_error: Optional[np.ndarray] = None, keep_raw_states: bool = True,
                  excitation: Optional[Excitation] = None):
         if reference.joint_names != law.tracked:
-            raise ValueError(f"reference joints {list(reference.joint_names)} are not the law's {list(law.tracked)}")
-        self.law, self.reference, self.choice, self.trial_index = law, reference, choice, int(trial_index)
+            raise ValueError(f"reference joints {list(reference.joint_names)} are not the law's "
+                             f"{list(law.tracked)}")
+        self.law, self.reference, self.choice, self.trial_index = (law, reference, choice,
+                                                                   int(trial_index))
         self.n_samples, n_joints = reference.n_samples, law.n_joints
         self.max_position_error = max_position_error
         shape = (self.n_samples, n_joints)
@@ -94,9 +100,11 @@ class TrialLoop:
         self.position, self.velocity = np.zeros(shape), np.zeros(shape)
         self.feedback, self.command, self.error = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.excitation = excitation if excitation is not None and excitation.enabled else None
-        self.feedforward = np.array(choice.values, dtype=float)   # v_k as applied (a copy: the memory stays)
+        # v_k as applied (a copy: the memory stays)
+        self.feedforward = np.array(choice.values, dtype=float)
         if self.excitation is not None:
-            self.feedforward += self.excitation.signal(self.n_samples, reference.sample_period, n_joints)
+            self.feedforward += self.excitation.signal(self.n_samples, reference.sample_period,
+                                                       n_joints)
         self.raw_states: Optional[List[bytes]] = [] if keep_raw_states else None
         self.count = 0                       # samples done
         self._start_ns: Optional[int] = None
@@ -119,30 +127,38 @@ class TrialLoop:
 
     def step(self, stamp_ns: int, names: Sequence[str], positions, velocities,
              raw: Optional[bytes] = None) -> Optional[np.ndarray]:
-        """The command row for this state (actuated joints' order), or None if it is not the next sample."""
+        """The command row for this state (actuated joints' order), or None if it is not the next
+        sample."""
         if self.finished:
             return None
         if self._start_ns is None:
             self._start_ns = int(stamp_ns)
         index = int(round((stamp_ns - self._start_ns) / self._period_ns))
         if index < self.count:
-            return None                      # a state seen already (lockstep republishes the waiting one)
+            # a state seen already (lockstep republishes the waiting one)
+            return None
         if index > self.count:
-            raise TrialAborted(f"missed joint states: expected sample {self.count}, got sample {index} "
+            raise TrialAborted(f"missed joint states: expected sample {self.count}, "
+                               f"got sample {index} "
                                f"(t = {(stamp_ns - self._start_ns) * 1e-9:.6f} s)")
         if names is not self._names_seen:
             self._index_joints(list(names))
-        positions, velocities = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
+        positions, velocities = (np.asarray(positions, dtype=float),
+                                 np.asarray(velocities, dtype=float))
         if positions.size != len(names) or velocities.size != len(names):
-            raise TrialAborted(f"joint_states at {stamp_ns * 1e-9:.6f} s has {len(names)} names, {positions.size} "
+            raise TrialAborted(f"joint_states at {stamp_ns * 1e-9:.6f} s has {len(names)} names, "
+                               f"{positions.size} "
                                f"positions and {velocities.size} velocities", release=True)
         n = index
         q, qd = positions[self._tracked_index], velocities[self._tracked_index]
-        reference_position, reference_velocity = self.reference.position[n], self.reference.velocity[n]
+        reference_position, reference_velocity = (self.reference.position[n],
+                                                  self.reference.velocity[n])
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity", release=True)
-        self.law.compute(reference_position, reference_velocity, q, qd, positions[self._fed_back_index],
-                         velocities[self._fed_back_index], self.feedforward[n], self.feedback[n], self.command[n])
+            raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity",
+                               release=True)
+        self.law.compute(reference_position, reference_velocity, q, qd,
+                         positions[self._fed_back_index], velocities[self._fed_back_index],
+                         self.feedforward[n], self.feedback[n], self.command[n])
         np.subtract(reference_position, q, out=self.error[n])
         self.stamps_ns[n], self.position[n], self.velocity[n] = stamp_ns, q, qd
         if self.raw_states is not None and raw is not None:
@@ -151,18 +167,19 @@ class TrialLoop:
         bound = self.max_position_error
         if bound is not None and np.any(np.abs(self.error[n]) > bound):
             joint = int(np.argmax(np.abs(self.error[n]) - bound))
-            raise TrialAborted(f"watchdog: tracking error {self.error[n, joint]:+.4f} rad of joint "
-                               f"{self.law.tracked[joint]} at t = {n * self.reference.sample_period:.4f} s exceeds "
+            raise TrialAborted(f"watchdog: tracking error {self.error[n, joint]:+.4f} rad of "
+                               f"joint {self.law.tracked[joint]} at t = "
+                               f"{n * self.reference.sample_period:.4f} s exceeds "
                                f"the bound {bound[joint]:g} rad", release=True)
         return self.command[n]
 
     def hand_over(self, outcome: str = OUTCOME_COMPLETE, abort_reason: str = "",
                   extra_custom_data=None) -> TrialRecording:
-        """:meth:`recording`, for another thread to write: the loop's buffers become read-only, so that
-        nothing the writer reads can change under it (the loop records no more)."""
+        """:meth:`recording`, for another thread to write: the loop's buffers become read-only, so
+        that nothing the writer reads can change under it (the loop records no more)."""
         recording = self.recording(outcome, abort_reason, extra_custom_data)
-        for buffer in (self.stamps_ns, self.position, self.velocity, self.feedback, self.command, self.error,
-                       self.feedforward):
+        for buffer in (self.stamps_ns, self.position, self.velocity, self.feedback, self.command,
+                       self.error, self.feedforward):
             buffer.setflags(write=False)
         self.raw_states = None  # the list is the recording's now
         return recording
@@ -171,19 +188,24 @@ class TrialLoop:
                   extra_custom_data=None) -> TrialRecording:
         """What was recorded, for the bag (rows beyond ``count`` are not written)."""
         if outcome == OUTCOME_COMPLETE and not self.finished:
-            outcome, abort_reason = OUTCOME_ABORTED, abort_reason or f"ended after {self.count} of {self.n_samples} samples"
-        raw = self.raw_states if self.raw_states is not None and len(self.raw_states) == self.count else None
+            outcome, abort_reason = OUTCOME_ABORTED, (abort_reason or f"ended after {self.count} "
+                                                      f"of {self.n_samples} samples")
+        raw = (self.raw_states if self.raw_states is not None
+               and len(self.raw_states) == self.count else None)
         custom = dict(extra_custom_data or {})
         if self.excitation is not None:
             custom[CUSTOM_DATA_KEY] = self.excitation.to_json()
         return TrialRecording(
-            trial_index=self.trial_index, joint_names=self.law.tracked, actuated_joint_names=self.law.actuated,
-            sample_period=self.reference.sample_period, n_samples=self.n_samples, stamps_ns=self.stamps_ns,
+            trial_index=self.trial_index, joint_names=self.law.tracked,
+            actuated_joint_names=self.law.actuated,
+            sample_period=self.reference.sample_period, n_samples=self.n_samples,
+            stamps_ns=self.stamps_ns,
             reference_position=self.reference.position, reference_velocity=self.reference.velocity,
             position=self.position, velocity=self.velocity, feedback_effort=self.feedback,
             feedforward=self.feedforward, command=self.command, memory=self.choice.memory,
-            injection=self.law.injection, n_recorded=self.count, joint_states_raw=raw, outcome=outcome,
-            abort_reason=abort_reason, memory_status=self.choice.status, memory_reason=self.choice.reason,
+            injection=self.law.injection, n_recorded=self.count, joint_states_raw=raw,
+            outcome=outcome, abort_reason=abort_reason, memory_status=self.choice.status,
+            memory_reason=self.choice.reason,
             extra_custom_data=custom)
 
 
@@ -193,7 +215,8 @@ def repositioning_loop(law: FeedbackLaw, reference: Reference, names: Sequence[s
     start, then held for ``settle_time``; the PD alone, not recorded."""
     joints, period = law.tracked, reference.sample_period
     now = np.asarray(positions, dtype=float)[[list(names).index(name) for name in joints]]
-    move = quintic_point_to_point(joints, now, reference.position[0], move_duration, move_duration + settle_time,
+    move = quintic_point_to_point(joints, now, reference.position[0], move_duration,
+                                  move_duration + settle_time,
                                   period, description="repositioning")
     zeros = zero_memory(joints, period, move.n_samples, law.injection, 0, "none", "repositioning")
     return TrialLoop(law, move, zeros, 0, None, keep_raw_states=False)

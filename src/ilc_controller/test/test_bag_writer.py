@@ -1,5 +1,6 @@
 """The bag writer without ROS: one bag at a time in the order handed over, the submitter never
-waiting on a slow write, a failure carried to the announcement, and close() writing what is left."""
+waiting on a slow write, a failure carried to the announcement, and close() writing what is
+left."""
 
 import errno
 import pathlib
@@ -25,7 +26,8 @@ WAIT = 30.0  # s: generous, for a busy machine; nothing here measures pace
 
 def played_loop(trial_index=1, n=21):
     """A trial played to its end on states that follow the reference exactly."""
-    reference = trajectories.quintic_point_to_point(JOINTS, [0.0, -0.8], [0.2, -0.6], 0.04, (n - 1) * PERIOD, PERIOD)
+    reference = trajectories.quintic_point_to_point(JOINTS, [0.0, -0.8], [0.2, -0.6], 0.04,
+                                                    (n - 1) * PERIOD, PERIOD)
     law = FeedbackLaw("joint_pd", JOINTS, JOINTS, JOINTS, kp=[300.0, 100.0], kd=[28.0, 6.0])
     choice = zero_memory(JOINTS, PERIOD, n, "effort", trial_index, "none", "test")
     loop = TrialLoop(law, reference, choice, trial_index)
@@ -82,7 +84,8 @@ def test_bags_are_written_one_at_a_time_in_the_order_handed_over_and_collected_i
     writer.close()
     assert [written.job.recording.trial_index for written in done] == [1, 2, 3]
     assert writes.order == [1, 2, 3] and writes.most_at_once == 1
-    assert [str(written.path) for written in done] == ["unused/trial_0001", "unused/trial_0002", "unused/trial_0003"]
+    assert [str(written.path) for written in done] == ["unused/trial_0001", "unused/trial_0002",
+                                                       "unused/trial_0003"]
     assert all(written.failure is None and written.write_seconds >= 0.0 for written in done)
     assert len(woken) == 3 and not writer.busy
 
@@ -109,7 +112,8 @@ def test_the_submitter_never_waits_for_a_slow_write_and_a_bag_under_way_holds_ba
 def test_a_write_that_fails_comes_back_as_its_failure_and_the_next_bag_is_still_written():
     def full_disk(directory, recording, storage):
         if recording.trial_index == 1:
-            raise BagNotWritten(directory / "trial_0001", OSError(errno.ENOSPC, "No space left on device"))
+            raise BagNotWritten(directory / "trial_0001",
+                                OSError(errno.ENOSPC, "No space left on device"))
         if recording.trial_index == 2:
             raise KeyError("a bug")
         return directory / f"trial_{recording.trial_index:04d}"
@@ -119,7 +123,8 @@ def test_a_write_that_fails_comes_back_as_its_failure_and_the_next_bag_is_still_
         writer.submit(BagJob(played_loop(k).hand_over(), pathlib.Path("/disk"), "mcap"))
     writer.close()
     first, second, third = writer.collect()
-    assert str(first.failure) == "the trial's bag could not be written (/disk/trial_0001: No space left on device)"
+    assert str(first.failure) == ("the trial's bag could not be written "
+                                  "(/disk/trial_0001: No space left on device)")
     assert not first.failure.is_a_bug and str(first.path) == "/disk/trial_0001"
     assert second.failure.is_a_bug and "KeyError" in str(second.failure)
     assert third.failure is None and str(third.path) == "/disk/trial_0003"
@@ -131,11 +136,13 @@ def test_close_writes_what_was_handed_over_then_stops_its_thread():
     writer.submit(job(1))
     writer.submit(job(2))
     writer.close()
-    assert writes.order == [1, 2] and [written.job.recording.trial_index for written in writer.collect()] == [1, 2]
+    assert writes.order == [1, 2] and [written.job.recording.trial_index
+                                       for written in writer.collect()] == [1, 2]
     assert not [thread for thread in threading.enumerate() if thread.name.startswith("bag_writer")]
 
 
-def test_the_recording_handed_over_is_written_as_the_trial_s_bag_and_the_loop_can_no_longer_change_it(tmp_path):
+def test_the_recording_handed_over_is_written_as_the_trial_s_bag_and_the_loop_cannot_change_it(
+        tmp_path):
     loop = played_loop(7)
     recording = loop.hand_over()
     with pytest.raises(ValueError, match="read-only"):
@@ -149,16 +156,20 @@ def test_the_recording_handed_over_is_written_as_the_trial_s_bag_and_the_loop_ca
     np.testing.assert_array_equal(record.trial.position, loop.reference.position)
 
 
-def test_with_trial_compression_zstd_the_bag_is_written_compressed_and_reads_as_the_same_trial(tmp_path):
+def test_with_trial_compression_zstd_the_bag_is_written_compressed_and_reads_as_the_same_trial(
+        tmp_path):
     import functools
     from ilc_controller.bags import write_bag
     loop = played_loop(3)
-    writer = BagWriter(write=functools.partial(write_bag, compression="zstd"))  # as the node builds it
+    # as the node builds it
+    writer = BagWriter(write=functools.partial(write_bag, compression="zstd"))
     writer.submit(BagJob(loop.hand_over(), str(tmp_path), "mcap"))
     writer.close()
     (written,) = writer.collect()
-    assert sorted(p.name for p in written.path.iterdir()) == ["metadata.yaml", "trial_0003.mcap.zstd"]
-    np.testing.assert_array_equal(read_trial_bag(written.path).trial.position, loop.reference.position)
+    assert sorted(p.name for p in written.path.iterdir()) == ["metadata.yaml",
+                                                              "trial_0003.mcap.zstd"]
+    np.testing.assert_array_equal(read_trial_bag(written.path).trial.position,
+                                  loop.reference.position)
 
 
 def test_a_writer_lowers_the_interpreter_s_switch_interval_and_never_raises_it():

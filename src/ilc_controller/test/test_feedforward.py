@@ -1,4 +1,5 @@
-"""Which memory a trial plays: a fitting memory re-ordered by name, anything else refused with a reason."""
+"""Which memory a trial plays: a fitting memory re-ordered by name, anything else refused with a
+reason."""
 
 import math
 
@@ -13,7 +14,8 @@ JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 50
 
 
 def message(names=JOINTS, period=PERIOD, n=N, injection="effort", trial_index=3, values=None):
-    data = np.column_stack([np.full(n, 1.0 + i) for i in range(len(names))]) if values is None else values
+    data = np.column_stack([np.full(n, 1.0 + i) for i in range(len(names))]) \
+        if values is None else values
     memory = Memory(tuple(names), period, data, trial_index=trial_index, injection=injection,
                     provenance=MemoryProvenance(law="test", source_trial_index=2))
     return build_memory_message(memory, MESSAGE_CLASSES)
@@ -25,7 +27,8 @@ def choose(**kwargs):
 
 def test_no_learner_gives_zeros_and_says_so():
     choice = choose(service_problem="learner service x did not answer within 1 s")
-    assert choice.status == NONE and "did not answer" in choice.reason and "zero feedforward" in choice.reason
+    assert choice.status == NONE and "did not answer" in choice.reason \
+        and "zero feedforward" in choice.reason
     assert choice.values.shape == (N, 2) and not np.any(choice.values)
     assert choice.memory.provenance.details["status"] == NONE and choice.memory.trial_index == 3
 
@@ -40,13 +43,16 @@ def test_a_memory_in_another_joint_order_is_reordered_by_name():
 def test_memories_that_do_not_fit_are_refused_naming_the_problem():
     with_nan = message()
     data = np.array(with_nan.values.data)
-    data[N + 7] = math.nan  # joint3, sample 7: a learner's bug, not something Memory would let through
+    # joint3, sample 7: a learner's bug, not something Memory would let through
+    data[N + 7] = math.nan
     with_nan.values.data = data.tolist()
     for bad, problem in ((message(names=("joint2", "joint4")), "not the trial's joints"),
-                         (message(names=("joint2",), values=np.ones((N, 1))), "not the trial's joints"),
+                         (message(names=("joint2",), values=np.ones((N, 1))),
+                          "not the trial's joints"),
                          (message(period=1e-3), "sample period"),
                          (message(n=N - 1), "49 samples"),
-                         (message(injection="position_reference"), "'position_reference' injection"),
+                         (message(injection="position_reference"),
+                          "'position_reference' injection"),
                          (with_nan, "non-finite")):
         choice = choose(service_message=bad)
         assert choice.status == REFUSED and problem in choice.reason, choice.reason
@@ -60,21 +66,25 @@ def test_a_topic_memory_counts_only_for_its_own_trial_or_any_trial_when_its_inde
         choice = choose(topic_message=message(trial_index=index))
         assert choice.status == PLAYED and choice.source == "topic"
     # the service wins over the topic
-    assert choose(service_message=message(trial_index=3), topic_message=message(trial_index=0)).source == "service"
+    assert choose(service_message=message(trial_index=3),
+                  topic_message=message(trial_index=0)).source == "service"
 
 
-def test_a_silent_learner_with_fallback_hold_replays_the_memory_played_last_else_zeros_saying_why():
-    held = Memory(JOINTS, PERIOD, np.full((N, 2), 0.5), trial_index=2, provenance=MemoryProvenance(law="test"))
+def test_a_silent_learner_with_fallback_hold_replays_the_last_memory_else_zeros_saying_why():
+    held = Memory(JOINTS, PERIOD, np.full((N, 2), 0.5), trial_index=2,
+                  provenance=MemoryProvenance(law="test"))
     silent = "learner service x did not answer within 10 s"
     choice = choose(service_problem=silent, fallback="hold", held=held)
     assert choice.status == PLAYED and choice.source == "held" and choice.fallback == "hold"
     assert choice.memory is held and "holding the memory of trial 2 played last" in choice.reason
     nothing = choose(service_problem=silent, fallback="hold", held=None)
-    assert nothing.status == NONE and nothing.fallback == "hold" and "no memory was played before" in nothing.reason
+    assert nothing.status == NONE and nothing.fallback == "hold" \
+        and "no memory was played before" in nothing.reason
     zero = choose(service_problem=silent, fallback="zero", held=held)
     assert zero.status == NONE and zero.fallback == "zero" and not np.any(zero.values)
     # a memory pushed on the topic for this trial still wins over the fallback
-    topic = choose(service_problem=silent, fallback="hold", held=held, topic_message=message(trial_index=3))
+    topic = choose(service_problem=silent, fallback="hold", held=held,
+                   topic_message=message(trial_index=3))
     assert topic.status == PLAYED and topic.source == "topic" and topic.fallback == ""
 
 
@@ -100,7 +110,8 @@ def test_a_pending_call_is_sent_when_ready_again_while_silent_and_ends_with_any_
 
     now, client = [0.0], Client()
     call = PendingCall.start(client, "request", 10.0, None, None, clock=lambda: now[0])
-    assert call.resend_after == 2.0 and call.poll(0.0, print) == "wait" and not client.sent  # not there yet
+    # not there yet
+    assert call.resend_after == 2.0 and call.poll(0.0, print) == "wait" and not client.sent
     client.ready = True
     assert call.poll(0.1, print) == "send" and len(client.sent) == 1
     assert call.poll(1.0, print) == "wait"

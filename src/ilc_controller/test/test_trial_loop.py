@@ -18,7 +18,8 @@ PERIOD_NS = 2_500_000
 
 
 def make_loop(bound=None, n=41, memory_value=0.0):
-    reference = trajectories.quintic_point_to_point(JOINTS, [0.0, -0.8], [0.2, -0.6], 0.08, (n - 1) * PERIOD, PERIOD)
+    reference = trajectories.quintic_point_to_point(JOINTS, [0.0, -0.8], [0.2, -0.6], 0.08,
+                                                    (n - 1) * PERIOD, PERIOD)
     law = FeedbackLaw("joint_pd", JOINTS, JOINTS, JOINTS, kp=[300.0, 100.0], kd=[28.0, 6.0])
     memory = Memory(JOINTS, PERIOD, np.full((reference.n_samples, 2), memory_value), trial_index=4)
     choice = MemoryChoice(memory, "played", "test") if memory_value else \
@@ -34,7 +35,8 @@ def state(loop, n, names=JOINTS, offset=0.0):
 def test_states_are_samples_by_stamp_duplicates_are_ignored_and_a_gap_aborts():
     loop = make_loop()
     assert loop.step(*state(loop, 0)) is not None
-    assert loop.step(*state(loop, 0)) is None and loop.count == 1  # the waiting state, published twice
+    # the waiting state, published twice
+    assert loop.step(*state(loop, 0)) is None and loop.count == 1
     assert loop.step(*state(loop, 1)) is not None
     with pytest.raises(TrialAborted, match="expected sample 2, got sample 4"):
         loop.step(*state(loop, 4))
@@ -52,14 +54,16 @@ def test_joints_are_found_by_name_in_any_order_and_a_missing_one_aborts():
 def test_an_error_above_the_bound_aborts_naming_joint_and_time_and_the_recording_says_aborted():
     loop = make_loop(bound=[0.05, 0.05])
     loop.step(*state(loop, 0))
-    with pytest.raises(TrialAborted, match=r"tracking error -0.0600 rad of joint joint2 at t = 0.0025 s"):
+    with pytest.raises(TrialAborted,
+                       match=r"tracking error -0.0600 rad of joint joint2 at t = 0.0025 s"):
         stamp, names, q, qd = state(loop, 1)
         loop.step(stamp, names, [q[0], q[1] + 0.06], qd)
     recording = loop.recording("aborted", "bound")
     assert recording.outcome == "aborted" and recording.n_recorded == 2
     incomplete = make_loop()
     incomplete.step(*state(incomplete, 0))
-    assert incomplete.recording().outcome == "aborted"  # "complete" with samples missing is not believed
+    # "complete" with samples missing is not believed
+    assert incomplete.recording().outcome == "aborted"
     assert "ended after 1 of 41 samples" in incomplete.recording().abort_reason
 
 

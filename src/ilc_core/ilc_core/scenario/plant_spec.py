@@ -11,7 +11,6 @@ evaluates (per joint, possibly a set of models).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Callable, Dict, Optional
 
 import numpy as np
@@ -26,12 +25,14 @@ from ilc_core.models.ltv_1988 import LTV1988
 from ilc_core.models.transmission import TransmissionChain
 from ilc_core.models.two_link_1988 import TwoLink1988Parameters, TwoLinkArm1988
 from ilc_core.scenario.identified_spec import MODEL_NAME, identified_from_parameters
+from ilc_core.scenario.reference_spec import REFERENCES, build_reference
 from ilc_core.simulation import Arm1989Loop, ElasticArmLoop, KavliLoop, TorqueLoop
 from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters
 
-PLANT_MODELS = ("geared_arm_1989", "kavli_ar4_servo", "elastic_arm_1992", "two_link_1988", "ltv_1988")
-REFERENCE_TYPES = ("back_and_forth_trapezoid", "quintic", "kavli_1992", "oh_1988_eq28", "oh_1988_eq20", "csv")
+PLANT_MODELS = ("geared_arm_1989", "kavli_ar4_servo", "elastic_arm_1992", "two_link_1988",
+                "ltv_1988")
+REFERENCE_TYPES = tuple(REFERENCES)  # reference_spec's registry, keyed by reference.type
 
 
 @dataclasses.dataclass
@@ -47,60 +48,16 @@ class PlantSetup:
     # B(t) of x' = A(t) x + B(t) u on the reference, x = [q; q'], shape (n_samples, 2 m, m)
     input_matrix: Optional[Callable[[str], np.ndarray]] = None
     unit: str = "rad"
-    identified: Optional[object] = None   # an IdentifiedLoop (plant.identified): the certificate's model
+    # an IdentifiedLoop (plant.identified): the certificate's model
+    identified: Optional[object] = None
 
 
 def _joint_names(parameters: Parameters, default) -> tuple:
     names = tuple(parameters.strings("joints", list(default)))
     if len(set(names)) != len(names) or not names:
-        raise ParameterError(f"{parameters.source}: 'joints' must be distinct names, got {list(names)}")
+        raise ParameterError(f"{parameters.source}: 'joints' must be distinct names, got "
+                             f"{list(names)}")
     return names
-
-
-def build_reference(section: Parameters, joint_names, sample_period: float) -> trajectories.Reference:
-    """The reference of ``reference.*``; ``scale`` and ``offset`` (per joint) map a profile onto the
-    joints as offset + scale x profile (Kavli's one-axis profile in resolver units onto a robot's
-    joints in radians, as the controller plays it)."""
-    reference = _profile(section, joint_names, sample_period)
-    n, names = len(joint_names), tuple(joint_names)
-    scale, offset = np.asarray(section.per_joint("scale", n, 1.0)), np.asarray(section.per_joint("offset", n, 0.0))
-    # identity scale and no offset change nothing (and say nothing in the description)
-    if np.any(scale != 1.0) or np.any(offset != 0.0) or (reference.n_joints == 1 and reference.joint_names != names):
-        try:
-            return trajectories.scaled(reference, names, scale, offset, "rad" if np.any(scale != 1.0) else None)
-        except ILCInputError as error:
-            raise ParameterError(f"{section.source}: reference: {error}") from None
-    if reference.joint_names != names:
-        raise ParameterError(f"{section.source}: reference {section.string('type')!r} is defined for joints "
-                             f"{list(reference.joint_names)}, the scenario's joints are {list(joint_names)}")
-    return reference
-
-
-def _profile(section: Parameters, joint_names, sample_period: float) -> trajectories.Reference:
-    kind = section.string("type", choices=REFERENCE_TYPES)
-    n = len(joint_names)
-    scale = math.pi / 180.0 if section.string("unit", "rad", choices=("rad", "deg")) == "deg" else 1.0
-    if kind == "back_and_forth_trapezoid":
-        return trajectories.back_and_forth_trapezoid(
-            joint_names, start=np.multiply(section.per_joint("start", n), scale),
-            travel=np.multiply(section.per_joint("travel", n), scale),
-            max_velocity=np.multiply(section.per_joint("max_velocity", n), scale),
-            max_acceleration=np.multiply(section.per_joint("max_acceleration", n), scale),
-            sample_period=sample_period, dwell=section.number("dwell", 0.0, minimum=0.0),
-            final_hold=section.number("final_hold", 0.0, minimum=0.0))
-    if kind == "quintic":
-        return trajectories.quintic_point_to_point(
-            joint_names, np.multiply(section.per_joint("start", n), scale),
-            np.multiply(section.per_joint("final", n), scale), section.number("move_time", strictly_positive=True),
-            section.number("duration", strictly_positive=True), sample_period)
-    if kind == "csv":
-        return trajectories.reference_from_csv(section.string("path"), sample_period, joint_names)
-    builders = {"kavli_1992": lambda: trajectories.kavli_1992_reference(
-                    sample_period, section.number("delay", 0.5, minimum=0.0),
-                    section.number("final_hold", 0.0, minimum=0.0)),
-                "oh_1988_eq28": lambda: trajectories.oh_1988_two_link_reference(sample_period),
-                "oh_1988_eq20": lambda: trajectories.oh_1988_example1_reference(sample_period)}
-    return builders[kind]()
 
 
 def _optional_per_joint(section: Parameters, name: str, n: int):
@@ -123,20 +80,22 @@ def _refuse_modes(p: Parameters, plant_model: str) -> None:
     (not ignored) on plants whose models have no such torque."""
     for section in ("plant", "certificate"):
         if transmission_modes(p.section(section)):
-            raise ParameterError(f"{p.source}: {section}.unmodelled_modes is defined for plant.model "
-                                 f"geared_arm_1989 (a torque between its PD and the joint); {plant_model} has none")
+            raise ParameterError(f"{p.source}: {section}.unmodelled_modes is defined for "
+                                 "plant.model geared_arm_1989 (a torque between its PD and the "
+                                 f"joint); {plant_model} has none")
 
 
 def _perturbed(nominal: Arm1989Parameters, section: Parameters) -> Arm1989Parameters:
-    """The simulated arm of ``plant.perturbation.inertia_scale`` / ``damping_scale`` (per joint, default
-    1): the true arm differs from the stated one, and only the simulation knows by how much (the
-    certificate's models and every design stay with the stated J and D, as on a real robot)."""
+    """The simulated arm of ``plant.perturbation.inertia_scale`` / ``damping_scale`` (per joint,
+    default 1): the true arm differs from the stated one, and only the simulation knows by how much
+    (the certificate's models and every design stay with the stated J and D, as on a real
+    robot)."""
     n = len(nominal.joint_names)
     inertia = np.asarray(section.per_joint("inertia_scale", n, 1.0))
     damping = np.asarray(section.per_joint("damping_scale", n, 1.0))
     if np.any(inertia <= 0.0) or np.any(damping <= 0.0):
-        raise ParameterError(f"{section.source}: {section.prefix}.inertia_scale and damping_scale must be > 0, got "
-                             f"{inertia.tolist()} and {damping.tolist()}")
+        raise ParameterError(f"{section.source}: {section.prefix}.inertia_scale and damping_scale "
+                             f"must be > 0, got {inertia.tolist()} and {damping.tolist()}")
     return dataclasses.replace(nominal, inertia=tuple((inertia * nominal.inertia).tolist()),
                                damping=tuple((damping * nominal.damping).tolist()))
 
@@ -147,7 +106,8 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
     n = len(names)
     period = p.number("sample_period", 400e-6, strictly_positive=True)
     if controller.has("kp"):  # torque gains given directly, N m/rad
-        kp, kd, torque_constant = controller.per_joint("kp", n), controller.per_joint("kd", n), [1.0] * n
+        kp, kd, torque_constant = (controller.per_joint("kp", n), controller.per_joint("kd", n),
+                                   [1.0] * n)
     else:  # Table 1: current gains (A/rad) times the motor torque constant (N m/A)
         kp, kd = controller.per_joint("kp_amp", n), controller.per_joint("kd_amp", n)
         torque_constant = controller.per_joint("torque_constant", n)
@@ -166,20 +126,22 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
             transmission=transmission_modes(plant))
         arm = Arm1989(nominal)
         simulated = Arm1989(_perturbed(nominal, plant.section("perturbation")))
-        loop = Arm1989Loop(simulated, feedback_timing=controller.string("feedback_timing", "sampled"),
+        loop = Arm1989Loop(simulated,
+                           feedback_timing=controller.string("feedback_timing", "sampled"),
                            initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
     except ILCInputError as error:
         raise ParameterError(f"{p.source}: {error}") from None
     delay = p.number("certificate.unmodelled_delay", 0.0, minimum=0.0)
     modes = transmission_modes(p.section("certificate"))
     # The certificate's P is the loop the learned signal responds to. De Luca-Paesano-Ulivi learn
-    # from the feedback effort u', which responds to an effort memory v as -w v (w: eq. 16); Kavli's
-    # law learns from the position error, which responds to an effort memory through the loop from
-    # a feedforward effort to the position, 1 / (J s^2 + (D + K_D) s + K_P).
+    # from the feedback effort u', which responds to an effort memory v as -w v (w: eq. 16);
+    # Kavli's law learns from the position error, which responds to an effort memory through the
+    # loop from a feedforward effort to the position, 1 / (J s^2 + (D + K_D) s + K_P).
     effort_input = p.string("law.type", "") == "kavli"
     if effort_input and modes.modes:
-        raise ParameterError(f"{p.source}: certificate.unmodelled_modes are defined for the loop from the "
-                             "position reference (law.type de_luca_paesano_ulivi), not for Kavli's law on effort")
+        raise ParameterError(f"{p.source}: certificate.unmodelled_modes are defined for the loop "
+                             "from the position reference (law.type de_luca_paesano_ulivi), not "
+                             "for Kavli's law on effort")
     models = {}
     for index, joint in enumerate(names):
         num, den = arm.closed_loop_transfer(index)
@@ -187,19 +149,22 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
             num = np.array([1.0])
         models[joint] = {"nominal": systems.TransferFunction(num, den)}
         if delay > 0.0:
-            models[joint][f"nominal with {delay * 1e3:g} ms delay"] = systems.TransferFunction(num, den, lead=-delay)
+            models[joint][f"nominal with {delay * 1e3:g} ms delay"] = systems.TransferFunction(
+                num, den, lead=-delay)
         for mode in modes.modes:  # each mode one more member of the model set, inside the PD loop
             models[joint][f"nominal with {mode.describe()}"] = systems.TransferFunction(
                 *arm.closed_loop_transfer(index, transmission=TransmissionChain((mode,))))
-    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period),
+                      models)
 
 
 def _coefficients(section: Parameters, name: str, count: int, what: str) -> list:
-    """A fixed-length list of numbers that is not one per joint (Parameters.numbers would say so)."""
+    """A fixed-length list of numbers that is not one per joint (Parameters.numbers would say
+    so)."""
     values = section.numbers(name)
     if len(values) != count:
-        raise ParameterError(f"{section.source}: parameter '{section.prefix}.{name}' needs {count} values "
-                             f"({what}), got {len(values)}")
+        raise ParameterError(f"{section.source}: parameter '{section.prefix}.{name}' needs "
+                             f"{count} values ({what}), got {len(values)}")
     return values
 
 
@@ -207,8 +172,8 @@ def _delay_samples(section: Parameters, name: str, period: float) -> int:
     seconds = section.number(name, 0.0, minimum=0.0)
     samples = int(round(seconds / period))
     if abs(samples * period - seconds) > 1e-9 * max(1.0, seconds):
-        raise ParameterError(f"{section.source}: {section.prefix}.{name} = {seconds} s is not a whole number of "
-                             f"{period} s samples")
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} = {seconds} s is not a "
+                             f"whole number of {period} s samples")
     return samples
 
 
@@ -220,8 +185,8 @@ def _kavli_ar4_servo(p: Parameters) -> PlantSetup:
     period = p.number("sample_period", 0.01, strictly_positive=True)
     model_names = plant.strings("models")
     if not model_names:
-        raise ParameterError(f"{p.source}: parameter 'plant.models' is empty: name at least one AR model "
-                             f"(its coefficients in plant.ar.<name>)")
+        raise ParameterError(f"{p.source}: parameter 'plant.models' is empty: name at least one "
+                             "AR model (its coefficients in plant.ar.<name>)")
     coefficients = {name: _coefficients(plant, f"ar.{name}", 5, "a0 .. a4 of the AR(4) model")
                     for name in model_names}
 
@@ -231,7 +196,8 @@ def _kavli_ar4_servo(p: Parameters) -> PlantSetup:
         return coefficients[name]
 
     simulated = plant.string("simulated_model", model_names[0], choices=model_names)
-    servo = KavliServo(coefficients=coefficients[simulated], sample_period=period, joint_name=names[0])
+    servo = KavliServo(coefficients=coefficients[simulated], sample_period=period,
+                       joint_name=names[0])
     program_period = plant.number("program_period", 0.0, minimum=0.0) or None
     loop = KavliLoop(servo, program_period, plant.number("noise_std", 0.0, minimum=0.0),
                      _delay_samples(plant, "unmodelled_delay", period))
@@ -240,34 +206,42 @@ def _kavli_ar4_servo(p: Parameters) -> PlantSetup:
     if delay:
         for name in model_names:
             nominal = models[names[0]][name]
-            models[names[0]][f"{name} with {delay * period * 1e3:g} ms delay"] = systems.DiscreteTransferFunction(
-                nominal.num, nominal.den, period, shift=nominal.shift - delay)
-    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models,
-                      ar_models=lookup, unit="resolver units")
+            models[names[0]][f"{name} with {delay * period * 1e3:g} ms delay"] = \
+                systems.DiscreteTransferFunction(nominal.num, nominal.den, period,
+                                                 shift=nominal.shift - delay)
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period),
+                      models, ar_models=lookup, unit="resolver units")
 
 
 def _elastic_arm_1992(p: Parameters) -> PlantSetup:
-    plant, controller, simulation = p.section("plant"), p.section("controller"), p.section("simulation")
+    plant, controller, simulation = (p.section("plant"), p.section("controller"),
+                                     p.section("simulation"))
     names = _joint_names(p, ("link1", "link2"))
     if len(names) != 2:
-        raise ParameterError(f"{p.source}: the elastic-joint arm has two links, got joints {list(names)}")
+        raise ParameterError(f"{p.source}: the elastic-joint arm has two links, got joints "
+                             f"{list(names)}")
     period = p.number("sample_period", 0.0025, strictly_positive=True)
     arm = ElasticArm1992(ElasticArm1992Parameters(
         a=tuple(_coefficients(plant, "a", 8, "the dynamic coefficients a1 .. a8")),
         stiffness=tuple(plant.numbers("stiffness", length=2)),
         kp=tuple(controller.numbers("kp", length=2)), kd=tuple(controller.numbers("kd", length=2)),
-        sample_period=period, gravity_scale=plant.number("gravity_scale", 1.0, minimum=0.0), joint_names=names))
+        sample_period=period, gravity_scale=plant.number("gravity_scale", 1.0, minimum=0.0),
+        joint_names=names))
     loop = ElasticArmLoop(arm, injection=controller.string("injection", "position_reference"),
-                          integrator=simulation.string("integrator", "rk2", choices=("rk2", "rk4")),
+                          integrator=simulation.string("integrator", "rk2",
+                                                       choices=("rk2", "rk4")),
                           substeps=simulation.integer("substeps", 1, minimum=1),
                           initial_deformation=plant.boolean("initial_deformation", False))
-    linearisation = arm.linearise(tuple(plant.numbers("linearisation_point", [0.0, 0.0], length=2)))
+    linearisation = arm.linearise(tuple(plant.numbers("linearisation_point", [0.0, 0.0],
+                                                      length=2)))
     models = {joint: {"linearised": systems.TransferFunction(*transfer)}
               for joint, transfer in zip(names, linearisation.diagonal_transfers())}
-    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period), models)
+    return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period),
+                      models)
 
 
-def _two_link_parameters(section: Parameters, default: TwoLink1988Parameters) -> TwoLink1988Parameters:
+def _two_link_parameters(section: Parameters,
+                         default: TwoLink1988Parameters) -> TwoLink1988Parameters:
     return TwoLink1988Parameters(
         mass1=section.number("mass1", default.mass1, strictly_positive=True),
         mass2=section.number("mass2", default.mass2, strictly_positive=True),
@@ -284,20 +258,27 @@ def _state_input_matrix(inverse_inertia: np.ndarray) -> np.ndarray:
 
 
 def _two_link_1988(p: Parameters) -> PlantSetup:
-    plant, controller, simulation = p.section("plant"), p.section("controller"), p.section("simulation")
+    plant, controller, simulation = (p.section("plant"), p.section("controller"),
+                                     p.section("simulation"))
     names = _joint_names(p, ("joint1", "joint2"))
     period = p.number("sample_period", 0.001, strictly_positive=True)
     coriolis = plant.string("coriolis", "derived", choices=("derived", "as_printed"))
-    true_arm = TwoLinkArm1988(_two_link_parameters(plant.section("true_arm"), TwoLink1988Parameters()), coriolis)
-    modeled_arm = TwoLinkArm1988(_two_link_parameters(plant.section("modeled_arm"), TwoLink1988Parameters()), coriolis)
-    nominal_kind = controller.string("nominal_torque", "modeled", choices=("modeled", "true", "none"))
+    true_arm = TwoLinkArm1988(_two_link_parameters(plant.section("true_arm"),
+                                                   TwoLink1988Parameters()), coriolis)
+    modeled_arm = TwoLinkArm1988(_two_link_parameters(plant.section("modeled_arm"),
+                                                      TwoLink1988Parameters()), coriolis)
+    nominal_kind = controller.string("nominal_torque", "modeled",
+                                     choices=("modeled", "true", "none"))
     nominal_arm = {"modeled": modeled_arm, "true": true_arm, "none": None}[nominal_kind]
     nominal = None if nominal_arm is None else (
-        lambda reference: nominal_arm.inverse_dynamics(reference.position, reference.velocity, reference.acceleration))
+        lambda reference: nominal_arm.inverse_dynamics(reference.position, reference.velocity,
+                                                       reference.acceleration))
     pd = None
     if controller.has("kp"):
-        pd = JointPD(controller.per_joint("kp", 2), controller.per_joint("kd", 2), joint_names=names)
-    loop = TorqueLoop(true_arm, nominal=nominal, pd=pd, input_hold=simulation.string("input_hold", "foh"),
+        pd = JointPD(controller.per_joint("kp", 2), controller.per_joint("kd", 2),
+                     joint_names=names)
+    loop = TorqueLoop(true_arm, nominal=nominal, pd=pd,
+                      input_hold=simulation.string("input_hold", "foh"),
                       integrator=simulation.string("integrator", "rk4"),
                       substeps=simulation.integer("substeps", 1, minimum=1), sample_period=period)
     reference = build_reference(p.section("reference"), names, period)
@@ -319,13 +300,16 @@ def _ltv_1988(p: Parameters) -> PlantSetup:
     reference = build_reference(p.section("reference"), names, period)
 
     def input_matrix(which: str) -> np.ndarray:
-        return np.broadcast_to(plant.b_matrix(), (reference.n_samples,) + plant.b_matrix().shape).copy()
+        return np.broadcast_to(plant.b_matrix(),
+                               (reference.n_samples,) + plant.b_matrix().shape).copy()
 
-    return PlantSetup(names, period, loop, reference, input_matrix=input_matrix, unit="state units")
+    return PlantSetup(names, period, loop, reference, input_matrix=input_matrix,
+                      unit="state units")
 
 
 _BUILDERS = {"geared_arm_1989": _geared_arm_1989, "kavli_ar4_servo": _kavli_ar4_servo,
-             "elastic_arm_1992": _elastic_arm_1992, "two_link_1988": _two_link_1988, "ltv_1988": _ltv_1988}
+             "elastic_arm_1992": _elastic_arm_1992, "two_link_1988": _two_link_1988,
+             "ltv_1988": _ltv_1988}
 
 
 def build_plant(parameters: Parameters) -> PlantSetup:
@@ -333,14 +317,15 @@ def build_plant(parameters: Parameters) -> PlantSetup:
     if model != "geared_arm_1989":
         _refuse_modes(parameters, model)
         if parameters.section("plant.perturbation").names():
-            raise ParameterError(f"{parameters.source}: plant.perturbation is defined for plant.model "
-                                 f"geared_arm_1989, not {model}")
+            raise ParameterError(f"{parameters.source}: plant.perturbation is defined for "
+                                 f"plant.model geared_arm_1989, not {model}")
     setup = _BUILDERS[model](parameters)
     identified = identified_from_parameters(parameters, setup.joint_names, setup.sample_period)
     if identified is not None:
         if setup.certificate_models is None:
-            raise ParameterError(f"{parameters.source}: plant.identified is a linear loop per joint; plant.model "
-                                 f"{model} is certified in the time domain")
+            raise ParameterError(f"{parameters.source}: plant.identified is a linear loop per "
+                                 f"joint; plant.model {model} is certified in the time domain")
         setup.identified = identified
-        setup.certificate_models = {joint: {MODEL_NAME: loop.model()} for joint, loop in identified.joints.items()}
+        setup.certificate_models = {joint: {MODEL_NAME: loop.model()}
+                                    for joint, loop in identified.joints.items()}
     return setup
