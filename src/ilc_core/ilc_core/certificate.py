@@ -22,6 +22,7 @@ The verdicts are those of ``verdict`` (per (joint, model) and overall, the worst
 from __future__ import annotations
 
 import dataclasses
+import enum
 from typing import Mapping, Optional, Tuple
 
 import numpy as np
@@ -31,16 +32,44 @@ from .amplitude_phase_window import AmplitudePhaseWindow
 from .trial import ILCInputError
 from .verdict import VERDICTS, judge
 
-__all__ = ["VERDICTS", "KAVLI_MARGIN", "AmplitudePhaseWindow", "JointCertificate", "Certificate", "certify",
-           "certify_filters", "combine", "models_per_joint", "frequency_grid", "contraction", "contraction_response",
-           "converged_error_ratio", "bands_above"]
+__all__ = ["VERDICTS", "Verdict", "KAVLI_MARGIN", "AmplitudePhaseWindow", "JointCertificate",
+           "Certificate", "certify", "certify_filters", "combine", "models_per_joint",
+           "frequency_grid", "contraction", "contraction_response", "converged_error_ratio",
+           "bands_above"]
 
 KAVLI_MARGIN = float(1.0 / np.sqrt(2.0))
 
 
+class Verdict(enum.StrEnum):
+    """A certificate's verdict (``VERDICTS``, in this order; ``verdict`` says when each is given).
+
+    A ``str``: each member equals its value, so it compares with the verdicts the certificates,
+    the stored reports and ``ilc analyze``'s JSON carry as strings, and serialises as one.
+    """
+
+    CONVERGES_MONOTONICALLY = "converges_monotonically"
+    CONVERGES = "converges"
+    MAY_DIVERGE = "may_diverge"
+
+
 def frequency_grid(sample_period, n_points: int = 2001, f_min: float = 0.0) -> np.ndarray:
     """Linear grid from f_min to Nyquist inclusive (for plots and explicit grids; the
-    certificate's own grid is ``frequency_grid.resolving_grid``)."""
+    certificate's own grid is ``frequency_grid.resolving_grid``).
+
+    Parameters
+    ----------
+    sample_period : float
+        s; Nyquist is 0.5 / sample_period.
+    n_points : int, optional
+        Number of frequencies, >= 2 (default 2001).
+    f_min : float, optional
+        First frequency in Hz (default 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Frequencies in Hz.
+    """
     period = systems.check_sample_period(sample_period)
     if int(n_points) != n_points or n_points < 2:
         raise ILCInputError(f"n_points must be a whole number >= 2, got {n_points!r}")
@@ -64,29 +93,70 @@ def _filter_response(obj, freqs, period):
     return filters.as_filter(obj).frequency_response(freqs, period)
 
 
-def contraction_response(memory_filter, learning_filter, plant, freqs_hz, sample_period) -> np.ndarray:
-    """Complex M(f) - L(f) P(f) (its modulus is the contraction). M and L are evaluated as
-    implemented (``filters.as_filter``), P as given (continuous models at jw up to Nyquist)."""
-    freqs = systems.check_frequencies(freqs_hz)
-    period = systems.check_sample_period(sample_period)
-    memory = _filter_response(memory_filter, freqs, period)
-    return memory - _filter_response(learning_filter, freqs, period) * _response(plant, freqs, period)
+def contraction_response(memory_filter, learning_filter, plant, freqs_hz,
+                         sample_period) -> np.ndarray:
+    """Complex M(f) - L(f) P(f) (its modulus is the contraction).
 
+    Parameters
+    ----------
+    memory_filter, learning_filter : filter
+        M and L, evaluated as implemented (anything ``filters.as_filter`` takes, or a
+        response sampled on ``freqs_hz``).
+    plant : model or array_like
+        P, as given: continuous models at jw up to Nyquist, or its response on ``freqs_hz``.
+    freqs_hz : array_like
+        Frequencies in Hz.
+    sample_period : float
+        s.
 
-def contraction(memory_filter, learning_filter, plant, freqs_hz, sample_period) -> np.ndarray:
-    return np.abs(contraction_response(memory_filter, learning_filter, plant, freqs_hz, sample_period))
-
-
-def converged_error_ratio(memory_filter, learning_filter, plant, freqs_hz, sample_period) -> np.ndarray:
-    """|e_inf / e_uncompensated| = |(1 - M)/(1 - M + L P)| per frequency.
-
-    De Luca-Ulivi 1992 eq. (10) divided by the error without learning (1 - w) y_d; Kavli's
-    eq. (13) divided by (1 - P) d - Q v. Both reduce to the same ratio.
+    Returns
+    -------
+    numpy.ndarray
+        Complex M - L P per frequency.
     """
     freqs = systems.check_frequencies(freqs_hz)
     period = systems.check_sample_period(sample_period)
     memory = _filter_response(memory_filter, freqs, period)
-    return _error_ratio(memory, _filter_response(learning_filter, freqs, period) * _response(plant, freqs, period))
+    return memory - (_filter_response(learning_filter, freqs, period)
+                     * _response(plant, freqs, period))
+
+
+def contraction(memory_filter, learning_filter, plant, freqs_hz, sample_period) -> np.ndarray:
+    """|M(f) - L(f) P(f)|, the contraction; < 1 at every frequency for convergence.
+
+    Parameters and evaluation as ``contraction_response``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The contraction per frequency.
+    """
+    return np.abs(contraction_response(memory_filter, learning_filter, plant, freqs_hz,
+                                       sample_period))
+
+
+def converged_error_ratio(memory_filter, learning_filter, plant, freqs_hz,
+                          sample_period) -> np.ndarray:
+    """|e_inf / e_uncompensated| = |(1 - M)/(1 - M + L P)| per frequency.
+
+    De Luca-Ulivi 1992 eq. (10) divided by the error without learning (1 - w) y_d; Kavli's
+    eq. (13) divided by (1 - P) d - Q v. Both reduce to the same ratio.
+
+    Parameters
+    ----------
+    memory_filter, learning_filter, plant, freqs_hz, sample_period
+        As ``contraction_response`` takes them.
+
+    Returns
+    -------
+    numpy.ndarray
+        The ratio per frequency; NaN where 1 - M + L P is zero.
+    """
+    freqs = systems.check_frequencies(freqs_hz)
+    period = systems.check_sample_period(sample_period)
+    memory = _filter_response(memory_filter, freqs, period)
+    return _error_ratio(memory, _filter_response(learning_filter, freqs, period)
+                        * _response(plant, freqs, period))
 
 
 def _error_ratio(memory, loop):
@@ -97,13 +167,56 @@ def _error_ratio(memory, loop):
 
 
 def bands_above(freqs_hz, values, threshold) -> list:
-    """[[low_hz, high_hz], ...] where sampled ``values`` > ``threshold`` (crossings interpolated
-    linearly; the certificate finds its crossings on the response itself, ``peak_search``)."""
+    """The bands where sampled ``values`` exceed ``threshold``.
+
+    Crossings are interpolated linearly; the certificate finds its crossings on the response
+    itself (``peak_search``).
+
+    Parameters
+    ----------
+    freqs_hz : array_like
+        Increasing frequencies in Hz.
+    values : array_like
+        One value per frequency.
+    threshold : float
+        The level to exceed.
+
+    Returns
+    -------
+    list of [float, float]
+        [[low_hz, high_hz], ...].
+    """
     return peak_search.bands_above(None, freqs_hz, values, threshold)
 
 
 @dataclasses.dataclass
 class JointCertificate:
+    """The certificate of one joint on one plant model (or window corner).
+
+    Attributes
+    ----------
+    name : str
+        The joint.
+    model : str
+        Which model of the joint's set, or which window corner.
+    freqs_hz, contraction : numpy.ndarray
+        The grid and |M - L P| on it.
+    max_contraction, max_contraction_hz : float
+        The largest contraction (refined between grid points) and where it is.
+    bands_above_1, bands_above_margin : list of [float, float]
+        Where the contraction exceeds 1 and the margin.
+    margin : float
+        The margin of the verdict (``KAVLI_MARGIN`` by default).
+    lifted_spectral_radius, lifted_max_singular_value : float or None
+        Of the finite-trial map, when the lifted test ran.
+    n_samples : int or None
+        The trial length of the lifted test.
+    verdict : str
+        One of ``VERDICTS``.
+    summary : str
+        The verdict in words.
+    """
+
     name: str
     model: str
     freqs_hz: np.ndarray
@@ -128,7 +241,8 @@ class JointCertificate:
     def to_dict(self, include_curves: bool = False) -> dict:
         data = {
             "name": self.name, "model": self.model,
-            "max_contraction": float(self.max_contraction), "max_contraction_hz": float(self.max_contraction_hz),
+            "max_contraction": float(self.max_contraction),
+            "max_contraction_hz": float(self.max_contraction_hz),
             "max_contraction_tolerance_hz": float(self.max_contraction_tolerance_hz),
             "refined_peaks": [peak.to_dict() for peak in self.refined_peaks],
             "bands_above_1": self.bands_above_1, "bands_above_margin": self.bands_above_margin,
@@ -148,7 +262,8 @@ class JointCertificate:
             data["freqs_hz"] = self.freqs_hz.tolist()
             data["contraction"] = self.contraction.tolist()
             if self.error_ratio is not None:
-                data["error_ratio"] = [None if not np.isfinite(v) else float(v) for v in self.error_ratio]
+                data["error_ratio"] = [None if not np.isfinite(v) else float(v)
+                                       for v in self.error_ratio]
         return data
 
 
@@ -163,8 +278,8 @@ def unstable_poles(model, sample_period) -> str:
     if isinstance(model, systems.DiscreteTransferFunction):
         poles = model.poles()
         growing = poles[np.abs(poles) > 1.0 + 1e-9]
-        return ", ".join(f"{abs(np.angle(pole)) / (2 * np.pi * model.sample_period):.4g} Hz with |z| = "
-                         f"{abs(pole):.4g}" for pole in growing if pole.imag >= 0)
+        return ", ".join(f"{abs(np.angle(pole)) / (2 * np.pi * model.sample_period):.4g} Hz "
+                         f"with |z| = {abs(pole):.4g}" for pole in growing if pole.imag >= 0)
     return ""
 
 
@@ -179,18 +294,18 @@ def _entry(name, model_name, freqs, curve, magnitude, margin, figures, note, rat
     rho = None if figures is None else figures.spectral_radius
     sigma = None if figures is None else figures.max_singular_value
     n_samples = None if figures is None else figures.n_samples
-    judged = judge(name, model_name, top.value, top.frequency_hz, above_1, above_margin, margin, rho, sigma,
-                   n_samples, unstable)
-    return JointCertificate(name, model_name, freqs, curve, top.value, top.frequency_hz, above_1, above_margin,
-                            margin, rho, sigma, n_samples, judged.verdict, judged.summary, ratio, peaks,
-                            top.tolerance_hz, figures, note)
+    judged = judge(name, model_name, top.value, top.frequency_hz, above_1, above_margin, margin,
+                   rho, sigma, n_samples, unstable)
+    return JointCertificate(name, model_name, freqs, curve, top.value, top.frequency_hz, above_1,
+                            above_margin, margin, rho, sigma, n_samples, judged.verdict,
+                            judged.summary, ratio, peaks, top.tolerance_hz, figures, note)
 
 
 def _lifted_figures(memory_filter, learning_filter, model, n_samples, period, plant_method):
     """(LiftedFigures, "") or (None, why not); figures without a spectral radius say why."""
     try:
-        figures = lifted_operator.trial_map_figures(memory_filter, learning_filter, model, n_samples, period,
-                                                    plant_method)
+        figures = lifted_operator.trial_map_figures(memory_filter, learning_filter, model,
+                                                    n_samples, period, plant_method)
     except lifted_operator.LiftedUnavailable as error:
         return None, str(error)
     return figures, ("" if figures.spectral_radius is not None else figures.spectral_radius_method)
@@ -199,20 +314,55 @@ def _lifted_figures(memory_filter, learning_filter, model, n_samples, period, pl
 def certificate_grid(memory_filter, learning_filter, models, sample_period, n_samples=None,
                      log_points: int = grids.DEFAULT_LOG_POINTS) -> grids.FrequencyGrid:
     """The grid that resolves this law's filters and every model of ``models``."""
-    objects = [memory_filter, learning_filter] + list(models.values() if isinstance(models, Mapping) else [models])
+    objects = [memory_filter, learning_filter] + list(models.values()
+                                                      if isinstance(models, Mapping) else [models])
     return grids.resolving_grid(sample_period, objects, n_samples, log_points)
 
 
 def certify_filters(name, memory_filter, learning_filter, models, sample_period, freqs_hz=None,
-                    n_samples=None, margin=KAVLI_MARGIN, window: Optional[AmplitudePhaseWindow] = None,
-                    window_interior: bool = False, plant_method: str = "zoh", refine: bool = True) -> list:
+                    n_samples=None, margin=KAVLI_MARGIN,
+                    window: Optional[AmplitudePhaseWindow] = None, window_interior: bool = False,
+                    plant_method: str = "zoh", refine: bool = True) -> list:
     """JointCertificates of one joint for each model of ``models`` (a model or {name: model}),
     plus the window's corners (and interior grid) if a window is given.
 
-    ``freqs_hz`` None: the resolving grid of the filters and models (with the DFT frequencies of
-    an ``n_samples`` trial), or the window's grid when a window is given. ``n_samples`` adds
-    the lifted test for that trial length. ``refine`` False keeps the grid's own maxima and
-    linearly interpolated band edges."""
+    Parameters
+    ----------
+    name : str
+        The joint, named in the entries.
+    memory_filter, learning_filter : filter
+        M and L (anything ``filters.as_filter`` takes).
+    models : model or mapping of str to model
+        The plant model P, or a named set of models; a response sampled on ``freqs_hz``
+        (array) has no lifted test.
+    sample_period : float
+        s.
+    freqs_hz : array_like, optional
+        None (default): the resolving grid of the filters and models (with the DFT
+        frequencies of an ``n_samples`` trial), or the window's grid when a window is given.
+    n_samples : int, optional
+        Adds the lifted test for that trial length.
+    margin : float, optional
+        In (0, 1]; default ``KAVLI_MARGIN``.
+    window : AmplitudePhaseWindow, optional
+        Model uncertainty: its corners are certified too.
+    window_interior : bool, optional
+        Also the worst of the window's interior grid (default False).
+    plant_method : str, optional
+        How the lifted test discretises a continuous plant (default 'zoh').
+    refine : bool, optional
+        False keeps the grid's own maxima and linearly interpolated band edges.
+
+    Returns
+    -------
+    list of JointCertificate
+        One per model, then one per window corner (and the interior).
+
+    Raises
+    ------
+    ILCInputError
+        A margin outside (0, 1], no model and no window, or a window on another grid.
+    """
     period = systems.check_sample_period(sample_period)
     margin = float(margin)
     if not 0.0 < margin <= 1.0:
@@ -228,7 +378,8 @@ def certify_filters(name, memory_filter, learning_filter, models, sample_period,
     elif window is not None:
         freqs = window.freqs_hz
     else:
-        freqs = certificate_grid(memory_filter, learning_filter, models, period, n_samples).freqs_hz
+        freqs = certificate_grid(memory_filter, learning_filter, models, period,
+                                 n_samples).freqs_hz
     memory = _filter_response(memory_filter, freqs, period)
     learning = _filter_response(learning_filter, freqs, period)
 
@@ -239,28 +390,35 @@ def certify_filters(name, memory_filter, learning_filter, models, sample_period,
 
         def magnitude(at):
             plant = plant_at(at)
-            return np.abs(_filter_response(memory_filter, at, period) - _filter_response(learning_filter, at, period)
-                          * plant)
+            return np.abs(_filter_response(memory_filter, at, period)
+                          - _filter_response(learning_filter, at, period) * plant)
         return magnitude
 
     entries = []
     for key, model in models.items():
         response = _response(model, freqs, period)
-        evaluated = isinstance(model, (np.ndarray, list, tuple))  # a response on the grid only, no lifted matrix
+        # a response on the grid only, no lifted matrix
+        evaluated = isinstance(model, (np.ndarray, list, tuple))
         figures, note = None, ""
         # (give an impulse response as systems.FIRFilter(h, T, origin=0) to get the lifted test)
         if n_samples is not None and not evaluated:
-            figures, note = _lifted_figures(memory_filter, learning_filter, model, n_samples, period, plant_method)
-        magnitude = None if evaluated else magnitude_of(lambda at, model=model: _response(model, at, period))
-        entries.append(_entry(name, key, freqs, np.abs(memory - learning * response), magnitude, margin, figures,
-                              note, _error_ratio(memory, learning * response), unstable_poles(model, period)))
+            figures, note = _lifted_figures(memory_filter, learning_filter, model, n_samples,
+                                            period, plant_method)
+        magnitude = None if evaluated else magnitude_of(
+            lambda at, model=model: _response(model, at, period))
+        entries.append(_entry(name, key, freqs, np.abs(memory - learning * response), magnitude,
+                              margin, figures, note, _error_ratio(memory, learning * response),
+                              unstable_poles(model, period)))
     if window is not None:
         if window.freqs_hz.shape != freqs.shape or not np.allclose(window.freqs_hz, freqs):
-            raise ILCInputError(f"joint {name!r}: the window is defined on a different frequency grid")
+            raise ILCInputError(f"joint {name!r}: "
+                                f"the window is defined on a different frequency grid")
         off_grid = window.limits_at is not None
         for key, response in window.corners().items():
-            magnitude = magnitude_of(lambda at, key=key: window.corners_at(at)[key]) if off_grid else None
-            entries.append(_entry(name, key, freqs, np.abs(memory - learning * response), magnitude, margin, None, ""))
+            magnitude = (magnitude_of(lambda at, key=key: window.corners_at(at)[key]) if off_grid
+                         else None)
+            entries.append(_entry(name, key, freqs, np.abs(memory - learning * response),
+                                  magnitude, margin, None, ""))
         if window_interior:
             curve = np.abs(memory[None, :] - learning[None, :] * window.interior()).max(axis=0)
             magnitude = None
@@ -268,19 +426,36 @@ def certify_filters(name, memory_filter, learning_filter, models, sample_period,
                 def magnitude(at):
                     corner_grid = window.interior_at(at)
                     return np.abs(_filter_response(memory_filter, at, period)[None, :]
-                                  - _filter_response(learning_filter, at, period)[None, :] * corner_grid).max(axis=0)
-            entries.append(_entry(name, "window interior (worst of grid)", freqs, curve, magnitude, margin, None, ""))
+                                  - _filter_response(learning_filter, at, period)[None, :]
+                                  * corner_grid).max(axis=0)
+            entries.append(_entry(name, "window interior (worst of grid)", freqs, curve, magnitude,
+                                  margin, None, ""))
     return entries
 
 
 @dataclasses.dataclass
 class Certificate:
+    """A law's certificate: every (joint, model) entry and the worst verdict.
+
+    Attributes
+    ----------
+    entries : list of JointCertificate
+        One per joint and model (and window corner).
+    verdict : str
+        The worst entry's verdict, one of ``VERDICTS``.
+    summary : str
+        The worst entry's summary.
+    grid : frequency_grid.GridComposition or None
+        What the frequency grid was made of, when known.
+    """
+
     entries: list
     verdict: str
     summary: str
     grid: Optional[grids.GridComposition] = None
 
     def joint_verdicts(self) -> dict:
+        """The worst verdict per joint: {joint: verdict}."""
         result = {}
         for entry in self.entries:
             previous = result.get(entry.name)
@@ -288,11 +463,14 @@ class Certificate:
                 result[entry.name] = entry.verdict
         return result
 
-    def worst(self):
-        return max(self.entries, key=lambda entry: (VERDICTS.index(entry.verdict), entry.max_contraction))
+    def worst(self) -> JointCertificate:
+        """The entry with the worst verdict (the largest contraction among equals)."""
+        return max(self.entries, key=lambda entry: (VERDICTS.index(entry.verdict),
+                                                    entry.max_contraction))
 
     def to_dict(self, include_curves: bool = False) -> dict:
-        data = {"verdict": self.verdict, "summary": self.summary, "joint_verdicts": self.joint_verdicts(),
+        data = {"verdict": self.verdict, "summary": self.summary,
+                "joint_verdicts": self.joint_verdicts(),
                 "entries": [entry.to_dict(include_curves) for entry in self.entries]}
         if self.grid is not None:
             data["grid"] = self.grid.to_dict()
@@ -300,6 +478,24 @@ class Certificate:
 
 
 def combine(entries, grid: Optional[grids.GridComposition] = None) -> Certificate:
+    """One certificate from entries, its verdict and summary the worst entry's.
+
+    Parameters
+    ----------
+    entries : sequence of JointCertificate
+        At least one.
+    grid : frequency_grid.GridComposition, optional
+        What the grid was made of.
+
+    Returns
+    -------
+    Certificate
+
+    Raises
+    ------
+    ILCInputError
+        No entries.
+    """
     if not entries:
         raise ILCInputError("no certificate entries")
     worst = max(entries, key=lambda entry: (VERDICTS.index(entry.verdict), entry.max_contraction))
@@ -330,23 +526,49 @@ def models_per_joint(plants, joints=None) -> dict:
     missing = [joint for joint in joints if joint not in plants]
     if missing:
         have = [joint for joint in joints if joint in plants]
-        raise ILCInputError(f"certify: no plant model for joint(s) {missing}: the per-joint plants mapping has "
-                            f"models for {have} only (one model or one model set for all joints has no joint "
-                            f"names as keys)")
+        raise ILCInputError(f"certify: no plant model for joint(s) {missing}: the per-joint "
+                            f"plants mapping has models for {have} only (one model or one model "
+                            f"set for all joints has no joint names as keys)")
     return {joint: plants[joint] for joint in joints}
 
 
-def certify(law, plants, sample_period, joints=None, freqs_hz=None, n_samples=None, margin=KAVLI_MARGIN,
-            windows=None, window_interior: bool = False, plant_method: str = "zoh", refine: bool = True
-            ) -> Certificate:
+def certify(law, plants, sample_period, joints=None, freqs_hz=None, n_samples=None,
+            margin=KAVLI_MARGIN, windows=None, window_interior: bool = False,
+            plant_method: str = "zoh", refine: bool = True) -> Certificate:
     """Certificate of ``law`` (anything with ``contraction_terms(joint)``) for each joint.
 
-    ``plants``: {joint: model or {model_name: model}} with an entry for every joint, or one
-    model / one named model set {model_name: model} for every joint in ``joints``; see
-    ``models_per_joint`` for how the forms are told apart. ``windows``: an
-    AmplitudePhaseWindow for every joint, or {joint: window} (a joint left out has no window).
-    ``n_samples`` adds the lifted finite-trial test for that trial length. ``freqs_hz`` None:
-    each joint's resolving grid (``certificate_grid``).
+    Parameters
+    ----------
+    law : laws.UpdateLaw
+        The law; its ``contraction_terms`` give M, L and which P they need.
+    plants : model or mapping
+        {joint: model or {model_name: model}} with an entry for every joint, or one model /
+        one named model set {model_name: model} for every joint in ``joints``; see
+        ``models_per_joint`` for how the forms are told apart.
+    sample_period : float
+        s.
+    joints : sequence of str, optional
+        The joints to certify; None: the keys of the per-joint ``plants``.
+    freqs_hz : array_like, optional
+        None (default): each joint's resolving grid (``certificate_grid``).
+    n_samples : int, optional
+        Adds the lifted finite-trial test for that trial length.
+    margin : float, optional
+        In (0, 1]; default ``KAVLI_MARGIN``.
+    windows : AmplitudePhaseWindow or mapping of str to it, optional
+        One window for every joint, or {joint: window} (a joint left out has no window).
+    window_interior, plant_method, refine
+        As ``certify_filters`` takes them.
+
+    Returns
+    -------
+    Certificate
+        Every joint's entries; the verdict is the worst.
+
+    Raises
+    ------
+    ILCInputError
+        No joints, a joint without a model, or a law with no LTI learning filter.
     """
     joint_models = models_per_joint(plants, joints)
     if not joint_models:
@@ -355,9 +577,11 @@ def certify(law, plants, sample_period, joints=None, freqs_hz=None, n_samples=No
     for joint, models in joint_models.items():
         terms = law.contraction_terms(joint)
         if terms.learning_filter is None:
-            raise ILCInputError(f"{getattr(law, 'name', type(law).__name__)}: no linear time-invariant learning "
-                                f"filter to certify ({terms.plant})")
+            raise ILCInputError(f"{getattr(law, 'name', type(law).__name__)}: "
+                                f"no linear time-invariant learning filter to certify "
+                                f"({terms.plant})")
         window = windows.get(joint) if isinstance(windows, Mapping) else windows
-        entries.extend(certify_filters(joint, terms.memory_filter, terms.learning_filter, models, sample_period,
-                                       freqs_hz, n_samples, margin, window, window_interior, plant_method, refine))
+        entries.extend(certify_filters(joint, terms.memory_filter, terms.learning_filter, models,
+                                       sample_period, freqs_hz, n_samples, margin, window,
+                                       window_interior, plant_method, refine))
     return combine(entries)

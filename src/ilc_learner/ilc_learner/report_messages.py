@@ -1,4 +1,5 @@
-"""The learner's typed reports (ilc_core.learning.records) as ilc_msgs messages, field by field."""
+"""The learner's typed reports (ilc_core.learning.records) as ilc_msgs messages, field by
+field."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from ilc_msgs.msg import ConvergenceCertificate, FrequencyBand, JointCertificate
 from ilc_core.learning import Action, CertificateRecord, LearningReport
 
 ACTIONS = {Action.UPDATED: TrialReport.ACTION_UPDATED, Action.HELD: TrialReport.ACTION_HELD,
-           Action.REJECTED: TrialReport.ACTION_REJECTED, Action.ROLLED_BACK: TrialReport.ACTION_ROLLED_BACK}
+           Action.REJECTED: TrialReport.ACTION_REJECTED,
+           Action.ROLLED_BACK: TrialReport.ACTION_ROLLED_BACK}
 VERDICTS = {"converges_monotonically": ConvergenceCertificate.VERDICT_CONVERGES_MONOTONICALLY,
             "converges": ConvergenceCertificate.VERDICT_CONVERGES,
             "may_diverge": ConvergenceCertificate.VERDICT_MAY_DIVERGE}
@@ -25,27 +27,35 @@ def _bands(bands):
 
 def certificate_message(record: CertificateRecord) -> ConvergenceCertificate:
     if record is None:
-        return ConvergenceCertificate(verdict=ConvergenceCertificate.VERDICT_UNKNOWN, summary="no certificate")
+        return ConvergenceCertificate(verdict=ConvergenceCertificate.VERDICT_UNKNOWN,
+                                      summary="no certificate")
     return ConvergenceCertificate(
-        verdict=VERDICTS.get(record.verdict, ConvergenceCertificate.VERDICT_UNKNOWN), summary=record.summary,
+        verdict=VERDICTS.get(record.verdict, ConvergenceCertificate.VERDICT_UNKNOWN),
+        summary=record.summary,
         margin_threshold=float(record.margin), worst_contraction=float(record.worst_contraction),
         worst_contraction_hz=_number(record.worst_contraction_hz),
         contraction_margin=1.0 - float(record.worst_contraction),
         joints=[JointCertificate(
             joint_name=entry.joint_name, model_name=entry.model_name,
             verdict=VERDICTS.get(entry.verdict, JointCertificate.VERDICT_UNKNOWN),
-            max_contraction=float(entry.max_contraction), max_contraction_hz=_number(entry.max_contraction_hz),
-            bands_above_one=_bands(entry.bands_above_one), bands_above_margin=_bands(entry.bands_above_margin),
+            max_contraction=float(entry.max_contraction),
+            max_contraction_hz=_number(entry.max_contraction_hz),
+            bands_above_one=_bands(entry.bands_above_one),
+            bands_above_margin=_bands(entry.bands_above_margin),
             lifted_spectral_radius=_number(entry.lifted_spectral_radius),
-            lifted_max_singular_value=_number(entry.lifted_max_singular_value)) for entry in record.joints])
+            lifted_max_singular_value=_number(entry.lifted_max_singular_value))
+            for entry in record.joints])
 
 
 def report_message(report: LearningReport, stamp) -> TrialReport:
     message = TrialReport(
-        trial_index=int(report.trial_index), bag_path=report.bag_path, joint_names=list(report.joint_names),
-        rms_error=[float(v) for v in report.rms_error], max_abs_error=[float(v) for v in report.max_abs_error],
+        trial_index=int(report.trial_index), bag_path=report.bag_path,
+        joint_names=list(report.joint_names),
+        rms_error=[float(v) for v in report.rms_error],
+        max_abs_error=[float(v) for v in report.max_abs_error],
         action=ACTIONS[report.action], action_reason=report.reason, notes=list(report.notes),
-        next_memory_trial_index=int(report.memory_in_force),  # the memory served next: the trial it was learned for
+        # the memory served next: the trial it was learned for
+        next_memory_trial_index=int(report.memory_in_force),
         certificate=certificate_message(report.certificate))
     message.header.stamp = stamp
     return message

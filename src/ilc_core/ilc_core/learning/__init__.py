@@ -9,15 +9,18 @@
 * ``retention.RetentionPolicy``: what a long run keeps of the memories and the bags (retention.*).
 """
 
-from ilc_core.learning.records import Action, CertificateRecord, JointCertificateRecord, LearningReport, ScenarioIdentity
+from ilc_core.learning.records import (Action, CertificateRecord, JointCertificateRecord,
+                                       LearningReport, ScenarioIdentity)
 from ilc_core.learning.admission import BagRefused, confine
-from ilc_core.learning.envelope import EnvelopeAction, EnvelopeOutcome, EnvelopeRecord, SafetyEnvelope
+from ilc_core.learning.envelope import (EnvelopeAction, EnvelopeOutcome, EnvelopeRecord,
+                                        SafetyEnvelope)
 from ilc_core.learning.guard import GuardSettings
 from ilc_core.learning.retention import RetentionPolicy
 from ilc_core.learning.session import LawMayDiverge, LearningSession, ServedMemory
 from ilc_core.learning.store import MemoryStore, StoreError, StoreState, read_memory
 
-__all__ = ["Action", "BagRefused", "CertificateRecord", "EnvelopeAction", "EnvelopeOutcome", "EnvelopeRecord",
-           "GuardSettings", "JointCertificateRecord", "LawMayDiverge", "LearningReport", "LearningSession",
-           "MemoryStore", "RetentionPolicy", "SafetyEnvelope", "ScenarioIdentity", "ServedMemory", "StoreError", "StoreState", "confine",
+__all__ = ["Action", "BagRefused", "CertificateRecord", "EnvelopeAction", "EnvelopeOutcome",
+           "EnvelopeRecord", "GuardSettings", "JointCertificateRecord", "LawMayDiverge",
+           "LearningReport", "LearningSession", "MemoryStore", "RetentionPolicy", "SafetyEnvelope",
+           "ScenarioIdentity", "ServedMemory", "StoreError", "StoreState", "confine",
            "read_memory"]

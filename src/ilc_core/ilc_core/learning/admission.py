@@ -26,8 +26,9 @@ class BagRefused(ILCInputError):
 
 def identity_of(scenario) -> ScenarioIdentity:
     plant = scenario.plant
-    return ScenarioIdentity(tuple(plant.joint_names), float(plant.sample_period), int(plant.reference.n_samples),
-                            plant.loop.injection, ScenarioIdentity.digest(plant.reference.position), scenario.law.name)
+    return ScenarioIdentity(tuple(plant.joint_names), float(plant.sample_period),
+                            int(plant.reference.n_samples), plant.loop.injection,
+                            ScenarioIdentity.digest(plant.reference.position), scenario.law.name)
 
 
 def parameters_digest(parameters: Parameters) -> str:
@@ -36,15 +37,19 @@ def parameters_digest(parameters: Parameters) -> str:
 
 
 def mismatch(trial: TrialData, identity: ScenarioIdentity, reference: np.ndarray) -> str:
-    """What makes ``trial`` (joints already in the scenario's order) another scenario's; "" if nothing."""
+    """What makes ``trial`` (joints already in the scenario's order) another scenario's; "" if
+    nothing."""
     if trial.joint_names != tuple(identity.joint_names):
-        return f"the bag's joints {list(trial.joint_names)} are not the scenario's {list(identity.joint_names)}"
+        return (f"the bag's joints {list(trial.joint_names)} "
+                f"are not the scenario's {list(identity.joint_names)}")
     if not math.isclose(trial.sample_period, identity.sample_period, rel_tol=1e-6):
-        return f"sample period {trial.sample_period:g} s, the scenario's is {identity.sample_period:g} s"
+        return (f"sample period {trial.sample_period:g} s, "
+                f"the scenario's is {identity.sample_period:g} s")
     if trial.n_samples != identity.n_samples:
         return f"{trial.n_samples} samples, the scenario's trial has {identity.n_samples}"
     if trial.injection != identity.injection:
-        return f"memory injected as {trial.injection}, the scenario's law injects as {identity.injection}"
+        return (f"memory injected as {trial.injection}, "
+                f"the scenario's law injects as {identity.injection}")
     deviation = float(np.max(np.abs(trial.reference - reference)))
     if deviation > REFERENCE_TOLERANCE:
         return f"another reference: it differs from the scenario's by up to {deviation:.3g}"
@@ -52,7 +57,8 @@ def mismatch(trial: TrialData, identity: ScenarioIdentity, reference: np.ndarray
 
 
 def reordered(trial: TrialData, joints) -> TrialData:
-    """``trial`` with its joints in the order ``joints`` (the same set): bags are matched by name."""
+    """``trial`` with its joints in the order ``joints`` (the same set): bags are matched by
+    name."""
     if trial.joint_names == tuple(joints):
         return trial
     columns = [trial.joint_names.index(joint) for joint in joints]
@@ -68,10 +74,12 @@ def played_memory(trial: TrialData, played, joints) -> Memory:
     """What ``trial`` played, in the order ``joints`` (the recorded feedforward if the bag has no
     memory message: a user's own recording)."""
     joints = tuple(joints)
-    if played is not None and set(played.joint_names) == set(joints) and played.n_samples == trial.n_samples:
+    if (played is not None and set(played.joint_names) == set(joints)
+            and played.n_samples == trial.n_samples):
         columns = [played.joint_names.index(joint) for joint in joints]
         return dataclasses.replace(played, joint_names=joints, values=played.values[:, columns])
-    return Memory(joints, trial.sample_period, trial.feedforward, trial_index=0, injection=trial.injection)
+    return Memory(joints, trial.sample_period, trial.feedforward, trial_index=0,
+                  injection=trial.injection)
 
 
 def with_applied_values(played: Memory, trial: TrialData) -> Memory:
@@ -82,15 +90,16 @@ def with_applied_values(played: Memory, trial: TrialData) -> Memory:
 
 
 def confine(bag_path, trial_directory) -> pathlib.Path:
-    """``bag_path`` resolved (symlinks followed), refused unless it lies inside ``trial_directory``.
-    A relative path is taken relative to the trial directory."""
+    """``bag_path`` resolved (symlinks followed), refused unless it lies inside
+    ``trial_directory``. A relative path is taken relative to the trial directory."""
     root = pathlib.Path(trial_directory).resolve()
     given = pathlib.Path(bag_path)
     candidate = given if given.is_absolute() else root / given
     resolved = candidate.resolve()
     if resolved != root and root not in resolved.parents:
         how = ("'..' leads out of it" if ".." in given.parts else
-               "a symlink leads out of it" if resolved != candidate.absolute() else "it is elsewhere")
-        raise BagRefused(f"bag path {str(bag_path)!r} resolves to {resolved}, outside the trial directory {root} "
-                         f"({how}): refused")
+               "a symlink leads out of it" if resolved != candidate.absolute() else
+               "it is elsewhere")
+        raise BagRefused(f"bag path {str(bag_path)!r} resolves to {resolved}, "
+                         f"outside the trial directory {root} ({how}): refused")
     return resolved

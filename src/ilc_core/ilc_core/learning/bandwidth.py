@@ -28,12 +28,14 @@ def is_narrowable(law) -> bool:
 
 
 def law_bandwidth_hz(law: FilterPairLaw, sample_period: float, joints) -> float:
-    """The band the law learns: the lowest -3 dB frequency of M over the joints (Nyquist if none)."""
+    """The band the law learns: the lowest -3 dB frequency of M over the joints (Nyquist if
+    none)."""
     nyquist = 0.5 / sample_period
     freqs = np.linspace(0.0, nyquist, 4001)
     lowest = nyquist
     for joint in joints:
-        gain = np.abs(filters.as_filter(law.memory_filter.for_joint(joint)).frequency_response(freqs, sample_period))
+        gain = np.abs(filters.as_filter(law.memory_filter.for_joint(joint))
+                      .frequency_response(freqs, sample_period))
         below = np.nonzero(gain < gain[0] / math.sqrt(2.0))[0]
         if below.size:
             lowest = min(lowest, float(freqs[below[0]]))
@@ -45,21 +47,25 @@ def q_filter(cutoff_hz: float) -> filters.Filter:
     omega = 2.0 * math.pi * float(cutoff_hz)
     if Q_ORDER != 2:
         raise NotImplementedError
-    return filters.zero_phase(systems.TransferFunction([omega ** 2], [1.0, math.sqrt(2.0) * omega, omega ** 2]))
+    return filters.zero_phase(systems.TransferFunction([omega ** 2],
+                                                       [1.0, math.sqrt(2.0) * omega, omega ** 2]))
 
 
 def _cascaded(per_joint: PerJoint, q: filters.Filter):
     if per_joint.mapping is None:
         return filters.Cascade(filters.as_filter(per_joint.shared), q)
-    return {joint: filters.Cascade(filters.as_filter(value), q) for joint, value in per_joint.mapping.items()}
+    return {joint: filters.Cascade(filters.as_filter(value), q)
+            for joint, value in per_joint.mapping.items()}
 
 
 def narrowed(law: FilterPairLaw, cutoff_hz: float) -> FilterPairLaw:
     """``law`` with Q(cutoff_hz) after both of its filters (the paper's name is kept)."""
     q = q_filter(cutoff_hz)
-    return FilterPairLaw(law.form, _cascaded(law.memory_filter, q), _cascaded(law.learning_filter, q))
+    return FilterPairLaw(law.form, _cascaded(law.memory_filter, q),
+                         _cascaded(law.learning_filter, q))
 
 
-def narrowed_cutoff_hz(base_bandwidth_hz: float, factor: float, narrowings: int) -> Optional[float]:
+def narrowed_cutoff_hz(base_bandwidth_hz: float, factor: float,
+                       narrowings: int) -> Optional[float]:
     """Q's cut-off after ``narrowings`` narrowings (None: none yet, the law as configured)."""
     return None if narrowings <= 0 else base_bandwidth_hz * factor ** narrowings

@@ -22,7 +22,8 @@ import numpy as np
 
 from ilc_core.trial import INJECTION_EFFORT, ILCInputError, Memory
 
-# A value above its limit by less than this fraction is rounding (p + C - p is not C in floats), not an excess.
+# A value above its limit by less than this fraction is rounding (p + C - p is not C in floats),
+# not an excess.
 RELATIVE_TOLERANCE = 1e-9
 UNITS = {INJECTION_EFFORT: "N m"}   # else rad: a position-reference memory
 
@@ -48,7 +49,8 @@ class EnvelopeOutcome(enum.Enum):
 
 @dataclasses.dataclass(frozen=True)
 class LimitExcess:
-    """One limit exceeded on one joint: the worst sample, its value, the limit, how many samples exceed it."""
+    """One limit exceeded on one joint: the worst sample, its value, the limit, how many samples
+    exceed it."""
 
     limit: Limit
     joint_name: str
@@ -59,8 +61,9 @@ class LimitExcess:
 
     def describe(self, unit: str) -> str:
         unit = f"{unit}/s" if self.limit is Limit.MAX_RATE else unit
-        return (f"{self.limit.value} {self.value:.4g} {unit} > {self.bound:.4g} {unit} on {self.joint_name} at sample "
-                f"{self.sample} ({self.samples_over} sample(s) over, worst by {self.value - self.bound:.4g} {unit})")
+        return (f"{self.limit.value} {self.value:.4g} {unit} > {self.bound:.4g} {unit} "
+                f"on {self.joint_name} at sample {self.sample} ({self.samples_over} sample(s) "
+                f"over, worst by {self.value - self.bound:.4g} {unit})")
 
     def to_dict(self) -> dict:
         return {**dataclasses.asdict(self), "limit": self.limit.value}
@@ -88,12 +91,14 @@ class EnvelopeRecord:
         return text + (f" ({self.problem})" if self.problem else "")
 
     def to_dict(self) -> dict:
-        return {"outcome": self.outcome.value, "excesses": [excess.to_dict() for excess in self.excesses],
+        return {"outcome": self.outcome.value,
+                "excesses": [excess.to_dict() for excess in self.excesses],
                 "unit": self.unit, "problem": self.problem, "summary": self.summary}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "EnvelopeRecord":
-        return cls(EnvelopeOutcome(data["outcome"]), tuple(LimitExcess.from_dict(e) for e in data.get("excesses", ())),
+        return cls(EnvelopeOutcome(data["outcome"]),
+                   tuple(LimitExcess.from_dict(e) for e in data.get("excesses", ())),
                    data.get("unit", ""), data.get("problem", ""))
 
 
@@ -113,14 +118,19 @@ def limit_values(name: str, value) -> Tuple[float, ...]:
     """A limit as given, one number for every joint or one per joint; ILCInputError naming
     ``guard.<name>`` when a value is negative, NaN or not a number (0 and .inf: no limit)."""
     items = [value] if isinstance(value, (int, float)) and not isinstance(value, bool) else value
-    if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) and not hasattr(items, "__array__"):
-        raise ILCInputError(f"parameter 'guard.{name}' must be a number or a list of numbers, got {value!r}")
+    if (isinstance(items, (str, bytes))
+            or not isinstance(items, Sequence) and not hasattr(items, "__array__")):
+        raise ILCInputError(f"parameter 'guard.{name}' must be a number or a list of numbers, "
+                            f"got {value!r}")
     items = list(items)
-    if not items or any(isinstance(item, bool) or not isinstance(item, (int, float, np.floating, np.integer))
+    if not items or any(isinstance(item, bool)
+                        or not isinstance(item, (int, float, np.floating, np.integer))
                         for item in items):
-        raise ILCInputError(f"parameter 'guard.{name}' must be a number or a list of numbers, got {value!r}")
+        raise ILCInputError(f"parameter 'guard.{name}' must be a number or a list of numbers, "
+                            f"got {value!r}")
     if any(math.isnan(item) or item < 0.0 for item in items):
-        raise ILCInputError(f"parameter 'guard.{name}' must be >= 0 (0 or .inf: no limit), got {list(items)}")
+        raise ILCInputError(f"parameter 'guard.{name}' must be >= 0 (0 or .inf: no limit), "
+                            f"got {list(items)}")
     return tuple(float(item) for item in items)
 
 
@@ -129,8 +139,8 @@ def _per_joint(name: str, value, joint_names: Tuple[str, ...]) -> Tuple[float, .
     if len(limits) == 1:
         return limits * len(joint_names)
     if len(limits) != len(joint_names):
-        raise ILCInputError(f"parameter 'guard.{name}' needs one value, or one per joint ({len(joint_names)}: "
-                            f"{list(joint_names)}), got {len(limits)}")
+        raise ILCInputError(f"parameter 'guard.{name}' needs one value, or one per joint "
+                            f"({len(joint_names)}: {list(joint_names)}), got {len(limits)}")
     return limits
 
 
@@ -153,9 +163,11 @@ class SafetyEnvelope:
         joints = tuple(self.joint_names)
         object.__setattr__(self, "joint_names", joints)
         for limit in Limit:
-            object.__setattr__(self, limit.value, _per_joint(limit.value, getattr(self, limit.value), joints))
+            object.__setattr__(self, limit.value,
+                               _per_joint(limit.value, getattr(self, limit.value), joints))
         if not isinstance(self.action, EnvelopeAction):
-            raise ILCInputError(f"guard.envelope_action must be an EnvelopeAction, got {self.action!r}")
+            raise ILCInputError(f"guard.envelope_action must be an EnvelopeAction, "
+                                f"got {self.action!r}")
 
     @property
     def limited(self) -> bool:
@@ -167,8 +179,9 @@ class SafetyEnvelope:
         if candidate.joint_names != self.joint_names or played.joint_names != self.joint_names \
                 or candidate.values.shape != played.values.shape:
             raise ILCInputError(f"safety envelope on {list(self.joint_names)}: the memory learned "
-                                f"({list(candidate.joint_names)}, {candidate.n_samples} samples) and the memory "
-                                f"played ({list(played.joint_names)}, {played.n_samples} samples) do not match it")
+                                f"({list(candidate.joint_names)}, {candidate.n_samples} samples) "
+                                f"and the memory played ({list(played.joint_names)}, "
+                                f"{played.n_samples} samples) do not match it")
         unit = UNITS.get(candidate.injection, "rad")
         excesses = self.excesses(candidate.values, played.values, candidate.sample_period)
         if not excesses:
@@ -179,16 +192,20 @@ class SafetyEnvelope:
         if clipped is not None:
             left = self.excesses(clipped, played.values, candidate.sample_period)
             if left:  # a bug's safety net: never serve a memory outside the limits
-                clipped, problem = None, "the clipped memory still exceeds " + "; ".join(e.describe(unit) for e in left)
+                clipped, problem = None, ("the clipped memory still exceeds "
+                                          + "; ".join(e.describe(unit) for e in left))
         if clipped is None:
-            return EnvelopeResult(EnvelopeRecord(EnvelopeOutcome.HELD, excesses, unit, f"cannot clip: {problem}"), None)
+            return EnvelopeResult(EnvelopeRecord(EnvelopeOutcome.HELD, excesses, unit,
+                                                 f"cannot clip: {problem}"), None)
         return EnvelopeResult(EnvelopeRecord(EnvelopeOutcome.CLIPPED, excesses, unit),
                               dataclasses.replace(candidate, values=clipped))
 
-    def excesses(self, values: np.ndarray, played: np.ndarray, sample_period: float) -> Tuple[LimitExcess, ...]:
+    def excesses(self, values: np.ndarray, played: np.ndarray,
+                 sample_period: float) -> Tuple[LimitExcess, ...]:
         """Every (limit, joint) exceeded by ``values``, at its worst sample."""
         measured = {Limit.MAX_ABS: np.abs(values), Limit.MAX_CHANGE: np.abs(values - played),
-                    # the rate between samples i - 1 and i, reported at i (none at the first sample)
+                    # the rate between samples i - 1 and i, reported at i
+                    # (none at the first sample)
                     Limit.MAX_RATE: np.vstack([np.zeros((1, values.shape[1])),
                                                np.abs(np.diff(values, axis=0)) / sample_period])}
         found = []
@@ -197,24 +214,26 @@ class SafetyEnvelope:
             over = measured[limit] > bounds * (1.0 + RELATIVE_TOLERANCE)
             for joint in np.flatnonzero(over.any(axis=0)):
                 worst = int(np.argmax(measured[limit][:, joint]))
-                found.append(LimitExcess(limit, self.joint_names[joint], worst, float(measured[limit][worst, joint]),
+                found.append(LimitExcess(limit, self.joint_names[joint], worst,
+                                         float(measured[limit][worst, joint]),
                                          float(bounds[joint]), int(over[:, joint].sum())))
         return tuple(found)
 
     def clipped(self, values: np.ndarray, played: np.ndarray,
                 sample_period: float) -> Tuple[Optional[np.ndarray], str]:
-        """(``values`` clipped into the limits, "") or (None, why it cannot be). The change and the
-        amplitude bound each sample to an interval; a forward pass then limits the rate inside those
-        intervals. When the memory played is within the limits the intervals move by at most the
-        rate limit per sample, so the pass always finds a step; else it may not (say so)."""
+        """(``values`` clipped into the limits, "") or (None, why it cannot be). The change and
+        the amplitude bound each sample to an interval; a forward pass then limits the rate inside
+        those intervals. When the memory played is within the limits the intervals move by at most
+        the rate limit per sample, so the pass always finds a step; else it may not (say so)."""
         amplitude, change = _bounds(self.max_abs), _bounds(self.max_change)
         low = np.maximum(-amplitude, played - change)
         high = np.minimum(amplitude, played + change)
         empty = np.argwhere(low > high)
         if empty.size:
             sample, joint = (int(index) for index in empty[0])
-            return None, (f"the memory played last ({played[sample, joint]:.4g} on {self.joint_names[joint]} at "
-                          f"sample {sample}) is further than max_change from max_abs")
+            return None, (f"the memory played last ({played[sample, joint]:.4g} "
+                          f"on {self.joint_names[joint]} at sample {sample}) "
+                          f"is further than max_change from max_abs")
         clipped = np.clip(values, low, high)
         step = _bounds(self.max_rate) * sample_period
         for joint in np.flatnonzero(np.isfinite(step)):
@@ -224,7 +243,7 @@ class SafetyEnvelope:
                 lowest = max(floor[sample], column[sample - 1] - limit)
                 highest = min(ceiling[sample], column[sample - 1] + limit)
                 if lowest > highest:
-                    return None, (f"no step within max_rate keeps {self.joint_names[joint]} within max_abs and "
-                                  f"max_change at sample {sample}")
+                    return None, (f"no step within max_rate keeps {self.joint_names[joint]} "
+                                  f"within max_abs and max_change at sample {sample}")
                 column[sample] = min(max(column[sample], lowest), highest)
         return clipped, ""

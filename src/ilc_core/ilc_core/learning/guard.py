@@ -22,7 +22,8 @@ class GuardSettings:
     max_narrowings: int = 12
     max_rollbacks: int = 3            # then learning stops at the best memory
     allow_may_diverge: bool = False   # apply an update whose certificate says may_diverge
-    lifted_max_samples: int = 2500    # the longest trial whose lifted test certifies each law tried
+    # the longest trial whose lifted test certifies each law tried
+    lifted_max_samples: int = 2500
     # The safety envelope, in the memory's unit, one value for every joint or one per joint; 0 or
     # .inf: no limit. max_abs None: the scenario's controller.effort_limit for an effort memory
     # (``default_max_abs``), no limit for a position-reference one.
@@ -44,14 +45,16 @@ class GuardSettings:
         if not isinstance(self.envelope_action, EnvelopeAction):
             choices = [action.value for action in EnvelopeAction]
             if self.envelope_action not in choices:
-                raise ILCInputError(f"parameter 'guard.envelope_action' is {self.envelope_action!r}; expected one "
-                                    f"of {choices}")
+                raise ILCInputError(f"parameter 'guard.envelope_action' is "
+                                    f"{self.envelope_action!r}; expected one of {choices}")
             object.__setattr__(self, "envelope_action", EnvelopeAction(self.envelope_action))
 
-    def envelope(self, joint_names: Sequence[str], default_max_abs: Tuple[float, ...] = (0.0,)) -> SafetyEnvelope:
+    def envelope(self, joint_names: Sequence[str],
+                 default_max_abs: Tuple[float, ...] = (0.0,)) -> SafetyEnvelope:
         """The envelope on ``joint_names``; ILCInputError naming the parameter when a list has
         another length than the joints."""
-        return SafetyEnvelope(tuple(joint_names), default_max_abs if self.max_abs is None else self.max_abs,
+        return SafetyEnvelope(tuple(joint_names),
+                              default_max_abs if self.max_abs is None else self.max_abs,
                               self.max_rate, self.max_change, self.envelope_action)
 
     @classmethod
@@ -61,16 +64,24 @@ class GuardSettings:
         envelope_action = guard.string("envelope_action", defaults.envelope_action.value,
                                        choices=[action.value for action in EnvelopeAction])
         try:
-            return cls(growth_tolerance=guard.number("growth_tolerance", defaults.growth_tolerance, minimum=1.0),
-                       growth_trials=guard.integer("growth_trials", defaults.growth_trials, minimum=1),
-                       narrowing_factor=guard.number("narrowing_factor", defaults.narrowing_factor, minimum=0.01,
-                                                     maximum=0.99),
-                       max_narrowings=guard.integer("max_narrowings", defaults.max_narrowings, minimum=0),
-                       max_rollbacks=guard.integer("max_rollbacks", defaults.max_rollbacks, minimum=0),
-                       allow_may_diverge=guard.boolean("allow_may_diverge", defaults.allow_may_diverge),
-                       lifted_max_samples=guard.integer("lifted_max_samples", defaults.lifted_max_samples, minimum=0),
-                       max_abs=guard.raw("max_abs", None), max_rate=guard.raw("max_rate", defaults.max_rate),
-                       max_change=guard.raw("max_change", defaults.max_change), envelope_action=envelope_action)
+            return cls(growth_tolerance=guard.number("growth_tolerance", defaults.growth_tolerance,
+                                                     minimum=1.0),
+                       growth_trials=guard.integer("growth_trials", defaults.growth_trials,
+                                                   minimum=1),
+                       narrowing_factor=guard.number("narrowing_factor", defaults.narrowing_factor,
+                                                     minimum=0.01, maximum=0.99),
+                       max_narrowings=guard.integer("max_narrowings", defaults.max_narrowings,
+                                                    minimum=0),
+                       max_rollbacks=guard.integer("max_rollbacks", defaults.max_rollbacks,
+                                                   minimum=0),
+                       allow_may_diverge=guard.boolean("allow_may_diverge",
+                                                       defaults.allow_may_diverge),
+                       lifted_max_samples=guard.integer("lifted_max_samples",
+                                                        defaults.lifted_max_samples, minimum=0),
+                       max_abs=guard.raw("max_abs", None),
+                       max_rate=guard.raw("max_rate", defaults.max_rate),
+                       max_change=guard.raw("max_change", defaults.max_change),
+                       envelope_action=envelope_action)
         except ParameterError:
             raise
         except ILCInputError as error:  # an envelope limit: say where it was given
@@ -78,9 +89,10 @@ class GuardSettings:
 
 
 def default_max_abs(parameters: Parameters, n_joints: int, injection: str) -> Tuple[float, ...]:
-    """guard.max_abs when it is not given: for an effort memory, the scenario's controller.effort_limit
-    (more than the amplifier delivers is never worth learning; ``ilc run`` gives the controller file's);
-    no limit for a position-reference memory, or without an effort limit (the learner knows no other)."""
+    """guard.max_abs when it is not given: for an effort memory, the scenario's
+    controller.effort_limit (more than the amplifier delivers is never worth learning; ``ilc run``
+    gives the controller file's); no limit for a position-reference memory, or without an effort
+    limit (the learner knows no other)."""
     controller = parameters.section("controller")
     if injection != INJECTION_EFFORT or not controller.has("effort_limit"):
         return (0.0,)
@@ -89,6 +101,7 @@ def default_max_abs(parameters: Parameters, n_joints: int, injection: str) -> Tu
     except ILCInputError:
         limits = ()
     if len(limits) not in (1, n_joints) or not all(limits):
-        raise ParameterError(f"{parameters.source}: parameter 'controller.effort_limit' must be one positive "
-                             f"value, or one per joint ({n_joints}), got {controller.raw('effort_limit')!r}")
+        raise ParameterError(f"{parameters.source}: parameter 'controller.effort_limit' must be "
+                             f"one positive value, or one per joint ({n_joints}), "
+                             f"got {controller.raw('effort_limit')!r}")
     return limits

@@ -14,20 +14,24 @@ from ilc_core.scenario.plots import _pyplot, _save
 _MARKERS = {Action.HELD: ("s", "held"), Action.ROLLED_BACK: ("X", "rolled back")}
 
 
-def plot_reports(reports: Sequence[LearningReport], joints, path, unit: str = "rad") -> pathlib.Path:
+def plot_reports(reports: Sequence[LearningReport], joints, path,
+                 unit: str = "rad") -> pathlib.Path:
     pyplot = _pyplot()
     figure, (rms_axes, max_axes) = pyplot.subplots(1, 2, figsize=(11, 4.2))
     learned = [report for report in reports if report.action != Action.REJECTED]
-    for axes, norm, title in ((rms_axes, "rms", "RMS tracking error"), (max_axes, "max_abs", "max |error|")):
+    for axes, norm, title in ((rms_axes, "rms", "RMS tracking error"),
+                              (max_axes, "max_abs", "max |error|")):
         for joint in joints:
             values = [getattr(report, norm)()[joint] for report in learned]
-            axes.semilogy([report.trial_index for report in learned], values, marker="o", markersize=3, label=joint)
+            axes.semilogy([report.trial_index for report in learned], values, marker="o",
+                          markersize=3, label=joint)
         for action, (marker, label) in _MARKERS.items():
             marked = [report for report in learned if report.action == action]
             if marked:
                 axes.semilogy([report.trial_index for report in marked],
-                              [max(getattr(report, norm)().values()) for report in marked], linestyle="none",
-                              marker=marker, markersize=9, markerfacecolor="none", color="black", label=label)
+                              [max(getattr(report, norm)().values()) for report in marked],
+                              linestyle="none", marker=marker, markersize=9,
+                              markerfacecolor="none", color="black", label=label)
         for report in reports:
             if report.action == Action.REJECTED:
                 axes.axvline(report.trial_index, color="red", alpha=0.3, linewidth=6)

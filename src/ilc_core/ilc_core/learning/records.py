@@ -24,7 +24,8 @@ class Action(enum.Enum):
 
     UPDATED = "updated"          # a new memory was learned and is in force for the next trial
     HELD = "held"                # the memory in force is kept (the update would not be safe)
-    REJECTED = "rejected"        # the trial was unusable (aborted, damaged, mismatched): nothing learned
+    # the trial was unusable (aborted, damaged, mismatched): nothing learned
+    REJECTED = "rejected"
     ROLLED_BACK = "rolled_back"  # the error grew: the best stored memory is back in force
 
 
@@ -57,7 +58,8 @@ class CertificateRecord:
     def from_analysis(cls, analysis, margin: float) -> "CertificateRecord":
         """From ``scenario.analysis.analyze``'s result (frequency or time-domain entries)."""
         entries = [entry.to_dict() for entry in analysis.entries]
-        worst = max(entries, key=lambda entry: (VERDICTS.index(entry["verdict"]), entry["max_contraction"]))
+        worst = max(entries, key=lambda entry: (VERDICTS.index(entry["verdict"]),
+                                                entry["max_contraction"]))
         return cls(
             verdict=analysis.verdict, summary=analysis.summary, margin=float(margin),
             worst_contraction=float(worst["max_contraction"]),
@@ -66,7 +68,8 @@ class CertificateRecord:
                 joint_name=entry["name"], model_name=str(entry["model"]), verdict=entry["verdict"],
                 max_contraction=float(entry["max_contraction"]),
                 max_contraction_hz=_optional_float(entry.get("max_contraction_hz")),
-                bands_above_one=_bands(entry["bands_above_1"]), bands_above_margin=_bands(entry["bands_above_margin"]),
+                bands_above_one=_bands(entry["bands_above_1"]),
+                bands_above_margin=_bands(entry["bands_above_margin"]),
                 lifted_spectral_radius=_optional_float(entry.get("lifted_spectral_radius")),
                 lifted_max_singular_value=_optional_float(entry.get("lifted_max_singular_value")),
                 summary=entry["summary"]) for entry in entries))
@@ -76,9 +79,10 @@ class CertificateRecord:
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "CertificateRecord":
-        joints = tuple(JointCertificateRecord(**{**entry, "bands_above_one": _bands(entry["bands_above_one"]),
-                                                  "bands_above_margin": _bands(entry["bands_above_margin"])})
-                       for entry in data["joints"])
+        joints = tuple(
+            JointCertificateRecord(**{**entry, "bands_above_one": _bands(entry["bands_above_one"]),
+                                      "bands_above_margin": _bands(entry["bands_above_margin"])})
+            for entry in data["joints"])
         return cls(**{**data, "joints": joints})
 
 
@@ -109,7 +113,8 @@ class LearningReport:
     learning_bandwidth_hz: Optional[float] = None
     update_seconds: float = 0.0
     notes: Tuple[str, ...] = ()
-    envelope: Optional[EnvelopeRecord] = None   # the safety envelope's check of the memory learned (None: none made)
+    # the safety envelope's check of the memory learned (None: none made)
+    envelope: Optional[EnvelopeRecord] = None
 
     @property
     def error_norm(self) -> float:
@@ -136,7 +141,8 @@ class LearningReport:
         values["certificate"] = (None if values.get("certificate") is None
                                  else CertificateRecord.from_dict(values["certificate"]))
         # reports stored before the safety envelope have no "envelope"
-        values["envelope"] = None if values.get("envelope") is None else EnvelopeRecord.from_dict(values["envelope"])
+        values["envelope"] = (None if values.get("envelope") is None
+                              else EnvelopeRecord.from_dict(values["envelope"]))
         for key in ("joint_names", "rms_error", "max_abs_error", "notes"):
             values[key] = tuple(values.get(key, ()))
         return cls(**values)
@@ -158,16 +164,19 @@ class ScenarioIdentity:
     def digest(reference_position: np.ndarray) -> str:
         """sha256 of the reference positions rounded to 1e-12 rad (what a re-built reference
         reproduces exactly, whatever the float noise of its construction)."""
-        rounded = np.round(np.ascontiguousarray(reference_position, dtype=float), 12) + 0.0  # no -0.0
+        # + 0.0: no -0.0
+        rounded = np.round(np.ascontiguousarray(reference_position, dtype=float), 12) + 0.0
         return hashlib.sha256(rounded.tobytes()).hexdigest()[:32]
 
     def mismatch(self, other: "ScenarioIdentity") -> Optional[str]:
         """None when ``other`` is the same scenario, else what differs, in words."""
         problems = []
         if self.joint_names != other.joint_names:
-            problems.append(f"joints {list(other.joint_names)} instead of {list(self.joint_names)}")
+            problems.append(f"joints {list(other.joint_names)} "
+                            f"instead of {list(self.joint_names)}")
         if not math.isclose(self.sample_period, other.sample_period, rel_tol=1e-9):
-            problems.append(f"sample period {other.sample_period:g} s instead of {self.sample_period:g} s")
+            problems.append(f"sample period {other.sample_period:g} s "
+                            f"instead of {self.sample_period:g} s")
         if self.n_samples != other.n_samples:
             problems.append(f"{other.n_samples} samples instead of {self.n_samples}")
         if self.injection != other.injection:

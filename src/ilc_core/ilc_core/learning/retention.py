@@ -45,7 +45,8 @@ class RetentionPolicy:
                    prune_bags=section.boolean("prune_bags", False))
 
     def kept(self, ids: Iterable[int], always: Iterable[int] = ()) -> FrozenSet[int]:
-        """Of ``ids`` (trial indices, or memories by the trial they were learned for), the ones kept."""
+        """Of ``ids`` (trial indices, or memories by the trial they were learned for), the ones
+        kept."""
         ids = sorted(set(ids))
         if not self.active:
             return frozenset(ids)
@@ -56,20 +57,22 @@ class RetentionPolicy:
 
 
 def kept_memories(policy: RetentionPolicy, state: StoreState) -> FrozenSet[int]:
-    always = {state.memory_in_force} | ({state.best.memory_id} if state.best is not None else set())
+    always = {state.memory_in_force} | ({state.best.memory_id} if state.best is not None
+                                        else set())
     return policy.kept(state.memories, always)
 
 
 def kept_bags(policy: RetentionPolicy, state: StoreState) -> FrozenSet[int]:
     """The trials (learned from) whose bags are kept."""
-    return policy.kept(state.learned, {state.best.trial_index} if state.best is not None else set())
+    return policy.kept(state.learned,
+                       {state.best.trial_index} if state.best is not None else set())
 
 
 def prunable_bags(policy: RetentionPolicy, store: MemoryStore, previous: StoreState,
                   trial_directory: Optional[pathlib.Path]) -> List[pathlib.Path]:
-    """The bags the policy lets go since ``previous``: those it kept then, or that were learned since,
-    and does not keep now (so each commit reads a report or two, not the whole history); inside
-    ``trial_directory`` only."""
+    """The bags the policy lets go since ``previous``: those it kept then, or that were learned
+    since, and does not keep now (so each commit reads a report or two, not the whole history);
+    inside ``trial_directory`` only."""
     if not (policy.active and policy.prune_bags and trial_directory is not None):
         return []
     state = store.state
@@ -80,16 +83,18 @@ def prunable_bags(policy: RetentionPolicy, store: MemoryStore, previous: StoreSt
     for k in sorted(candidates):
         try:
             path = pathlib.Path(store.report(k).bag_path).resolve()
-        except (StoreError, OSError, ValueError):  # a report that cannot be read names no bag to delete
+        except (StoreError, OSError, ValueError):
+            # a report that cannot be read names no bag to delete
             continue
         if path != root and root in path.parents and (path / "metadata.yaml").is_file():
             bags.append(path)
     return bags
 
 
-def apply_retention(policy: RetentionPolicy, store: MemoryStore, previous: StoreState, trial_directory=None) -> int:
-    """Prune the store (and the bags) as ``policy`` says, after a commit that followed ``previous``;
-    returns how many memories and bags went."""
+def apply_retention(policy: RetentionPolicy, store: MemoryStore, previous: StoreState,
+                    trial_directory=None) -> int:
+    """Prune the store (and the bags) as ``policy`` says, after a commit that followed
+    ``previous``; returns how many memories and bags went."""
     if not policy.active:
         return 0
     removed = store.prune(kept_memories(policy, store.state))

@@ -20,11 +20,13 @@ For each trial k, in order:
    (then UPDATED, saying so), and when no narrowing passes the memory is HELD;
 4. the new memory is checked against the safety envelope (``envelope``: guard.max_abs, max_rate,
    and max_change from the memory the trial played): outside it, the update is HELD, or with
-   guard.envelope_action clip the memory is clipped into it (UPDATED, the reason says which limits);
+   guard.envelope_action clip the memory is clipped into it (UPDATED, the reason says which
+   limits);
 5. the new memory, its report and provenance, and the guard's state are committed together.
 
 An identification trial (its bag records ``ilc.excitation``) is learned from the input it applied,
-memory + excitation: an ILC step from that input, whose excitation share the law's contraction decays.
+memory + excitation: an ILC step from that input, whose excitation share the law's contraction
+decays.
 """
 
 from __future__ import annotations
@@ -38,15 +40,18 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ilc_core.certificate import Verdict
 from ilc_core.learning import bandwidth
 from ilc_core.identification.excitation import Excitation, excitation_of_recording
-from ilc_core.learning.admission import (BagRefused, confine, identity_of, mismatch, parameters_digest,
-                                         played_memory, reordered, with_applied_values)
+from ilc_core.learning.admission import (BagRefused, confine, identity_of, mismatch,
+                                         parameters_digest, played_memory, reordered,
+                                         with_applied_values)
 from ilc_core.learning.envelope import EnvelopeOutcome, EnvelopeResult, SafetyEnvelope
 from ilc_core.learning.guard import GuardSettings, default_max_abs
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
 from ilc_core.learning.retention import RetentionPolicy, apply_retention
 from ilc_core.learning.store import BestMemory, MemoryStore, StoreError, StoreState
+from ilc_core.laws import StatefulLaw
 from ilc_core.scenario.analysis import analyze
 from ilc_core.trial import ILCInputError, Memory, MemoryProvenance, TrialData
 from ilc_core.trial_bag import read_trial_bag, read_trial_bags, trial_index_of
@@ -81,9 +86,11 @@ class LearningSession:
         self.guard = guard
         self.learner = learner
         self.retention = retention  # what a long run keeps of the memories (and of the bags)
-        # refuse bags without our writer's seal (a user's recording) instead of learning with a note
+        # refuse bags without our writer's seal (a user's recording)
+        # instead of learning with a note
         self.require_digest = require_digest
-        self.trial_directory = None if trial_directory is None else pathlib.Path(trial_directory).resolve()
+        self.trial_directory = (None if trial_directory is None
+                                else pathlib.Path(trial_directory).resolve())
         self.identity = identity_of(scenario)
         self.parameters_digest = parameters_digest(scenario.parameters)
         self.store = MemoryStore(store_directory, self.identity)
@@ -91,16 +98,22 @@ class LearningSession:
         self._joints = tuple(plant.joint_names)
         self._reference = plant.reference.position
         self.envelope = self._envelope(guard)
-        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, plant.sample_period, self._joints)
+        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, plant.sample_period,
+                                                              self._joints)
                                    if bandwidth.is_narrowable(scenario.law) else None)
         self._laws: Dict[int, object] = {0: scenario.law}
         self._certificates: Dict[int, CertificateRecord] = {}
         law_state = self.store.law_state()
         if law_state is not None:
+            if not isinstance(scenario.law, StatefulLaw):
+                raise ILCInputError(f"memory store {self.store.directory}: the "
+                                    f"{scenario.law.name} law keeps no state between trials, "
+                                    f"the store has {sorted(law_state)}")
             scenario.law.load_state(law_state)
-        elif self.store.state.learned and scenario.law.has_state:
-            raise ILCInputError(f"memory store {self.store.directory}: the {scenario.law.name} law keeps an "
-                                "estimate between trials, and the store has none: cannot resume it")
+        elif self.store.state.learned and isinstance(scenario.law, StatefulLaw):
+            raise ILCInputError(f"memory store {self.store.directory}: the {scenario.law.name} "
+                                "law keeps an estimate between trials, and the store has none: "
+                                "cannot resume it")
 
     # ----------------------------------------------------------------- laws and certificates
     @property
@@ -110,26 +123,31 @@ class LearningSession:
     def bandwidth_hz(self, narrowings: int) -> Optional[float]:
         if not self.narrowable:
             return None
-        return bandwidth.narrowed_cutoff_hz(self._base_bandwidth_hz, self.guard.narrowing_factor, narrowings)
+        return bandwidth.narrowed_cutoff_hz(self._base_bandwidth_hz, self.guard.narrowing_factor,
+                                            narrowings)
 
     def law(self, narrowings: int):
         if narrowings not in self._laws:
-            self._laws[narrowings] = bandwidth.narrowed(self.scenario.law, self.bandwidth_hz(narrowings))
+            self._laws[narrowings] = bandwidth.narrowed(self.scenario.law,
+                                                        self.bandwidth_hz(narrowings))
         return self._laws[narrowings]
 
     def certificate(self, narrowings: int) -> CertificateRecord:
-        """The certificate of the law after ``narrowings`` narrowings (cached: it depends on the law only)."""
+        """The certificate of the law after ``narrowings`` narrowings (cached: it depends on the
+        law only)."""
         if narrowings not in self._certificates:
             # The frequency test always; the lifted test of the whole trial only up to
-            # guard.lifted_max_samples (seconds per law for a 9 s trial at 400 us, and the guard may
-            # try a dozen narrowings; ilc analyze gives it at full length).
-            self._certificates[narrowings] = self._certificate_of(self.scenario, self.law(narrowings))
+            # guard.lifted_max_samples (seconds per law for a 9 s trial at 400 us, and the guard
+            # may try a dozen narrowings; ilc analyze gives it at full length).
+            self._certificates[narrowings] = self._certificate_of(self.scenario,
+                                                                  self.law(narrowings))
         return self._certificates[narrowings]
 
     def _certificate_of(self, scenario, law) -> CertificateRecord:
         limit = min(self.guard.lifted_max_samples, scenario.parameters.integer(
             "certificate.max_lifted_samples", self.guard.lifted_max_samples, minimum=0))
-        parameters = Parameters({**scenario.parameters.as_dict(), "certificate.max_lifted_samples": limit},
+        parameters = Parameters({**scenario.parameters.as_dict(),
+                                 "certificate.max_lifted_samples": limit},
                                 scenario.parameters.source)
         scenario = dataclasses.replace(scenario, law=law, parameters=parameters)
         return CertificateRecord.from_analysis(analyze(scenario), scenario.margin)
@@ -142,20 +160,24 @@ class LearningSession:
         certificate = self.certificate(state.narrowings)
         if k > state.next_trial_index:
             memory_id = state.memory_in_force
-            message = (f"no memory for trial {k} yet: trial {k - 1} has not been learned (the latest learned is "
-                       f"{'none' if not state.learned else f'trial {state.learned[-1]}'}); serving the memory in "
-                       f"force, {self.describe_memory(memory_id)}")
-            return ServedMemory(self.store.memory(memory_id), memory_id, message, False, certificate)
+            message = (f"no memory for trial {k} yet: trial {k - 1} has not been learned "
+                       f"(the latest learned is "
+                       f"{'none' if not state.learned else f'trial {state.learned[-1]}'}); "
+                       f"serving the memory in force, {self.describe_memory(memory_id)}")
+            return ServedMemory(self.store.memory(memory_id), memory_id, message, False,
+                                certificate)
         memory_id = state.memory_for.get(k)
         if memory_id is None:
-            raise ILCInputError(f"no memory was ever in force for trial {k} (the store starts at trial "
-                                f"{min(state.memory_for)})")
+            raise ILCInputError(f"no memory was ever in force for trial {k} "
+                                f"(the store starts at trial {min(state.memory_for)})")
         message = ""
         if memory_id != k and k > 1:
             learned = k - 1 in state.learned
-            why = self.store.report(k - 1).reason if learned else f"trial {k - 1} was never learned from"
+            why = (self.store.report(k - 1).reason if learned
+                   else f"trial {k - 1} was never learned from")
             message = f"serving {self.describe_memory(memory_id)} for trial {k}: {why}"
-        return ServedMemory(self.store.memory(memory_id), memory_id, message, not message, certificate)
+        return ServedMemory(self.store.memory(memory_id), memory_id, message, not message,
+                            certificate)
 
     @staticmethod
     def describe_memory(memory_id: int) -> str:
@@ -167,7 +189,8 @@ class LearningSession:
         """Learn from one trial bag; a bag that cannot be learned from gives a REJECTED report."""
         began = time.perf_counter()
         try:
-            path = confine(bag_path, self.trial_directory) if self.trial_directory else pathlib.Path(bag_path)
+            path = (confine(bag_path, self.trial_directory) if self.trial_directory
+                    else pathlib.Path(bag_path))
         except BagRefused as error:  # not a byte is read from outside the trial directory
             return self._reject(int(trial_index), str(bag_path), str(error), began, dry_run)
         try:
@@ -175,21 +198,25 @@ class LearningSession:
                                     require_digest=self.require_digest)
         except ILCInputError as error:
             # the trial still ended: the announcement (or what the bag's metadata says) names it
-            return self._reject(int(trial_index) or trial_index_of(path), str(path), str(error), began, dry_run)
-        return self._learn_record(record, int(trial_index) or record.trial.trial_index, str(path), dry_run, began)
+            return self._reject(int(trial_index) or trial_index_of(path), str(path), str(error),
+                                began, dry_run)
+        return self._learn_record(record, int(trial_index) or record.trial.trial_index, str(path),
+                                  dry_run, began)
 
     def note_aborted(self, trial_index: int, bag_path, reason: str) -> LearningReport:
-        """Trial ``trial_index`` was announced aborted: REJECTED without reading its bag (it may hold
-        nothing at all); the next trial plays the memory in force."""
-        return self._reject(int(trial_index), str(bag_path), f"trial {trial_index} was aborted ({reason}): not "
-                            "learned from", time.perf_counter(), False)
+        """Trial ``trial_index`` was announced aborted: REJECTED without reading its bag (it may
+        hold nothing at all); the next trial plays the memory in force."""
+        return self._reject(int(trial_index), str(bag_path),
+                            f"trial {trial_index} was aborted ({reason}): not learned from",
+                            time.perf_counter(), False)
 
     def learn_recording(self, bag_path, dry_run: bool = False) -> List[LearningReport]:
         """Every trial of a bag not learned yet, in order: a user's ``ros2 bag record`` of the live
         topics may hold several. A bag that cannot be read at all gives one REJECTED report."""
         began = time.perf_counter()
         try:
-            path = confine(bag_path, self.trial_directory) if self.trial_directory else pathlib.Path(bag_path)
+            path = (confine(bag_path, self.trial_directory) if self.trial_directory
+                    else pathlib.Path(bag_path))
             records = read_trial_bags(path, allow_aborted=True, require_digest=self.require_digest)
         except ILCInputError as error:
             k = 0 if isinstance(error, BagRefused) else trial_index_of(bag_path)
@@ -202,15 +229,20 @@ class LearningSession:
             reports.append(self._learn_record(record, k, str(path), dry_run, time.perf_counter()))
         return reports
 
-    def _learn_record(self, record, k: int, path: str, dry_run: bool, began: float) -> LearningReport:
+    def _learn_record(self, record, k: int, path: str, dry_run: bool,
+                      began: float) -> LearningReport:
         if record.outcome != "complete":
-            return self._reject(k, path, f"trial {k} was aborted ({record.abort_reason}): not learned from",
+            return self._reject(k, path,
+                                f"trial {k} was aborted ({record.abort_reason}): not learned from",
                                 began, dry_run)
         names = record.trial.joint_names
         if set(names) != set(self._joints):
-            missing, extra = sorted(set(self._joints) - set(names)), sorted(set(names) - set(self._joints))
-            return self._reject(k, path, f"the trial's joints {list(names)} are not the scenario's "
-                                f"{list(self._joints)}" + (f": {missing} missing" if missing else "")
+            missing, extra = (sorted(set(self._joints) - set(names)),
+                              sorted(set(names) - set(self._joints)))
+            return self._reject(k, path,
+                                f"the trial's joints {list(names)} are not the scenario's "
+                                f"{list(self._joints)}"
+                                + (f": {missing} missing" if missing else "")
                                 + (f", {extra} extra" if extra else ""), began, dry_run)
         trial = reordered(record.trial, self._joints)
         if trial.trial_index != k:
@@ -219,12 +251,15 @@ class LearningSession:
             excitation = excitation_of_recording(record.custom_data)
         except ILCInputError as error:
             return self._reject(k, path, str(error), began, dry_run)
-        return self.learn_trial(trial, record.memory, path, dry_run, began, excitation, bag_notes=record.notes)
+        return self.learn_trial(trial, record.memory, path, dry_run, began, excitation,
+                                bag_notes=record.notes)
 
-    def learn_trial(self, trial: TrialData, played: Optional[Memory], bag_path: str = "", dry_run: bool = False,
-                    began: Optional[float] = None, excitation: Optional[Excitation] = None,
+    def learn_trial(self, trial: TrialData, played: Optional[Memory], bag_path: str = "",
+                    dry_run: bool = False, began: Optional[float] = None,
+                    excitation: Optional[Excitation] = None,
                     bag_notes: Sequence[str] = ()) -> LearningReport:
-        """Learn from ``trial``, which played the memory ``played`` (plus ``excitation``, if any)."""
+        """Learn from ``trial``, which played the memory ``played`` (plus ``excitation``, if
+        any)."""
         began = time.perf_counter() if began is None else began
         k = int(trial.trial_index)
         problem = mismatch(trial, self.identity, self._reference) or self._order_problem(k)
@@ -242,95 +277,115 @@ class LearningSession:
         best = state.best
         if played_ours and (best is None or error_norm < best.error_norm):
             best = BestMemory(served_id, k, error_norm)
-        grows = state.best is not None and error_norm > self.guard.growth_tolerance * state.best.error_norm
+        grows = (state.best is not None
+                 and error_norm > self.guard.growth_tolerance * state.best.error_norm)
         streak = state.growth_streak + 1 if grows else 0
         common = dict(trial_index=k, bag_path=bag_path, joint_names=self._joints, rms_error=rms,
                       max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints))
         notes = tuple(bag_notes) + (() if played_ours else (
-            f"trial {k} did not play the memory served for it ({self.describe_memory(served_id)})",))
+            f"trial {k} did not play the memory served for it "
+            f"({self.describe_memory(served_id)})",))
         if excitation is not None:
-            notes += (f"identification trial ({excitation.kind.value}, seed {excitation.seed}): an update starts "
-                      "from the input it applied, memory + excitation",)
+            notes += (f"identification trial ({excitation.kind.value}, seed {excitation.seed}): "
+                      "an update starts from the input it applied, memory + excitation",)
         if grows and streak >= self.guard.growth_trials:
             return self._roll_back(state, common, error_norm, streak, best, notes, began, dry_run)
         if state.frozen:
-            new_state = self._advance(state, k, state.memory_in_force, best, streak, state.narrowings)
+            new_state = self._advance(state, k, state.memory_in_force, best, streak,
+                                      state.narrowings)
             report = LearningReport(**common, action=Action.HELD, reason=(
-                f"learning stopped after {state.rollbacks} rollback(s): {self.describe_memory(state.memory_in_force)} "
-                "stays in force (reset the store, roll it back, or retune the law to learn again)"),
+                f"learning stopped after {state.rollbacks} rollback(s): "
+                f"{self.describe_memory(state.memory_in_force)} stays in force "
+                "(reset the store, roll it back, or retune the law to learn again)"),
                 next_trial_index=k + 1, memory_in_force=state.memory_in_force,
-                certificate=self.certificate(state.narrowings), learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
+                certificate=self.certificate(state.narrowings),
+                learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
                 update_seconds=time.perf_counter() - began, notes=notes)
             return self._commit(new_state, report, None, dry_run)
         narrowings, reason = self._certified_narrowings(state.narrowings)
         if narrowings is None:
-            new_state = self._advance(state, k, state.memory_in_force, best, streak, state.narrowings)
-            report = LearningReport(**common, action=Action.HELD, reason=reason, next_trial_index=k + 1,
-                                    memory_in_force=state.memory_in_force, certificate=self.certificate(state.narrowings),
+            new_state = self._advance(state, k, state.memory_in_force, best, streak,
+                                      state.narrowings)
+            report = LearningReport(**common, action=Action.HELD, reason=reason,
+                                    next_trial_index=k + 1, memory_in_force=state.memory_in_force,
+                                    certificate=self.certificate(state.narrowings),
                                     learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
                                     update_seconds=time.perf_counter() - began, notes=notes)
             return self._commit(new_state, report, None, dry_run)
         law = self.law(narrowings)
-        if dry_run and law.has_state:  # a dry run must not move the law's own estimate
+        if dry_run and isinstance(law, StatefulLaw):  # a dry run must not move the law's estimate
             law = copy.deepcopy(law)
         certificate = self.certificate(narrowings)
         try:
-            memory = law.update(trial, with_applied_values(played, trial) if excitation else played).memory
+            memory = law.update(trial, with_applied_values(played, trial) if excitation
+                                else played).memory
         except ILCInputError as error:  # e.g. a signal the law needs was not recorded
-            return self._reject(k, bag_path, f"the {law.name} update refused the trial: {error}", began, dry_run)
+            return self._reject(k, bag_path, f"the {law.name} update refused the trial: {error}",
+                                began, dry_run)
         checked = self.envelope.check(memory, played) if self.envelope.limited else None
         if checked is not None and checked.held:
-            return self._held_by_envelope(state, common, checked, reason, best, streak, narrowings, notes, began,
-                                          dry_run)
+            return self._held_by_envelope(state, common, checked, reason, best, streak, narrowings,
+                                          notes, began, dry_run)
         if checked is not None and checked.record.outcome is EnvelopeOutcome.CLIPPED:
-            memory, reason = checked.memory, f"{reason}; clipped by the safety envelope: {checked.record.summary}"
-        memory = dataclasses.replace(memory, provenance=self._provenance(memory, k, bag_path, certificate, rms,
-                                                                         narrowings, checked))
+            memory, reason = checked.memory, (f"{reason}; clipped by the safety envelope: "
+                                              f"{checked.record.summary}")
+        memory = dataclasses.replace(memory, provenance=self._provenance(
+            memory, k, bag_path, certificate, rms, narrowings, checked))
         new_state = self._advance(state, k, k + 1, best, streak, narrowings, new_memory=k + 1)
-        report = LearningReport(**common, action=Action.UPDATED, reason=reason, next_trial_index=k + 1,
-                                memory_in_force=k + 1, certificate=certificate,
+        report = LearningReport(**common, action=Action.UPDATED, reason=reason,
+                                next_trial_index=k + 1, memory_in_force=k + 1,
+                                certificate=certificate,
                                 learning_bandwidth_hz=self.bandwidth_hz(narrowings),
                                 update_seconds=time.perf_counter() - began, notes=notes,
                                 envelope=None if checked is None else checked.record)
         return self._commit(new_state, report, memory, dry_run)
 
-    def _held_by_envelope(self, state: StoreState, common: dict, checked: EnvelopeResult, reason: str, best,
-                          streak: int, narrowings: int, notes, began, dry_run) -> LearningReport:
+    def _held_by_envelope(self, state: StoreState, common: dict, checked: EnvelopeResult,
+                          reason: str, best, streak: int, narrowings: int, notes, began,
+                          dry_run) -> LearningReport:
         """The memory learned is outside the safety envelope: the memory in force stays (the law's
         own estimate, if it keeps one, has still learned from the trial)."""
         k = common["trial_index"]
         new_state = self._advance(state, k, state.memory_in_force, best, streak, narrowings)
         report = LearningReport(**common, action=Action.HELD, reason=(
             f"update held by the safety envelope ({checked.record.summary}): "
-            f"{self.describe_memory(state.memory_in_force)} stays in force"), next_trial_index=k + 1,
-            memory_in_force=state.memory_in_force, certificate=self.certificate(narrowings),
-            learning_bandwidth_hz=self.bandwidth_hz(narrowings), update_seconds=time.perf_counter() - began,
+            f"{self.describe_memory(state.memory_in_force)} stays in force"),
+            next_trial_index=k + 1, memory_in_force=state.memory_in_force,
+            certificate=self.certificate(narrowings),
+            learning_bandwidth_hz=self.bandwidth_hz(narrowings),
+            update_seconds=time.perf_counter() - began,
             notes=notes + (reason,), envelope=checked.record)
         return self._commit(new_state, report, None, dry_run)
 
-    def _roll_back(self, state: StoreState, common: dict, error_norm: float, streak: int, best, notes, began,
-                   dry_run) -> LearningReport:
-        """The best memory back in force, the band narrowed until it certifies (or learning stopped)."""
+    def _roll_back(self, state: StoreState, common: dict, error_norm: float, streak: int, best,
+                   notes, began, dry_run) -> LearningReport:
+        """The best memory back in force, the band narrowed until it certifies (or learning
+        stopped)."""
         k, previous = common["trial_index"], state.best
         rollbacks = state.rollbacks + 1
-        reason = (f"error norm {error_norm:.4g} grew above {self.guard.growth_tolerance:g} x the best "
-                  f"{previous.error_norm:.4g} (trial {previous.trial_index}) for {streak} trial(s): "
+        reason = (f"error norm {error_norm:.4g} grew above {self.guard.growth_tolerance:g} x "
+                  f"the best {previous.error_norm:.4g} (trial {previous.trial_index}) "
+                  f"for {streak} trial(s): "
                   f"{self.describe_memory(previous.memory_id)} is back in force")
         narrowings = state.narrowings
         if self.narrowable and narrowings < self.guard.max_narrowings:
             narrowings += 1
-            while narrowings < self.guard.max_narrowings and self.certificate(narrowings).verdict == "may_diverge":
+            while (narrowings < self.guard.max_narrowings
+                   and self.certificate(narrowings).verdict == Verdict.MAY_DIVERGE):
                 narrowings += 1
             reason += f"; learning bandwidth narrowed to {self.bandwidth_hz(narrowings):.4g} Hz"
         elif not self.narrowable:
             reason += "; the bandwidth of this law cannot be narrowed"
         frozen = rollbacks > self.guard.max_rollbacks
         if frozen:
-            reason += f"; rollback {rollbacks} of at most {self.guard.max_rollbacks}: learning stops"
-        new_state = dataclasses.replace(self._advance(state, k, previous.memory_id, best, 0, narrowings),
+            reason += (f"; rollback {rollbacks} of at most {self.guard.max_rollbacks}: "
+                       f"learning stops")
+        new_state = dataclasses.replace(self._advance(state, k, previous.memory_id, best, 0,
+                                                      narrowings),
                                         rollbacks=rollbacks, frozen=frozen)
-        report = LearningReport(**common, action=Action.ROLLED_BACK, reason=reason, next_trial_index=k + 1,
-                                memory_in_force=previous.memory_id, certificate=self.certificate(narrowings),
+        report = LearningReport(**common, action=Action.ROLLED_BACK, reason=reason,
+                                next_trial_index=k + 1, memory_in_force=previous.memory_id,
+                                certificate=self.certificate(narrowings),
                                 learning_bandwidth_hz=self.bandwidth_hz(narrowings),
                                 update_seconds=time.perf_counter() - began, notes=notes)
         return self._commit(new_state, report, None, dry_run)
@@ -338,43 +393,52 @@ class LearningSession:
     def _certified_narrowings(self, narrowings: int) -> Tuple[Optional[int], str]:
         """(narrowings to learn with, reason), or (None, why the update is held)."""
         certificate = self.certificate(narrowings)
-        if certificate.verdict != "may_diverge":
+        if certificate.verdict != Verdict.MAY_DIVERGE:
             return narrowings, f"learned: certificate {certificate.verdict.replace('_', ' ')}"
         if self.guard.allow_may_diverge:
-            return narrowings, (f"learned although the certificate says may diverge (guard.allow_may_diverge): "
-                                f"{certificate.summary}")
+            return narrowings, (f"learned although the certificate says may diverge "
+                                f"(guard.allow_may_diverge): {certificate.summary}")
         if not self.narrowable:
-            return None, (f"update held: the certificate says may diverge ({certificate.summary}) and this law's "
-                          "bandwidth cannot be narrowed; set guard.allow_may_diverge to force it")
+            return None, (f"update held: the certificate says may diverge "
+                          f"({certificate.summary}) and this law's bandwidth cannot be narrowed; "
+                          "set guard.allow_may_diverge to force it")
         for candidate in range(narrowings + 1, self.guard.max_narrowings + 1):
             narrowed = self.certificate(candidate)
-            if narrowed.verdict != "may_diverge":
-                return candidate, (f"the law as it stood may diverge ({certificate.summary}); learned with the "
-                                   f"bandwidth narrowed to {self.bandwidth_hz(candidate):.4g} Hz, where the "
+            if narrowed.verdict != Verdict.MAY_DIVERGE:
+                return candidate, (f"the law as it stood may diverge ({certificate.summary}); "
+                                   f"learned with the bandwidth narrowed to "
+                                   f"{self.bandwidth_hz(candidate):.4g} Hz, where the "
                                    f"certificate says {narrowed.verdict.replace('_', ' ')}")
-        return None, (f"update held: the certificate says may diverge ({certificate.summary}), also with the "
-                      f"bandwidth narrowed to {self.bandwidth_hz(self.guard.max_narrowings):.4g} Hz")
+        return None, (f"update held: the certificate says may diverge ({certificate.summary}), "
+                      f"also with the bandwidth narrowed to "
+                      f"{self.bandwidth_hz(self.guard.max_narrowings):.4g} Hz")
 
     def _order_problem(self, k: int) -> str:
         state = self.store.state
         if k < 1:
             return "the trial index is unknown (0): give it, or learn from a bag that records it"
         if k in state.learned:
-            return f"trial {k} was already learned from (action {self.store.report(k).action.value})"
+            return (f"trial {k} was already learned from "
+                    f"(action {self.store.report(k).action.value})")
         if k < state.next_trial_index:
-            return f"trial {k} is older than the next trial expected, {state.next_trial_index}: trials are learned in order"
+            return (f"trial {k} is older than the next trial expected, {state.next_trial_index}: "
+                    f"trials are learned in order")
         return ""
 
-    def _provenance(self, memory: Memory, k: int, bag_path: str, certificate: CertificateRecord, rms,
-                    narrowings: int, checked: Optional[EnvelopeResult] = None) -> MemoryProvenance:
+    def _provenance(self, memory: Memory, k: int, bag_path: str, certificate: CertificateRecord,
+                    rms, narrowings: int,
+                    checked: Optional[EnvelopeResult] = None) -> MemoryProvenance:
         details = dict(memory.provenance.details)
-        details.update({"certificate": certificate.verdict, "certificate_summary": certificate.summary,
+        details.update({"certificate": certificate.verdict,
+                        "certificate_summary": certificate.summary,
                         "error_rms": json.dumps(dict(zip(self._joints, rms))),
-                        "reference_digest": self.identity.reference_digest, "scenario": self.scenario.name})
+                        "reference_digest": self.identity.reference_digest,
+                        "scenario": self.scenario.name})
         if narrowings:
             details["learning_bandwidth_hz"] = repr(self.bandwidth_hz(narrowings))
         if checked is not None:
-            details["safety_envelope"] = f"{checked.record.outcome.value}: {checked.record.summary}"
+            details["safety_envelope"] = (f"{checked.record.outcome.value}: "
+                                          f"{checked.record.summary}")
         return MemoryProvenance(law=self.scenario.law.name, source_trial_index=k,
                                 source_bags=(bag_path,) if bag_path else (), learner=self.learner,
                                 parameters_digest=self.parameters_digest, details=details)
@@ -388,19 +452,22 @@ class LearningSession:
             memories=state.memories + ((new_memory,) if new_memory is not None else ()),
             best=best, growth_streak=streak, narrowings=narrowings)
 
-    def _reject(self, k: int, bag_path: str, reason: str, began: float, dry_run: bool) -> LearningReport:
+    def _reject(self, k: int, bag_path: str, reason: str, began: float,
+                dry_run: bool) -> LearningReport:
         state = self.store.state
-        report = LearningReport(trial_index=k, bag_path=bag_path, action=Action.REJECTED, reason=reason,
-                                next_trial_index=state.next_trial_index, memory_in_force=state.memory_in_force,
+        report = LearningReport(trial_index=k, bag_path=bag_path, action=Action.REJECTED,
+                                reason=reason, next_trial_index=state.next_trial_index,
+                                memory_in_force=state.memory_in_force,
                                 certificate=self.certificate(state.narrowings),
                                 learning_bandwidth_hz=self.bandwidth_hz(state.narrowings),
                                 update_seconds=time.perf_counter() - began)
-        # A rejected trial k still ends trial k: the next one plays the memory in force. A bag of an
-        # unknown, old or already learned trial changes nothing.
+        # A rejected trial k still ends trial k: the next one plays the memory in force. A bag of
+        # an unknown, old or already learned trial changes nothing.
         if dry_run or k < state.next_trial_index or k in state.learned:
             return report
         new_state = dataclasses.replace(state, next_trial_index=k + 1,
-                                        memory_for={**state.memory_for, k + 1: state.memory_in_force},
+                                        memory_for={**state.memory_for,
+                                                    k + 1: state.memory_in_force},
                                         learned=state.learned + (k,))
         report = dataclasses.replace(report, next_trial_index=k + 1)
         return self._commit(new_state, report, None, False)
@@ -408,66 +475,77 @@ class LearningSession:
     def _commit(self, state: StoreState, report: LearningReport, memory: Optional[Memory],
                 dry_run: bool) -> LearningReport:
         if not dry_run:
-            law_state = self.scenario.law.state() if self.scenario.law.has_state else None
+            law = self.scenario.law
+            law_state = law.state() if isinstance(law, StatefulLaw) else None
             previous = self.store.state
             self.store.commit(state, report, memory, law_state=law_state)
             try:
                 apply_retention(self.retention, self.store, previous, self.trial_directory)
-            except StoreError:  # the trial is committed; what was not pruned is pruned with a later one
+            except StoreError:
+                # the trial is committed; what was not pruned is pruned with a later one
                 pass
         return report
 
     # ----------------------------------------------------------------- operator actions
     def rollback(self, trial_index: int) -> str:
-        """Put the memory that was in force for ``trial_index`` back in force for the next trial."""
+        """Put the memory that was in force for ``trial_index`` back in force for the next
+        trial."""
         state = self.store.state
         if trial_index not in state.memory_for:
             raise ILCInputError(f"no memory was in force for trial {trial_index}; known trials: "
                                 f"{sorted(state.memory_for)}")
         memory_id = state.memory_for[trial_index]
-        self.store.commit(dataclasses.replace(state, memory_for={**state.memory_for,
-                                                                 state.next_trial_index: memory_id}))
-        return f"{self.describe_memory(memory_id)} (in force for trial {trial_index}) is in force for trial " \
-               f"{state.next_trial_index}"
+        self.store.commit(dataclasses.replace(
+            state, memory_for={**state.memory_for, state.next_trial_index: memory_id}))
+        return f"{self.describe_memory(memory_id)} (in force for trial {trial_index}) " \
+               f"is in force for trial {state.next_trial_index}"
 
     def set_guard(self, guard: GuardSettings) -> None:
         """Another guard for the next update (a user changed guard.* at run time)."""
-        envelope = self._envelope(guard)  # ILCInputError (a list of the wrong length) before anything changes
+        # ILCInputError (a list of the wrong length) before anything changes
+        envelope = self._envelope(guard)
         if guard.lifted_max_samples != self.guard.lifted_max_samples:
             self._certificates.clear()  # certified with another lifted limit: afresh
         self.guard, self.envelope = guard, envelope
 
     def _envelope(self, guard: GuardSettings) -> SafetyEnvelope:
-        return guard.envelope(self._joints, default_max_abs(self.scenario.parameters, len(self._joints),
+        return guard.envelope(self._joints, default_max_abs(self.scenario.parameters,
+                                                            len(self._joints),
                                                             self.identity.injection))
 
     def retune(self, scenario) -> str:
-        """Learn on with ``scenario``'s law (a user changed law.* at run time). The scenario must be
-        the store's (same joints, sample period, reference, injection, law type); the guard starts
-        afresh: no narrowing, not frozen. A law whose certificate says may_diverge is refused
-        (LawMayDiverge, nothing changed) unless ``guard.allow_may_diverge``."""
+        """Learn on with ``scenario``'s law (a user changed law.* at run time). The scenario must
+        be the store's (same joints, sample period, reference, injection, law type); the guard
+        starts afresh: no narrowing, not frozen. A law whose certificate says may_diverge is
+        refused (LawMayDiverge, nothing changed) unless ``guard.allow_may_diverge``."""
         identity = identity_of(scenario)
         problem = self.identity.mismatch(identity)
         if problem:
             raise ILCInputError(f"cannot learn on with this change: {problem}")
-        if scenario.law.has_state:  # the new law's own: the session is still as it was
-            scenario.law.load_state(self.scenario.law.state())
+        previous = self.scenario.law
+        # the new law's own estimate: the session is still as it was
+        if isinstance(scenario.law, StatefulLaw) and isinstance(previous, StatefulLaw):
+            scenario.law.load_state(previous.state())
         certificate = self._certificate_of(scenario, scenario.law)  # before anything is committed
-        if certificate.verdict == "may_diverge" and not self.guard.allow_may_diverge:
-            raise LawMayDiverge(f"refused: the law would not be certified, it may diverge ({certificate.summary}); "
-                                "set guard.allow_may_diverge true to learn with it anyway", certificate)
+        if certificate.verdict == Verdict.MAY_DIVERGE and not self.guard.allow_may_diverge:
+            raise LawMayDiverge(f"refused: the law would not be certified, it may diverge "
+                                f"({certificate.summary}); "
+                                "set guard.allow_may_diverge true to learn with it anyway",
+                                certificate)
         self.scenario = scenario
-        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law, scenario.plant.sample_period, self._joints)
+        self._base_bandwidth_hz = (bandwidth.law_bandwidth_hz(scenario.law,
+                                                              scenario.plant.sample_period,
+                                                              self._joints)
                                    if bandwidth.is_narrowable(scenario.law) else None)
         self._laws, self._certificates = {0: scenario.law}, {0: certificate}
         self.parameters_digest = parameters_digest(scenario.parameters)
         state = self.store.state
-        self.store.commit(dataclasses.replace(state, narrowings=0, rollbacks=0, frozen=False, growth_streak=0))
+        self.store.commit(dataclasses.replace(state, narrowings=0, rollbacks=0, frozen=False,
+                                              growth_streak=0))
         return f"law retuned for the next update: certificate {self.certificate(0).summary}"
 
     def reset(self) -> str:
         self.store.reset()
-        reset = getattr(self.scenario.law, "reset", None)
-        if callable(reset):
-            reset()
+        if isinstance(self.scenario.law, StatefulLaw):
+            self.scenario.law.reset()
         return "memory store emptied: the next trial plays the zero memory"

@@ -73,7 +73,8 @@ class StoreState:
     """What the manifest commits. ``memory_for[k]`` is the memory (by the trial it was learned
     for; 0 = zeros) the learner serves for trial k; ``next_trial_index`` the trial whose memory is
     the one in force; ``narrowings`` how often the guard has narrowed the learning bandwidth;
-    ``rollbacks`` how often it rolled back (past ``guard.max_rollbacks`` learning stops: ``frozen``)."""
+    ``rollbacks`` how often it rolled back (past ``guard.max_rollbacks`` learning stops:
+    ``frozen``)."""
 
     next_trial_index: int = 1
     memory_for: Mapping[int, int] = dataclasses.field(default_factory=lambda: {1: 0})
@@ -84,7 +85,8 @@ class StoreState:
     narrowings: int = 0
     rollbacks: int = 0
     frozen: bool = False
-    law_state: Optional[str] = None   # file under law_state/ with the law's estimate, if it keeps one
+    # file under law_state/ with the law's estimate, if it keeps one
+    law_state: Optional[str] = None
 
     @property
     def memory_in_force(self) -> int:
@@ -95,16 +97,18 @@ class StoreState:
                 "memory_for": {str(k): v for k, v in sorted(self.memory_for.items())},
                 "learned": list(self.learned), "memories": list(self.memories),
                 "best": None if self.best is None else dataclasses.asdict(self.best),
-                "growth_streak": self.growth_streak, "narrowings": self.narrowings, "rollbacks": self.rollbacks,
-                "frozen": self.frozen, "law_state": self.law_state}
+                "growth_streak": self.growth_streak, "narrowings": self.narrowings,
+                "rollbacks": self.rollbacks, "frozen": self.frozen, "law_state": self.law_state}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "StoreState":
         return cls(next_trial_index=int(data["next_trial_index"]),
                    memory_for={int(k): int(v) for k, v in data["memory_for"].items()},
-                   learned=tuple(int(k) for k in data["learned"]), memories=tuple(int(k) for k in data["memories"]),
+                   learned=tuple(int(k) for k in data["learned"]),
+                   memories=tuple(int(k) for k in data["memories"]),
                    best=None if data.get("best") is None else BestMemory(**data["best"]),
-                   growth_streak=int(data.get("growth_streak", 0)), narrowings=int(data.get("narrowings", 0)),
+                   growth_streak=int(data.get("growth_streak", 0)),
+                   narrowings=int(data.get("narrowings", 0)),
                    rollbacks=int(data.get("rollbacks", 0)), frozen=bool(data.get("frozen", False)),
                    law_state=data.get("law_state"))
 
@@ -128,7 +132,8 @@ def _fsync_tree(path: pathlib.Path) -> None:
 
 def _atomic_write(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
     """``path`` holds either its old content or what ``write`` writes, whenever the process dies;
-    a write that fails removes its temporary file (a crash leaves it, for the next commit to replace)."""
+    a write that fails removes its temporary file (a crash leaves it, for the next commit to
+    replace)."""
     temporary = path.with_name(f".{path.name}.{os.getpid()}.partial")
     try:
         with open(temporary, "wb") as handle:
@@ -148,16 +153,19 @@ def atomic_write_text(path: pathlib.Path, text: str) -> None:
 
 
 def _atomic_write_arrays(path: pathlib.Path, arrays: Mapping[str, np.ndarray]) -> None:
-    _atomic_write(path, lambda handle: np.savez(handle, **{key: np.asarray(value) for key, value in arrays.items()}))
+    _atomic_write(path, lambda handle: np.savez(handle, **{key: np.asarray(value)
+                                                           for key, value in arrays.items()}))
 
 
 def _reason(error: OSError) -> str:
-    """An OSError's own words ("No space left on device"), without the errno and path Python adds."""
+    """An OSError's own words ("No space left on device"), without the errno and path Python
+    adds."""
     return error.strerror or str(error) or type(error).__name__
 
 
 def _remove(path: pathlib.Path) -> None:
-    """Best effort: a file or directory tree gone (one that cannot be removed is left to the next commit)."""
+    """Best effort: a file or directory tree gone (one that cannot be removed is left to the next
+    commit)."""
     with contextlib.suppress(OSError):
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)
@@ -167,7 +175,8 @@ def _remove(path: pathlib.Path) -> None:
 
 def _replace_directory(temporary: pathlib.Path, target: pathlib.Path) -> None:
     _fsync_tree(temporary)
-    if target.exists():  # left by a commit that died before its manifest: not committed, replace it
+    # left by a commit that died before its manifest: not committed, replace it
+    if target.exists():
         shutil.rmtree(target)
     os.rename(temporary, target)
     _fsync_directory(target.parent)
@@ -183,20 +192,25 @@ def write_memory_bag(path: pathlib.Path, memory: Memory, stamp_ns: int = 0, stor
         connection = writer.add_connection(MEMORY_TOPIC, FEEDFORWARD_MEMORY, typestore=store,
                                            offered_qos_profiles=[LATCHED_QOS])
         message = memory_message(store, memory, stamp_ns)
-        writer.write(connection, int(stamp_ns), bytes(store.serialize_cdr(message, FEEDFORWARD_MEMORY)))
+        writer.write(connection, int(stamp_ns),
+                     bytes(store.serialize_cdr(message, FEEDFORWARD_MEMORY)))
 
 
 def read_memory(path) -> Memory:
-    """The memory of a bag written by ``write_memory_bag`` (or any bag with one FeedforwardMemory)."""
+    """The memory of a bag written by ``write_memory_bag`` (or any bag with one
+    FeedforwardMemory)."""
     path = pathlib.Path(path)
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:
             connections = [c for c in reader.connections if c.msgtype == FEEDFORWARD_MEMORY]
-            messages = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections)]
+            messages = [reader.deserialize(raw, c.msgtype)
+                        for c, _, raw in reader.messages(connections)]
     except Exception as error:  # rosbags raises several kinds for a damaged bag
-        raise StoreError(f"{path}: cannot read the memory ({type(error).__name__}: {error})") from error
+        raise StoreError(f"{path}: cannot read the memory "
+                         f"({type(error).__name__}: {error})") from error
     if len(messages) != 1:
-        raise StoreError(f"{path}: expected one {FEEDFORWARD_MEMORY} message, found {len(messages)}")
+        raise StoreError(f"{path}: expected one {FEEDFORWARD_MEMORY} message, "
+                         f"found {len(messages)}")
     return memory_from_message(messages[0])
 
 
@@ -217,7 +231,8 @@ class MemoryStore:
                 for sub in SUBDIRECTORIES:
                     (self.directory / sub).mkdir(parents=True, exist_ok=True)
             except OSError as error:
-                raise StoreError(f"memory store {self.directory}: cannot create it ({error})") from None
+                raise StoreError(f"memory store {self.directory}: "
+                                 f"cannot create it ({error})") from None
             self.state = StoreState()
             self._write_manifest(self.state)
         else:
@@ -228,24 +243,28 @@ class MemoryStore:
         try:
             data = json.loads(manifest.read_text())
             if data.get("schema") != SCHEMA:
-                raise StoreError(f"memory store {self.directory}: schema {data.get('schema')!r}, expected {SCHEMA!r}")
+                raise StoreError(f"memory store {self.directory}: schema {data.get('schema')!r}, "
+                                 f"expected {SCHEMA!r}")
             stored = ScenarioIdentity.from_dict(data["identity"])
             state = StoreState.from_dict(data["state"])
         except StoreError:
             raise
         except (ValueError, KeyError, TypeError) as error:
-            raise StoreError(f"memory store {self.directory}: damaged {MANIFEST} ({type(error).__name__}: "
-                             f"{error})") from None
+            raise StoreError(f"memory store {self.directory}: damaged {MANIFEST} "
+                             f"({type(error).__name__}: {error})") from None
         problem = stored.mismatch(self.identity)
         if problem:
-            raise StoreError(f"memory store {self.directory} was made for another scenario ({problem}): "
+            raise StoreError(f"memory store {self.directory} was made for another scenario "
+                             f"({problem}): "
                              "refused, not mixed in; give another store directory or reset it")
         for memory_id in state.memories:
             if not self.memory_path(memory_id).is_dir():
-                raise StoreError(f"memory store {self.directory}: committed memory {self.memory_path(memory_id)} "
-                                 "is missing")
-        if state.law_state is not None and not (self.directory / "law_state" / state.law_state).is_file():
-            raise StoreError(f"memory store {self.directory}: committed law state {state.law_state} is missing")
+                raise StoreError(f"memory store {self.directory}: "
+                                 f"committed memory {self.memory_path(memory_id)} is missing")
+        if (state.law_state is not None
+                and not (self.directory / "law_state" / state.law_state).is_file()):
+            raise StoreError(f"memory store {self.directory}: "
+                             f"committed law state {state.law_state} is missing")
         return state
 
     def law_state(self) -> Optional[Dict[str, np.ndarray]]:
@@ -257,7 +276,8 @@ class MemoryStore:
             with np.load(path, allow_pickle=False) as data:
                 return {key: data[key] for key in data.files}
         except (OSError, ValueError) as error:
-            raise StoreError(f"memory store {self.directory}: cannot read the law state {path} ({error})") from None
+            raise StoreError(f"memory store {self.directory}: "
+                             f"cannot read the law state {path} ({error})") from None
 
     def memory_path(self, memory_id: int) -> pathlib.Path:
         return self.directory / "memories" / f"memory_{memory_id:04d}"
@@ -272,7 +292,8 @@ class MemoryStore:
             return Memory.zeros(identity.joint_names, identity.sample_period, identity.n_samples,
                                 injection=identity.injection, trial_index=1)
         if memory_id not in self.state.memories:
-            raise StoreError(f"memory store {self.directory}: no memory {memory_id} (stored: {list(self.state.memories)})")
+            raise StoreError(f"memory store {self.directory}: no memory {memory_id} "
+                             f"(stored: {list(self.state.memories)})")
         if memory_id not in self._memories:
             self._memories[memory_id] = read_memory(self.memory_path(memory_id))
         return self._memories[memory_id]
@@ -281,7 +302,8 @@ class MemoryStore:
         try:
             return LearningReport.from_dict(json.loads(self.report_path(trial_index).read_text()))
         except (OSError, ValueError, KeyError, TypeError) as error:
-            raise StoreError(f"memory store {self.directory}: cannot read the report of trial {trial_index} "
+            raise StoreError(f"memory store {self.directory}: "
+                             f"cannot read the report of trial {trial_index} "
                              f"({type(error).__name__}: {error})") from None
 
     def reports(self) -> List[LearningReport]:
@@ -294,17 +316,21 @@ class MemoryStore:
         """Make ``state`` (and the new ``report``/``memory``/``law_state`` it names) the store's
         content, atomically. A write that fails raises StoreError and changes nothing committed."""
         if memory is not None and memory.trial_index in self.state.memories:
-            raise StoreError(f"memory store {self.directory}: a memory for trial {memory.trial_index} is "
-                             "already committed; committed memories are never overwritten")
+            raise StoreError(f"memory store {self.directory}: "
+                             f"a memory for trial {memory.trial_index} is already committed; "
+                             "committed memories are never overwritten")
         if law_state is not None:
             state = dataclasses.replace(
-                state, law_state=f"after_{report.trial_index if report is not None else 0:04d}.npz")
-        uncommitted: List[pathlib.Path] = []  # written by this commit, named by no committed manifest
+                state,
+                law_state=f"after_{report.trial_index if report is not None else 0:04d}.npz")
+        # written by this commit, named by no committed manifest
+        uncommitted: List[pathlib.Path] = []
         target = self.directory / MANIFEST
         try:
             if memory is not None:
                 target = self.memory_path(memory.trial_index)
-                temporary = target.with_name(f".memory_{memory.trial_index:04d}.{os.getpid()}.partial")
+                temporary = target.with_name(
+                    f".memory_{memory.trial_index:04d}.{os.getpid()}.partial")
                 uncommitted += [temporary, target]
                 _remove(temporary)
                 write_memory_bag(temporary, memory, stamp_ns, self._typestore)
@@ -332,36 +358,42 @@ class MemoryStore:
         """The StoreError of a commit whose write of ``target`` failed, after cleaning up."""
         reason = _reason(error)
         try:
-            on_disk = StoreState.from_dict(json.loads((self.directory / MANIFEST).read_text())["state"])
+            on_disk = StoreState.from_dict(
+                json.loads((self.directory / MANIFEST).read_text())["state"])
         except (OSError, ValueError, KeyError, TypeError):
             on_disk = None  # unreadable now: remove nothing a manifest might name
-        if target.name == MANIFEST and state != self.state and on_disk == state:  # only the last fsync failed
+        # only the last fsync failed
+        if target.name == MANIFEST and state != self.state and on_disk == state:
             self.state = state
-            return StoreError(f"memory store {self.directory}: the commit is in {MANIFEST}, but its directory "
-                              f"could not be synced ({reason}): it may not survive a power loss")
+            return StoreError(f"memory store {self.directory}: the commit is in {MANIFEST}, "
+                              f"but its directory could not be synced ({reason}): "
+                              f"it may not survive a power loss")
         if on_disk == self.state:  # as committed before: nothing written here is named by it
             for path in uncommitted:
                 _remove(path)
-        return StoreWriteError(f"memory store {self.directory}: cannot write {target} ({reason}); the last "
-                               "committed state is unchanged")
+        return StoreWriteError(f"memory store {self.directory}: cannot write {target} "
+                               f"({reason}); the last committed state is unchanged")
 
     def _manifest_text(self, state: StoreState) -> str:
-        return json.dumps({"schema": SCHEMA, "identity": self.identity.to_dict(), "state": state.to_dict()}, indent=1)
+        return json.dumps({"schema": SCHEMA, "identity": self.identity.to_dict(),
+                           "state": state.to_dict()}, indent=1)
 
     def _write_manifest(self, state: StoreState) -> None:
         try:
             atomic_write_text(self.directory / MANIFEST, self._manifest_text(state))
         except OSError as error:
-            raise StoreWriteError(f"memory store {self.directory}: cannot write {self.directory / MANIFEST} "
-                                  f"({_reason(error)}); the last committed state is unchanged") from None
+            raise StoreWriteError(f"memory store {self.directory}: cannot write "
+                                  f"{self.directory / MANIFEST} ({_reason(error)}); "
+                                  f"the last committed state is unchanged") from None
 
     def prune(self, keep: AbstractSet[int]) -> int:
-        """Forget the committed memories not in ``keep`` (the retention policy's choice) and the law
-        states no manifest names any more: the manifest first, then the files, so a crash in between
-        leaves only files nothing names. Returns how many memories went."""
+        """Forget the committed memories not in ``keep`` (the retention policy's choice) and the
+        law states no manifest names any more: the manifest first, then the files, so a crash in
+        between leaves only files nothing names. Returns how many memories went."""
         gone = [memory_id for memory_id in self.state.memories if memory_id not in keep]
         if gone:
-            state = dataclasses.replace(self.state, memories=tuple(m for m in self.state.memories if m in keep))
+            state = dataclasses.replace(self.state, memories=tuple(m for m in self.state.memories
+                                                                   if m in keep))
             self._write_manifest(state)
             self.state = state
             for memory_id in gone:
