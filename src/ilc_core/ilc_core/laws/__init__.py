@@ -1,4 +1,5 @@
-"""Update laws: one interface (``base.UpdateLaw``), one class per law of the founding papers,
+"""Update laws: one interface (the abstract ``base.UpdateLaw``; ``base.StatefulLaw`` for a law
+that keeps an estimate between trials), one class per law of the founding papers,
 except the three papers whose laws are one filter pair M, L (``filter_pair.FilterPairLaw``,
 built by the papers' names: ``FilterPairLaw.de_luca_paesano_ulivi``, ``.kavli``,
 ``.reference_learning``).
@@ -7,9 +8,9 @@ built by the papers' names: ``FilterPairLaw.de_luca_paesano_ulivi``, ``.kavli``,
 """
 
 from .arimoto import Arimoto
-from .base import ContractionTerms, UpdateLaw, UpdateResult
-from .filter_pair import (DE_LUCA_PAESANO_ULIVI, KAVLI_ON_POSITION_REFERENCE, REFERENCE_LEARNING, FilterPairForm,
-                          FilterPairLaw, LearnedSignal)
+from .base import ContractionTerms, StatefulLaw, UpdateLaw, UpdateResult
+from .filter_pair import (DE_LUCA_PAESANO_ULIVI, KAVLI_ON_POSITION_REFERENCE, REFERENCE_LEARNING,
+                          FilterPairForm, FilterPairLaw, LearnedSignal)
 from .kavli import ar_model, inverse_ar_model, inverse_model_lowpass
 from .model_inverse import InverseModel, ModelInverse
 from .norm_optimal import NormOptimal, NormOptimalGain
@@ -22,6 +23,7 @@ LAWS = {
     **{law.name: law for law in (Arimoto, OhBienSuh, NormOptimal, ModelInverse)},
 }
 
-__all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "InverseModel", "LAWS",
-           "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalGain", "OhBienSuh", "UpdateLaw",
-           "UpdateResult", "ar_model", "inverse_ar_model", "inverse_model_lowpass"]
+__all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "InverseModel",
+           "LAWS", "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalGain", "OhBienSuh",
+           "StatefulLaw", "UpdateLaw", "UpdateResult", "ar_model", "inverse_ar_model",
+           "inverse_model_lowpass"]

@@ -23,6 +23,24 @@ OUTPUTS = ("position", "velocity")
 
 
 class Arimoto(UpdateLaw):
+    """u_{k+1} = u_k + Gamma_p e_k + Gamma_d de_k/dt + Gamma_i int e_k, per joint.
+
+    Parameters
+    ----------
+    p_gain, d_gain, i_gain : float or mapping of str to float, optional
+        Proportional, derivative and integral learning gains: one for all joints or
+        joint name -> gain. Default 0.
+    output : {'position', 'velocity'}, optional
+        What the error e is taken on; default 'position'.
+    injection : str, optional
+        Where the memory is played, one of ``trial.INJECTIONS``; default 'effort'.
+
+    Raises
+    ------
+    ILCInputError
+        A gain that is not a finite real number, an unknown output or injection.
+    """
+
     name = "arimoto"
 
     def __init__(self, p_gain=0.0, d_gain=0.0, i_gain=0.0, output: str = "position",
@@ -38,10 +56,12 @@ class Arimoto(UpdateLaw):
     def parameters(self):
         describe = lambda value: value  # noqa: E731 - gains describe themselves
         return {"p_gain": self.p_gain.describe(describe), "d_gain": self.d_gain.describe(describe),
-                "i_gain": self.i_gain.describe(describe), "output": self.output, "injection": self.injection}
+                "i_gain": self.i_gain.describe(describe), "output": self.output,
+                "injection": self.injection}
 
     def contraction_terms(self, joint):
-        p, d, i = self.p_gain.for_joint(joint), self.d_gain.for_joint(joint), self.i_gain.for_joint(joint)
+        p, d, i = (self.p_gain.for_joint(joint), self.d_gain.for_joint(joint),
+                   self.i_gain.for_joint(joint))
         parts = [filters.Gain(p)]
         if d:
             parts.append(filters.Cascade(filters.Derivative(), filters.Gain(d)))
@@ -72,5 +92,6 @@ class Arimoto(UpdateLaw):
         error, error_rate, source = self._errors(trial)
         change = gains["p_gain"] * error + gains["d_gain"] * error_rate
         if np.any(gains["i_gain"]):
-            change = change + gains["i_gain"] * filters.CumulativeIntegral().apply(error, trial.sample_period)
+            change = change + gains["i_gain"] * filters.CumulativeIntegral().apply(
+                error, trial.sample_period)
         return memory.values + change, {"error_derivative": source}

@@ -28,10 +28,12 @@ import enum
 import numpy as np
 
 from ..trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, TrialData
-from .base import (PLANT_CLOSED_LOOP, PLANT_REFERENCE_TO_OUTPUT, ContractionTerms, PerJoint, UpdateLaw,
-                   _describe_filter, apply_per_joint, check_injection, per_joint_filters)
+from .base import (PLANT_CLOSED_LOOP, PLANT_REFERENCE_TO_OUTPUT, ContractionTerms, PerJoint,
+                   UpdateLaw, _describe_filter, apply_per_joint, check_injection,
+                   per_joint_filters)
 
-PLANT_REFERENCE_OFFSET_TO_POSITION = "P: closed loop from the position-reference offset to position"
+PLANT_REFERENCE_OFFSET_TO_POSITION = ("P: closed loop from the position-reference offset to "
+                                      "position")
 PLANT_EFFORT_TO_POSITION = "P: closed loop from feedforward effort to position"
 
 
@@ -51,7 +53,8 @@ class LearnedSignal(enum.Enum):
 class FilterPairForm:
     """What tells one paper's filter-pair law from another's."""
 
-    law: str                    # the paper's name: law.name, written into provenance and JSON output
+    # the paper's name: law.name, written into provenance and JSON output
+    law: str
     signal: LearnedSignal
     injection: str              # where the memory is played
     plant: str                  # which plant model P the certificate's |M - L P| needs
@@ -59,12 +62,15 @@ class FilterPairForm:
     learning_filter_name: str
 
 
-DE_LUCA_PAESANO_ULIVI = FilterPairForm("de_luca_paesano_ulivi", LearnedSignal.FEEDBACK_EFFORT, INJECTION_EFFORT,
-                                       PLANT_CLOSED_LOOP, "beta", "alpha")
+DE_LUCA_PAESANO_ULIVI = FilterPairForm("de_luca_paesano_ulivi", LearnedSignal.FEEDBACK_EFFORT,
+                                       INJECTION_EFFORT, PLANT_CLOSED_LOOP, "beta", "alpha")
 REFERENCE_LEARNING = FilterPairForm("reference_learning", LearnedSignal.POSITION_ERROR,
-                                    INJECTION_POSITION_REFERENCE, PLANT_REFERENCE_TO_OUTPUT, "beta", "alpha")
-KAVLI_ON_POSITION_REFERENCE = FilterPairForm("kavli", LearnedSignal.POSITION_ERROR, INJECTION_POSITION_REFERENCE,
-                                             PLANT_REFERENCE_OFFSET_TO_POSITION, "memory_filter", "learning_filter")
+                                    INJECTION_POSITION_REFERENCE, PLANT_REFERENCE_TO_OUTPUT,
+                                    "beta", "alpha")
+KAVLI_ON_POSITION_REFERENCE = FilterPairForm("kavli", LearnedSignal.POSITION_ERROR,
+                                             INJECTION_POSITION_REFERENCE,
+                                             PLANT_REFERENCE_OFFSET_TO_POSITION, "memory_filter",
+                                             "learning_filter")
 KAVLI_ON_EFFORT = dataclasses.replace(KAVLI_ON_POSITION_REFERENCE, injection=INJECTION_EFFORT,
                                       plant=PLANT_EFFORT_TO_POSITION)
 
@@ -72,10 +78,24 @@ KAVLI_ON_EFFORT = dataclasses.replace(KAVLI_ON_POSITION_REFERENCE, injection=INJ
 class FilterPairLaw(UpdateLaw):
     """memory_{k+1} = M[memory_k] + L[signal_k], per joint, in the form one paper gives it.
 
-    ``memory_filter`` M and ``learning_filter`` L are one filter for all joints or a mapping
-    joint -> filter (anything ``filters.as_filter`` takes). Build it with the paper's
-    constructor: ``de_luca_paesano_ulivi(alpha, beta)``, ``reference_learning(alpha, beta)``,
-    ``kavli(learning_filter, memory_filter, injection)``.
+    Build it with the paper's constructor: ``de_luca_paesano_ulivi(alpha, beta)``,
+    ``reference_learning(alpha, beta)``, ``kavli(learning_filter, memory_filter, injection)``.
+
+    Parameters
+    ----------
+    form : FilterPairForm
+        Which paper's law: the signal L reads, the injection, the plant the certificate needs
+        and the papers' names of the two filters.
+    memory_filter : filter or mapping of str to filter
+        M: one filter for all joints or joint name -> filter (anything ``filters.as_filter``
+        takes: a number, a model, a ``filters.Filter``).
+    learning_filter : filter or mapping of str to filter
+        L, in the same forms.
+
+    Raises
+    ------
+    ILCInputError
+        A filter ``filters.as_filter`` refuses, or an empty mapping.
     """
 
     def __init__(self, form: FilterPairForm, memory_filter, learning_filter):
@@ -87,19 +107,67 @@ class FilterPairLaw(UpdateLaw):
 
     @classmethod
     def de_luca_paesano_ulivi(cls, alpha, beta=1.0) -> "FilterPairLaw":
-        """v_{k+1} = alpha[u'_k] + beta[v_k], an effort memory learned from the feedback effort."""
+        """v_{k+1} = alpha[u'_k] + beta[v_k], an effort memory learned from the feedback effort.
+
+        Parameters
+        ----------
+        alpha : filter or mapping of str to filter
+            The learning filter on u', the feedback controller's effort (0.25 in the paper).
+        beta : filter or mapping of str to filter, optional
+            The memory filter (the paper's 1/(1 + 0.008 s)); default 1.
+
+        Returns
+        -------
+        FilterPairLaw
+            The law named 'de_luca_paesano_ulivi', injected as effort.
+        """
         return cls(DE_LUCA_PAESANO_ULIVI, beta, alpha)
 
     @classmethod
     def reference_learning(cls, alpha, beta=1.0) -> "FilterPairLaw":
-        """mu_k = alpha[e_k] + beta[mu_{k-1}], a position-reference offset learned from the error."""
+        """mu_k = alpha[e_k] + beta[mu_{k-1}], a position-reference offset learned from the error.
+
+        Parameters
+        ----------
+        alpha : filter or mapping of str to filter
+            The learning filter on the position error.
+        beta : filter or mapping of str to filter, optional
+            The memory filter; default 1.
+
+        Returns
+        -------
+        FilterPairLaw
+            The law named 'reference_learning', injected on the position reference.
+        """
         return cls(REFERENCE_LEARNING, beta, alpha)
 
     @classmethod
-    def kavli(cls, learning_filter, memory_filter=1.0, injection: str = INJECTION_POSITION_REFERENCE
+    def kavli(cls, learning_filter, memory_filter=1.0,
+              injection: str = INJECTION_POSITION_REFERENCE
               ) -> "FilterPairLaw":
-        """u_{k+1} = B[u_k] + L[e_k], played on the position reference (Kavli's servo) or on effort."""
-        form = (KAVLI_ON_POSITION_REFERENCE if check_injection(injection) == INJECTION_POSITION_REFERENCE
+        """u_{k+1} = B[u_k] + L[e_k], played on the position reference (Kavli's servo) or effort.
+
+        Parameters
+        ----------
+        learning_filter : filter or mapping of str to filter
+            L, typically ``kavli.inverse_model_lowpass`` (the inverse model times B).
+        memory_filter : filter or mapping of str to filter, optional
+            B; default 1.
+        injection : str, optional
+            'position_reference' (default, Kavli's servo) or 'effort'.
+
+        Returns
+        -------
+        FilterPairLaw
+            The law named 'kavli'.
+
+        Raises
+        ------
+        ILCInputError
+            An unknown injection.
+        """
+        form = (KAVLI_ON_POSITION_REFERENCE
+                if check_injection(injection) == INJECTION_POSITION_REFERENCE
                 else KAVLI_ON_EFFORT)
         return cls(form, memory_filter, learning_filter)
 
@@ -118,8 +186,9 @@ class FilterPairLaw(UpdateLaw):
                 "injection": self.injection}
 
     def contraction_terms(self, joint):
-        return ContractionTerms(self.memory_filter.for_joint(joint), self.learning_filter.for_joint(joint),
-                                self.form.signal.value, self.form.plant)
+        return ContractionTerms(self.memory_filter.for_joint(joint),
+                                self.learning_filter.for_joint(joint), self.form.signal.value,
+                                self.form.plant)
 
     def _next_values(self, trial, memory):
         signal = self.form.signal.read(trial, self.name)

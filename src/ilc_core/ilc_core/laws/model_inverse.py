@@ -1,4 +1,5 @@
-"""Model-inverse learning: alpha = 1/w (De Luca-Paesano-Ulivi 1989 eq. 11) with a band-limited beta.
+"""Model-inverse learning: alpha = 1/w (De Luca-Paesano-Ulivi 1989 eq. 11) with a band-limited
+beta.
 
 v_{k+1} = alpha[u'_k] + beta[v_k] with alpha the inverse of the (discretised) closed loop w,
 applied off line and non-causally: w = z^-d B(z^-1)/A(z^-1) (d samples of delay, B with
@@ -29,8 +30,8 @@ import scipy.signal
 
 from .. import filters, systems
 from ..trial import INJECTION_EFFORT, ILCInputError
-from .base import (PLANT_CLOSED_LOOP, ContractionTerms, PerJoint, UpdateLaw, _describe_filter, apply_per_joint,
-                   per_joint_filters)
+from .base import (PLANT_CLOSED_LOOP, ContractionTerms, PerJoint, UpdateLaw, _describe_filter,
+                   apply_per_joint, per_joint_filters)
 
 
 IMPLEMENTATIONS = ("recursive", "fft")
@@ -38,15 +39,35 @@ LEARNINGS = ("inverse", "lowpass_inverse")
 
 
 class InverseModel(filters.Filter):
-    """1/w applied off line; ``method`` discretises a continuous w (ZOH: the sampled loop)."""
+    """1/w applied off line, as a ``filters.Filter``.
+
+    Parameters
+    ----------
+    model : systems.TransferFunction or systems.DiscreteTransferFunction
+        The closed loop w to invert; its zeros (after discretisation) must lie inside the
+        unit circle.
+    method : str, optional
+        How a continuous w is discretised (default 'zoh': the sampled loop).
+    padding : str, optional
+        How the d-sample time lead fills the trial's end (``filters.DEFAULT_PADDING``).
+    implementation : {'recursive', 'fft'}, optional
+        The exact recursive inverse (default) or circular deconvolution (see the module).
+
+    Raises
+    ------
+    ILCInputError
+        Another model type or an unknown implementation.
+    """
 
     def __init__(self, model, method: str = "zoh", padding: str = filters.DEFAULT_PADDING,
                  implementation: str = "recursive"):
         if not isinstance(model, (systems.TransferFunction, systems.DiscreteTransferFunction)):
             raise ILCInputError(
-                f"model must be a TransferFunction or DiscreteTransferFunction, got {type(model).__name__}")
+                "model must be a TransferFunction or DiscreteTransferFunction, got "
+                f"{type(model).__name__}")
         if implementation not in IMPLEMENTATIONS:
-            raise ILCInputError(f"implementation must be one of {IMPLEMENTATIONS}, got {implementation!r}")
+            raise ILCInputError(f"implementation must be one of {IMPLEMENTATIONS}, got "
+                                f"{implementation!r}")
         self.model, self.method, self.padding = model, method, filters.check_padding(padding)
         self.implementation = implementation
 
@@ -54,7 +75,8 @@ class InverseModel(filters.Filter):
         model = self.model.discretize(period, self.method) if isinstance(
             self.model, systems.TransferFunction) else self.model
         if not np.isclose(model.sample_period, period, rtol=1e-9, atol=0):
-            raise ILCInputError(f"model is defined at {model.sample_period} s, trial sampled at {period} s")
+            raise ILCInputError(f"model is defined at {model.sample_period} s, trial sampled at "
+                                f"{period} s")
         return model
 
     def _fft_apply(self, series, period):
@@ -62,7 +84,8 @@ class InverseModel(filters.Filter):
         freqs = np.fft.rfftfreq(n_samples, period)
         response = self.discrete(period).frequency_response(freqs)
         if np.any(np.abs(response) < 1e-12 * np.max(np.abs(response))):
-            raise ILCInputError("model response vanishes at a DFT frequency: circular inverse undefined")
+            raise ILCInputError("model response vanishes at a DFT frequency: circular inverse "
+                                "undefined")
         return np.fft.irfft(np.fft.rfft(series, axis=0) / response[:, None], n=n_samples, axis=0)
 
     def parts(self, period):
@@ -74,8 +97,9 @@ class InverseModel(filters.Filter):
         num = num[delay:]
         zeros = np.roots(num) if num.size > 1 else np.zeros(0)
         if zeros.size and np.max(np.abs(zeros)) >= 1.0 - 1e-9:
-            raise ILCInputError(f"model has a zero at z = {zeros[np.argmax(np.abs(zeros))]:.4g} on or outside the "
-                                f"unit circle: its inverse is unstable (non-minimum phase after discretisation)")
+            raise ILCInputError(f"model has a zero at z = {zeros[np.argmax(np.abs(zeros))]:.4g} "
+                                "on or outside the unit circle: its inverse is unstable "
+                                "(non-minimum phase after discretisation)")
         lead = filters.TimeLead((delay - model.shift) * period, padding=self.padding)
         return model.den, num, lead
 
@@ -83,7 +107,8 @@ class InverseModel(filters.Filter):
         if self.implementation == "fft":
             return self._fft_apply(series, period)
         den, num, lead = self.parts(period)
-        # lead first, then the causal inverse from rest: the triangular solve of w's invertible block
+        # lead first, then the causal inverse from rest: the triangular solve of w's invertible
+        # block
         return scipy.signal.lfilter(den, num, lead._apply(series, period), axis=0)
 
     def _lifted(self, n_samples, period):
@@ -91,7 +116,8 @@ class InverseModel(filters.Filter):
             return self._fft_apply(np.eye(n_samples), period)
         den, num, lead = self.parts(period)
         impulse = scipy.signal.lfilter(den, num, np.r_[1.0, np.zeros(n_samples - 1)])
-        return scipy.linalg.toeplitz(impulse, np.zeros(n_samples)) @ lead._lifted(n_samples, period)
+        return (scipy.linalg.toeplitz(impulse, np.zeros(n_samples))
+                @ lead._lifted(n_samples, period))
 
     def _response(self, freqs, period):
         return 1.0 / self.discrete(period).frequency_response(freqs, period)
@@ -102,6 +128,25 @@ class InverseModel(filters.Filter):
 
 
 class ModelInverse(UpdateLaw):
+    """v_{k+1} = alpha[u'_k] + beta[v_k] with alpha = 1/w (or beta/w), on effort.
+
+    Parameters
+    ----------
+    model_w : model, InverseModel or mapping of str to either
+        The closed loop w per joint or one for all (an ``InverseModel`` is used as given).
+    beta : filter or mapping of str to filter, optional
+        The band-limiting memory filter; default 1.
+    learning : {'inverse', 'lowpass_inverse'}, optional
+        alpha = 1/w (eq. 11, default) or alpha = beta/w.
+    method, padding, implementation : str, optional
+        As ``InverseModel`` takes them, for the models given as w.
+
+    Raises
+    ------
+    ILCInputError
+        An unknown learning, or a model or filter the constructors refuse.
+    """
+
     name = "model_inverse"
     injection = INJECTION_EFFORT
 
@@ -112,20 +157,23 @@ class ModelInverse(UpdateLaw):
         self.learning = learning
 
         def convert(model):
-            return model if isinstance(model, InverseModel) else InverseModel(model, method, padding, implementation)
+            return (model if isinstance(model, InverseModel)
+                    else InverseModel(model, method, padding, implementation))
         self.inverse = PerJoint(model_w, "model_w", convert)
         self.beta = per_joint_filters(beta, "beta")
 
     def alpha(self, joint):
         inverse = self.inverse.for_joint(joint)
-        return inverse if self.learning == "inverse" else filters.Cascade(inverse, self.beta.for_joint(joint))
+        return (inverse if self.learning == "inverse"
+                else filters.Cascade(inverse, self.beta.for_joint(joint)))
 
     def parameters(self):
-        return {"inverse": self.inverse.describe(_describe_filter), "beta": self.beta.describe(_describe_filter),
-                "learning": self.learning}
+        return {"inverse": self.inverse.describe(_describe_filter),
+                "beta": self.beta.describe(_describe_filter), "learning": self.learning}
 
     def contraction_terms(self, joint):
-        return ContractionTerms(self.beta.for_joint(joint), self.alpha(joint), "feedback_effort", PLANT_CLOSED_LOOP)
+        return ContractionTerms(self.beta.for_joint(joint), self.alpha(joint), "feedback_effort",
+                                PLANT_CLOSED_LOOP)
 
     def _next_values(self, trial, memory):
         effort = trial.require("feedback_effort", self.name)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .. import filters
 from ..trial import INJECTION_EFFORT, ILCInputError
-from .base import ContractionTerms, UpdateLaw
+from .base import ContractionTerms, StatefulLaw
 
 REGRESSIONS = ("absolute", "difference", "affine")
 FORGETTING_FORMS = ("paper", "exponential")
@@ -43,22 +43,53 @@ def _per_sample(name, value, shape, n_samples):
     if array.shape == shape:
         array = np.broadcast_to(array, (n_samples,) + shape)
     elif array.shape != (n_samples,) + shape:
-        raise ILCInputError(f"{name}: expected shape {shape} or {(n_samples,) + shape}, got {array.shape}")
+        raise ILCInputError(f"{name}: expected shape {shape} or {(n_samples,) + shape}, got "
+                            f"{array.shape}")
     if not np.all(np.isfinite(array)):
         raise ILCInputError(f"{name}: contains NaN or infinite values")
     return np.array(array)
 
 
-class OhBienSuh(UpdateLaw):
+class OhBienSuh(StatefulLaw):
+    """Oh-Bien-Suh's law: per-sample recursive least squares of [A(t) B(t)] over iterations,
+    then u_{k+1} = u_k + B~^+ (edot - A~ e). Its estimate is its ``state()``.
+
+    Parameters
+    ----------
+    initial_A : array_like, shape (n, n) or (n_samples, n, n)
+        Initial estimate of A, one for all samples or one per sample; n = 2 m.
+    initial_B : array_like, shape (n, m) or (n_samples, n, m)
+        Initial estimate of B; m is the number of joints.
+    initial_covariance : float or array_like, optional
+        Initial covariance S: a positive scalar (times the identity, default 1e4), a (p, p)
+        matrix or one per sample (p regressors).
+    forgetting : float or array_like of shape (n,), optional
+        Forgetting factor per state row, in (0, 1]; default 1 (no forgetting).
+    regression : {'absolute', 'difference', 'affine'}, optional
+        What is regressed (see the module's docstring); default 'absolute', the paper's.
+    forgetting_form : {'paper', 'exponential'}, optional
+        Eq. (9)-(10) as printed (default) or the usual exponential forgetting.
+    rcond : float, optional
+        Cut-off of the pseudo-inverse of B~ (``numpy.linalg.pinv``), default 1e-10.
+
+    Raises
+    ------
+    ILCInputError
+        Shapes that do not fit x = [q; qdot], an unknown option, or forgetting outside (0, 1].
+    """
+
     name = "oh_bien_suh"
     injection = INJECTION_EFFORT
 
-    def __init__(self, initial_A, initial_B, initial_covariance=1e4, forgetting=1.0, regression: str = "absolute",
-                 forgetting_form: str = "paper", rcond: float = 1e-10):
+    def __init__(self, initial_A, initial_B, initial_covariance=1e4, forgetting=1.0,
+                 regression: str = "absolute", forgetting_form: str = "paper",
+                 rcond: float = 1e-10):
         self.initial_A = np.asarray(initial_A, dtype=float)
         self.initial_B = np.asarray(initial_B, dtype=float)
-        if self.initial_A.ndim not in (2, 3) or self.initial_A.shape[-1] != self.initial_A.shape[-2]:
-            raise ILCInputError(f"initial_A: expected (n, n) or (n_samples, n, n), got {self.initial_A.shape}")
+        if (self.initial_A.ndim not in (2, 3)
+                or self.initial_A.shape[-1] != self.initial_A.shape[-2]):
+            raise ILCInputError("initial_A: expected (n, n) or (n_samples, n, n), got "
+                                f"{self.initial_A.shape}")
         self.n_states = self.initial_A.shape[-1]
         if self.initial_B.ndim not in (2, 3) or self.initial_B.shape[-2] != self.n_states:
             raise ILCInputError(
@@ -66,12 +97,15 @@ class OhBienSuh(UpdateLaw):
                 f"got {self.initial_B.shape}")
         self.n_inputs = self.initial_B.shape[-1]
         if self.n_states != 2 * self.n_inputs:
-            raise ILCInputError(f"state x = [q; qdot] needs n = 2 m, got n = {self.n_states}, m = {self.n_inputs}")
+            raise ILCInputError(f"state x = [q; qdot] needs n = 2 m, got n = {self.n_states}, m = "
+                                f"{self.n_inputs}")
         if regression not in REGRESSIONS:
             raise ILCInputError(f"regression must be one of {REGRESSIONS}, got {regression!r}")
         if forgetting_form not in FORGETTING_FORMS:
-            raise ILCInputError(f"forgetting_form must be one of {FORGETTING_FORMS}, got {forgetting_form!r}")
-        self.regression, self.forgetting_form, self.rcond = regression, forgetting_form, float(rcond)
+            raise ILCInputError(f"forgetting_form must be one of {FORGETTING_FORMS}, got "
+                                f"{forgetting_form!r}")
+        self.regression, self.forgetting_form, self.rcond = (regression, forgetting_form,
+                                                             float(rcond))
         forgetting = np.broadcast_to(np.asarray(forgetting, dtype=float), (self.n_states,)).copy()
         if not np.all((forgetting > 0) & (forgetting <= 1)):
             raise ILCInputError(f"forgetting factors must be in (0, 1], got {forgetting.tolist()}")
@@ -80,9 +114,8 @@ class OhBienSuh(UpdateLaw):
         self.initial_covariance = initial_covariance
         self.reset()
 
-    has_state = True
-
     def state(self) -> dict:
+        """The estimate (theta, covariances, last trial for 'difference') as named arrays."""
         if self.theta is None:
             return {"n_updates": np.array(self.n_updates)}
         arrays = {"n_updates": np.array(self.n_updates), "theta": self.theta,
@@ -95,6 +128,7 @@ class OhBienSuh(UpdateLaw):
         return arrays
 
     def load_state(self, arrays) -> None:
+        """Continue from ``state()``'s arrays (the initial model when they hold no estimate)."""
         self.reset()
         self.n_updates = int(arrays["n_updates"])
         if "theta" not in arrays:
@@ -102,12 +136,13 @@ class OhBienSuh(UpdateLaw):
         self.theta = np.array(arrays["theta"], dtype=float)
         self.covariance = {float(value): (np.array(arrays[f"covariance_rows_{i}"]),
                                           np.array(arrays[f"covariance_{i}"], dtype=float))
-                           for i, value in enumerate(np.asarray(arrays["forgetting_values"]).tolist())}
+                           for i, value in enumerate(
+                               np.asarray(arrays["forgetting_values"]).tolist())}
         if "previous_psi" in arrays:
             self.previous = (np.array(arrays["previous_psi"], dtype=float),
                              np.array(arrays["previous_rate"], dtype=float))
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget every estimate: the next update starts from the initial model."""
         self.theta = None          # (N, n, p): rows [a^i b^i (c^i)] of eq. (5)
         self.covariance = None     # {forgetting value: (rows, S of shape (N, p, p))}
@@ -116,22 +151,26 @@ class OhBienSuh(UpdateLaw):
 
     def parameters(self):
         return {"regression": self.regression, "forgetting": self.forgetting.tolist(),
-                "forgetting_form": self.forgetting_form, "n_states": self.n_states, "n_inputs": self.n_inputs}
+                "forgetting_form": self.forgetting_form, "n_states": self.n_states,
+                "n_inputs": self.n_inputs}
 
     def contraction_terms(self, joint):
         return ContractionTerms(filters.Gain(1.0), None, "state_error",
-                                "time-varying multivariable inverse model: no per-joint LTI certificate")
+                                "time-varying multivariable inverse model: no per-joint LTI "
+                                "certificate")
 
     def _initialise(self, n_samples):
         p = self.n_regressors
         theta = np.zeros((n_samples, self.n_states, p))
-        theta[:, :, : self.n_states] = _per_sample("initial_A", self.initial_A, (self.n_states,) * 2, n_samples)
+        theta[:, :, : self.n_states] = _per_sample("initial_A", self.initial_A,
+                                                   (self.n_states,) * 2, n_samples)
         theta[:, :, self.n_states: self.n_states + self.n_inputs] = _per_sample(
             "initial_B", self.initial_B, (self.n_states, self.n_inputs), n_samples)
         covariance = np.asarray(self.initial_covariance, dtype=float)
         if covariance.ndim == 0:
             if not covariance > 0:
-                raise ILCInputError(f"initial_covariance must be positive, got {self.initial_covariance!r}")
+                raise ILCInputError("initial_covariance must be positive, got "
+                                    f"{self.initial_covariance!r}")
             covariance = covariance * np.eye(p)
         covariance = _per_sample("initial_covariance", covariance, (p, p), n_samples)
         self.theta = theta
@@ -159,7 +198,8 @@ class OhBienSuh(UpdateLaw):
         # The input is the feedforward the memory applied, not the total command: a feedback loop
         # around the arm (the controller's PD) is a function of the state, which the estimate of A
         # absorbs; what the learner can change from trial to trial is the feedforward. Without
-        # feedback (the paper's tau = tau^N + u_k, tau^N along the reference) the two regress alike.
+        # feedback (the paper's tau = tau^N + u_k, tau^N along the reference) the two regress
+        # alike.
         inputs = trial.feedforward
         state = np.hstack([trial.position, velocity])
         state_rate = np.hstack([velocity, acceleration])
@@ -182,13 +222,16 @@ class OhBienSuh(UpdateLaw):
     def _next_values(self, trial, memory):
         n_samples = trial.n_samples
         if trial.n_joints != self.n_inputs:
-            raise ILCInputError(f"{self.name}: model has {self.n_inputs} inputs, trial has {trial.n_joints} joints")
+            raise ILCInputError(f"{self.name}: model has {self.n_inputs} inputs, trial has "
+                                f"{trial.n_joints} joints")
         if self.theta is None:
             self._initialise(n_samples)
         elif self.theta.shape[0] != n_samples:
-            raise ILCInputError(f"{self.name}: estimates are for {self.theta.shape[0]} samples, trial has {n_samples}")
+            raise ILCInputError(f"{self.name}: estimates are for {self.theta.shape[0]} samples, "
+                                f"trial has {n_samples}")
         state, state_rate, inputs, error, error_rate, numerical = self._signals(trial, memory)
-        psi = np.hstack([state, inputs] + ([np.ones((n_samples, 1))] if self.regression == "affine" else []))
+        psi = np.hstack([state, inputs]
+                        + ([np.ones((n_samples, 1))] if self.regression == "affine" else []))
         estimated = True
         if self.regression == "difference":
             if self.previous is None:

@@ -14,6 +14,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ilc_core.identification.excitation import CUSTOM_DATA_KEY
+from ilc_core.laws import StatefulLaw
 from ilc_core.simulation import simulate_trial
 from ilc_core.trial import ILCInputError, Memory, TrialData
 from ilc_core.trial_bag import bag_name, write_trial_bag
@@ -25,7 +26,8 @@ class TrialSummary:
     trial: int
     rms: dict
     max_abs: dict
-    max_abs_state: Optional[float]     # max-norm of [position error, velocity error], when recorded
+    # max-norm of [position error, velocity error], when recorded
+    max_abs_state: Optional[float]
     within_tolerance: Optional[bool]
 
     def to_dict(self) -> dict:
@@ -55,14 +57,17 @@ class LearningRun:
     def error_ratio(self, joint: str, norm: str = "rms") -> float:
         """Last trial's error over the first trial's, for one joint (NaN when the first is zero:
         a reference the plant tracks exactly has nothing to learn, and no ratio)."""
-        first, last = getattr(self.summaries[0], norm)[joint], getattr(self.summaries[-1], norm)[joint]
+        first, last = (getattr(self.summaries[0], norm)[joint],
+                       getattr(self.summaries[-1], norm)[joint])
         return last / first if first != 0.0 else float("nan")
 
     def to_dict(self) -> dict:
         scenario = self.scenario
-        return {"scenario": scenario.name, "description": scenario.description, "sources": list(scenario.sources),
-                "law": scenario.law.name, "joints": list(scenario.plant.joint_names), "unit": scenario.plant.unit,
-                "sample_period": scenario.plant.sample_period, "n_samples": scenario.plant.reference.n_samples,
+        return {"scenario": scenario.name, "description": scenario.description,
+                "sources": list(scenario.sources), "law": scenario.law.name,
+                "joints": list(scenario.plant.joint_names), "unit": scenario.plant.unit,
+                "sample_period": scenario.plant.sample_period,
+                "n_samples": scenario.plant.reference.n_samples,
                 "tolerance": scenario.tolerance or None, "tolerance_on": scenario.tolerance_on,
                 "trials_to_tolerance": self.trials_to_tolerance,
                 "trials": [summary.to_dict() for summary in self.summaries]}
@@ -76,7 +81,8 @@ def _summary(trial: TrialData, index: int, scenario) -> TrialSummary:
                                 np.max(np.abs(trial.reference_velocity - trial.velocity))))
     within = None
     if scenario.tolerance > 0:
-        measure = state_error if scenario.tolerance_on == "state" else max(norms["max_abs"].values())
+        measure = (state_error if scenario.tolerance_on == "state"
+                   else max(norms["max_abs"].values()))
         within = bool(measure is not None and measure <= scenario.tolerance)
     return TrialSummary(index, norms["rms"], norms["max_abs"], state_error, within)
 
@@ -87,17 +93,19 @@ def kept_trial_indices(trials: int) -> set:
 
 
 def played_memory(scenario, memory: Memory, trial_index: int) -> Memory:
-    """What trial ``trial_index`` plays: the memory, plus the excitation on an identification trial.
-    The law then learns from what was played (an ILC step from the applied input), as the learner
-    does from an excitation trial's bag."""
+    """What trial ``trial_index`` plays: the memory, plus the excitation on an identification
+    trial. The law then learns from what was played (an ILC step from the applied input), as the
+    learner does from an excitation trial's bag."""
     schedule = scenario.excitation
     if schedule is None or not schedule.applies_to(trial_index):
         return memory
-    excitation = schedule.excitation.signal(memory.n_samples, memory.sample_period, len(memory.joint_names))
+    excitation = schedule.excitation.signal(memory.n_samples, memory.sample_period,
+                                            len(memory.joint_names))
     return dataclasses.replace(memory, values=memory.values + excitation)
 
 
-def _write_bag(directory: pathlib.Path, scenario, trial: TrialData, memory: Memory, played: Memory) -> None:
+def _write_bag(directory: pathlib.Path, scenario, trial: TrialData, memory: Memory,
+               played: Memory) -> None:
     recording = recording_from_trial(trial, memory)
     if played is not memory:
         recording.extra_custom_data = {CUSTOM_DATA_KEY: scenario.excitation.excitation.to_json()}
@@ -105,7 +113,8 @@ def _write_bag(directory: pathlib.Path, scenario, trial: TrialData, memory: Memo
 
 
 def bag_path(directory, trial_index: int) -> pathlib.Path:
-    """``<directory>/trial_<k>``, the controller's name; an existing one is refused, not overwritten."""
+    """``<directory>/trial_<k>``, the controller's name; an existing one is refused, not
+    overwritten."""
     path = pathlib.Path(directory).resolve() / bag_name(trial_index)
     if path.exists():
         raise ILCInputError(f"{path} exists already: record into a new or empty directory")
@@ -114,7 +123,8 @@ def bag_path(directory, trial_index: int) -> pathlib.Path:
 
 
 def run_learning(scenario, trials: Optional[int] = None,
-                 on_trial: Optional[Callable[[TrialSummary], None]] = None, record=None) -> LearningRun:
+                 on_trial: Optional[Callable[[TrialSummary], None]] = None,
+                 record=None) -> LearningRun:
     """``trials`` learning trials on the scenario's plant; ``record``: a directory to write each
     trial's bag into, as the controller does (``ilc simulate --record``)."""
     trials = scenario.trials if trials is None else int(trials)
@@ -122,16 +132,16 @@ def run_learning(scenario, trials: Optional[int] = None,
         for index in range(1, trials + 1):  # refused before the first trial, not after the fifth
             bag_path(record, index)
     plant = scenario.plant
-    reset = getattr(scenario.law, "reset", None)
-    if callable(reset):  # estimator state must not leak between runs
-        reset()
+    if isinstance(scenario.law, StatefulLaw):  # estimator state must not leak between runs
+        scenario.law.reset()
     memory = Memory.zeros(plant.joint_names, plant.sample_period, plant.reference.n_samples,
                           injection=plant.loop.injection, trial_index=1)
     keep = kept_trial_indices(trials)
     summaries, errors, kept = [], [], {}
     for index in range(1, trials + 1):
         played = played_memory(scenario, memory, index)
-        trial = simulate_trial(plant.loop, plant.reference, played, seed=scenario.seed + index, trial_index=index)
+        trial = simulate_trial(plant.loop, plant.reference, played, seed=scenario.seed + index,
+                               trial_index=index)
         if record is not None:
             _write_bag(pathlib.Path(record), scenario, trial, memory, played)
         summary = _summary(trial, index, scenario)
