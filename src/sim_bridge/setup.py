@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer="ILC developers",
     maintainer_email="dev@ilc.local",
-    description="PyBullet simulator node: torque-controlled arms publishing joint states and /clock.",
+    description="PyBullet simulator node: torque-controlled arms publishing joint states "
+                "and /clock.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={"console_scripts": ["simulator = sim_bridge.simulator_node:main"]},

@@ -6,6 +6,8 @@ are its log channels, so both file descriptors are pointed at /dev/null for the
 duration of the import only. Import errors still surface: they are Python
 exceptions, not text on a stream. The C stdio buffers are flushed before the
 descriptors are restored so that nothing buffered leaks out later.
+
+``BulletConnection`` is the one PyBullet client a simulator owns.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import ctypes
 import os
 import sys
 import tempfile
+from typing import Callable, Optional, Sequence
+
+from .errors import SimulatorInputError
 
 
 def _flush_c_stdio() -> None:
@@ -89,3 +94,40 @@ def pybullet_data_path() -> str:
     import pybullet_data
 
     return pybullet_data.getDataPath()
+
+
+class BulletConnection:
+    """One PyBullet DIRECT client: connected once, every call routed to it, closed once.
+
+    Each simulator owns its own client, so two simulators in one process never share a world.
+    """
+
+    def __init__(self) -> None:
+        self.client: Optional[int] = None  # PyBullet's client id while connected
+
+    def connect(self, gravity: Sequence[float], physics_time_step: float) -> None:
+        """Open the client: a world with ``gravity`` (m/s^2) stepped ``physics_time_step`` s."""
+        pybullet = import_pybullet()
+        client = pybullet.connect(pybullet.DIRECT)
+        if client < 0:
+            raise RuntimeError("could not connect a PyBullet DIRECT client")
+        self.client = client
+        self.call(pybullet.setGravity, *gravity)
+        self.call(pybullet.setTimeStep, physics_time_step)
+
+    def call(self, function: Callable, *args, **kwargs):
+        """``function(*args, **kwargs)`` of pybullet on this client."""
+        if self.client is None:
+            raise SimulatorInputError("the simulator is closed")
+        return function(*args, physicsClientId=self.client, **kwargs)
+
+    @property
+    def closed(self) -> bool:
+        return self.client is None
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                import_pybullet().disconnect(physicsClientId=self.client)
+            finally:
+                self.client = None

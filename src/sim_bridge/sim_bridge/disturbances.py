@@ -36,7 +36,8 @@ def per_joint(value: PerJoint, joint_names: Sequence[str], what: str,
             array = np.full(len(names), float(array))
         elif array.shape != (len(names),):
             raise SimulatorInputError(
-                f"{what}: expected a scalar or {len(names)} values for joints {names}, got shape {array.shape}")
+                f"{what}: expected a scalar or {len(names)} values for joints {names}, "
+                f"got shape {array.shape}")
     for name, item in zip(names, array):
         if not math.isfinite(item):
             raise SimulatorInputError(f"{what}: non-finite value {item!r} for joint {name!r}")
@@ -140,11 +141,13 @@ class SensorModel:
                  joint_names: Sequence[str]):
         self.noise = noise
         self.quantisation = quantisation
+        self.exact = not (noise.enabled or quantisation.enabled)  # measure() would change nothing
         self.position_std = per_joint(noise.position_std, joint_names,
                                       "measurement_noise.position_std", non_negative=True)
         self.velocity_std = per_joint(noise.velocity_std, joint_names,
                                       "measurement_noise.velocity_std", non_negative=True)
-        if quantisation.enabled and (quantisation.position_bits < 1 or quantisation.velocity_bits < 1):
+        if quantisation.enabled and (quantisation.position_bits < 1
+                                     or quantisation.velocity_bits < 1):
             raise SimulatorInputError("quantisation: position_bits and velocity_bits must be >= 1")
         self.reseed(noise.seed)
 
@@ -182,25 +185,32 @@ class ExternalTorqueProfile:
 
     def __call__(self, time: float) -> np.ndarray:
         if self.config.function is not None:
-            return per_joint(self.config.function(time), self.joint_names, f"external_torque.function({time})")
-        return self.offset + self.amplitude * np.sin(2.0 * math.pi * self.frequency * time + self.phase)
+            return per_joint(self.config.function(time), self.joint_names,
+                             f"external_torque.function({time})")
+        return self.offset + self.amplitude * np.sin(2.0 * math.pi * self.frequency * time
+                                                     + self.phase)
 
 
 class FrictionModel:
     def __init__(self, config: JointFriction, joint_names: Sequence[str]):
         if config.model not in FRICTION_MODELS:
-            raise SimulatorInputError(f"friction.model must be one of {FRICTION_MODELS}, got {config.model!r}")
+            raise SimulatorInputError(f"friction.model must be one of {FRICTION_MODELS}, "
+                                      f"got {config.model!r}")
         self.config = config
-        self.viscous = per_joint(config.viscous, joint_names, "friction.viscous", non_negative=True)
-        self.coulomb = per_joint(config.coulomb, joint_names, "friction.coulomb", non_negative=True)
+        self.viscous = per_joint(config.viscous, joint_names, "friction.viscous",
+                                 non_negative=True)
+        self.coulomb = per_joint(config.coulomb, joint_names, "friction.coulomb",
+                                 non_negative=True)
         static = config.coulomb if config.static is None else config.static
         self.static = per_joint(static, joint_names, "friction.static", non_negative=True)
         weaker = [name for name, fs, fc in zip(joint_names, self.static, self.coulomb) if fs < fc]
         if weaker:
-            raise SimulatorInputError(f"friction.static must be >= friction.coulomb (joints {weaker})")
+            raise SimulatorInputError(
+                f"friction.static must be >= friction.coulomb (joints {weaker})")
         for key in ("smoothing_velocity", "stribeck_velocity", "stick_velocity"):
             if not getattr(config, key) > 0:
-                raise SimulatorInputError(f"friction.{key} must be > 0, got {getattr(config, key)!r}")
+                raise SimulatorInputError(f"friction.{key} must be > 0, "
+                                          f"got {getattr(config, key)!r}")
         self.stick_slip = config.model == "stick_slip"
         self.has_dry_friction = bool(np.any(self.static > 0.0))
 
@@ -216,9 +226,11 @@ class FrictionModel:
             level = self.coulomb + (self.static - self.coulomb) * bump
             shape = np.tanh(velocities / c.smoothing_velocity)
             torque -= level * shape
-            level_slope = (self.static - self.coulomb) * bump * (-2.0 * velocities / c.stribeck_velocity ** 2)
+            level_slope = ((self.static - self.coulomb) * bump
+                           * (-2.0 * velocities / c.stribeck_velocity ** 2))
             dry_slope = level_slope * shape + level * (1.0 - shape ** 2) / c.smoothing_velocity
-            slope += np.maximum(dry_slope, 0.0)  # the Stribeck dip must not enter as negative damping
+            # the Stribeck dip must not enter as negative damping
+            slope += np.maximum(dry_slope, 0.0)
         return torque, slope
 
     def stick_slip_torque(self, velocities: np.ndarray, inverse_inertia: np.ndarray,
@@ -234,6 +246,7 @@ class FrictionModel:
         for _sweep in range(3 if len(active) > 1 else 1):
             for i in active:
                 others = inverse_inertia[i] @ friction - inverse_inertia[i, i] * friction[i]
-                needed = -(velocities[i] / physics_step + free_acceleration[i] + others) / inverse_inertia[i, i]
+                needed = (-(velocities[i] / physics_step + free_acceleration[i] + others)
+                          / inverse_inertia[i, i])
                 friction[i] = min(max(needed, -band[i]), band[i])
         return friction

@@ -22,7 +22,8 @@ class JointSpaceDynamics:
         self._body = body
         self._scale = scale
         self._outer = np.outer(scale, scale)
-        # Most arms have no gear-scaled joint: skip the scaling (a few us a call, several calls a step).
+        # Most arms have no gear-scaled joint: skip the scaling (a few us a call, several calls a
+        # step).
         self._unit_scale = bool(np.all(scale == 1.0))
         self._zeros = [0.0] * len(scale)
 
@@ -37,12 +38,14 @@ class JointSpaceDynamics:
         if self._unit_scale:
             return np.array(self._call(p.calculateInverseDynamics, self._body, positions.tolist(),
                                        velocities.tolist(), self._zeros))
-        bullet = self._call(p.calculateInverseDynamics, self._body, (positions * self._scale).tolist(),
+        bullet = self._call(p.calculateInverseDynamics, self._body,
+                            (positions * self._scale).tolist(),
                             (velocities * self._scale).tolist(), self._zeros)
         return np.asarray(bullet) * self._scale
 
     def implicit_torque(self, positions, velocities, torque, armature, slope, physics_step,
-                        stick_slip=None, published_order: Optional[np.ndarray] = None) -> np.ndarray:
+                        stick_slip=None,
+                        published_order: Optional[np.ndarray] = None) -> np.ndarray:
         """The torque to give PyBullet so that its explicit step does what we want.
 
         Wanted: (M + A + h B) qdd = tau - h(q, qd), with A the armature and B the
@@ -58,7 +61,8 @@ class JointSpaceDynamics:
         if stick_slip is not None:
             order = published_order if published_order is not None else np.arange(len(positions))
             inverse = np.linalg.inv(inertia)
-            dry_published = stick_slip.stick_slip_torque(velocities[order], inverse[np.ix_(order, order)],
+            dry_published = stick_slip.stick_slip_torque(velocities[order],
+                                                         inverse[np.ix_(order, order)],
                                                          acceleration[order], physics_step)
             dry = np.empty_like(dry_published)
             dry[order] = dry_published
@@ -69,8 +73,8 @@ class JointSpaceDynamics:
 
 def solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """matrix^-1 vector; a 2 x 2 (the two-joint arms, every physics step) by Cramer's rule, which
-    takes a microsecond where LAPACK's call overhead takes several. The mass matrix plus armature is
-    symmetric positive definite, so the determinant is far from zero."""
+    takes a microsecond where LAPACK's call overhead takes several. The mass matrix plus armature
+    is symmetric positive definite, so the determinant is far from zero."""
     if matrix.shape == (2, 2):
         (a, b), (c, d) = matrix.tolist()
         x, y = vector.tolist()

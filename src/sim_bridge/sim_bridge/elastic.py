@@ -149,14 +149,17 @@ class TransmissionMode:
             raise ValueError(f"transmission mode of {self.joint}: frequency_hz must be positive, "
                              f"got {self.frequency_hz!r}")
         if not (math.isfinite(self.damping) and self.damping > 0.0):
-            raise ValueError(f"transmission mode of {self.joint}: damping must be positive, got {self.damping!r}")
+            raise ValueError(f"transmission mode of {self.joint}: damping must be positive, "
+                             f"got {self.damping!r}")
 
 
 def transmission_modes(joints, frequencies_hz, dampings) -> Tuple[TransmissionMode, ...]:
     """Modes from flat lists (parameter files hold no nested lists): every pair of
-    ``frequencies_hz`` and ``dampings`` is one mode in series in the drive of each of ``joints``."""
+    ``frequencies_hz`` and ``dampings`` is one mode in series in the drive of each of
+    ``joints``."""
     if len(frequencies_hz) != len(dampings):
-        raise ValueError(f"transmission modes: {len(frequencies_hz)} frequencies but {len(dampings)} dampings")
+        raise ValueError(f"transmission modes: {len(frequencies_hz)} frequencies "
+                         f"but {len(dampings)} dampings")
     return tuple(TransmissionMode(str(joint), float(f), float(z)) for joint in joints
                  for f, z in zip(frequencies_hz, dampings))
 
@@ -186,19 +189,22 @@ class CompliantDrives:
         joints = list(joints)
         unknown = sorted({mode.joint for mode in modes} - set(joints))
         if unknown:
-            raise ValueError(f"transmission modes for joint(s) {unknown}, which take no effort commands "
+            raise ValueError(f"transmission modes for joint(s) {unknown}, "
+                             "which take no effort commands "
                              f"(actuated joints: {joints})")
         self.modes = tuple(modes)
         self._step = float(step)
         self._columns = np.array([index for index, joint in enumerate(joints)
                                   if any(mode.joint == joint for mode in modes)], dtype=int)
-        chains = [[mode for mode in modes if mode.joint == joints[index]] for index in self._columns]
+        chains = [[mode for mode in modes if mode.joint == joints[index]]
+                  for index in self._columns]
         self._blocks = [self._discretised(chain) for chain in chains]
         self.reset()
 
     def _discretised(self, chain):
-        """(phi, gamma, output, mean_state, mean_input) of one joint's chain over one step: x+ = phi x +
-        gamma u; acting torque output @ x; its mean over the step output @ (mean_state x + mean_input u)."""
+        """(phi, gamma, output, mean_state, mean_input) of one joint's chain over one step:
+        x+ = phi x + gamma u; acting torque output @ x; its mean over the step
+        output @ (mean_state x + mean_input u)."""
         size = 2 * len(chain)
         a, b, output = np.zeros((size, size)), np.zeros(size), np.zeros(size)
         for index, mode in enumerate(chain):
@@ -217,17 +223,19 @@ class CompliantDrives:
         augmented[size + 1:, :size] = np.eye(size)
         exponential = _matrix_exponential(augmented * self._step)
         return (exponential[:size, :size], exponential[:size, size], output,
-                exponential[size + 1:, :size] / self._step, exponential[size + 1:, size] / self._step)
+                exponential[size + 1:, :size] / self._step,
+                exponential[size + 1:, size] / self._step)
 
     def reset(self) -> None:
         """Every mode at rest, no torque (the simulator's reset: no command)."""
         self._states = [np.zeros(block[0].shape[0]) for block in self._blocks]
 
     def advance(self, commanded: np.ndarray) -> np.ndarray:
-        """Torques acting over the next physics step (each joint's mean) for ``commanded`` held over it."""
+        """Torques acting over the next physics step (each joint's mean) for ``commanded`` held
+        over it."""
         acting = np.array(commanded, dtype=float)
-        for column, (phi, gamma, output, mean_state, mean_input), state in zip(self._columns, self._blocks,
-                                                                                self._states):
+        for column, (phi, gamma, output, mean_state, mean_input), state in zip(
+                self._columns, self._blocks, self._states):
             u = commanded[column]
             acting[column] = output @ (mean_state @ state + mean_input * u)
             state[:] = phi @ state + gamma * u

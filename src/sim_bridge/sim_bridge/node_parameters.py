@@ -28,16 +28,18 @@ P = ParameterSpec
 
 
 def _per_joint(name: str, description: str, minimum=None) -> ParameterSpec:
-    return P(name, 0.0, f"{description} (one value for all joints, or one per joint)", type=_T.NUMBER_OR_LIST,
-             minimum=minimum)
+    return P(name, 0.0, f"{description} (one value for all joints, or one per joint)",
+             type=_T.NUMBER_OR_LIST, minimum=minimum)
 
 
 SIMULATOR_PARAMETERS = ParameterTable(NODE_NAME, [
-    P("robot", DEFAULT_ROBOT, "registry name (deluca_1989, oh_1988, deluca_ulivi_1992_elastic, kuka_iiwa) or a "
+    P("robot", DEFAULT_ROBOT,
+      "registry name (deluca_1989, oh_1988, deluca_ulivi_1992_elastic, kuka_iiwa) or a "
       f"path to a .urdf file; default {DEFAULT_ROBOT}, the 1989 geared arm"),
-    P("joint_names", FROM_NODE, "published joint order; checked against the robot", type=_T.STRING_ARRAY),
-    P("actuated_joint_names", FROM_NODE, "joints that take effort commands; checked against the robot",
+    P("joint_names", FROM_NODE, "published joint order; checked against the robot",
       type=_T.STRING_ARRAY),
+    P("actuated_joint_names", FROM_NODE,
+      "joints that take effort commands; checked against the robot", type=_T.STRING_ARRAY),
     P("control_period", FROM_NODE, "s, one step() (the robot's own unless given)", type=_T.DOUBLE,
       minimum=1e-6, maximum=1.0),
     P("substeps", FROM_NODE, "physics steps per control period (the robot's own unless given)",
@@ -46,60 +48,75 @@ SIMULATOR_PARAMETERS = ParameterTable(NODE_NAME, [
     P("base_position", [0.0, 0.0, 0.0], "m"),
     P("base_orientation", [0.0, 0.0, 0.0, 1.0], "quaternion x y z w"),
     P("fixed_base", True, "must be true: only fixed-base arms are supported"),
-    P("initial_positions", FROM_NODE, "rad, joint_names order (elastic arm: the 2 link angles, or all 4); the "
+    P("initial_positions", FROM_NODE,
+      "rad, joint_names order (elastic arm: the 2 link angles, or all 4); the "
       "robot's own unless given", type=_T.DOUBLE_ARRAY),
     P("effort_limits", FROM_NODE, "N m per actuated joint (the URDF's effort unless given)",
       type=_T.DOUBLE_ARRAY, minimum=0.0),
     P("command_timeout", 0.05, "s of simulation time after which an effort command drops to 0 N m "
       "(<= 0: never)"),
-    P("gravity_compensation_fraction", FROM_NODE, "share of gravity carried by springs (the robot's own unless "
-      "given)", type=_T.DOUBLE, minimum=0.0, maximum=1.0),
-    P("disturbances.measurement_noise.enabled", MeasurementNoise.enabled, "Gaussian noise on published positions "
-      "and velocities"),
+    P("gravity_compensation_fraction", FROM_NODE,
+      "share of gravity carried by springs (the robot's own unless given)", type=_T.DOUBLE,
+      minimum=0.0, maximum=1.0),
+    P("disturbances.measurement_noise.enabled", MeasurementNoise.enabled,
+      "Gaussian noise on published positions and velocities"),
     _per_joint("disturbances.measurement_noise.position_std", "rad", minimum=0.0),
     _per_joint("disturbances.measurement_noise.velocity_std", "rad/s", minimum=0.0),
-    P("disturbances.measurement_noise.seed", MeasurementNoise.seed, "noise seed, re-used at every reset",
-      minimum=0),
-    P("disturbances.quantisation.enabled", Quantisation.enabled, "resolver/tachometer quantisation"),
-    P("disturbances.quantisation.position_bits", Quantisation.position_bits, "counts per revolution = 2^bits",
-      minimum=1, maximum=62),
-    P("disturbances.quantisation.velocity_bits", Quantisation.velocity_bits, "counts per velocity_full_scale = "
-      "2^bits", minimum=1, maximum=62),
-    P("disturbances.quantisation.velocity_full_scale", Quantisation.velocity_full_scale, "rad/s (<= 0: no "
-      "clipping)"),
-    P("disturbances.external_torque.enabled", False, "offset + amplitude sin(2 pi frequency t + phase)"),
+    P("disturbances.measurement_noise.seed", MeasurementNoise.seed,
+      "noise seed, re-used at every reset", minimum=0),
+    P("disturbances.quantisation.enabled", Quantisation.enabled,
+      "resolver/tachometer quantisation"),
+    P("disturbances.quantisation.position_bits", Quantisation.position_bits,
+      "counts per revolution = 2^bits", minimum=1, maximum=62),
+    P("disturbances.quantisation.velocity_bits", Quantisation.velocity_bits,
+      "counts per velocity_full_scale = 2^bits", minimum=1, maximum=62),
+    P("disturbances.quantisation.velocity_full_scale", Quantisation.velocity_full_scale,
+      "rad/s (<= 0: no clipping)"),
+    P("disturbances.external_torque.enabled", False,
+      "offset + amplitude sin(2 pi frequency t + phase)"),
     _per_joint("disturbances.external_torque.offset", "N m"),
     _per_joint("disturbances.external_torque.amplitude", "N m"),
     _per_joint("disturbances.external_torque.frequency", "Hz"),
     _per_joint("disturbances.external_torque.phase", "rad"),
-    P("disturbances.friction.enabled", JointFriction.enabled, "joint friction on top of the robot's damping"),
-    P("disturbances.friction.model", JointFriction.model, "friction model", choices=FRICTION_MODELS),
+    P("disturbances.friction.enabled", JointFriction.enabled,
+      "joint friction on top of the robot's damping"),
+    P("disturbances.friction.model", JointFriction.model, "friction model",
+      choices=FRICTION_MODELS),
     _per_joint("disturbances.friction.viscous", "N m s/rad", minimum=0.0),
     _per_joint("disturbances.friction.coulomb", "N m", minimum=0.0),
-    P("disturbances.friction.static", FROM_NODE, "N m per joint, >= coulomb (= coulomb unless given)",
-      type=_T.NUMBER_OR_LIST, minimum=0.0),
-    P("disturbances.friction.smoothing_velocity", JointFriction.smoothing_velocity, "rad/s, tanh width"),
-    P("disturbances.friction.stribeck_velocity", JointFriction.stribeck_velocity, "rad/s, Stribeck decay"),
-    P("disturbances.friction.stick_velocity", JointFriction.stick_velocity, "rad/s, sticking threshold"),
+    P("disturbances.friction.static", FROM_NODE,
+      "N m per joint, >= coulomb (= coulomb unless given)", type=_T.NUMBER_OR_LIST, minimum=0.0),
+    P("disturbances.friction.smoothing_velocity", JointFriction.smoothing_velocity,
+      "rad/s, tanh width"),
+    P("disturbances.friction.stribeck_velocity", JointFriction.stribeck_velocity,
+      "rad/s, Stribeck decay"),
+    P("disturbances.friction.stick_velocity", JointFriction.stick_velocity,
+      "rad/s, sticking threshold"),
     # The true arm differs from the nominal one (what the design tools are told); 1.0 = nominal.
-    P(INERTIA_SCALE, 1.0, "> 0, factor on each joint's true inertia J_i about its axis (robots that state J_i: "
-      "deluca_1989), one for all joints or one per joint (joint_names order)", type=_T.NUMBER_OR_LIST),
-    P(DAMPING_SCALE, 1.0, "> 0, factor on each joint's true viscous damping D_i, one for all joints or one per "
+    P(INERTIA_SCALE, 1.0,
+      "> 0, factor on each joint's true inertia J_i about its axis (robots that state J_i: "
+      "deluca_1989), one for all joints or one per joint (joint_names order)",
+      type=_T.NUMBER_OR_LIST),
+    P(DAMPING_SCALE, 1.0,
+      "> 0, factor on each joint's true viscous damping D_i, one for all joints or one per "
       "joint (joint_names order)", type=_T.NUMBER_OR_LIST),
 ])
 
 # How the simulator is driven and published, not what it simulates.
 NODE_SETTINGS = ParameterTable(NODE_NAME, [
-    P("stepping_mode", "lockstep", "lockstep: one step per effort command message | realtime: one step per "
+    P("stepping_mode", "lockstep",
+      "lockstep: one step per effort command message | realtime: one step per "
       "wall-clock tick", choices=STEPPING_MODES),
-    P("realtime_factor", 1.0, "realtime mode: simulated seconds per wall-clock second", minimum=0.01,
-      maximum=100.0),
+    P("realtime_factor", 1.0, "realtime mode: simulated seconds per wall-clock second",
+      minimum=0.01, maximum=100.0),
     *executor_parameters(),
     P("clock_publish_period", 0.0, "s of simulation time between /clock messages (0: every step)",
       minimum=0.0, maximum=10.0, read_only=False),
-    P("restart_clock_on_reset", True, "true: ~/reset sets simulation time (joint_states stamps, /clock) back to "
+    P("restart_clock_on_reset", True,
+      "true: ~/reset sets simulation time (joint_states stamps, /clock) back to "
       "0; false: published time keeps running across resets (never jumps back)"),
-    P("overrun_warning_period", 1.0, "s of wall time between throttled overrun warnings (realtime mode)",
+    P("overrun_warning_period", 1.0,
+      "s of wall time between throttled overrun warnings (realtime mode)",
       minimum=0.0, maximum=3600.0),
 ])
 
@@ -117,8 +134,10 @@ def values_in_force(simulator) -> dict:
         "actuated_joint_names": list(simulator.actuated_joint_names),
         "control_period": float(simulator.time_step),
         "substeps": int(simulator.substeps),
-        "initial_positions": [float(simulator.initial_positions[name]) for name in simulator.link_joint_names],
-        "effort_limits": [float(simulator.effort_limits[name]) for name in simulator.actuated_joint_names],
+        "initial_positions": [float(simulator.initial_positions[name])
+                              for name in simulator.link_joint_names],
+        "effort_limits": [float(simulator.effort_limits[name])
+                          for name in simulator.actuated_joint_names],
         "gravity_compensation_fraction": float(simulator.gravity_compensation_fraction),
         "disturbances.friction.static": static.tolist(),
     }

@@ -30,7 +30,8 @@ class SimulatorOptions:
     command_timeout: float = 0.05                # s of simulation time; inf disables
     gravity_compensation_fraction: Optional[float] = None
     disturbances: Disturbances = Disturbances()
-    perturbation: Perturbation = Perturbation()  # true J and D differ from the robot's nominal ones
+    # true J and D differ from the robot's nominal ones
+    perturbation: Perturbation = Perturbation()
     urdf_search_dirs: Tuple[str, ...] = ()
 
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, Mapping, Tuple
 
-from .disturbances import Disturbances, ExternalTorque, JointFriction, MeasurementNoise, Quantisation
+from .disturbances import (Disturbances, ExternalTorque, JointFriction, MeasurementNoise,
+                           Quantisation)
 from .errors import SimulatorInputError
 from .perturbation import DAMPING_SCALE, INERTIA_SCALE, Perturbation
 from .physics import ArmSimulator, SimulatorOptions
@@ -21,15 +22,16 @@ STEPPING_MODES = ("lockstep", "realtime")
 # Keys the node itself reads; the physics core only checks their presence/values.
 NODE_KEYS = frozenset({"stepping_mode", "realtime_factor", "use_sim_time"})
 
-_TOP_LEVEL = {"robot", "joint_names", "actuated_joint_names", "control_period", "substeps", "gravity",
-              "base_position", "base_orientation", "fixed_base", "initial_positions", "effort_limits",
-              "command_timeout", "gravity_compensation_fraction"}
+_TOP_LEVEL = {"robot", "joint_names", "actuated_joint_names", "control_period", "substeps",
+              "gravity", "base_position", "base_orientation", "fixed_base", "initial_positions",
+              "effort_limits", "command_timeout", "gravity_compensation_fraction"}
 _SECTIONS = {
     "measurement_noise": (MeasurementNoise, {"enabled", "position_std", "velocity_std", "seed"}),
-    "quantisation": (Quantisation, {"enabled", "position_bits", "velocity_bits", "velocity_full_scale"}),
+    "quantisation": (Quantisation, {"enabled", "position_bits", "velocity_bits",
+                                    "velocity_full_scale"}),
     "external_torque": (ExternalTorque, {"enabled", "offset", "amplitude", "frequency", "phase"}),
-    "friction": (JointFriction, {"enabled", "model", "viscous", "coulomb", "static", "smoothing_velocity",
-                                 "stribeck_velocity", "stick_velocity"}),
+    "friction": (JointFriction, {"enabled", "model", "viscous", "coulomb", "static",
+                                 "smoothing_velocity", "stribeck_velocity", "stick_velocity"}),
 }
 _PERTURBATION = {INERTIA_SCALE: "inertia_scale", DAMPING_SCALE: "damping_scale"}
 
@@ -58,8 +60,8 @@ def _names(flat: Mapping[str, Any], key: str, expected: Tuple[str, ...]) -> None
     if key in flat and flat[key] not in (None, [], ()):
         given = tuple(str(name) for name in flat[key])
         if given != expected:
-            raise SimulatorInputError(f"parameter {key} = {list(given)} does not match the robot's "
-                                      f"{list(expected)}")
+            raise SimulatorInputError(f"parameter {key} = {list(given)} "
+                                      f"does not match the robot's {list(expected)}")
 
 
 def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = False
@@ -67,7 +69,8 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
     """(options, node settings) from ROS parameters; unknown keys are an error."""
     flat = _flatten(_unwrap(params))
     known = set(_TOP_LEVEL) | set(NODE_KEYS) | {
-        f"disturbances.{section}.{field}" for section, (_, fields) in _SECTIONS.items() for field in fields
+        f"disturbances.{section}.{field}" for section, (_, fields) in _SECTIONS.items()
+        for field in fields
     } | set(_PERTURBATION)
     unknown = sorted(set(flat) - known)
     if unknown and not ignore_unknown:
@@ -87,7 +90,8 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
                 values[field] = tuple(value)
         sections[section] = cls(**values)
     disturbances = Disturbances(**sections)
-    perturbation = Perturbation(**{field: tuple(flat[key]) if isinstance(flat[key], list) else flat[key]
+    perturbation = Perturbation(**{field: tuple(flat[key]) if isinstance(flat[key], list)
+                                   else flat[key]
                                    for key, field in _PERTURBATION.items() if key in flat})
 
     def optional(key, convert=lambda v: v):

@@ -46,7 +46,8 @@ class Perturbation:
 
 @dataclasses.dataclass(frozen=True)
 class JointScales:
-    """A ``Perturbation`` checked against a robot's joints: one factor per joint, published order."""
+    """A ``Perturbation`` checked against a robot's joints: one factor per joint, published
+    order."""
 
     joint_names: Tuple[str, ...]
     inertia: np.ndarray
@@ -70,21 +71,23 @@ def scale_factors(value: PerJointScale, joint_names: Sequence[str], what: str) -
             raise SimulatorInputError(f"{what}: unknown joint(s) {unknown}; joints are {names}")
         items = [value.get(name, 1.0) for name in names]
     elif isinstance(value, (str, bytes)):
-        raise SimulatorInputError(f"{what} must be a number or {len(names)} numbers, got {value!r}")
+        raise SimulatorInputError(f"{what} must be a number or {len(names)} numbers, "
+                                  f"got {value!r}")
     elif np.ndim(value) == 0:
         items = [value] * len(names)
     else:
         items = list(value)
         if len(items) != len(names):
-            raise SimulatorInputError(f"{what}: expected one number or {len(names)} numbers (one per joint "
-                                      f"of {names}), got {len(items)}")
+            raise SimulatorInputError(f"{what}: expected one number or {len(names)} numbers "
+                                      f"(one per joint of {names}), got {len(items)}")
     factors = []
     for name, item in zip(names, items):
         # bool is an int to Python, but True is no factor anyone means
         if isinstance(item, bool) or not isinstance(item, (int, float, np.integer, np.floating)):
             raise SimulatorInputError(f"{what}: joint {name!r} has {item!r}, not a number")
         if not (math.isfinite(item) and item > 0.0):
-            raise SimulatorInputError(f"{what} must be > 0 and finite; joint {name!r} has {item!r}")
+            raise SimulatorInputError(f"{what} must be > 0 and finite; "
+                                      f"joint {name!r} has {item!r}")
         factors.append(float(item))
     return np.array(factors)
 
@@ -93,11 +96,13 @@ def resolve(perturbation: Perturbation, joint_names: Sequence[str]) -> JointScal
     if not isinstance(perturbation, Perturbation):
         raise SimulatorInputError(f"perturbation must be a sim_bridge.perturbation.Perturbation, "
                                   f"got {type(perturbation).__name__}")
-    return JointScales(tuple(joint_names), scale_factors(perturbation.inertia_scale, joint_names, INERTIA_SCALE),
+    return JointScales(tuple(joint_names),
+                       scale_factors(perturbation.inertia_scale, joint_names, INERTIA_SCALE),
                        scale_factors(perturbation.damping_scale, joint_names, DAMPING_SCALE))
 
 
-def perturbed_inertia_targets(robot: str, targets: Mapping[str, float], scales: JointScales) -> dict:
+def perturbed_inertia_targets(robot: str, targets: Mapping[str, float],
+                              scales: JointScales) -> dict:
     """The J_i the simulated joints must show at the reference configuration: s_J,i J_i.
 
     A joint with a factor != 1 but no stated J_i is refused: its inertia is the links' own,
@@ -107,18 +112,23 @@ def perturbed_inertia_targets(robot: str, targets: Mapping[str, float], scales: 
     if unscalable:
         supported = sorted(targets) or "none"
         raise SimulatorInputError(
-            f"{INERTIA_SCALE}: robot {robot} states no joint inertia J_i for joint(s) {unscalable}, so it "
-            f"cannot be scaled (joints with a stated J_i: {supported}); leave the factor at 1.0 there")
+            f"{INERTIA_SCALE}: robot {robot} states no joint inertia J_i "
+            f"for joint(s) {unscalable}, so it "
+            f"cannot be scaled (joints with a stated J_i: {supported}); "
+            "leave the factor at 1.0 there")
     factor = dict(zip(scales.joint_names, scales.inertia.tolist()))
     return {name: inertia * factor.get(name, 1.0) for name, inertia in targets.items()}
 
 
-def describe(scales: JointScales, inertia: Mapping[str, float], damping: Mapping[str, float]) -> str:
+def describe(scales: JointScales, inertia: Mapping[str, float],
+             damping: Mapping[str, float]) -> str:
     """One line for the node's start-up log: the factors and the true values they give."""
     def joined(values: Mapping[str, float], unit: str) -> str:
         return ", ".join(f"{name} {value:.6g}" for name, value in values.items()) + f" {unit}"
 
     return (f"perturbation active (the true arm differs from its nominal description): inertia x "
-            f"{scales.inertia.tolist()}, damping x {scales.damping.tolist()} for joints {list(scales.joint_names)}"
-            f" -> true J at q = 0: {joined(inertia, 'kg m^2') if inertia else 'links only (not scaled)'}; "
+            f"{scales.inertia.tolist()}, damping x {scales.damping.tolist()} "
+            f"for joints {list(scales.joint_names)}"
+            " -> true J at q = 0: "
+            f"{joined(inertia, 'kg m^2') if inertia else 'links only (not scaled)'}; "
             f"true D: {joined(damping, 'N m s/rad')}")

@@ -2,8 +2,8 @@
 
 A robot is a URDF plus what URDF cannot say: reflected rotor inertia
 (armature), spring gravity compensation, elastic transmissions, compliant drives
-(transmission modes), defaults for the control period and the initial configuration. Angles are in rad, torques
-in N m, all in the joint coordinates of the paper the robot comes from.
+(transmission modes), defaults for the control period and the initial configuration. Angles
+are in rad, torques in N m, all in the joint coordinates of the paper the robot comes from.
 """
 
 from __future__ import annotations
@@ -62,7 +62,8 @@ ROBOTS = {
             name="deluca_1989",
             urdf="deluca_1989.urdf",
             summary="De Luca, Paesano, Ulivi 1989 geared arm, joints 2 and 3 in a vertical plane: "
-                    "J = 82.5, 26 kg m^2, D = 130, 100 N m s/rad (Table 1), 90 % spring gravity compensation",
+                    "J = 82.5, 26 kg m^2, D = 130, 100 N m s/rad (Table 1), "
+                    "90 % spring gravity compensation",
             angle_convention="0 = links stretched upward; positive leans the arm to +x (axis +y)",
             control_period=400e-6,
             substeps=1,
@@ -74,7 +75,8 @@ ROBOTS = {
             name="oh_1988",
             urdf="oh_1988.urdf",
             summary="Oh, Bien, Suh 1988 two-link arm, eq. (27), Table I true values "
-                    "(m1 = m2 = 2 kg, l = 0.5 m, uniform thin links), vertical plane under gravity",
+                    "(m1 = m2 = 2 kg, l = 0.5 m, uniform thin links), "
+                    "vertical plane under gravity",
             angle_convention="0 = links horizontal; positive turns a link DOWN toward gravity, "
                              "as the gravity terms -(1/2) m g l cos(theta) of eq. (27) require",
             control_period=2.5e-3,
@@ -98,7 +100,8 @@ ROBOTS = {
         RobotSpec(
             name="kuka_iiwa",
             urdf=PYBULLET_DATA_PREFIX + "kuka_iiwa/model.urdf",
-            summary="KUKA LBR iiwa 7-joint arm from pybullet_data (URDF joint damping 0.5 N m s/rad kept)",
+            summary="KUKA LBR iiwa 7-joint arm from pybullet_data "
+                    "(URDF joint damping 0.5 N m s/rad kept)",
             angle_convention="as in pybullet_data kuka_iiwa/model.urdf; 0 = arm straight up",
             control_period=10e-3,
             substeps=4,

@@ -1,5 +1,6 @@
-"""The simulator node in-process, over real topics and services: a stand-in controller in the same
-context drives it, one SingleThreadedExecutor spins both, every test on a ROS domain of its own."""
+"""The simulator node in-process, over real topics and services: a stand-in controller in the
+same context drives it, one SingleThreadedExecutor spins both, every test on a ROS domain of its
+own."""
 
 import math
 import queue
@@ -7,32 +8,31 @@ import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from ilc_msgs.srv import ResetJoints
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from scipy.integrate import solve_ivp
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
-pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from ilc_msgs.srv import ResetJoints  # noqa: E402
-from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
-
-from ilc_formats.errors import ILCInputError  # noqa: E402
-from sim_bridge.errors import SimulatorInputError  # noqa: E402
-from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
-from sim_bridge.simulator_node import SimulatorNode  # noqa: E402
-from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
-from ilc_ros.messages import time_message  # noqa: E402
-from ilc_test_support import wait_until  # noqa: E402
+from ilc_formats.errors import ILCInputError
+from ilc_formats.stamps import stamp_to_seconds
+from ilc_ros.messages import time_message
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
+from ilc_test_support import wait_until
+from sim_bridge.errors import SimulatorInputError
+from sim_bridge.simulator_node import SimulatorNode
 
 G, MASS, LENGTH = 9.81, 2.0, 0.5  # Oh, Bien, Suh 1988, Table I
 OH_PERIOD = 2.5e-3
 
 
 def oh_holding_torque(theta):
-    """G(theta) of eq. (27): the torque that holds the arm still (angles from the horizontal, down +)."""
+    """G(theta) of eq. (27): the torque that holds the arm still (angles from the horizontal,
+    down +)."""
     c1, c12 = math.cos(theta[0]), math.cos(theta[0] + theta[1])
     return np.array([-1.5 * MASS * G * LENGTH * c1 - 0.5 * MASS * G * LENGTH * c12,
                      -0.5 * MASS * G * LENGTH * c12])
@@ -43,16 +43,19 @@ def oh_free_fall(theta0, times):
     def rhs(_, x):
         (t1, t2), (w1, w2) = x[:2], x[2:]
         c2, s2 = math.cos(t2), math.sin(t2)
-        inertia = MASS * LENGTH ** 2 * np.array([[5 / 3 + c2, 1 / 3 + c2 / 2], [1 / 3 + c2 / 2, 1 / 3]])
+        inertia = MASS * LENGTH ** 2 * np.array([[5 / 3 + c2, 1 / 3 + c2 / 2],
+                                                 [1 / 3 + c2 / 2, 1 / 3]])
         coriolis = MASS * LENGTH ** 2 * s2 * np.array([-0.5 * w2 ** 2 - w1 * w2, 0.5 * w1 ** 2])
-        return np.concatenate([[w1, w2], np.linalg.solve(inertia, -coriolis - oh_holding_torque((t1, t2)))])
-    solution = solve_ivp(rhs, (0.0, times[-1]), [*theta0, 0.0, 0.0], t_eval=times, rtol=1e-11, atol=1e-12)
+        return np.concatenate([[w1, w2], np.linalg.solve(inertia, -coriolis
+                                                         - oh_holding_torque((t1, t2)))])
+    solution = solve_ivp(rhs, (0.0, times[-1]), [*theta0, 0.0, 0.0], t_eval=times, rtol=1e-11,
+                         atol=1e-12)
     return solution.y[:2].T, solution.y[2:].T
 
 
-
 class Controller:
-    """The other end of the node: reads joint_states and /clock, sends effort_commands, calls services."""
+    """The other end of the node: reads joint_states and /clock, sends effort_commands, calls
+    services."""
 
     def __init__(self, context, namespace=""):
         self.node = Node("test_controller", context=context, namespace=namespace)
@@ -62,7 +65,8 @@ class Controller:
         self.diagnostics = []
         self._last_stamp = -math.inf
         self.node.create_subscription(JointState, "joint_states", self.states.put, STATE_QOS)
-        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(stamp_to_seconds(m.clock)),
+        self.node.create_subscription(Clock, "/clock",
+                                      lambda m: self.clock.append(stamp_to_seconds(m.clock)),
                                       CLOCK_QOS)
         self.node.create_subscription(Log, "/rosout", self.log.append, 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
@@ -72,7 +76,8 @@ class Controller:
 
     def next_state(self, timeout=10.0) -> JointState:
         """The next state not seen before: a lockstep controller answers each stamp once, since the
-        waiting state can arrive twice (published at start and again when this subscriber matched)."""
+        waiting state can arrive twice (published at start and again when this subscriber
+        matched)."""
         deadline = time.monotonic() + timeout
         while True:
             state = self.states.get(timeout=max(deadline - time.monotonic(), 0.0))
@@ -92,7 +97,8 @@ class Controller:
         message = JointState(name=list(names), effort=[float(e) for e in efforts])
         if stamp is not None:
             message.header.stamp = stamp if not isinstance(stamp, float) else time_message(stamp)
-        wait_until(lambda: self.commands.get_subscription_count() > 0, what="the effort_commands subscriber")
+        wait_until(lambda: self.commands.get_subscription_count() > 0,
+                   what="the effort_commands subscriber")
         self.commands.publish(message)
 
     def call(self, client, request, timeout=10.0):
@@ -117,7 +123,8 @@ class Controller:
 
 
 def as_row(state: JointState):
-    return np.concatenate([[stamp_to_seconds(state.header.stamp)], state.position, state.velocity, state.effort])
+    return np.concatenate([[stamp_to_seconds(state.header.stamp)], state.position, state.velocity,
+                           state.effort])
 
 
 def run_lockstep(controller, law, steps, state=None):
@@ -134,8 +141,8 @@ def run_lockstep(controller, law, steps, state=None):
 
 @pytest.fixture
 def rig(ros_context, spin):
-    """rig(namespace, **parameters) -> (simulator node, controller), spun together; torn down before
-    the executor. Rigs alive at the same time need namespaces of their own."""
+    """rig(namespace, **parameters) -> (simulator node, controller), spun together; torn down
+    before the executor. Rigs alive at the same time need namespaces of their own."""
     made = []
 
     def make(namespace="", **parameters):
@@ -159,23 +166,28 @@ def test_closed_form_holding_torque_keeps_oh_1988_still_and_zero_torque_lets_it_
     hold = oh_holding_torque(theta0)
     simulator, controller = rig(robot="oh_1988", initial_positions=list(theta0))
     rows, _ = run_lockstep(controller, lambda s: (["joint1", "joint2"], hold), 200)  # 0.5 s
-    np.testing.assert_allclose(rows[:, 0], np.arange(201) * OH_PERIOD, atol=1e-9)  # stamp = sim time
+    # stamp = sim time
+    np.testing.assert_allclose(rows[:, 0], np.arange(201) * OH_PERIOD, atol=1e-9)
     assert np.max(np.abs(rows[:, 1:3] - theta0)) < 1e-8
     assert np.max(np.abs(rows[:, 3:5])) < 1e-7
-    np.testing.assert_array_equal(rows[1:, 5:7], np.tile(hold, (200, 1)))  # applied effort published
-    wait_until(lambda: controller.clock and controller.clock[-1] == pytest.approx(rows[-1, 0], abs=1e-9),
+    # applied effort published
+    np.testing.assert_array_equal(rows[1:, 5:7], np.tile(hold, (200, 1)))
+    wait_until(lambda: controller.clock
+               and controller.clock[-1] == pytest.approx(rows[-1, 0], abs=1e-9),
                what="/clock at the last state's time")
 
     controller.reset()
     controller.reset(["joint1", "joint2"], theta0)
     rows, _ = run_lockstep(controller, lambda s: (["joint1", "joint2"], [0.0, 0.0]), 40)
-    assert rows[-1, 1] - theta0[0] > 0.01  # positive angles point toward gravity: the unheld arm falls
+    # positive angles point toward gravity: the unheld arm falls
+    assert rows[-1, 1] - theta0[0] > 0.01
 
 
 def test_zero_torque_fall_follows_the_closed_form_eq27_over_a_short_horizon(rig):
     theta0 = (0.0, -5.0 / 6.0)
     _, controller = rig(robot="oh_1988")
-    rows, last = run_lockstep(controller, lambda s: (["joint1", "joint2"], [0.0, 0.0]), 80)  # 0.2 s
+    # 0.2 s
+    rows, last = run_lockstep(controller, lambda s: (["joint1", "joint2"], [0.0, 0.0]), 80)
     assert list(last.name) == ["joint1", "joint2"]
     exact_q, exact_qd = oh_free_fall(theta0, rows[:, 0])
     assert exact_q[-1, 0] > 0.1  # a real fall
@@ -195,7 +207,8 @@ def test_lockstep_runs_are_bit_identical_for_the_same_commands_and_seed(rig):
              "disturbances.measurement_noise.velocity_std": [1e-3, 1e-3]}
     runs = []
     for run, seed in enumerate((7, 7, 8)):
-        simulator, controller = rig(f"run{run}", **noise, **{"disturbances.measurement_noise.seed": seed})
+        simulator, controller = rig(f"run{run}", **noise,
+                                    **{"disturbances.measurement_noise.seed": seed})
         rows, _ = run_lockstep(controller, noisy_pd, 150)
         runs.append(rows)
         controller.reset()
@@ -204,7 +217,8 @@ def test_lockstep_runs_are_bit_identical_for_the_same_commands_and_seed(rig):
     assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
     assert np.array_equal(runs[2], runs[3])
     assert not np.array_equal(runs[0][:, 1:5], runs[4][:, 1:5])  # another seed: other noise
-    assert runs[0][-1, 1] > 1e-3 and runs[0][-1, 2] < -1e-3  # the PD moved the arm toward (0.3, -0.2)
+    # the PD moved the arm toward (0.3, -0.2)
+    assert runs[0][-1, 1] > 1e-3 and runs[0][-1, 2] < -1e-3
 
 
 def test_reset_returns_the_exact_state_restarts_time_and_rejects_bad_requests(rig):
@@ -213,13 +227,15 @@ def test_reset_returns_the_exact_state_restarts_time_and_rejects_bad_requests(ri
     response = controller.reset(["joint2", "joint1"], [-0.25, 0.5], [0.125, -1.0])
     assert response.success, response.message
     assert list(response.state.name) == ["joint1", "joint2"]
-    assert list(response.state.position) == [0.5, -0.25] and list(response.state.velocity) == [-1.0, 0.125]
+    assert (list(response.state.position) == [0.5, -0.25]
+            and list(response.state.velocity) == [-1.0, 0.125])
     assert list(response.state.effort) == [0.0, 0.0]
     assert stamp_to_seconds(response.state.header.stamp) == 0.0
     published = controller.next_state()
     assert as_row(published).tolist() == as_row(response.state).tolist()
     wait_until(lambda: controller.clock and controller.clock[-1] == 0.0, what="/clock back at 0")
-    first, _ = run_lockstep(controller, lambda s: (["joint1", "joint2"], [1.0, -1.0]), 30, published)
+    first, _ = run_lockstep(controller, lambda s: (["joint1", "joint2"], [1.0, -1.0]), 30,
+                            published)
     controller.reset(["joint2", "joint1"], [-0.25, 0.5], [0.125, -1.0])
     again, _ = run_lockstep(controller, lambda s: (["joint1", "joint2"], [1.0, -1.0]), 30)
     assert np.array_equal(first, again)
@@ -242,7 +258,8 @@ def test_restart_clock_false_keeps_published_time_running_across_resets(rig):
     after, _ = run_lockstep(controller, lambda s: (["joint1"], [0.0]), 10)
     assert np.all(np.diff(np.concatenate([rows[:, 0], after[:, 0]])) > 0)
     np.testing.assert_array_equal(after[:, 1:], rows[:, 1:])  # the physics restarted all the same
-    wait_until(lambda: controller.clock[-1] == pytest.approx(after[-1, 0], abs=1e-9), what="/clock")
+    wait_until(lambda: controller.clock[-1] == pytest.approx(after[-1, 0], abs=1e-9),
+               what="/clock")
     assert np.all(np.diff(controller.clock) >= 0)
 
 
@@ -287,7 +304,8 @@ def test_lockstep_command_older_than_the_timeout_goes_to_zero_effort(rig):
     for stamp, expected in ((now - 0.06, 0.0),   # computed from a state 60 ms old: stale
                             (now - 0.04, 4.0),   # 40 ms old: still within the timeout
                             (None, 4.0),         # unstamped: counts as sent now
-                            (now + 5.0, 4.0)):   # from the future (not on /clock): counts as sent now
+                            # from the future (not on /clock): counts as sent now
+                            (now + 5.0, 4.0)):
         controller.send(["joint1"], [4.0], stamp)
         state = controller.next_state()
         assert state.effort[0] == expected, (stamp, now)
@@ -321,7 +339,8 @@ def test_pause_stops_stepping_and_publishing_and_resume_restarts_the_loop(rig):
     assert stamp_to_seconds(resumed.header.stamp) == pytest.approx(5 * OH_PERIOD)
     controller.send(["joint1"], [2.0], resumed.header.stamp)
     state = controller.next_state()
-    assert state.effort[0] == 2.0 and stamp_to_seconds(state.header.stamp) == pytest.approx(6 * OH_PERIOD)
+    assert (state.effort[0] == 2.0
+            and stamp_to_seconds(state.header.stamp) == pytest.approx(6 * OH_PERIOD))
     assert len(controller.clock) > clock_count
 
 
@@ -344,15 +363,16 @@ def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, par
 
 
 def test_node_declares_the_perturbation_parameters_with_their_values(rig):
-    simulator, _ = rig(**{"perturbation.inertia_scale": [1.3, 0.75], "perturbation.damping_scale": 0.8})
+    simulator, _ = rig(**{"perturbation.inertia_scale": [1.3, 0.75],
+                          "perturbation.damping_scale": 0.8})
     assert list(simulator.get_parameter("perturbation.inertia_scale").value) == [1.3, 0.75]
     assert simulator.get_parameter("perturbation.damping_scale").value == 0.8
     info = simulator.simulator.robot_info()
     assert info["joint_inertia"] == pytest.approx({"joint2": 1.3 * 82.5, "joint3": 0.75 * 26.0})
     assert info["viscous_damping"] == pytest.approx({"joint2": 0.8 * 130.0, "joint3": 0.8 * 100.0})
     nominal, _ = rig("nominal")  # not given: declared with the default, the Table 1 arm
-    assert [nominal.get_parameter(f"perturbation.{name}").value for name in ("inertia_scale", "damping_scale")] \
-        == [1.0, 1.0]
+    assert [nominal.get_parameter(f"perturbation.{name}").value
+            for name in ("inertia_scale", "damping_scale")] == [1.0, 1.0]
     assert not nominal.simulator.perturbation.active
 
 
@@ -367,5 +387,6 @@ def test_clock_period_changes_at_run_time_and_the_simulation_parameters_do_not(r
     wait_until(lambda: controller.clock, what="/clock")
     controller.clock.clear()
     run_lockstep(controller, lambda s: (["joint1"], [0.0]), 40, state)  # 0.1 s
-    wait_until(lambda: controller.clock and controller.clock[-1] >= 0.1 - 1e-9, what="/clock at 0.1 s")
+    wait_until(lambda: controller.clock and controller.clock[-1] >= 0.1 - 1e-9,
+               what="/clock at 0.1 s")
     np.testing.assert_allclose(np.diff(controller.clock), 0.01, atol=1e-9)  # every 4th step

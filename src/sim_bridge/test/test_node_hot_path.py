@@ -6,18 +6,16 @@ import struct
 
 import numpy as np
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-pytest.importorskip("rclpy")
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from sim_bridge.dynamics import solve  # noqa: E402
-from sim_bridge.errors import SimulatorInputError  # noqa: E402
-from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter  # noqa: E402
-from sim_bridge.physics import ArmSimulator  # noqa: E402
-from ilc_formats.stamps import serialized_clock, split_seconds  # noqa: E402
-from ilc_ros.joint_states import EffortCommandEncoder  # noqa: E402
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader, JointStateWriter
+from ilc_formats.stamps import serialized_clock, split_seconds
+from ilc_ros.joint_states import EffortCommandEncoder
+from sim_bridge.dynamics import solve
+from sim_bridge.errors import SimulatorInputError
+from sim_bridge.physics import ArmSimulator
 
 
 @pytest.mark.parametrize("names, sizes", [
@@ -57,13 +55,17 @@ def test_read_gives_what_rclpy_serialized_with_any_frame_id_and_array_sizes(fram
 
 
 def test_read_handles_big_endian_and_rejects_bytes_that_are_no_joint_state():
-    # Big endian by hand: stamp 1 s 2 ns, frame "", names ["j1"], position [], velocity [], effort [4.0].
-    data = (b"\x00\x00\x00\x00" + struct.pack(">iI", 1, 2) + struct.pack(">I", 1) + b"\x00" + b"\x00" * 3
+    # Big endian by hand: stamp 1 s 2 ns, frame "", names ["j1"], position [], velocity [],
+    # effort [4.0].
+    data = (b"\x00\x00\x00\x00" + struct.pack(">iI", 1, 2) + struct.pack(">I", 1) + b"\x00"
+            + b"\x00" * 3
             + struct.pack(">I", 1) + struct.pack(">I", 3) + b"j1\x00" + b"\x00"
-            + struct.pack(">I", 0) + struct.pack(">I", 0) + struct.pack(">I", 1)  # effort at 40: 8-aligned
+            # effort at 40: 8-aligned
+            + struct.pack(">I", 0) + struct.pack(">I", 0) + struct.pack(">I", 1)
             + struct.pack(">d", 4.0))
     assert JointStateReader().read(data) == ((1, 2), ["j1"], [(), (), (4.0,)])
-    good = serialize_message(JointState(name=["joint1"], effort=[1.0]))  # the double at bytes 52-59
+    # the double at bytes 52-59
+    good = serialize_message(JointState(name=["joint1"], effort=[1.0]))
     for bad in (good[:56], good[:30], b"\x07\x01\x00\x00" + good[4:], b"\x00\x01\x00\x00"):
         with pytest.raises(CdrFormatError):
             JointStateReader().read(bad)
@@ -73,9 +75,11 @@ def test_clock_and_command_bytes_deserialize_to_the_values_given():
     assert split_seconds(0.1 + 0.2) == (0, 300_000_000) and split_seconds(2.9999999999) == (3, 0)
     clock = deserialize_message(serialized_clock(12.0004), Clock).clock
     assert (clock.sec, clock.nanosec) == (12, 400_000)
-    command = deserialize_message(EffortCommandEncoder(["joint2", "joint1"]).encode((3, 4), [1.0, -2.5]), JointState)
+    command = deserialize_message(
+        EffortCommandEncoder(["joint2", "joint1"]).encode((3, 4), [1.0, -2.5]), JointState)
     assert list(command.name) == ["joint2", "joint1"] and list(command.effort) == [1.0, -2.5]
-    assert list(command.position) == [] and (command.header.stamp.sec, command.header.stamp.nanosec) == (3, 4)
+    assert list(command.position) == [] and (command.header.stamp.sec,
+                                             command.header.stamp.nanosec) == (3, 4)
 
 
 def test_known_names_fast_path_still_rejects_bad_values_whole():
@@ -113,7 +117,7 @@ def test_two_by_two_solve_matches_lapack():
         factor = rng.standard_normal((2, 2))
         matrix = factor @ factor.T + np.diag(rng.uniform(0.1, 100.0, 2))  # like M(q) + armature
         vector = rng.standard_normal(2) * 100
-        np.testing.assert_allclose(solve(matrix, vector), np.linalg.solve(matrix, vector), rtol=1e-12,
-                                   atol=1e-12 * np.abs(vector).max())
+        np.testing.assert_allclose(solve(matrix, vector), np.linalg.solve(matrix, vector),
+                                   rtol=1e-12, atol=1e-12 * np.abs(vector).max())
     matrix3 = np.diag([1.0, 2.0, 4.0])
     np.testing.assert_array_equal(solve(matrix3, np.array([1.0, 1.0, 1.0])), [1.0, 0.5, 0.25])

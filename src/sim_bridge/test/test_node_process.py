@@ -9,15 +9,13 @@ import time
 
 import numpy as np
 import pytest
+from ilc_msgs.srv import ResetJoints
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-pytest.importorskip("rclpy")
-from ilc_msgs.srv import ResetJoints  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
-from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
+from ilc_formats.stamps import stamp_to_seconds
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 
 PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
 G, MASS, LENGTH = 9.81, 2.0, 0.5
@@ -25,18 +23,23 @@ G, MASS, LENGTH = 9.81, 2.0, 0.5
 
 def oh_holding_torque(theta):
     c1, c12 = math.cos(theta[0]), math.cos(theta[0] + theta[1])
-    return [-1.5 * MASS * G * LENGTH * c1 - 0.5 * MASS * G * LENGTH * c12, -0.5 * MASS * G * LENGTH * c12]
+    return [-1.5 * MASS * G * LENGTH * c1 - 0.5 * MASS * G * LENGTH * c12,
+            -0.5 * MASS * G * LENGTH * c12]
 
 
-@pytest.mark.parametrize("executor, busy_wait", [("events", False), ("single", False), ("events", True)])
+@pytest.mark.parametrize("executor, busy_wait",
+                         [("events", False), ("single", False), ("events", True)])
 def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops_on_ctrl_c(
         ros_processes, ros_context, spin, call_service, executor, busy_wait):
-    process = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_oh_1988.yaml"),
-                                  "-p", f"executor:={executor}", "-p", f"busy_wait:={str(busy_wait).lower()}")
+    process = ros_processes.start("sim_bridge", "simulator",
+                                  "--params-file", str(PARAMS / "sim_oh_1988.yaml"),
+                                  "-p", f"executor:={executor}",
+                                  "-p", f"busy_wait:={str(busy_wait).lower()}")
     probe = Node("test_probe", context=ros_context)
     states, clock = queue.Queue(), []
     probe.create_subscription(JointState, "joint_states", states.put, STATE_QOS)
-    probe.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_seconds(m.clock)), CLOCK_QOS)
+    probe.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_seconds(m.clock)),
+                              CLOCK_QOS)
     commands = probe.create_publisher(JointState, "effort_commands", COMMAND_QOS)
     reset = probe.create_client(ResetJoints, "/sim_bridge/reset")
     spinner = spin(probe)
@@ -44,15 +47,18 @@ def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops
         theta0 = (0.0, -5.0 / 6.0)  # the params file's initial_positions
         hold = oh_holding_torque(theta0)
         state, seen = states.get(timeout=30), 0.0
-        assert list(state.name) == ["joint1", "joint2"] and stamp_to_seconds(state.header.stamp) == 0.0
+        assert (list(state.name) == ["joint1", "joint2"]
+                and stamp_to_seconds(state.header.stamp) == 0.0)
         deadline = time.monotonic() + 30
         while commands.get_subscription_count() == 0:
             assert time.monotonic() < deadline and process.poll() is None
             time.sleep(0.01)
         rows = []
         for _ in range(100):
-            commands.publish(JointState(header=state.header, name=["joint2", "joint1"], effort=hold[::-1]))
-            while stamp_to_seconds(state.header.stamp) <= seen:  # the waiting state may come twice
+            commands.publish(JointState(header=state.header, name=["joint2", "joint1"],
+                                        effort=hold[::-1]))
+            # the waiting state may come twice
+            while stamp_to_seconds(state.header.stamp) <= seen:
                 state = states.get(timeout=10)
             seen = stamp_to_seconds(state.header.stamp)
             rows.append([seen, *state.position, *state.effort])
@@ -75,13 +81,16 @@ def test_installed_node_from_the_params_file_holds_the_arm_in_lockstep_and_stops
 
 
 @pytest.mark.parametrize("executor", ["single", "events"])
-def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_processes, ros_context, spin, executor):
-    process = ros_processes.start("sim_bridge", "simulator", "--params-file", str(PARAMS / "sim_deluca_1989.yaml"),
+def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_processes, ros_context,
+                                                                        spin, executor):
+    process = ros_processes.start("sim_bridge", "simulator",
+                                  "--params-file", str(PARAMS / "sim_deluca_1989.yaml"),
                                   "-p", f"executor:={executor}", "-p", "stepping_mode:=realtime",
                                   "-p", "clock_publish_period:=0.01")
     probe = Node("test_probe", context=ros_context)
     clock = []
-    probe.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_seconds(m.clock)), CLOCK_QOS)
+    probe.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_seconds(m.clock)),
+                              CLOCK_QOS)
     spinner = spin(probe)
     try:
         deadline = time.monotonic() + 30
@@ -106,8 +115,10 @@ def test_installed_node_in_realtime_publishes_clock_and_stops_on_ctrl_c(ros_proc
      "joint_names = ['joint1', 'joint2'] does not match the robot's ['joint2', 'joint3']"),
     (["-p", "command_timeout:=fast"], "'command_timeout' must be a double"),
 ])
-def test_bad_start_up_logs_the_problem_and_exits_non_zero(ros_env, ros_processes, arguments, problem):
-    result = subprocess.run([str(ros_processes.executable("sim_bridge", "simulator")), "--ros-args", *arguments],
+def test_bad_start_up_logs_the_problem_and_exits_non_zero(ros_env, ros_processes, arguments,
+                                                          problem):
+    result = subprocess.run([str(ros_processes.executable("sim_bridge", "simulator")),
+                             "--ros-args", *arguments],
                             env=ros_env, capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 1

@@ -1,4 +1,5 @@
-"""Realtime stepping in-process: pacing against the wall clock, /clock, the command watchdog, overruns.
+"""Realtime stepping in-process: pacing against the wall clock, /clock, the command watchdog,
+overruns.
 
 Wall-clock assertions are loose (the machine is shared); the speed goals live in bench/.
 """
@@ -7,31 +8,32 @@ import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS  # noqa: E402
-from sim_bridge.simulator_node import SimulatorNode  # noqa: E402
-from ilc_formats.stamps import stamp_to_seconds  # noqa: E402
+from ilc_formats.stamps import stamp_to_seconds
+from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
+from sim_bridge.simulator_node import SimulatorNode
 
 OH_PERIOD = 2.5e-3
 
 
 class Recorder:
-    """Every joint_states, /clock, /rosout and /diagnostics message, with the wall time it arrived."""
+    """Every joint_states, /clock, /rosout and /diagnostics message, with the wall time it
+    arrived."""
 
     def __init__(self, context):
         self.node = Node("test_recorder", context=context)
         self.states, self.clock, self.log, self.diagnostics = [], [], [], []
         self.node.create_subscription(JointState, "joint_states",
-                                      lambda m: self.states.append((time.monotonic(), m)), STATE_QOS)
-        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(stamp_to_seconds(m.clock)),
+                                      lambda m: self.states.append((time.monotonic(), m)),
+                                      STATE_QOS)
+        self.node.create_subscription(Clock, "/clock",
+                                      lambda m: self.clock.append(stamp_to_seconds(m.clock)),
                                       CLOCK_QOS)
         self.node.create_subscription(Log, "/rosout", self.log.append, 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
@@ -85,9 +87,12 @@ def test_realtime_never_runs_ahead_of_the_wall_clock_and_counts_every_lost_tick(
     assert simulator.published_time <= time.monotonic() - built + 2 * OH_PERIOD  # never ahead
     accounted = (end_sim - start_sim) + (end_lost - start_lost) * OH_PERIOD
     assert accounted >= (end_wall - start_wall) - 3 * OH_PERIOD
-    steps = np.array([stamp_to_seconds(m.header.stamp) for _, m in list(recorder.states)]) / OH_PERIOD
-    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # every step is one control period
-    assert np.all(np.diff(steps) > 0)  # (a reader that lags may miss a state on the wire: not asserted)
+    steps = np.array([stamp_to_seconds(m.header.stamp)
+                      for _, m in list(recorder.states)]) / OH_PERIOD
+    # every step is one control period
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    # (a reader that lags may miss a state on the wire: not asserted)
+    assert np.all(np.diff(steps) > 0)
 
 
 def test_realtime_clock_follows_the_simulation_steps(realtime):
@@ -95,7 +100,8 @@ def test_realtime_clock_follows_the_simulation_steps(realtime):
     recorder.wait_for(lambda: len(recorder.clock) > 20, what="/clock")
     clock = np.array(recorder.clock)  # a snapshot
     assert np.all(np.diff(clock) > 0) and clock[-1] <= simulator.published_time + 1e-9
-    np.testing.assert_allclose(clock / OH_PERIOD, np.round(clock / OH_PERIOD), atol=1e-6)  # step times
+    # step times
+    np.testing.assert_allclose(clock / OH_PERIOD, np.round(clock / OH_PERIOD), atol=1e-6)
 
 
 def test_realtime_command_watchdog_drops_effort_to_zero_after_the_timeout(realtime):
@@ -103,11 +109,14 @@ def test_realtime_command_watchdog_drops_effort_to_zero_after_the_timeout(realti
     recorder.wait_for(lambda: recorder.commands.get_subscription_count() > 0, what="subscriber")
     recorder.wait_for(lambda: len(recorder.states) > 5, what="states")
     recorder.commands.publish(JointState(name=["joint2", "joint1"], effort=[-1.0, 3.0]))
-    recorder.wait_for(lambda: any(m.effort[0] == 3.0 for _, m in recorder.states), what="the command")
+    recorder.wait_for(lambda: any(m.effort[0] == 3.0 for _, m in recorder.states),
+                      what="the command")
     recorder.wait_for(lambda: recorder.states[-1][1].effort[0] == 0.0 and
                       any(m.effort[0] == 3.0 for _, m in recorder.states), what="the timeout")
-    held = [stamp_to_seconds(m.header.stamp) for _, m in recorder.states if list(m.effort) == [3.0, -1.0]]
-    # Held for the timeout of simulation time since it arrived (steps are one period apart), then 0.
+    held = [stamp_to_seconds(m.header.stamp) for _, m in recorder.states
+            if list(m.effort) == [3.0, -1.0]]
+    # Held for the timeout of simulation time since it arrived (steps are one period apart),
+    # then 0.
     assert held[-1] - held[0] == pytest.approx(0.05, abs=OH_PERIOD + 1e-9)
     after = [m for _, m in recorder.states if stamp_to_seconds(m.header.stamp) > held[-1]]
     assert after and all(list(m.effort) == [0.0, 0.0] for m in after)
@@ -122,7 +131,8 @@ def test_realtime_overruns_are_counted_warned_and_reported_in_diagnostics(realti
     values = {item.key: item.value for item in status.values}
     assert status.level == status.WARN and int(values["overruns"]) > 0
     assert values["stepping_mode"] == "realtime"
-    recorder.wait_for(lambda: any("realtime overrun" in entry.msg for entry in recorder.log), what="warning")
+    recorder.wait_for(lambda: any("realtime overrun" in entry.msg for entry in recorder.log),
+                      what="warning")
 
 
 def test_realtime_pause_stops_steps_and_publishing(realtime):
@@ -140,4 +150,5 @@ def test_realtime_pause_stops_steps_and_publishing(realtime):
     recorder.wait_for(future.done, what="resume")
     recorder.wait_for(lambda: len(recorder.states) > count + 20, what="states after resume")
     stamps = [stamp_to_seconds(m.header.stamp) for _, m in recorder.states]
-    np.testing.assert_allclose(np.diff(stamps), OH_PERIOD, rtol=1e-6)  # the pause is not simulated time
+    # the pause is not simulated time
+    np.testing.assert_allclose(np.diff(stamps), OH_PERIOD, rtol=1e-6)

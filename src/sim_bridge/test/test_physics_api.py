@@ -24,7 +24,8 @@ def run(sim, commands):
     for command in commands:
         sim.set_efforts(command)
         state = sim.step()
-        rows.append(np.concatenate([[state.time], state.positions, state.velocities, state.efforts]))
+        rows.append(np.concatenate([[state.time], state.positions, state.velocities,
+                                    state.efforts]))
     return np.array(rows)
 
 
@@ -38,7 +39,8 @@ def test_joint_names_in_any_order_give_the_same_motion():
         for _ in range(20):
             sim.set_efforts_by_name(["joint2", "joint1"], [-2.0, 1.0])
             state = sim.step()
-            lists.append(np.concatenate([[state.time], state.positions, state.velocities, state.efforts]))
+            lists.append(np.concatenate([[state.time], state.positions, state.velocities,
+                                         state.efforts]))
     assert np.array_equal(forward, backward)
     assert np.array_equal(forward, np.array(lists))
     np.testing.assert_array_equal(forward[-1, 5:7], [1.0, -2.0])  # efforts in joint_names order
@@ -109,13 +111,15 @@ def test_torque_limits_saturate_and_are_reported():
         assert sim.effort_limits == {"joint1": 60.0, "joint2": 30.0}
 
 
-@pytest.mark.parametrize("robot", ["oh_1988", "deluca_1989", "deluca_ulivi_1992_elastic", "kuka_iiwa"])
+@pytest.mark.parametrize("robot",
+                         ["oh_1988", "deluca_1989", "deluca_ulivi_1992_elastic", "kuka_iiwa"])
 def test_reset_reproduces_trajectories_bit_for_bit(robot):
     rng = np.random.default_rng(7)
     with ArmSimulator(robot, control_period=2.5e-3, substeps=2) as sim:
         names = sim.actuated_joint_names
         limits = np.array([sim.effort_limits[n] for n in names])
-        commands = [dict(zip(names, 0.05 * limits * rng.standard_normal(len(names)))) for _ in range(150)]
+        commands = [dict(zip(names, 0.05 * limits * rng.standard_normal(len(names))))
+                    for _ in range(150)]
         start = {name: 0.1 for name in sim.link_joint_names}
         sim.reset(start)
         first = run(sim, commands)
@@ -187,7 +191,8 @@ def test_context_manager_disconnects_the_client_and_clients_are_separate():
 def test_import_prints_nothing():
     code = ("import sys; sys.path.insert(0, %r); import sim_bridge.physics as m; "
             "s = m.ArmSimulator('kuka_iiwa'); s.step(); s.close()" % str(PACKAGE_ROOT))
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout == ""
     assert "pybullet build time" not in result.stderr
@@ -223,7 +228,8 @@ def test_parameter_file_builds_its_robot(robot):
         assert not any(simulator.robot_info()["disturbances"].values())
         simulator.step()
     # The flat dotted names a node gets from rclpy work the same way.
-    flat = {"robot": robot, "disturbances.friction.enabled": True, "disturbances.friction.coulomb": 1.0}
+    flat = {"robot": robot, "disturbances.friction.enabled": True,
+            "disturbances.friction.coulomb": 1.0}
     options, _ = options_from_parameters(flat)
     assert options.disturbances.friction.enabled and options.disturbances.friction.coulomb == 1.0
 

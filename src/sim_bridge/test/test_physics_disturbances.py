@@ -16,7 +16,8 @@ NO_GRAVITY = (0.0, 0.0, 0.0)
 def noisy_sim(seed=3, **noise):
     config = MeasurementNoise(enabled=True, position_std=noise.get("position_std", (1e-3, 2e-3)),
                               velocity_std=noise.get("velocity_std", (0.01, 0.02)), seed=seed)
-    return ArmSimulator("oh_1988", gravity=NO_GRAVITY, disturbances=Disturbances(measurement_noise=config))
+    return ArmSimulator("oh_1988", gravity=NO_GRAVITY,
+                        disturbances=Disturbances(measurement_noise=config))
 
 
 def collect(sim, steps, command=None):
@@ -63,7 +64,8 @@ def test_quantisation_matches_the_1989_resolver_and_tachometer():
     assert quantisation.position_step == 2 * math.pi / 65536
     assert quantisation.velocity_step == 1.0 / 2048
     with ArmSimulator("deluca_1989", disturbances=Disturbances(quantisation=quantisation)) as sim:
-        states = [sim.reset({"joint2": 0.123456789, "joint3": -0.3}, {"joint2": 0.4, "joint3": 2.5})]
+        states = [sim.reset({"joint2": 0.123456789, "joint3": -0.3},
+                            {"joint2": 0.4, "joint3": 2.5})]
         trues = [sim.state(measured=False)]
         for _ in range(20):
             sim.set_efforts({"joint2": 30.0, "joint3": -10.0})
@@ -72,12 +74,15 @@ def test_quantisation_matches_the_1989_resolver_and_tachometer():
     for state, true in zip(states, trues):
         counts = state.positions / quantisation.position_step
         np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
-        assert np.all(np.abs(state.positions - true.positions) <= quantisation.position_step / 2 + 1e-15)
+        assert np.all(np.abs(state.positions - true.positions)
+                      <= quantisation.position_step / 2 + 1e-15)
         ticks = state.velocities / quantisation.velocity_step
         np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)
         inside = np.abs(true.velocities) < 1.0
-        assert np.all(np.abs(state.velocities - true.velocities)[inside] <= quantisation.velocity_step / 2 + 1e-15)
-        assert np.all(state.velocities[~inside] == np.sign(true.velocities[~inside]) * 1.0)  # converter full scale
+        assert np.all(np.abs(state.velocities - true.velocities)[inside]
+                      <= quantisation.velocity_step / 2 + 1e-15)
+        # converter full scale
+        assert np.all(state.velocities[~inside] == np.sign(true.velocities[~inside]) * 1.0)
     assert trues[0].velocities[1] == 2.5 and states[0].velocities[1] == 1.0
 
 
@@ -88,10 +93,13 @@ def test_external_torque_acts_like_the_same_joint_torque_at_the_same_time(use_fu
     def torque(t):
         return offset + amplitude * math.sin(2 * math.pi * frequency * t + phase)
 
-    config = (ExternalTorque(enabled=True, function=lambda t: {"joint1": torque(t)}) if use_function else
-              ExternalTorque(enabled=True, offset={"joint1": offset}, amplitude={"joint1": amplitude},
+    config = (ExternalTorque(enabled=True, function=lambda t: {"joint1": torque(t)})
+              if use_function else
+              ExternalTorque(enabled=True, offset={"joint1": offset},
+                             amplitude={"joint1": amplitude},
                              frequency={"joint1": frequency}, phase={"joint1": phase}))
-    with ArmSimulator("oh_1988", gravity=NO_GRAVITY, disturbances=Disturbances(external_torque=config)) as sim:
+    with ArmSimulator("oh_1988", gravity=NO_GRAVITY,
+                      disturbances=Disturbances(external_torque=config)) as sim:
         disturbed, _ = collect(sim, 200)
     with ArmSimulator("oh_1988", gravity=NO_GRAVITY) as sim:
         commanded = []
@@ -104,8 +112,8 @@ def test_external_torque_acts_like_the_same_joint_torque_at_the_same_time(use_fu
 
 
 def friction_sim(model, **extra):
-    friction = JointFriction(enabled=True, model=model, coulomb={"joint2": 20.0}, static={"joint2": 25.0},
-                             **extra)
+    friction = JointFriction(enabled=True, model=model, coulomb={"joint2": 20.0},
+                             static={"joint2": 25.0}, **extra)
     return ArmSimulator("deluca_1989", gravity=NO_GRAVITY, control_period=2.5e-3,
                         disturbances=Disturbances(friction=friction))
 
@@ -133,7 +141,8 @@ def test_stick_slip_friction_holds_below_breakaway_slides_at_coulomb_and_stops_i
         _, coasting = run_joint2(sim, 0.0, 600)
     stopped = np.abs(coasting) < 1e-12
     stop_time = (np.argmax(stopped) + 1) * 2.5e-3
-    assert stop_time == pytest.approx(inertia / damping * math.log(1 + start * damping / coulomb), rel=0.02)
+    assert stop_time == pytest.approx(inertia / damping * math.log(1 + start * damping / coulomb),
+                                      rel=0.02)
     assert np.all(stopped[np.argmax(stopped):])
 
 
@@ -148,13 +157,15 @@ def test_smooth_friction_is_stable_with_a_steep_tanh_and_creeps_below_coulomb():
 
 def test_everything_on_still_repeats_bit_for_bit_after_reset():
     disturbances = Disturbances(
-        measurement_noise=MeasurementNoise(enabled=True, position_std=1e-4, velocity_std=1e-3, seed=5),
+        measurement_noise=MeasurementNoise(enabled=True, position_std=1e-4, velocity_std=1e-3,
+                                           seed=5),
         quantisation=Quantisation(enabled=True),
         external_torque=ExternalTorque(enabled=True, amplitude=(5.0, 2.0), frequency=(1.0, 3.0)),
         friction=JointFriction(enabled=True, model="stick_slip", viscous=1.0, coulomb=(8.0, 4.0),
                                static=(10.0, 5.0)))
     rng = np.random.default_rng(1)
-    commands = [{"joint2": 40 * rng.standard_normal(), "joint3": 15 * rng.standard_normal()} for _ in range(300)]
+    commands = [{"joint2": 40 * rng.standard_normal(), "joint3": 15 * rng.standard_normal()}
+                for _ in range(300)]
     with ArmSimulator("deluca_1989", disturbances=disturbances) as sim:
         runs = []
         for _ in range(2):
@@ -173,7 +184,8 @@ def test_bad_disturbance_settings_are_rejected():
         ArmSimulator("oh_1988", disturbances=Disturbances(
             friction=JointFriction(enabled=True, coulomb=2.0, static=1.0)))
     with pytest.raises(SimulatorInputError, match="friction.model"):
-        ArmSimulator("oh_1988", disturbances=Disturbances(friction=JointFriction(enabled=True, model="lugre")))
+        ArmSimulator("oh_1988", disturbances=Disturbances(
+            friction=JointFriction(enabled=True, model="lugre")))
     with pytest.raises(SimulatorInputError, match="position_std: expected a scalar or 2 values"):
         ArmSimulator("oh_1988", disturbances=Disturbances(
             measurement_noise=MeasurementNoise(enabled=True, position_std=(1.0, 2.0, 3.0))))

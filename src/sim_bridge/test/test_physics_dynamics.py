@@ -1,4 +1,5 @@
-"""Rigid-arm dynamics against closed forms: gravity, pendulum, effort sign, J and D of the 1989 arm."""
+"""Rigid-arm dynamics against closed forms: gravity, pendulum, effort sign, J and D of the 1989
+arm."""
 
 import math
 
@@ -30,7 +31,8 @@ def oh_gravity(theta):
 
 
 def oh_coriolis(theta, rate, first_square_sign=-1.0):
-    """H of eq. (27). The paper prints +1/2 m2 s2 l^2 (theta2')^2 in H1; the Lagrangian gives -1/2."""
+    """H of eq. (27). The paper prints +1/2 m2 s2 l^2 (theta2')^2 in H1; the Lagrangian gives
+    -1/2."""
     s2 = math.sin(theta[1])
     return np.array([first_square_sign * 0.5 * M2 * s2 * L ** 2 * rate[1] ** 2
                      - M2 * s2 * L ** 2 * rate[0] * rate[1],
@@ -38,7 +40,8 @@ def oh_coriolis(theta, rate, first_square_sign=-1.0):
 
 
 def run(sim, efforts, steps):
-    positions, velocities = [sim.state(measured=False).positions], [sim.state(measured=False).velocities]
+    positions, velocities = ([sim.state(measured=False).positions],
+                             [sim.state(measured=False).velocities])
     for _ in range(steps):
         sim.set_efforts(efforts)
         sim.step()
@@ -76,8 +79,8 @@ def test_free_rod_falls_like_the_exact_pendulum(tmp_path, period):
     steps = int(round(horizon / period))
     with ArmSimulator(str(_single_rod_urdf(tmp_path / "rod.urdf")), control_period=period) as sim:
         positions, velocities = run(sim, {"pivot": 0.0}, steps)
-    exact = solve_ivp(lambda t, x: [x[1], 1.5 * G / L * math.cos(x[0])], (0.0, horizon), [0.0, 0.0],
-                      t_eval=np.arange(steps + 1) * period, rtol=1e-11, atol=1e-12)
+    exact = solve_ivp(lambda t, x: [x[1], 1.5 * G / L * math.cos(x[0])], (0.0, horizon),
+                      [0.0, 0.0], t_eval=np.arange(steps + 1) * period, rtol=1e-11, atol=1e-12)
     error = np.max(np.abs(positions[:, 0] - exact.y[0]))
     # PyBullet's semi-implicit Euler (v += h a; q += h v) puts positions ahead by about
     # h/2 * theta': the bound below is twice that; velocities are far closer.
@@ -95,7 +98,8 @@ def test_oh_1988_free_fall_matches_eq27_with_the_lagrangian_coriolis_sign():
 
     def rhs(t, x, sign):
         theta, rate = x[:2], x[2:]
-        acc = np.linalg.solve(oh_inertia(theta), -oh_coriolis(theta, rate, sign) - oh_gravity(theta))
+        acc = np.linalg.solve(oh_inertia(theta),
+                              -oh_coriolis(theta, rate, sign) - oh_gravity(theta))
         return np.concatenate([rate, acc])
 
     times = np.arange(steps + 1) * period
@@ -131,7 +135,8 @@ def test_deluca_1989_first_step_acceleration_is_torque_over_J(joint, inertia):
 
 @pytest.mark.parametrize("joint, inertia, damping, torque, seconds",
                          [("joint2", 82.5, 130.0, 26.0, 1.3), ("joint3", 26.0, 100.0, 20.0, 0.8)])
-def test_deluca_1989_step_response_identifies_table1_J_and_D(joint, inertia, damping, torque, seconds):
+def test_deluca_1989_step_response_identifies_table1_J_and_D(joint, inertia, damping, torque,
+                                                             seconds):
     """Least squares on qdd = u / J - (D / J) qd from a torque step, with gravity and its
     90 % spring compensation on and the other joint unactuated."""
     with ArmSimulator("deluca_1989") as sim:

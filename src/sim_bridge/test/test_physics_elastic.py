@@ -27,8 +27,10 @@ def eq13_rhs(t, x, u):
                         [A3 + A2 * c2, A3, 0.0, 0.0],
                         [0.0, 0.0, A4, 0.0],
                         [A6, 0.0, 0.0, A5]])
-    coriolis = np.array([-A2 * s2 * (q_rate[1] ** 2 + 2 * q_rate[0] * q_rate[1]), A2 * s2 * q_rate[0] ** 2])
-    gravity = np.array([A7 * math.cos(q[0]) + A8 * math.cos(q[0] + q[1]), A8 * math.cos(q[0] + q[1])])
+    coriolis = np.array([-A2 * s2 * (q_rate[1] ** 2 + 2 * q_rate[0] * q_rate[1]),
+                         A2 * s2 * q_rate[0] ** 2])
+    gravity = np.array([A7 * math.cos(q[0]) + A8 * math.cos(q[0] + q[1]),
+                        A8 * math.cos(q[0] + q[1])])
     force = np.concatenate([-coriolis - K * (q - theta) - gravity, u - K * (theta - q)])
     return np.concatenate([q_rate, theta_rate, np.linalg.solve(inertia, force)])
 
@@ -49,8 +51,8 @@ def reference():
     state = np.array([0.0, 0.0, (A7 + A8) / K[0], A8 / K[1], 0, 0, 0, 0])
     trajectory = [state]
     for step in range(STEPS):
-        solution = solve_ivp(eq13_rhs, (step * PERIOD, (step + 1) * PERIOD), state, method="DOP853",
-                             rtol=1e-11, atol=1e-12, args=(motor_torque(step),))
+        solution = solve_ivp(eq13_rhs, (step * PERIOD, (step + 1) * PERIOD), state,
+                             method="DOP853", rtol=1e-11, atol=1e-12, args=(motor_torque(step),))
         state = solution.y[:, -1]
         trajectory.append(state)
     return np.array(trajectory)
@@ -101,10 +103,12 @@ def test_urdf_reproduces_M1_M2_M3_and_e1_of_eq13():
             expected = np.array([[A1 + 2 * A2 * c2, A3 + A2 * c2, 0, A6], [A3 + A2 * c2, A3, 0, 0],
                                  [0, 0, A4, 0], [A6, 0, 0, A5]])
             np.testing.assert_allclose(mass, expected, rtol=1e-12, atol=1e-12)
-            gravity = np.array(p.calculateInverseDynamics(body, bullet_q.tolist(), [0.0] * 4, [0.0] * 4,
-                                                          physicsClientId=client))[order] * scale
+            gravity = np.array(p.calculateInverseDynamics(
+                body, bullet_q.tolist(), [0.0] * 4, [0.0] * 4,
+                physicsClientId=client))[order] * scale
             np.testing.assert_allclose(gravity, [A7 * math.cos(q1) + A8 * math.cos(q1 + q2),
-                                                 A8 * math.cos(q1 + q2), 0, 0], rtol=1e-12, atol=1e-10)
+                                                 A8 * math.cos(q1 + q2), 0, 0],
+                                       rtol=1e-12, atol=1e-10)
     finally:
         p.disconnect(client)
 

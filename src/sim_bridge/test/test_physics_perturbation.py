@@ -28,7 +28,8 @@ PARAMS = pathlib.Path(__file__).resolve().parents[3] / "params"
 def arm_1989_model(inertia, damping):
     """The engine's per-joint model J q'' + D q' = u (exact zero-order hold over 400 us)."""
     arm_1989 = pytest.importorskip("ilc_core.models.arm_1989")
-    return arm_1989.Arm1989(arm_1989.Arm1989Parameters(inertia=tuple(inertia), damping=tuple(damping)))
+    return arm_1989.Arm1989(arm_1989.Arm1989Parameters(inertia=tuple(inertia),
+                                                       damping=tuple(damping)))
 
 
 def model_response(model, torque, steps):
@@ -43,7 +44,8 @@ def model_response(model, torque, steps):
 
 def simulated_response(sim, torque, steps):
     efforts = dict(zip(sim.joint_names, torque))
-    positions, velocities = [sim.state(measured=False).positions], [sim.state(measured=False).velocities]
+    positions, velocities = ([sim.state(measured=False).positions],
+                             [sim.state(measured=False).velocities])
     for _ in range(steps):
         sim.set_efforts(efforts)
         state = sim.step()
@@ -53,7 +55,8 @@ def simulated_response(sim, torque, steps):
 
 
 def relative_error(actual, expected):
-    """Per joint: the largest deviation over the run relative to the largest value of ``expected``."""
+    """Per joint: the largest deviation over the run relative to the largest value of
+    ``expected``."""
     return np.max(np.abs(actual - expected), axis=0) / np.max(np.abs(expected), axis=0)
 
 
@@ -69,7 +72,8 @@ def test_first_step_acceleration_is_torque_over_the_scaled_J(joint, index):
 
 @pytest.mark.parametrize("joint, index, seconds", [("joint2", 0, 1.3), ("joint3", 1, 0.8)])
 def test_step_response_identifies_the_scaled_J_and_D(joint, index, seconds):
-    """Least squares on qdd = u / J - (D / J) qd, gravity and its 90 % compensation on, as for Table 1."""
+    """Least squares on qdd = u / J - (D / J) qd, gravity and its 90 % compensation on, as for
+    Table 1."""
     with ArmSimulator("deluca_1989", perturbation=PERTURBED) as sim:
         steps = int(round(seconds / sim.time_step))
         torque = np.where(np.arange(2) == index, STEP_TORQUE, 0.0)
@@ -85,9 +89,11 @@ def test_step_response_identifies_the_scaled_J_and_D(joint, index, seconds):
     assert inertia / TABLE1_J[index] > 1.2 and damping / TABLE1_D[index] < 0.85  # not Table 1
 
 
-@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, 0.0, -9.81)], ids=["no_gravity", "gravity"])
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, 0.0, -9.81)],
+                         ids=["no_gravity", "gravity"])
 def test_open_loop_torque_step_follows_the_arm_1989_model_with_scaled_J_and_D(gravity):
-    steps = 2000  # 0.8 s at 400 us: the joints reach 75 % (joint2) and 85 % (joint3) of their final speed
+    # 0.8 s at 400 us: the joints reach 75 % (joint2) and 85 % (joint3) of their final speed
+    steps = 2000
     perturbed = arm_1989_model(INERTIA_SCALE * TABLE1_J, DAMPING_SCALE * TABLE1_D)
     nominal = arm_1989_model(TABLE1_J, TABLE1_D)
     with ArmSimulator("deluca_1989", gravity=gravity, perturbation=PERTURBED) as sim:
@@ -100,17 +106,21 @@ def test_open_loop_torque_step_follows_the_arm_1989_model_with_scaled_J_and_D(gr
     assert np.all(relative_error(positions, model_q) < 0.03)
     # ... and the Table 1 model is clearly not this arm
     assert np.all(relative_error(velocities, nominal_qd) > 0.08)
-    assert np.all(relative_error(velocities, nominal_qd) > 10 * relative_error(velocities, model_qd))
+    assert np.all(relative_error(velocities, nominal_qd)
+                  > 10 * relative_error(velocities, model_qd))
 
 
 def test_the_perturbed_parameter_file_makes_each_joint_its_own_J_and_D():
-    """params/sim_deluca_1989.yaml then params/sim_deluca_1989_perturbed.yaml, as given to the node."""
-    nominal = yaml.safe_load((PARAMS / "sim_deluca_1989.yaml").read_text())["/**/sim_bridge"]["ros__parameters"]
+    """params/sim_deluca_1989.yaml then params/sim_deluca_1989_perturbed.yaml, as given to the
+    node."""
+    nominal = yaml.safe_load(
+        (PARAMS / "sim_deluca_1989.yaml").read_text())["/**/sim_bridge"]["ros__parameters"]
     variant = yaml.safe_load((PARAMS / "sim_deluca_1989_perturbed.yaml").read_text())
     change = variant["/**/sim_bridge"]["ros__parameters"]
     assert set(change) == {"perturbation"}
     assert nominal["perturbation"] == {"inertia_scale": 1.0, "damping_scale": 1.0}
-    inertia_scale, damping_scale = change["perturbation"]["inertia_scale"], change["perturbation"]["damping_scale"]
+    inertia_scale, damping_scale = (change["perturbation"]["inertia_scale"],
+                                    change["perturbation"]["damping_scale"])
     assert (inertia_scale, damping_scale) == ([1.3, 0.75], [0.8, 1.25])
     simulator, _ = simulator_from_parameters({**nominal, **change})
     steps = 1500
@@ -141,7 +151,8 @@ def test_default_factors_are_the_nominal_arm_bit_for_bit():
 
 
 def test_a_mapping_names_joints_and_the_others_stay_nominal():
-    with ArmSimulator("deluca_1989", perturbation=Perturbation(inertia_scale={"joint3": 2.0})) as sim:
+    with ArmSimulator("deluca_1989",
+                      perturbation=Perturbation(inertia_scale={"joint3": 2.0})) as sim:
         info = sim.robot_info()
     assert info["joint_inertia"] == pytest.approx({"joint2": 82.5, "joint3": 52.0})
     assert info["viscous_damping"] == {"joint2": 130.0, "joint3": 100.0}
@@ -149,8 +160,10 @@ def test_a_mapping_names_joints_and_the_others_stay_nominal():
 
 @pytest.mark.parametrize("field", ["inertia_scale", "damping_scale"])
 @pytest.mark.parametrize("value, problem", [
-    (0.0, "must be > 0"), (-1.3, "must be > 0"), ([1.3, -0.5], "must be > 0"), (float("nan"), "must be > 0"),
-    ([1.3, 0.8, 1.0], "expected one number or 2 numbers"), ([1.3], "expected one number or 2 numbers"),
+    (0.0, "must be > 0"), (-1.3, "must be > 0"), ([1.3, -0.5], "must be > 0"),
+    (float("nan"), "must be > 0"),
+    ([1.3, 0.8, 1.0], "expected one number or 2 numbers"),
+    ([1.3], "expected one number or 2 numbers"),
     ("big", "must be a number"), (True, "not a number"), ({"joint4": 1.1}, "unknown joint"),
 ])
 def test_bad_factors_are_refused_naming_the_parameter(field, value, problem):
@@ -162,21 +175,26 @@ def test_bad_factors_are_refused_naming_the_parameter(field, value, problem):
 @pytest.mark.parametrize("key, value", [("perturbation.inertia_scale", 0.0),
                                         ("perturbation.damping_scale", [0.8, 1.0, 1.0])])
 def test_bad_factors_in_ros_parameters_are_refused_naming_the_parameter(key, value):
-    options, _ = options_from_parameters({"robot": "deluca_1989", key: value})  # the keys are known ...
+    # the keys are known ...
+    options, _ = options_from_parameters({"robot": "deluca_1989", key: value})
     with pytest.raises(SimulatorInputError, match=key.replace(".", r"\.")):
-        simulator_from_parameters({"robot": "deluca_1989", key: value})  # ... the values are checked
-    assert options.perturbation == Perturbation(**{key.split(".")[1]: value if not isinstance(value, list)
+        # ... the values are checked
+        simulator_from_parameters({"robot": "deluca_1989", key: value})
+    assert options.perturbation == Perturbation(**{key.split(".")[1]: value
+                                                   if not isinstance(value, list)
                                                    else tuple(value)})
 
 
 def test_an_inertia_factor_too_small_for_the_links_own_inertia_is_refused():
     # joint2's links alone have ~1.5 kg m^2 about its axis: 1 % of Table 1's 82.5 is below that
-    with pytest.raises(SimulatorInputError, match=r"perturbation\.inertia_scale 0\.01 is too small"):
+    with pytest.raises(SimulatorInputError,
+                       match=r"perturbation\.inertia_scale 0\.01 is too small"):
         ArmSimulator("deluca_1989", perturbation=Perturbation(inertia_scale=0.01))
 
 
 def test_robots_without_a_stated_J_take_a_damping_factor_but_refuse_an_inertia_factor():
-    with pytest.raises(SimulatorInputError, match=r"perturbation\.inertia_scale: robot oh_1988 states no"):
+    with pytest.raises(SimulatorInputError,
+                       match=r"perturbation\.inertia_scale: robot oh_1988 states no"):
         ArmSimulator("oh_1988", perturbation=Perturbation(inertia_scale=1.1))
     with ArmSimulator("kuka_iiwa", perturbation=Perturbation(damping_scale=2.0)) as sim:
         damping = sim.robot_info()["viscous_damping"]
