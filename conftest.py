@@ -5,14 +5,11 @@ using at the same time (claimed with a lock file, so concurrent pytest runs of
 several checkouts never cross), and discovery limited to localhost.
 """
 import os
-import pathlib
-import sys
 
 import pytest
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "test"))  # ilc_test_support, the rigs
-from ilc_ros.ros_domain import claim_domain_id  # noqa: E402
-from ilc_test_support import RosProcesses, SpinningExecutor, call_idempotent_service  # noqa: E402
+from ilc_ros.ros_domain import claim_domain_id
+from ilc_test_support import RosProcesses, SpinningExecutor, call_idempotent_service
 
 
 @pytest.fixture
@@ -61,7 +58,7 @@ def spin(ros_context):
 
 @pytest.fixture
 def ros_processes(ros_env):
-    """Start installed executables on this test's domain; whatever is still running is stopped after."""
+    """Start installed executables on this test's domain; whatever still runs is stopped after."""
     processes = RosProcesses(ros_env)
     yield processes
     processes.close()
@@ -69,5 +66,5 @@ def ros_processes(ros_env):
 
 @pytest.fixture
 def call_service():
-    """call_service(client, request) -> response of an idempotent service (spin the client's node)."""
+    """call_service(client, request) -> response of an idempotent service (spins its node)."""
     return call_idempotent_service

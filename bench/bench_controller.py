@@ -1,18 +1,19 @@
-"""Trial wall time of the controller in lockstep with the simulator, against the trial's simulated length.
+"""Trial wall time of the controller in lockstep with the simulator, against the trial's simulated
+length.
 
 Run (after `bash scripts/setup.sh; source install/setup.bash`), from the workspace root:
     python bench/bench_controller.py                       # every robot and set-up, a few minutes
     python bench/bench_controller.py --robots oh_1988 --setups in-process
 
-For each paper robot it plays one trial of its params/controller_<robot>.yaml (the 1989 arm: the 9 s
-trial at 400 us = 22,501 steps) and prints the wall time of the control loop (first command to last
-sample; the bag is written after and timed apart) for
+For each paper robot it plays one trial of its params/controller_<robot>.yaml (the 1989 arm: the
+9 s trial at 400 us = 22,501 steps) and prints the wall time of the control loop (first command to
+last sample; the bag is written after and timed apart) for
   direct      the controller's TrialLoop on the ArmSimulator, no ROS (the ceiling);
   in-process  simulator node + controller node in one process, one executor;
   2-process   the installed `simulator` and `controller` executables (what a user runs);
-with the SingleThreadedExecutor and the EventsExecutor (spin_once loop), and with the per-step signal
-topics published or not (trial.publish_signals). "x real time" is simulated seconds per wall second:
-above 1 the lockstep loop could run the robot at its control period.
+with the SingleThreadedExecutor and the EventsExecutor (spin_once loop), and with the per-step
+signal topics published or not (trial.publish_signals). "x real time" is simulated seconds per wall
+second: above 1 the lockstep loop could run the robot at its control period.
 """
 
 from __future__ import annotations
@@ -51,18 +52,19 @@ DEFAULT_SETUPS = ("direct", "in-process", "2-process")
 TIMING = re.compile(r"([0-9.]+) s simulated in ([0-9.]+) s wall, bag written in ([0-9.]+) s")
 
 
-
-
 def file_parameters(path, node):
     return load_parameter_file(path, node)
 
 
 def direct(robot):
-    built = build_controller(file_parameters(PARAMS / f"controller_{robot}.yaml", "ilc_controller"))
+    built = build_controller(file_parameters(PARAMS / f"controller_{robot}.yaml",
+                                             "ilc_controller"))
     settings, reference = built.settings, built.reference
     loop = TrialLoop(built.law, reference, zero_memory(
-        settings.joints, settings.sample_period, reference.n_samples, settings.injection, 1, "none", ""), 1)
-    simulator, _ = simulator_from_parameters(file_parameters(PARAMS / f"sim_{robot}.yaml", "sim_bridge"))
+        settings.joints, settings.sample_period, reference.n_samples, settings.injection, 1,
+        "none", ""), 1)
+    simulator, _ = simulator_from_parameters(file_parameters(PARAMS / f"sim_{robot}.yaml",
+                                                             "sim_bridge"))
     try:
         start = time.perf_counter()
         recording = play_trial(simulator, loop)
@@ -70,7 +72,8 @@ def direct(robot):
     finally:
         simulator.close()
     assert recording.outcome == "complete", recording.abort_reason
-    return {"samples": recording.n_recorded, "simulated_s": recording.n_recorded * settings.sample_period,
+    return {"samples": recording.n_recorded,
+            "simulated_s": recording.n_recorded * settings.sample_period,
             "loop_wall_s": wall, "bag_write_s": float("nan")}
 
 
@@ -81,22 +84,27 @@ def in_process(robot, executor_kind, signals, directory):
         nodes = []
         try:
             sim = SimulatorNode(context=context, parameter_overrides=[
-                Parameter(k, value=v) for k, v in file_parameters(PARAMS / f"sim_{robot}.yaml", "sim_bridge").items()])
+                Parameter(k, value=v)
+                for k, v in file_parameters(PARAMS / f"sim_{robot}.yaml", "sim_bridge").items()])
             nodes.append(sim)
             overrides = file_parameters(PARAMS / f"controller_{robot}.yaml", "ilc_controller")
-            overrides.update({"trial.directory": str(directory), "trial.count": 1, "trial.start_delay": 0.5,
-                              "learner.timeout": 0.2, "learner.fallback": "zero", "trial.publish_signals": signals})
+            overrides.update({"trial.directory": str(directory), "trial.count": 1,
+                              "trial.start_delay": 0.5, "learner.timeout": 0.2,
+                              "learner.fallback": "zero", "trial.publish_signals": signals})
             controller = ControllerNode(context=context, parameter_overrides=[
                 Parameter(k, value=v) for k, v in overrides.items()])
             nodes.append(controller)
-            executor = (EventsExecutor if executor_kind == "events" else SingleThreadedExecutor)(context=context)
+            executor = (EventsExecutor if executor_kind == "events"
+                        else SingleThreadedExecutor)(context=context)
             for node in nodes:
                 executor.add_node(node)
             deadline = time.monotonic() + 300
             while not controller.finished and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)  # main thread: the EventsExecutor works only like this
+                # main thread: the EventsExecutor works only like this
+                executor.spin_once(timeout_sec=0.05)
             executor.shutdown()
-            assert controller.finished and controller.finished[-1].outcome == 0, "trial did not complete"
+            assert controller.finished and controller.finished[-1].outcome == 0, (
+                "trial did not complete")
             return dict(controller.last_timing)
         finally:
             for node in nodes:
@@ -115,17 +123,20 @@ def two_processes(robot, executor_kind, signals, directory, tuned=False):
         return str(pathlib.Path(get_package_prefix(package)) / "lib" / package / name)
 
     with claim_domain_id() as domain:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                    PYTHONUNBUFFERED="1", **(TUNED if tuned else {}))
         sim_extra = ["-p", "clock_publish_period:=0.01"] if tuned else []
         controller_extra = ["-p", "busy_wait:=true"] if tuned else []
-        sim = subprocess.Popen([executable("sim_bridge", "simulator"), "--ros-args", "--params-file",
-                                str(PARAMS / f"sim_{robot}.yaml"), "-p", f"executor:={executor_kind}", *sim_extra],
+        sim = subprocess.Popen([executable("sim_bridge", "simulator"), "--ros-args",
+                                "--params-file", str(PARAMS / f"sim_{robot}.yaml"),
+                                "-p", f"executor:={executor_kind}", *sim_extra],
                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         controller = subprocess.Popen(
             [executable("ilc_controller", "controller"), "--ros-args", "--params-file",
              str(PARAMS / f"controller_{robot}.yaml"), "-p", f"executor:={executor_kind}",
-             "-p", f"trial.directory:={directory}", "-p", "trial.count:=1", "-p", "trial.start_delay:=2.0",
+             "-p", f"trial.directory:={directory}", "-p", "trial.count:=1",
+             "-p", "trial.start_delay:=2.0",
              "-p", "learner.timeout:=0.2", "-p", "learner.fallback:=zero",
              "-p", f"trial.publish_signals:={str(signals).lower()}",
              *controller_extra],
@@ -147,49 +158,60 @@ def two_processes(robot, executor_kind, signals, directory, tuned=False):
                 except subprocess.TimeoutExpired:
                     process.kill()
         if not match:
-            raise RuntimeError("the controller reported no finished trial:\n" + "".join(lines[-20:]))
+            raise RuntimeError("the controller reported no finished trial:\n"
+                               + "".join(lines[-20:]))
         simulated, wall, bag = (float(value) for value in match.groups())
         return {"samples": None, "simulated_s": simulated, "loop_wall_s": wall, "bag_write_s": bag}
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
     parser.add_argument("--setups", nargs="+", default=list(DEFAULT_SETUPS), choices=SETUPS,
-                        help="2-process-tuned: Fast DDS synchronous publication, /clock every 10 ms, a busy-waiting "
-                             "controller (slower on two shared cores)")
-    parser.add_argument("--executors", nargs="+", default=["single", "events"], choices=["single", "events"])
+                        help="2-process-tuned: Fast DDS synchronous publication, /clock every "
+                             "10 ms, a busy-waiting controller (slower on two shared cores)")
+    parser.add_argument("--executors", nargs="+", default=["single", "events"],
+                        choices=["single", "events"])
     parser.add_argument("--signals", nargs="+", default=["on", "off"], choices=["on", "off"],
                         help="trial.publish_signals variants")
     options = parser.parse_args()
-    print(f"{'robot':27s} {'set-up':15s} {'executor':8s} {'signals':7s} {'steps':>6s} {'simulated':>10s} {'loop wall':>10s} "
+    print(f"{'robot':27s} {'set-up':15s} {'executor':8s} {'signals':7s} {'steps':>6s} "
+          f"{'simulated':>10s} {'loop wall':>10s} "
           f"{'x real time':>11s} {'steps/s':>8s} {'bag':>7s}")
     with tempfile.TemporaryDirectory() as scratch:
         for robot in options.robots:
             runs = []
             if "direct" in options.setups:
                 runs.append(("direct", "-", "-", lambda: direct(robot)))
-            tuned = lambda *args: two_processes(*args, tuned=True)  # noqa: E731
+
+            def tuned(*args):
+                return two_processes(*args, tuned=True)
+
             for setup, function in (("in-process", in_process), ("2-process", two_processes),
                                     ("2-process-tuned", tuned)):
                 if setup not in options.setups:
                     continue
                 for executor_kind in options.executors:
                     for signals in options.signals:
-                        directory = pathlib.Path(scratch) / f"{robot}_{setup}_{executor_kind}_{signals}"
-                        runs.append((setup, executor_kind, signals, lambda f=function, e=executor_kind,
-                                     s=signals == "on", d=directory: f(robot, e, s, d)))
+                        directory = (pathlib.Path(scratch)
+                                     / f"{robot}_{setup}_{executor_kind}_{signals}")
+                        runs.append((setup, executor_kind, signals,
+                                     lambda f=function, e=executor_kind, s=signals == "on",
+                                     d=directory: f(robot, e, s, d)))
             for setup, executor_kind, signals, run in runs:
                 try:
                     timing = run()
                 except Exception as error:  # one failed row must not hide the others
-                    print(f"{robot:27s} {setup:15s} {executor_kind:8s} {signals:7s} failed: {error}")
+                    print(f"{robot:27s} {setup:15s} {executor_kind:8s} {signals:7s} "
+                          f"failed: {error}")
                     continue
                 period = {"deluca_1989": 4e-4, "kuka_iiwa": 1e-2}.get(robot, 2.5e-3)
                 steps = round(timing["simulated_s"] / period)
-                bag = "-" if timing["bag_write_s"] != timing["bag_write_s"] else f"{timing['bag_write_s']:.2f}s"
-                print(f"{robot:27s} {setup:15s} {executor_kind:8s} {signals:7s} {steps:6d} {timing['simulated_s']:9.3f}s "
-                      f"{timing['loop_wall_s']:9.3f}s {timing['simulated_s'] / timing['loop_wall_s']:10.2f}x "
+                bag = ("-" if timing["bag_write_s"] != timing["bag_write_s"]
+                       else f"{timing['bag_write_s']:.2f}s")
+                print(f"{robot:27s} {setup:15s} {executor_kind:8s} {signals:7s} {steps:6d} "
+                      f"{timing['simulated_s']:9.3f}s {timing['loop_wall_s']:9.3f}s "
+                      f"{timing['simulated_s'] / timing['loop_wall_s']:10.2f}x "
                       f"{steps / timing['loop_wall_s']:8.0f} {bag:>7s}", flush=True)
     return 0
 

@@ -19,18 +19,14 @@ Goals checked at the end: one update for 7 joints x 10^4 samples under 20 ms; th
 from __future__ import annotations
 
 import pathlib
-import sys
 import time
 
 import numpy as np
 import scipy.signal
 
-for _package in ("ilc_core", "ilc_formats"):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "src" / _package))
-
-from ilc_core import certificate, filters, lifted, lifted_operator, systems  # noqa: E402
-from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass  # noqa: E402
-from ilc_core.trial import Memory, TrialData  # noqa: E402
+from ilc_core import certificate, filters, lifted, lifted_operator, systems
+from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass
+from ilc_core.trial import Memory, TrialData
 
 PERIOD = 0.001
 CENTRED = [333.3, -1173.4, 1596.2, -991.8, 236.7]
@@ -54,8 +50,10 @@ def make_case(n_joints, n_samples, rng):
     position = reference - 1e-3 * rng.standard_normal((n_samples, n_joints))
     memory_values = rng.standard_normal((n_samples, n_joints))
     effort = rng.standard_normal((n_samples, n_joints))
-    effort_trial = TrialData(names, PERIOD, reference, position, memory_values, feedback_effort=effort)
-    reference_trial = TrialData(names, PERIOD, reference, position, memory_values, injection="position_reference")
+    effort_trial = TrialData(names, PERIOD, reference, position, memory_values,
+                             feedback_effort=effort)
+    reference_trial = TrialData(names, PERIOD, reference, position, memory_values,
+                                injection="position_reference")
     return (effort_trial, Memory(names, PERIOD, memory_values),
             reference_trial, Memory(names, PERIOD, memory_values, injection="position_reference"))
 
@@ -92,8 +90,10 @@ def reference_certificate(law, plant, n_samples, period):
     memory_filter, learning_filter = terms.memory_filter, terms.learning_filter
     eye = np.eye(n_samples)
     memory = np.column_stack([memory_filter.apply(eye[:, k], period) for k in range(n_samples)])
-    learning = np.column_stack([learning_filter.apply(eye[:, k], period) for k in range(n_samples)])
-    plant_matrix = np.column_stack([scipy.signal.lfilter(plant.num, plant.den, eye[:, k]) for k in range(n_samples)])
+    learning = np.column_stack([learning_filter.apply(eye[:, k], period)
+                                for k in range(n_samples)])
+    plant_matrix = np.column_stack([scipy.signal.lfilter(plant.num, plant.den, eye[:, k])
+                                    for k in range(n_samples)])
     step = memory - learning @ plant_matrix
     return np.max(np.abs(np.linalg.eigvals(step))), np.linalg.norm(step, 2)
 
@@ -104,7 +104,8 @@ def main():
     dpu = FilterPairLaw.de_luca_paesano_ulivi(0.25, beta)
     b, a = beta.coefficients(PERIOD)
     pad = filters._default_pad_length(b, a)
-    lowpass = filters.windowed_sinc_design(50.0, 27, PERIOD)  # Kavli's 5 Hz at 100 Hz, scaled to 1 kHz
+    # Kavli's 5 Hz at 100 Hz, scaled to 1 kHz
+    lowpass = filters.windowed_sinc_design(50.0, 27, PERIOD)
     learning = inverse_model_lowpass(CENTRED, lowpass)
     kavli = FilterPairLaw.kavli(learning, lowpass)
 
@@ -112,53 +113,60 @@ def main():
     goal = {}
     for n_samples in (1_000, 10_000, 100_000):
         for n_joints in (1, 2, 7):
-            effort_trial, effort_memory, reference_trial, reference_memory = make_case(n_joints, n_samples, rng)
+            effort_trial, effort_memory, reference_trial, reference_memory = make_case(
+                n_joints, n_samples, rng)
             repeats = 20 if n_samples <= 10_000 else 3
             ours = dpu.update(effort_trial, effort_memory).memory.values
-            np.testing.assert_allclose(ours, reference_dpu(effort_trial, effort_memory, b, a, pad), atol=1e-9)
+            np.testing.assert_allclose(ours, reference_dpu(effort_trial, effort_memory, b, a, pad),
+                                       atol=1e-9)
             engine = best_time(lambda: dpu.update(effort_trial, effort_memory), repeats)
-            baseline = best_time(lambda: reference_dpu(effort_trial, effort_memory, b, a, pad), repeats)
-            print(f"{f'DPU update {n_joints} j x {n_samples}':<34}{engine * 1e3:>11.2f}{baseline * 1e3:>14.2f}"
-                  f"{baseline / engine:>10.1f}")
+            baseline = best_time(lambda: reference_dpu(effort_trial, effort_memory, b, a, pad),
+                                 repeats)
+            print(f"{f'DPU update {n_joints} j x {n_samples}':<34}{engine * 1e3:>11.2f}"
+                  f"{baseline * 1e3:>14.2f}{baseline / engine:>10.1f}")
             if (n_joints, n_samples) == (7, 10_000):
                 goal["DeLucaPaesanoUlivi"] = engine
             ours = kavli.update(reference_trial, reference_memory).memory.values
-            np.testing.assert_allclose(ours, reference_kavli(reference_trial, reference_memory, lowpass, learning),
+            np.testing.assert_allclose(ours, reference_kavli(reference_trial, reference_memory,
+                                                             lowpass, learning),
                                        atol=1e-9)
             engine = best_time(lambda: kavli.update(reference_trial, reference_memory), repeats)
-            baseline = best_time(lambda: reference_kavli(reference_trial, reference_memory, lowpass, learning),
+            baseline = best_time(lambda: reference_kavli(reference_trial, reference_memory,
+                                                         lowpass, learning),
                                  repeats)
-            print(f"{f'Kavli update {n_joints} j x {n_samples}':<34}{engine * 1e3:>11.2f}{baseline * 1e3:>14.2f}"
-                  f"{baseline / engine:>10.1f}")
+            print(f"{f'Kavli update {n_joints} j x {n_samples}':<34}{engine * 1e3:>11.2f}"
+                  f"{baseline * 1e3:>14.2f}{baseline / engine:>10.1f}")
             if (n_joints, n_samples) == (7, 10_000):
                 goal["Kavli"] = engine
 
     period = 0.01
-    kavli_100 = FilterPairLaw.kavli(inverse_model_lowpass(CENTRED, filters.windowed_sinc_design(5.0, 27, period)),
-                                    filters.windowed_sinc_design(5.0, 27, period))
+    kavli_100 = FilterPairLaw.kavli(
+        inverse_model_lowpass(CENTRED, filters.windowed_sinc_design(5.0, 27, period)),
+        filters.windowed_sinc_design(5.0, 27, period))
     plant = ar_model([651.5, -2301.3, 3093.2, -1871.5, 429.2], period)
     terms = kavli_100.contraction_terms("joint")
-    print(f"{'Kavli lifted certificate':<34}{'engine ms':>11}{'old dense ms':>14}{'column ref ms':>15}"
-          f"{'vs old':>8}")
+    print(f"{'Kavli lifted certificate':<34}{'engine ms':>11}{'old dense ms':>14}"
+          f"{'column ref ms':>15}{'vs old':>8}")
     for n_samples in (500, 2000):
         result = {}
 
         def engine_run():
-            result["cert"] = certificate.certify(kavli_100, {"joint": plant}, period, n_samples=n_samples)
+            result["cert"] = certificate.certify(kavli_100, {"joint": plant}, period,
+                                                 n_samples=n_samples)
 
         engine = best_time(engine_run, 1)
         old = {}
 
         def old_run():  # the engine's dense path before lifted_operator, the same law and plant
-            old["rho"], old["sigma"] = dense_lifted(terms.memory_filter, terms.learning_filter, plant, n_samples,
-                                                    period)
+            old["rho"], old["sigma"] = dense_lifted(terms.memory_filter, terms.learning_filter,
+                                                    plant, n_samples, period)
 
         old_seconds = best_time(old_run, 1)
         reference_values = {}
 
         def reference_run():
-            reference_values["rho"], reference_values["sigma"] = reference_certificate(kavli_100, plant, n_samples,
-                                                                                      period)
+            reference_values["rho"], reference_values["sigma"] = reference_certificate(
+                kavli_100, plant, n_samples, period)
 
         baseline = best_time(reference_run, 1)
         entry = result["cert"].entries[0]
@@ -171,10 +179,11 @@ def main():
     lifted_seconds = lifted_1989_benchmarks()
     for law, seconds in goal.items():
         verdict = "met" if seconds < GOAL_SECONDS else "NOT met"
-        print(f"goal: {law} update for 7 joints x 10^4 samples in {seconds * 1e3:.2f} ms < 20 ms: {verdict}")
+        print(f"goal: {law} update for 7 joints x 10^4 samples in {seconds * 1e3:.2f} ms "
+              f"< 20 ms: {verdict}")
     verdict = "met" if lifted_seconds < LIFTED_GOAL_SECONDS else "NOT met"
-    print(f"goal: lifted test of the 1989 law, 22,501 samples, one joint, in {lifted_seconds:.2f} s < "
-          f"{LIFTED_GOAL_SECONDS:g} s: {verdict}")
+    print(f"goal: lifted test of the 1989 law, 22,501 samples, one joint, "
+          f"in {lifted_seconds:.2f} s < {LIFTED_GOAL_SECONDS:g} s: {verdict}")
 
 
 def dense_lifted(memory_filter, learning_filter, plant, n_samples, period):
@@ -192,28 +201,33 @@ def lifted_1989_benchmarks() -> float:
     period = 400e-6
     loop = systems.pd_closed_loop(82.5, 130.0, 22.7 * 45.7, 20.4 * 45.7)
     beta = filters.CausalIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
-    print(f"{'1989 lifted test, joint 2':<34}{'N':>7}{'rho':>11}{'sigma_max':>12}{'seconds':>10}{'dense s':>10}"
-          f"{'speed-up':>10}")
+    print(f"{'1989 lifted test, joint 2':<34}{'N':>7}{'rho':>11}{'sigma_max':>12}{'seconds':>10}"
+          f"{'dense s':>10}{'speed-up':>10}")
     goal_seconds = np.nan
-    for label, memory_filter in (("beta = 1/(1 + 0.008 s)", beta), ("beta = 1 (clustered sigma)", 1.0)):
+    for label, memory_filter in (("beta = 1/(1 + 0.008 s)", beta),
+                                 ("beta = 1 (clustered sigma)", 1.0)):
         for n_samples in (2000, 22501):
             start = time.perf_counter()
-            figures = lifted_operator.trial_map_figures(memory_filter, 0.25, loop, n_samples, period)
+            figures = lifted_operator.trial_map_figures(memory_filter, 0.25, loop, n_samples,
+                                                        period)
             seconds = time.perf_counter() - start
             dense_text = speed_up = ""
             if n_samples <= 2000:
                 start = time.perf_counter()
-                if memory_filter == 1.0:  # ARPACK (the old path's svds) does not converge on this one
+                # ARPACK (the old path's svds) does not converge on this one
+                if memory_filter == 1.0:
                     matrix = lifted.trial_map(memory_filter, 0.25, loop, n_samples, period)
                     rho, sigma = lifted.spectral_radius(matrix), float(np.linalg.norm(matrix, 2))
                 else:
                     rho, sigma = dense_lifted(memory_filter, 0.25, loop, n_samples, period)
                 dense_seconds = time.perf_counter() - start
-                assert abs(rho - figures.spectral_radius) < 1e-9 and abs(sigma - figures.max_singular_value) < 1e-6
+                assert (abs(rho - figures.spectral_radius) < 1e-9
+                        and abs(sigma - figures.max_singular_value) < 1e-6)
                 dense_text, speed_up = f"{dense_seconds:.2f}", f"{dense_seconds / seconds:.0f}"
             else:
                 goal_seconds = seconds if memory_filter is beta else goal_seconds
-            print(f"{label:<34}{n_samples:>7}{figures.spectral_radius:>11.6f}{figures.max_singular_value:>12.6f}"
+            print(f"{label:<34}{n_samples:>7}{figures.spectral_radius:>11.6f}"
+                  f"{figures.max_singular_value:>12.6f}"
                   f"{seconds:>10.2f}{dense_text:>10}{speed_up:>10}")
     zero_phase = filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
     for n_samples in (2000, 5000, 22501):  # a non-triangular map: rho by eigs, within its budget
@@ -221,15 +235,18 @@ def lifted_1989_benchmarks() -> float:
         figures = lifted_operator.trial_map_figures(zero_phase, 0.25, loop, n_samples, period,
                                                     dense_eigenvalue_limit=0)
         seconds = time.perf_counter() - start
-        radius = "undetermined" if figures.spectral_radius is None else f"{figures.spectral_radius:.6f}"
-        print(f"{'zero-phase beta (full map)':<34}{n_samples:>7}{radius:>13}{figures.max_singular_value:>10.6f}"
-              f"{seconds:>10.2f}")
+        radius = ("undetermined" if figures.spectral_radius is None
+                  else f"{figures.spectral_radius:.6f}")
+        print(f"{'zero-phase beta (full map)':<34}{n_samples:>7}{radius:>13}"
+              f"{figures.max_singular_value:>10.6f}{seconds:>10.2f}")
     setup = load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml",
                            PARAMS / "variants/deluca_1989_seven_joints_1khz.yaml"])
     start = time.perf_counter()
     analysis = analyze(setup)
-    print(f"{'ilc analyze, 7 joints x 10,001':<34}{10001:>7}{max(e.lifted_spectral_radius for e in analysis.entries):>11.6f}"
-          f"{max(e.lifted_max_singular_value for e in analysis.entries):>12.6f}{time.perf_counter() - start:>10.2f}")
+    print(f"{'ilc analyze, 7 joints x 10,001':<34}{10001:>7}"
+          f"{max(e.lifted_spectral_radius for e in analysis.entries):>11.6f}"
+          f"{max(e.lifted_max_singular_value for e in analysis.entries):>12.6f}"
+          f"{time.perf_counter() - start:>10.2f}")
     return goal_seconds
 
 

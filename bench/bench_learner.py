@@ -13,23 +13,36 @@ The goal checked at the end: one whole update under 0.5 s.
 
 from __future__ import annotations
 
+import importlib
 import pathlib
 import shutil
 import sys
 import tempfile
 import time
 
+from ilc_core.learning import LearningSession
+from ilc_core.scenario import load_scenario
+from ilc_core.trial_bag import read_trial_bag
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src" / "ilc_core" / "test"))
-
-from learning_cases import SCENARIO_1989, simulated, write_bag  # noqa: E402
-from ilc_core.learning import LearningSession  # noqa: E402
-from ilc_core.scenario import load_scenario  # noqa: E402
-from ilc_core.trial_bag import read_trial_bag  # noqa: E402
-
 GOAL_SECONDS = 0.5
 REPEATS = 5
+
+
+def import_learning_cases():
+    """Import ilc_core's test helper module learning_cases (the 1989 scenario, trial, bag).
+
+    The module lives in src/ilc_core/test, which is not installed with the package, so the
+    benchmark puts that directory on sys.path to measure the very cases the tests use.
+    """
+    sys.path.insert(0, str(ROOT / "src" / "ilc_core" / "test"))
+    return importlib.import_module("learning_cases")
+
+
+learning_cases = import_learning_cases()
+SCENARIO_1989 = learning_cases.SCENARIO_1989
+simulated = learning_cases.simulated
+write_bag = learning_cases.write_bag
 
 
 def best(function, repeats=REPEATS):
@@ -67,9 +80,11 @@ def main() -> int:
         whole_seconds, certificate_seconds = min(whole), min(certificates)
         print(f"{'reading the bag (baseline: the I/O alone)':48s} {read_seconds * 1e3:8.1f} ms")
         print(f"{'the law update alone (arrays in memory)':48s} {update_seconds * 1e3:8.1f} ms")
-        print(f"{'one whole update (bag, align, certify, law, commit)':48s} {whole_seconds * 1e3:8.1f} ms"
+        print(f"{'one whole update (bag, align, certify, law, commit)':48s} "
+              f"{whole_seconds * 1e3:8.1f} ms"
               f"   = {whole_seconds / trial_seconds * 100:.1f} % of the {trial_seconds:g} s trial")
-        print(f"{'the certificate, once per law (first update)':48s} {certificate_seconds * 1e3:8.1f} ms")
+        print(f"{'the certificate, once per law (first update)':48s} "
+              f"{certificate_seconds * 1e3:8.1f} ms")
         verdict = "met" if whole_seconds < GOAL_SECONDS else "NOT met"
         print(f"goal: one update under {GOAL_SECONDS:g} s: {verdict}")
         return 0

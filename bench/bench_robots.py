@@ -32,7 +32,8 @@ SCENARIO = ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"
 
 def learned(plan) -> int:
     try:
-        return len(json.loads((plan.store_directory / "store.json").read_text())["state"]["learned"])
+        return len(json.loads(
+            (plan.store_directory / "store.json").read_text())["state"]["learned"])
     except (OSError, ValueError, KeyError):
         return 0
 
@@ -40,7 +41,8 @@ def learned(plan) -> int:
 def run_robots(count: int, trials: int, work: pathlib.Path, env: dict) -> dict:
     plans = []
     for index in range(1, count + 1):
-        plan, scenario = plan_run(work / f"arm{index}", [SCENARIO], [], trials, "composed", [ROOT / "params"])
+        plan, scenario = plan_run(work / f"arm{index}", [SCENARIO], [], trials, "composed",
+                                  [ROOT / "params"])
         plan.write()
         plans.append(plan)
     trial_seconds = scenario.plant.reference.n_samples * scenario.plant.sample_period
@@ -55,8 +57,9 @@ def run_robots(count: int, trials: int, work: pathlib.Path, env: dict) -> dict:
                 raise RuntimeError(f"{count} robots: not done in time; logs in {work / 'logs'}")
             time.sleep(0.2)
     wall = time.monotonic() - began
+    # the reports after the first ([1:])
     updates = [json.loads(path.read_text())["update_seconds"] for plan in plans
-               for path in sorted((plan.store_directory / "reports").glob("trial_*.json"))[1:]]  # after the first
+               for path in sorted((plan.store_directory / "reports").glob("trial_*.json"))[1:]]
     return {"robots": count, "trial_s": trial_seconds, "wall_per_trial_s": wall / trials,
             "update_mean_s": float(np.mean(updates)), "update_max_s": float(np.max(updates))}
 
@@ -68,13 +71,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     rows = []
     with claim_domain_id() as domain_id:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         for count in (int(n) for n in args.robots.split(",")):
             with tempfile.TemporaryDirectory(prefix="ilc_robots_") as work:
                 rows.append(run_robots(count, args.trials, pathlib.Path(work), env))
     base = rows[0]
-    print(f"{args.trials} trials of {SCENARIO.stem} per robot, one learner per robot, {os.cpu_count()} cores")
-    print(f"{'robots':>6} {'update mean':>12} {'update max':>11} {'x N=' + str(base['robots']):>8} "
+    print(f"{args.trials} trials of {SCENARIO.stem} per robot, one learner per robot, "
+          f"{os.cpu_count()} cores")
+    print(f"{'robots':>6} {'update mean':>12} {'update max':>11} "
+          f"{'x N=' + str(base['robots']):>8} "
           f"{'trial':>7} {'wall/trial':>11} {'every update < trial':>21}")
     served = 0
     for row in rows:

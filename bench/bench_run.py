@@ -19,12 +19,11 @@ import sys
 import tempfile
 import time
 
+from ilc_ros.ros_domain import claim_domain_id
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "params" / "deluca_paesano_ulivi_1989.yaml"
 GOAL_SECONDS = 75.0
-sys.path.insert(0, str(ROOT / "test"))
-
-from ilc_ros.ros_domain import claim_domain_id  # noqa: E402
 
 
 def timed(command, env):
@@ -32,7 +31,8 @@ def timed(command, env):
     result = subprocess.run(command, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - started
     if result.returncode != 0:
-        raise SystemExit(f"{' '.join(map(str, command))} failed ({result.returncode}):\n{result.stderr[-2000:]}")
+        raise SystemExit(f"{' '.join(map(str, command))} failed ({result.returncode}):\n"
+                         f"{result.stderr[-2000:]}")
     return seconds, json.loads(result.stdout)
 
 
@@ -47,20 +47,25 @@ def main() -> int:
     args = parser.parse_args()
     work = pathlib.Path(tempfile.mkdtemp(prefix="bench_run_"))
     with claim_domain_id() as domain:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        engine_seconds, engine = timed(["ilc", "simulate", SCENARIO, "--trials", str(args.trials), "--json"], env)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        engine_seconds, engine = timed(["ilc", "simulate", SCENARIO, "--trials", str(args.trials),
+                                        "--json"], env)
         rows = [("without ROS: ilc simulate (numpy model)", engine_seconds, engine)]
         for layout in ("composed", "separate"):
-            seconds, summary = timed(["ilc", "run", SCENARIO, "--trials", str(args.trials), "--processes", layout,
-                                      "--out", work / layout, "--json"], env)
+            seconds, summary = timed(["ilc", "run", SCENARIO, "--trials", str(args.trials),
+                                      "--processes", layout, "--out", work / layout, "--json"],
+                                     env)
             rows.append((f"ilc run --processes {layout}", seconds, summary))
     simulated = args.trials * engine["n_samples"] * engine["sample_period"]
-    print(f"{args.trials} trials of the 1989 arm, {engine['n_samples']} samples each ({simulated:.0f} s simulated)")
+    print(f"{args.trials} trials of the 1989 arm, {engine['n_samples']} samples each "
+          f"({simulated:.0f} s simulated)")
     for name, seconds, summary in rows:
         print(f"  {name:44s} {seconds:7.1f} s  ({seconds / args.trials:5.2f} s a trial)  "
               f"rms last/first {ratio(summary):.3f}")
     composed = rows[1][1]
-    print(f"goal: {args.trials} trials composed under {GOAL_SECONDS:g} s: {'met' if composed < GOAL_SECONDS else 'NOT met'}")
+    print(f"goal: {args.trials} trials composed under {GOAL_SECONDS:g} s: "
+          f"{'met' if composed < GOAL_SECONDS else 'NOT met'}")
     print(f"runs in {work}")
     return 0
 

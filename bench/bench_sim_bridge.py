@@ -6,15 +6,17 @@ Run (after `bash scripts/setup.sh; source install/setup.bash`; about three minut
 
 For each two-joint arm, the same PD law (plain Python floats) closes the loop
   (c) around ArmSimulator alone, no ROS: the ceiling;
-  (b) over topics, the simulator node and a PD controller node composed in ONE process, one executor;
+  (b) over topics, the simulator node and a PD controller node composed in ONE process, one
+      executor;
   (a) over topics, the installed `simulator` executable and the PD controller in TWO processes;
   (d) the transport floor: the same JointState bytes bounced back unchanged (no simulation, no PD),
       in one process and across two, with the EventsExecutor;
-and every ROS run must end in exactly (bit for bit) the state of the plain run. The controller runs on
-simulation time (use_sim_time), as it would in a simulated graph, so /clock costs what it costs there.
-Each figure is the best of --repeats runs (the machine is shared; the median is printed too). A
-per-step breakdown of the CPU time of each callback follows the table. Goals of the issue: 2,500
-steps/s across two processes (the 400 us period of the 1989 arm in real time), 15,000 composed.
+and every ROS run must end in exactly (bit for bit) the state of the plain run. The controller runs
+on simulation time (use_sim_time), as it would in a simulated graph, so /clock costs what it costs
+there. Each figure is the best of --repeats runs (the machine is shared; the median is printed
+too). A per-step breakdown of the CPU time of each callback follows the table. Goals of the issue:
+2,500 steps/s across two processes (the 400 us period of the 1989 arm in real time), 15,000
+composed.
 """
 
 from __future__ import annotations
@@ -60,8 +62,6 @@ FAST_DDS = {  # environment of both processes
 CLOCK_EVERY_STEP, CLOCK_10_MS = 0.0, 0.01
 
 
-
-
 @contextlib.contextmanager
 def environment(extra):
     saved = {key: os.environ.get(key) for key in extra}
@@ -88,7 +88,8 @@ def ros_context(domain_id, fast_dds="default"):
 
 
 class PdLaw:
-    """u = kp (q* - q) - kd qd, q* = initial configuration + offset; floats, no numpy (2 joints)."""
+    """u = kp (q* - q) - kd qd, q* = initial configuration + offset; floats, no numpy
+    (2 joints)."""
 
     def __init__(self, robot: str):
         _, self.kp, self.kd, offset = ARMS[robot]
@@ -102,20 +103,23 @@ class PdLaw:
 
 
 class PdController(Node):
-    """Answers every new joint_states stamp with a PD effort command stamped with it, `steps` times;
-    raw bytes both ways, the simulator node's own fast path (sim_bridge.joint_state_cdr)."""
+    """Answers every new joint_states stamp with a PD effort command stamped with it, `steps`
+    times; raw bytes both ways, the simulator node's own fast path (sim_bridge.joint_state_cdr)."""
 
     def __init__(self, robot: str, steps: int, context):
         super().__init__("bench_pd_controller", context=context,
                          parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.law, self.steps = PdLaw(robot), steps
-        self.answered, self.last_stamp, self.started, self.finished, self.final = 0, None, None, None, None
+        self.answered, self.last_stamp, self.started, self.finished, self.final = (
+            0, None, None, None, None)
         self._command, self._reader = EffortCommandEncoder(self.law.names), JointStateReader()
         self._publisher = self.create_publisher(JointState, "effort_commands", COMMAND_QOS)
         self.callback_seconds = 0.0  # time spent in on_state: the per-step breakdown
-        self.simulator_callback_micros, self._busiest_window = None, 0.0  # the simulator's, from /diagnostics
+        # the simulator's, from /diagnostics
+        self.simulator_callback_micros, self._busiest_window = None, 0.0
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
-        self.create_subscription(JointState, "joint_states", self.on_state_timed, STATE_QOS, raw=True)
+        self.create_subscription(JointState, "joint_states", self.on_state_timed, STATE_QOS,
+                                 raw=True)
 
     def on_state(self, data: bytes) -> None:
         stamp, _, (positions, velocities, _) = self._reader.read(data, fields=(0, 1))
@@ -133,7 +137,8 @@ class PdController(Node):
     def _on_diagnostics(self, message: DiagnosticArray) -> None:
         for status in message.status:
             values = {item.key: item.value for item in status.values}
-            if "callback_us_per_step" in values and float(values["steps_per_wall_second"]) > self._busiest_window:
+            if ("callback_us_per_step" in values
+                    and float(values["steps_per_wall_second"]) > self._busiest_window):
                 self._busiest_window = float(values["steps_per_wall_second"])
                 self.simulator_callback_micros = float(values["callback_us_per_step"])
 
@@ -150,14 +155,16 @@ class PdController(Node):
 
 
 def spin_until(executor, done, timeout=60.0, busy_wait=False):
-    """A spin_once loop in the main thread: the one way the EventsExecutor works (fine for the other)."""
+    """A spin_once loop in the main thread: the one way the EventsExecutor works (fine for the
+    other)."""
     deadline = time.monotonic() + timeout
     while not done() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.0 if busy_wait else 0.1)
 
 
 def make_executor(kind, context):
-    return EventsExecutor(context=context) if kind == "events" else SingleThreadedExecutor(context=context)
+    return (EventsExecutor(context=context) if kind == "events"
+            else SingleThreadedExecutor(context=context))
 
 
 def installed_simulator():
@@ -171,7 +178,8 @@ def run_plain(robot, steps):
         state = sim.state()
         start = time.perf_counter()
         for _ in range(steps):
-            sim.set_efforts_by_name(law.names, law(state.positions.tolist(), state.velocities.tolist()))
+            sim.set_efforts_by_name(law.names, law(state.positions.tolist(),
+                                                   state.velocities.tolist()))
             state = sim.step()
         return steps / (time.perf_counter() - start), np.asarray(state.positions), None
 
@@ -192,24 +200,27 @@ def run_one_process(robot, steps, domain_id, kind="events", clock=CLOCK_10_MS, f
             node.destroy_node()
     if controller.final is None:
         raise RuntimeError(f"the loop stopped after {controller.answered} of {steps} steps")
-    return controller.rate(), controller.final, (simulator.callback_micros_per_step, controller.callback_micros())
+    return controller.rate(), controller.final, (simulator.callback_micros_per_step,
+                                                 controller.callback_micros())
 
 
-def run_two_processes(robot, steps, domain_id, kind="events", clock=CLOCK_10_MS, fast_dds="default",
-                      busy_wait=False, busy_wait_simulator=None):
+def run_two_processes(robot, steps, domain_id, kind="events", clock=CLOCK_10_MS,
+                      fast_dds="default", busy_wait=False, busy_wait_simulator=None):
     """busy_wait: the controller polls; busy_wait_simulator (default: the same) the simulator."""
     busy_wait_simulator = busy_wait if busy_wait_simulator is None else busy_wait_simulator
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), **FAST_DDS[fast_dds])
     process = subprocess.Popen(
         [str(installed_simulator()), "--ros-args", "--log-level", "warn", "-p", f"robot:={robot}",
-         "-p", f"executor:={kind}", "-p", f"clock_publish_period:={clock}", "-p", f"busy_wait:={busy_wait_simulator}"],
+         "-p", f"executor:={kind}", "-p", f"clock_publish_period:={clock}",
+         "-p", f"busy_wait:={busy_wait_simulator}"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         with ros_context(domain_id, fast_dds) as context:
             controller = PdController(robot, steps, context)
             executor = make_executor(kind, context)
             executor.add_node(controller)
-            spin_until(executor, lambda: controller.final is not None or process.poll() is not None,
+            spin_until(executor,
+                       lambda: controller.final is not None or process.poll() is not None,
                        busy_wait=busy_wait)
             executor.shutdown()
             controller.destroy_node()
@@ -217,8 +228,10 @@ def run_two_processes(robot, steps, domain_id, kind="events", clock=CLOCK_10_MS,
         process.send_signal(2)
         output, _ = process.communicate(timeout=20)
     if controller.final is None:
-        raise RuntimeError(f"the loop stopped after {controller.answered} of {steps} steps: {output}")
-    return controller.rate(), controller.final, (controller.simulator_callback_micros, controller.callback_micros())
+        raise RuntimeError(f"the loop stopped after {controller.answered} of {steps} steps: "
+                           f"{output}")
+    return controller.rate(), controller.final, (controller.simulator_callback_micros,
+                                                 controller.callback_micros())
 
 
 class Bouncer(Node):
@@ -251,7 +264,8 @@ def run_bounce(robot, bounces, domain_id, two_processes):
     payload = _state_bytes(robot)
     process = None
     if two_processes:
-        process = subprocess.Popen([sys.executable, __file__, "--echo", str(domain_id)], env=dict(os.environ),
+        process = subprocess.Popen([sys.executable, __file__, "--echo", str(domain_id)],
+                                   env=dict(os.environ),
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         with ros_context(domain_id) as context:
@@ -299,13 +313,16 @@ def best_of(repeats, run, *args, **kwargs):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
     parser.add_argument("--steps", type=int, default=4000, help="lockstep steps per ROS run")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per row; the best is reported")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs per row; the best is reported")
     parser.add_argument("--echo", type=int, help=argparse.SUPPRESS)  # the far end of (d)
     arguments = parser.parse_args()
-    # Both processes discover on localhost only, as the tests do (SHM-only discovery needs both alike).
+    # Both processes discover on localhost only, as the tests do (SHM-only discovery needs both
+    # alike).
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if arguments.echo is not None:
         return echo_forever(arguments.echo)
@@ -314,40 +331,46 @@ def main():
     plans = [  # label, function, keyword arguments, /clock, Fast DDS
         ("(b) one process, events", run_one_process, dict(clock=every), every, "default"),
         ("(b) one process, events", run_one_process, dict(clock=tenth), tenth, "default"),
-        ("(b) one process, single-threaded", run_one_process, dict(kind="single", clock=tenth), tenth, "default"),
+        ("(b) one process, single-threaded", run_one_process, dict(kind="single", clock=tenth),
+         tenth, "default"),
         ("(a) two processes, events", run_two_processes, dict(clock=every), every, "default"),
         ("(a) two processes, events", run_two_processes, dict(clock=tenth), tenth, "default"),
-        ("(a) two processes, events", run_two_processes, dict(clock=tenth, fast_dds="sync"), tenth, "sync"),
-        ("(a) two processes, events", run_two_processes, dict(clock=tenth, fast_dds="shm"), tenth, "shm"),
+        ("(a) two processes, events", run_two_processes, dict(clock=tenth, fast_dds="sync"),
+         tenth, "sync"),
+        ("(a) two processes, events", run_two_processes, dict(clock=tenth, fast_dds="shm"),
+         tenth, "shm"),
         ("(a) two processes, events, simulator polls", run_two_processes,
          dict(clock=tenth, busy_wait_simulator=True), tenth, "default"),
         ("(a) two processes, events, controller polls", run_two_processes,
          dict(clock=tenth, busy_wait=True, busy_wait_simulator=False), tenth, "default"),
-        ("(a) two processes, single-threaded", run_two_processes, dict(kind="single", clock=tenth), tenth,
-         "default"),
+        ("(a) two processes, single-threaded", run_two_processes,
+         dict(kind="single", clock=tenth), tenth, "default"),
     ]
     rows = []  # (robot, label, clock, Fast DDS, best, median, same end state, callback breakdown)
     with claim_domain_id() as domain_id:
         for robot in arguments.arms:
             reference = run_plain(robot, arguments.steps)[1]
-            best, median, _, _ = best_of(arguments.repeats, run_plain, robot, max(arguments.steps, 20000))
-            rows.append((robot, "(c) ArmSimulator alone, same PD, no ROS", "-", "-", best, median, "yes", None))
+            best, median, _, _ = best_of(arguments.repeats, run_plain, robot,
+                                         max(arguments.steps, 20000))
+            rows.append((robot, "(c) ArmSimulator alone, same PD, no ROS", "-", "-", best, median,
+                         "yes", None))
             for label, run, options, clock, fast_dds in plans:
-                best, median, final, parts = best_of(arguments.repeats, run, robot, arguments.steps, domain_id,
-                                                     **options)
+                best, median, final, parts = best_of(arguments.repeats, run, robot,
+                                                     arguments.steps, domain_id, **options)
                 clock_text = "every step" if clock == every else f"{clock * 1e3:g} ms"
                 rows.append((robot, label, clock_text, fast_dds, best, median,
                              "yes" if np.array_equal(final, reference) else "NO", parts))
-                print(f"  {robot} {label} {clock_text} {fast_dds}: {best:.0f}", file=sys.stderr, flush=True)
+                print(f"  {robot} {label} {clock_text} {fast_dds}: {best:.0f}", file=sys.stderr,
+                      flush=True)
             for label, two in (("(d) bare bounce, one process, events", False),
                                ("(d) bare bounce, two processes, events", True)):
-                best, median, _, _ = best_of(arguments.repeats, run_bounce, robot, arguments.steps, domain_id,
-                                             two)
+                best, median, _, _ = best_of(arguments.repeats, run_bounce, robot,
+                                             arguments.steps, domain_id, two)
                 rows.append((robot, label, "-", "default", best, median, "-", None))
 
     print(f"\nLockstep PD loop over ROS topics: {arguments.steps} steps per run, best (median) of "
-          f"{arguments.repeats}; Python {sys.version.split()[0]}, rmw_fastrtps_cpp, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.2f}\n")
+          f"{arguments.repeats}; Python {sys.version.split()[0]}, rmw_fastrtps_cpp, "
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}\n")
     widths = (12, 44, 11, 8, 17, 12)
     header = ("arm", "run", "/clock", "Fast DDS", "steps/s", "same end state")
     print("  ".join(text.ljust(width) for text, width in zip(header, widths)))
@@ -355,10 +378,10 @@ def main():
         values = (robot, label, clock, fast_dds, f"{best:>7,.0f} ({median:,.0f})", same)
         print("  ".join(str(value).ljust(width) for value, width in zip(values, widths)))
     print("\narms: " + "; ".join(f"{robot} = {ARMS[robot][0]}" for robot in arguments.arms))
-    print("(d): round trips/s of the state bytes alone, bounced unchanged: the ceiling of any loop over "
-          "these topics")
-    print("\nwhere a step's time goes in the best runs (us of wall time; callbacks timed inside the run "
-          "itself,\nthe simulator's in (a) from its /diagnostics callback_us_per_step):")
+    print("(d): round trips/s of the state bytes alone, bounced unchanged: the ceiling of any "
+          "loop over these topics")
+    print("\nwhere a step's time goes in the best runs (us of wall time; callbacks timed inside "
+          "the run itself,\nthe simulator's in (a) from its /diagnostics callback_us_per_step):")
     for robot in arguments.arms:
         mine = [row for row in rows if row[0] == robot]
         one = max((row for row in mine if row[1].startswith("(b)")), key=lambda row: row[4])
@@ -366,20 +389,23 @@ def main():
         plain = 1e6 / next(row for row in mine if row[1].startswith("(c)"))[4]
         bounce = {("one" in row[1]): 1e6 / row[4] for row in mine if row[1].startswith("(d)")}
         step, (simulator, controller) = 1e6 / one[4], one[7]
-        print(f"  {robot} {one[1]}, /clock {one[2]}: {step:.0f} per step = simulator callback {simulator:.0f} "
-              f"(ArmSimulator + PD alone: {plain:.0f}) + controller callback {controller:.0f} + executor and "
-              f"transport {step - simulator - controller:.0f} (bare round trip {bounce[True]:.0f})")
+        print(f"  {robot} {one[1]}, /clock {one[2]}: {step:.0f} per step = simulator callback "
+              f"{simulator:.0f} (ArmSimulator + PD alone: {plain:.0f}) + controller callback "
+              f"{controller:.0f} + executor and transport {step - simulator - controller:.0f} "
+              f"(bare round trip {bounce[True]:.0f})")
         step, (simulator, controller) = 1e6 / two[4], two[7]
         simulator = math.nan if simulator is None else simulator
-        print(f"  {robot} {two[1]}, /clock {two[2]}, {two[3]}: {step:.0f} per step; simulator callback "
-              f"{simulator:.0f}, controller callback {controller:.0f}: slower than in (b) (each message wakes a "
-              f"cold vCPU; publish() to another process costs tens of us), and overlapping in time, so they do "
-              f"not add up (bare round trip {bounce[False]:.0f})")
+        print(f"  {robot} {two[1]}, /clock {two[2]}, {two[3]}: {step:.0f} per step; simulator "
+              f"callback {simulator:.0f}, controller callback {controller:.0f}: slower than in "
+              f"(b) (each message wakes a cold vCPU; publish() to another process costs tens of "
+              f"us), and overlapping in time, so they do not add up "
+              f"(bare round trip {bounce[False]:.0f})")
     for robot in arguments.arms:
         two = max(row[4] for row in rows if row[0] == robot and row[1].startswith("(a)"))
         one = max(row[4] for row in rows if row[0] == robot and row[1].startswith("(b)"))
         print(f"{robot}: two processes {two:,.0f} steps/s (goal {GOAL_TWO_PROCESSES:,.0f}: "
-              f"{'met' if two >= GOAL_TWO_PROCESSES else 'not met'}), one process {one:,.0f} steps/s "
+              f"{'met' if two >= GOAL_TWO_PROCESSES else 'not met'}), "
+              f"one process {one:,.0f} steps/s "
               f"(goal {GOAL_ONE_PROCESS:,.0f}: {'met' if one >= GOAL_ONE_PROCESS else 'not met'})")
 
 

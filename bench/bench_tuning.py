@@ -22,8 +22,10 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENARIO = str(ROOT / "params" / "deluca_paesano_ulivi_1989.yaml")
-TRUE_ARM = ["plant.perturbation.inertia_scale=[1.3,0.75]", "plant.perturbation.damping_scale=[0.8,1.25]",
-            "plant.quantisation.position=9.587379924285257e-05", "plant.quantisation.velocity=0.00048828125"]
+TRUE_ARM = ["plant.perturbation.inertia_scale=[1.3,0.75]",
+            "plant.perturbation.damping_scale=[0.8,1.25]",
+            "plant.quantisation.position=9.587379924285257e-05",
+            "plant.quantisation.velocity=0.00048828125"]
 
 
 def sets(overrides) -> list:
@@ -57,7 +59,8 @@ def main() -> int:
         identify, _ = timed("2 ilc identify --out", [
             "identify", str(work / "bags"), "--params", SCENARIO, "--out", str(work / "id.yaml")])
         design, _ = timed("3 ilc design (incl. its certificate)", [
-            "design", "--params", SCENARIO, "--identified", str(work / "id.yaml"), "--out", str(work / "d.yaml")])
+            "design", "--params", SCENARIO, "--identified", str(work / "id.yaml"),
+            "--out", str(work / "d.yaml")])
         learn, designed = timed("4 ilc simulate the design, 8 trials", [
             "simulate", str(work / "d.yaml"), "--trials", "8", "--json", *sets(TRUE_ARM)])
     total = record + identify + design
@@ -65,12 +68,14 @@ def main() -> int:
           f"({baseline:.1f} s)")
     paper_ratios, design_ratios = ratios(paper), ratios(designed)
     print(f"paper, unperturbed arm: worst joint's RMS trial 12 / trial 1 = {paper_ratios[-1]:.4f}")
-    print("design, perturbed arm:  " + ", ".join(f"trial {k}: {ratio:.4g}" for k, ratio in
-                                                enumerate(design_ratios, start=1)))
-    reached = next((k for k, ratio in enumerate(design_ratios, 1) if ratio <= paper_ratios[-1]), None)
+    print("design, perturbed arm:  " + ", ".join(
+        f"trial {k}: {ratio:.4g}" for k, ratio in enumerate(design_ratios, start=1)))
+    reached = next((k for k, ratio in enumerate(design_ratios, 1) if ratio <= paper_ratios[-1]),
+                   None)
     hundred = next((k for k, ratio in enumerate(design_ratios, 1) if ratio <= 0.01), None)
-    print(f"paper's ratio reached on design trial {reached} (+1 excitation trial: {reached and reached + 1} "
-          f"trials); 100x on design trial {hundred} ({hundred and hundred + 1} trials; goal 8, aim 5)")
+    print(f"paper's ratio reached on design trial {reached} "
+          f"(+1 excitation trial: {reached and reached + 1} trials); "
+          f"100x on design trial {hundred} ({hundred and hundred + 1} trials; goal 8, aim 5)")
     return 0
 
 

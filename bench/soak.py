@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Soak: a long learning run over ROS, and whether anything grows that should not.
 
-    python bench/soak.py [--trials 300] [--scenario params/oh_bien_suh_1988_two_link.yaml] [--json FILE]
+    python bench/soak.py [--trials 300] [--scenario params/oh_bien_suh_1988_two_link.yaml]
+                         [--json FILE]
 
 Runs ``ilc run`` (the simulator and the controller composed, the learner in its own process) for
 many trials of a short scenario, with the retention policy on (keep the last 5 memories and bags,
@@ -11,7 +12,8 @@ and the error, from the store's reports; the sizes of the store and of the trial
 
 It prints each quantity's slope per trial, fitted over the trials after the first fifth (start-up
 and the first memories are not a leak), against a bound, and whether the error stays at its floor
-once converged (the last quarter's RMS against the second quarter's). Exit 1 when a bound is broken.
+once converged (the last quarter's RMS against the second quarter's). Exit 1 when a bound is
+broken.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_SCENARIO = ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"
 RETENTION = {"retention.keep_last": 5, "retention.keep_every": 50, "retention.prune_bags": True}
-PROCESSES = {"learner": "lib/ilc_learner/learner", "sim_and_controller": "lib/ilc_bringup/sim_and_controller"}
+PROCESSES = {"learner": "lib/ilc_learner/learner",
+             "sim_and_controller": "lib/ilc_bringup/sim_and_controller"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,8 +51,10 @@ class Bound:
 
 # What may grow per trial: the manifest and one report (a few kB) in the store; nothing else.
 BOUNDS = (Bound("learner resident memory", "kB", 64.0), Bound("learner open files", "fds", 0.05),
-          Bound("learner threads", "threads", 0.05), Bound("sim_and_controller resident memory", "kB", 64.0),
-          Bound("sim_and_controller open files", "fds", 0.05), Bound("sim_and_controller threads", "threads", 0.05),
+          Bound("learner threads", "threads", 0.05),
+          Bound("sim_and_controller resident memory", "kB", 64.0),
+          Bound("sim_and_controller open files", "fds", 0.05),
+          Bound("sim_and_controller threads", "threads", 0.05),
           Bound("learner update time", "ms", 2.0), Bound("store size", "kB", 16.0),
           Bound("trial directory size", "kB", 64.0))
 # Medians, so that a spike the guard rolls back does not count as the floor moving
@@ -59,7 +64,8 @@ FLOOR_DRIFT = 0.10  # and within 10 % of the third quarter's median
 
 def _status(pid: int) -> Optional[Dict[str, float]]:
     try:
-        fields = dict(line.split(":", 1) for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines())
+        fields = dict(line.split(":", 1)
+                      for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines())
         return {"rss_kb": float(fields["VmRSS"].split()[0]), "threads": float(fields["Threads"]),
                 "fds": float(len(os.listdir(f"/proc/{pid}/fd")))}
     except (OSError, KeyError, ValueError):
@@ -98,7 +104,8 @@ def _size_kb(path: pathlib.Path) -> float:
 
 def _learned(run_directory: pathlib.Path) -> int:
     try:
-        return len(json.loads((run_directory / "store" / "store.json").read_text())["state"]["learned"])
+        return len(json.loads(
+            (run_directory / "store" / "store.json").read_text())["state"]["learned"])
     except (OSError, ValueError, KeyError):
         return 0
 
@@ -110,10 +117,12 @@ def soak(scenario: pathlib.Path, trials: int, run_directory: pathlib.Path, timeo
     samples: Dict[str, Dict[int, List[float]]] = {}  # "role quantity" -> trial -> values
     sizes: Dict[str, Dict[int, float]] = {"store size": {}, "trial directory size": {}}
     began = time.monotonic()
-    log = run_directory.parent / f"{run_directory.name}.ilc_run.log"  # a file: a pipe read at the end would fill
+    # a file: a pipe read at the end would fill
+    log = run_directory.parent / f"{run_directory.name}.ilc_run.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "w") as sink:
-        child = subprocess.Popen(command, stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
+        child = subprocess.Popen(command, stdout=sink, stderr=subprocess.STDOUT,
+                                 start_new_session=True)
     try:
         while child.poll() is None:
             if time.monotonic() - began > timeout:
@@ -137,8 +146,8 @@ def soak(scenario: pathlib.Path, trials: int, run_directory: pathlib.Path, timeo
     reports = []
     for path in sorted((run_directory / "store" / "reports").glob("trial_*.json")):
         reports.append(json.loads(path.read_text()))
-    return {"samples": samples, "sizes": sizes, "reports": reports, "seconds": time.monotonic() - began,
-            "output": output}
+    return {"samples": samples, "sizes": sizes, "reports": reports,
+            "seconds": time.monotonic() - began, "output": output}
 
 
 def slope(per_trial: Dict[int, float], first: int) -> float:
@@ -157,7 +166,8 @@ def figures(result: dict, trials: int) -> dict:
     series: Dict[str, Dict[int, float]] = {}
     for key, per_trial in result["samples"].items():
         role, quantity = key.split(" ")
-        series[f"{role} {NAMES[quantity]}"] = {k: float(np.median(v)) for k, v in per_trial.items()}
+        series[f"{role} {NAMES[quantity]}"] = {k: float(np.median(v))
+                                               for k, v in per_trial.items()}
     series.update(result["sizes"])
     series["learner update time"] = {int(r["trial_index"]): 1e3 * float(r["update_seconds"])
                                      for r in result["reports"]}
@@ -178,18 +188,20 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=300)
     parser.add_argument("--scenario", type=pathlib.Path, default=DEFAULT_SCENARIO)
-    parser.add_argument("--out", type=pathlib.Path, help="the run directory (default: a temporary one, removed)")
+    parser.add_argument("--out", type=pathlib.Path,
+                        help="the run directory (default: a temporary one, removed)")
     parser.add_argument("--timeout", type=float, default=7200.0, help="s for the whole run")
     parser.add_argument("--json", metavar="FILE", help="write the figures here")
     parser.add_argument("--no-pace", action="store_true",
-                        help="print the update time's slope but do not judge it (a busy machine: CI)")
+                        help="print the update time's slope but do not judge it "
+                             "(a busy machine: CI)")
     args = parser.parse_args(argv)
     work = args.out or pathlib.Path(tempfile.mkdtemp(prefix="ilc_soak_")) / "run"
     result = soak(args.scenario, args.trials, work, args.timeout)
     result["run_directory"] = work
     found = figures(result, args.trials)
-    print(f"soak: {args.trials} trials of {args.scenario.stem} in {result['seconds']:.0f} s, retention "
-          f"{RETENTION}; slopes fitted from trial {found['first_trial_fitted']} on")
+    print(f"soak: {args.trials} trials of {args.scenario.stem} in {result['seconds']:.0f} s, "
+          f"retention {RETENTION}; slopes fitted from trial {found['first_trial_fitted']} on")
     print(f"{'quantity':<38} {'slope per trial':>16} {'bound':>10} {'at the end':>12}")
     broken = []
     for bound in BOUNDS:
@@ -202,15 +214,16 @@ def main(argv=None) -> int:
     broken += [] if found["above_floor"] <= AT_FLOOR else ["error above its floor"]
     broken += [] if abs(found["floor_drift"]) <= FLOOR_DRIFT else ["error drifting"]
     rms = found["rms"]
-    print(f"error (RMS over joints): trial 1 {rms[0]:.4g}, best {min(rms):.4g}, last {rms[-1]:.4g}; the last "
-          f"quarter's median {found['above_floor']:+.1%} above the best (bound {AT_FLOOR:.0%}) and "
+    print(f"error (RMS over joints): trial 1 {rms[0]:.4g}, best {min(rms):.4g}, "
+          f"last {rms[-1]:.4g}; the last quarter's median {found['above_floor']:+.1%} "
+          f"above the best (bound {AT_FLOOR:.0%}) and "
           f"{found['floor_drift']:+.1%} from the third quarter's (bound ±{FLOOR_DRIFT:.0%}); "
           f"actions {found['actions']}")
     print(f"kept: memories {found['memories_kept']}, bags {found['bags_kept']}")
     print(f"{len(broken)} bound(s) broken" + (f": {broken}" if broken else ""))
     if args.json:
-        pathlib.Path(args.json).write_text(json.dumps({key: value for key, value in found.items()}, indent=1,
-                                                      default=float))
+        pathlib.Path(args.json).write_text(json.dumps({key: value for key, value in found.items()},
+                                                      indent=1, default=float))
     if args.out is None:
         shutil.rmtree(work.parent, ignore_errors=True)
     return 1 if broken else 0

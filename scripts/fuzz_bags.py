@@ -5,9 +5,10 @@
 
 Real trial bags of the 1989 arm (a short trial: 251 samples) are written as the controller writes
 them, in MCAP and sqlite3, and once more in rosbag2's MCAP layout (chunked, zstd, CRCs, no seal of
-ours). Each case is one seeded mutation (``ilc_core.trial_bag.mutations``: truncation, bit and byte
-flips, a lying or half-written metadata.yaml, a wrong type, a missing topic, duplicated, shuffled or
-non-monotonic stamps, NaN and Inf, another trial's bag in its place) of one of them, fed to:
+ours). Each case is one seeded mutation (``ilc_core.trial_bag.mutations``: truncation, bit and
+byte flips, a lying or half-written metadata.yaml, a wrong type, a missing topic, duplicated,
+shuffled or non-monotonic stamps, NaN and Inf, another trial's bag in its place) of one of them,
+fed to:
 
   reader  ``read_trial_bag`` for the announced trial 1;
   learn   ``ilc learn CASE --store NEW --json`` (the command's own main, in this process);
@@ -92,7 +93,8 @@ class Expected:
     """What an unmutated bag of each trial gives: its trial data and the memory learned from it."""
 
     trials: Dict[int, object]
-    memories: Dict[int, np.ndarray]   # trial k -> the values of the memory learned from it (for k + 1)
+    # trial k -> the values of the memory learned from it (for k + 1)
+    memories: Dict[int, np.ndarray]
 
 
 # ------------------------------------------------------------------------------ the bags
@@ -103,13 +105,19 @@ def write_bases(work: pathlib.Path, scenario) -> Dict[str, pathlib.Path]:
                           injection=plant.loop.injection, trial_index=1)
     bases = {}
     for storage in ("mcap", "sqlite3"):
-        trial = simulate_trial(plant.loop, plant.reference, memory, seed=scenario.seed + 1, trial_index=1)
-        bases[storage] = write_trial_bag(work / storage / "trial_0001", recording_from_trial(trial, memory), storage)
-    bases["mcap_crc"] = rewrite_as_rosbag2_mcap(shutil.copytree(bases["mcap"], work / "mcap_crc" / "trial_0001"))
-    bases["unverified"] = unseal_bag(shutil.copytree(bases["mcap"], work / "unverified" / "trial_0001"))
+        trial = simulate_trial(plant.loop, plant.reference, memory, seed=scenario.seed + 1,
+                               trial_index=1)
+        bases[storage] = write_trial_bag(work / storage / "trial_0001",
+                                         recording_from_trial(trial, memory), storage)
+    bases["mcap_crc"] = rewrite_as_rosbag2_mcap(shutil.copytree(bases["mcap"],
+                                                                work / "mcap_crc" / "trial_0001"))
+    bases["unverified"] = unseal_bag(shutil.copytree(bases["mcap"],
+                                                     work / "unverified" / "trial_0001"))
     played = dataclasses.replace(memory, values=np.full_like(memory.values, 1.0), trial_index=2)
-    trial = simulate_trial(plant.loop, plant.reference, played, seed=scenario.seed + 2, trial_index=2)
-    bases["trial_2"] = write_trial_bag(work / "other" / "trial_0002", recording_from_trial(trial, played))
+    trial = simulate_trial(plant.loop, plant.reference, played, seed=scenario.seed + 2,
+                           trial_index=2)
+    bases["trial_2"] = write_trial_bag(work / "other" / "trial_0002",
+                                       recording_from_trial(trial, played))
     return bases
 
 
@@ -126,11 +134,11 @@ def expected_from(bases, scenario, work: pathlib.Path) -> Expected:
 
 
 def same_trial(a, b) -> bool:
-    if (a.joint_names, a.trial_index, a.injection, a.sample_period) != (b.joint_names, b.trial_index, b.injection,
-                                                                         b.sample_period):
+    if ((a.joint_names, a.trial_index, a.injection, a.sample_period)
+            != (b.joint_names, b.trial_index, b.injection, b.sample_period)):
         return False
-    for field in ("reference", "position", "velocity", "reference_velocity", "feedforward", "feedback_effort",
-                  "command"):
+    for field in ("reference", "position", "velocity", "reference_velocity", "feedforward",
+                  "feedback_effort", "command"):
         x, y = getattr(a, field), getattr(b, field)
         if (x is None) != (y is None) or (x is not None and not np.array_equal(x, y)):
             return False
@@ -193,31 +201,37 @@ def feed_learn(case: Case, expected: Expected, work: pathlib.Path, scenario) -> 
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             status = cli.main(argv)
     except Exception as error:
-        case.outcomes["learn"], case.details["learn"] = Outcome.CRASH, f"{type(error).__name__}: {error}"
+        case.outcomes["learn"], case.details["learn"] = (Outcome.CRASH,
+                                                         f"{type(error).__name__}: {error}")
         return
     if status != 0 or "Traceback" in err.getvalue():
-        case.outcomes["learn"], case.details["learn"] = Outcome.CRASH, f"exit {status}: {err.getvalue()[-400:]}"
+        case.outcomes["learn"], case.details["learn"] = (Outcome.CRASH,
+                                                         f"exit {status}: {err.getvalue()[-400:]}")
         return
     trials = json.loads(out.getvalue())["trials"]
     state = MemoryStore(store, identity_of(scenario), create=False).state
     case.outcomes["learn"], case.details["learn"] = _judge_learned(
         [(t["trial"], t["action"], t["reason"], t["notes"]) for t in trials], state,
-        lambda k: MemoryStore(store, identity_of(scenario), create=False).memory(k).values, expected)
+        lambda k: MemoryStore(store, identity_of(scenario), create=False).memory(k).values,
+        expected)
     shutil.rmtree(store, ignore_errors=True)
 
 
 def _judge_learned(reports, state, memory_values, expected: Expected):
-    """(outcome, detail) of a learner's reports [(trial, action, reason, notes)] and its store afterwards."""
+    """(outcome, detail) of a learner's reports [(trial, action, reason, notes)] and its store
+    afterwards."""
     if len(reports) != 1:
         return Outcome.CRASH, f"{len(reports)} reports for one bag"
     k, action, reason, notes = reports[0]
-    if reason.startswith("learning failed"):  # the node's word for an exception that is not bad input
+    # the node's word for an exception that is not bad input
+    if reason.startswith("learning failed"):
         return Outcome.CRASH, reason
     if action == "updated":
         if k in expected.memories and k + 1 in state.memories and \
                 np.array_equal(memory_values(k + 1), expected.memories[k]):
             return Outcome.IDENTICAL, reason
-        return (Outcome.WARNED if warned(notes) else Outcome.CHANGED), f"learned trial {k}: {reason}"
+        return ((Outcome.WARNED if warned(notes) else Outcome.CHANGED),
+                f"learned trial {k}: {reason}")
     if action != "rejected":
         return Outcome.CHANGED, f"{action}: {reason}"
     if state.memories:
@@ -250,16 +264,22 @@ class NodeRig:
         flat = load_parameter_file(SCENARIO, "ilc_learner")
         flat.update(dict(parse_override(text) for text in SHORT))
         self.store = work / "node_store"
-        flat.update({"store.directory": str(self.store), "trial.directory": str((work / "cases").resolve())})
+        flat.update({"store.directory": str(self.store),
+                     "trial.directory": str((work / "cases").resolve())})
         self.learner = LearnerNode(context=self.context,
-                                   parameter_overrides=[Parameter(n, value=v) for n, v in flat.items()])
+                                   parameter_overrides=[Parameter(n, value=v)
+                                                        for n, v in flat.items()])
         self.probe = Node("fuzz_controller", context=self.context)
         self.reports: List = []
-        self.probe.create_subscription(TrialReport, "ilc_learner/trial_report", self.reports.append, ANNOUNCE_QOS)
+        self.probe.create_subscription(TrialReport, "ilc_learner/trial_report",
+                                       self.reports.append, ANNOUNCE_QOS)
         self.announce = self.probe.create_publisher(TrialFinished, "trial_finished", ANNOUNCE_QOS)
-        self.clients = {name: self.probe.create_client(kind, f"ilc_learner/{name}") for name, kind in (
-            ("learn_from_bag", LearnFromBag), ("get_next_memory", GetNextMemory), ("reset_memory", Trigger))}
-        if not verbose:  # a line per case and way otherwise; refusals are in the table and the JSON
+        self.clients = {name: self.probe.create_client(kind, f"ilc_learner/{name}")
+                        for name, kind in (("learn_from_bag", LearnFromBag),
+                                           ("get_next_memory", GetNextMemory),
+                                           ("reset_memory", Trigger))}
+        # a line per case and way otherwise; refusals are in the table and the JSON
+        if not verbose:
             for node in (self.learner, self.probe):
                 node.get_logger().set_level(LoggingSeverity.ERROR)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -286,23 +306,27 @@ class NodeRig:
             try:
                 assert self.call("reset_memory").success
                 if way == "node:learn_from_bag":
-                    report = self.call("learn_from_bag", bag_path=str(case.path), trial_index=1).report
+                    report = self.call("learn_from_bag", bag_path=str(case.path),
+                                       trial_index=1).report
                 else:
                     seen = len(self.reports)
-                    self.announce.publish(self.TrialFinished(trial_index=1, bag_path=str(case.path),
-                                                             outcome=self.TrialFinished.OUTCOME_COMPLETE))
-                    self.spin_until(lambda: any(r.bag_path == str(case.path) for r in self.reports[seen:]),
+                    self.announce.publish(self.TrialFinished(
+                        trial_index=1, bag_path=str(case.path),
+                        outcome=self.TrialFinished.OUTCOME_COMPLETE))
+                    self.spin_until(lambda: any(r.bag_path == str(case.path)
+                                                for r in self.reports[seen:]),
                                     "trial report")
                     report = next(r for r in self.reports[seen:] if r.bag_path == str(case.path))
                 action = {0: "updated", 1: "held", 2: "rejected", 3: "rolled_back"}[report.action]
                 state = MemoryStore(self.store, identity_of(scenario), create=False).state
                 answer = self.call("get_next_memory", trial_index=2)
                 served = memory_from_message(answer.memory).values
-                outcome, detail = _judge_learned([(int(report.trial_index), action, report.action_reason,
-                                                   list(report.notes))], state,
-                                                 lambda k: served, expected)
+                outcome, detail = _judge_learned([(int(report.trial_index), action,
+                                                   report.action_reason, list(report.notes))],
+                                                 state, lambda k: served, expected)
                 if outcome is Outcome.REFUSED and np.any(served):
-                    outcome, detail = Outcome.STORE_CHANGED, "a non-zero memory served after a refusal"
+                    outcome, detail = (Outcome.STORE_CHANGED,
+                                       "a non-zero memory served after a refusal")
             except TimeoutError as error:
                 outcome, detail = Outcome.HANG, str(error)
             except Exception as error:
@@ -335,34 +359,42 @@ def table(cases: List[Case], title: str) -> str:
         return " ".join(parts)
     kinds = list(dict.fromkeys(case.kind for case in cases))
     width = max(len(kind) for kind in kinds + ["mutation"])
-    lines = [title, f"{'mutation':<{width}} {'cases':>5}  " + "  ".join(f"{way:>20}" for way in ways)]
+    lines = [title, f"{'mutation':<{width}} {'cases':>5}  "
+             + "  ".join(f"{way:>20}" for way in ways)]
     for kind in kinds:
         n = sum(case.kind == kind for case in cases)
-        lines.append(f"{kind:<{width}} {n:>5}  " + "  ".join(f"{cell(counts[(kind, way)]):>20}" for way in ways))
+        lines.append(f"{kind:<{width}} {n:>5}  "
+                     + "  ".join(f"{cell(counts[(kind, way)]):>20}" for way in ways))
     total = collections.defaultdict(collections.Counter)
     for (_, way), counter in counts.items():
         total[way].update(counter)
-    lines.append(f"{'all':<{width}} {len(cases):>5}  " + "  ".join(f"{cell(total[way]):>20}" for way in ways))
-    lines.append("r refused with a reason, = accepted and identical to the original, w accepted with the "
-                 "'unverified bag' note, ! an invariant broken")
+    lines.append(f"{'all':<{width}} {len(cases):>5}  "
+                 + "  ".join(f"{cell(total[way]):>20}" for way in ways))
+    lines.append("r refused with a reason, = accepted and identical to the original, w accepted "
+                 "with the 'unverified bag' note, ! an invariant broken")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--cases", type=int, default=300, help="mutated bags with a check (default 300)")
+    parser.add_argument("--cases", type=int, default=300,
+                        help="mutated bags with a check (default 300)")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--ways", default=",".join(WAYS), help=f"comma-separated, of {', '.join(WAYS)}")
-    parser.add_argument("--case-timeout", type=float, default=60.0, help="s a case may take in one way")
+    parser.add_argument("--ways", default=",".join(WAYS),
+                        help=f"comma-separated, of {', '.join(WAYS)}")
+    parser.add_argument("--case-timeout", type=float, default=60.0,
+                        help="s a case may take in one way")
     parser.add_argument("--verbose", action="store_true", help="keep the learner node's log lines")
     parser.add_argument("--json", metavar="FILE", help="write the outcomes of every case here")
-    parser.add_argument("--keep", metavar="DIR", help="work in DIR and keep the bags (default: a temporary one)")
+    parser.add_argument("--keep", metavar="DIR",
+                        help="work in DIR and keep the bags (default: a temporary one)")
     args = parser.parse_args(argv)
     ways = [way for way in args.ways.split(",") if way]
     unknown = sorted(set(ways) - set(WAYS))
     if unknown:
         parser.error(f"unknown ways {unknown}")
-    work = pathlib.Path(args.keep) if args.keep else pathlib.Path(tempfile.mkdtemp(prefix="ilc_fuzz_"))
+    work = (pathlib.Path(args.keep) if args.keep
+            else pathlib.Path(tempfile.mkdtemp(prefix="ilc_fuzz_")))
     work.mkdir(parents=True, exist_ok=True)
     began = time.perf_counter()
     scenario = load_scenario([SCENARIO], list(SHORT))
@@ -384,9 +416,11 @@ def main(argv=None) -> int:
                 else:
                     rig.feed(case, expected, scenario)
                 if time.perf_counter() - started > args.case_timeout:
-                    slow.append(f"case {case.index} took {time.perf_counter() - started:.1f} s in {way}")
+                    slow.append(f"case {case.index} took {time.perf_counter() - started:.1f} s "
+                                f"in {way}")
             if (case.index + 1) % 50 == 0:
-                print(f"[fuzz] {case.index + 1} of {len(cases)} cases, {time.perf_counter() - began:.0f} s",
+                print(f"[fuzz] {case.index + 1} of {len(cases)} cases, "
+                      f"{time.perf_counter() - began:.0f} s",
                       file=sys.stderr, flush=True)
         for case in unverified:
             feed_reader(case, expected)
@@ -394,15 +428,18 @@ def main(argv=None) -> int:
     finally:
         if rig is not None:
             rig.close()
-    print(table(cases, f"{len(cases)} mutated bags with a check (MCAP and sqlite3 sealed by our writer, rosbag2's "
-                       f"MCAP with CRCs), seed {args.seed}"))
+    print(table(cases, f"{len(cases)} mutated bags with a check (MCAP and sqlite3 sealed by our "
+                       f"writer, rosbag2's MCAP with CRCs), seed {args.seed}"))
     print()
-    print(table(unverified, f"{len(unverified)} mutated bags with no check at all (a user's recording: no seal, no "
-                            "CRC), read without and with trial.require_digest"))
-    violations = [f"case {c.index} ({c.base}, {c.kind}: {c.description}) {way}: {o.value}: {c.details.get(way, '')}"
+    print(table(unverified, f"{len(unverified)} mutated bags with no check at all (a user's "
+                            "recording: no seal, no CRC), read without and with "
+                            "trial.require_digest"))
+    violations = [f"case {c.index} ({c.base}, {c.kind}: {c.description}) {way}: {o.value}: "
+                  f"{c.details.get(way, '')}"
                   for c in cases + unverified for way, o in c.outcomes.items() if o.violation]
     violations += [f"case {c.index} ({c.kind}) reader+require_digest: accepted"
-                   for c in unverified if c.outcomes["reader+require_digest"] is not Outcome.REFUSED]
+                   for c in unverified
+                   if c.outcomes["reader+require_digest"] is not Outcome.REFUSED]
     violations += slow
     print(f"\n{len(cases) + len(unverified)} cases in {time.perf_counter() - began:.0f} s; "
           f"{len(violations)} invariant(s) broken")
@@ -411,8 +448,10 @@ def main(argv=None) -> int:
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps({
             "seed": args.seed, "ways": ways, "violations": violations,
-            "cases": [{"index": c.index, "base": c.base, "kind": c.kind, "description": c.description,
-                       "outcomes": {w: o.value for w, o in c.outcomes.items()}, "details": c.details}
+            "cases": [{"index": c.index, "base": c.base, "kind": c.kind,
+                       "description": c.description,
+                       "outcomes": {w: o.value for w, o in c.outcomes.items()},
+                       "details": c.details}
                       for c in cases + unverified]}, indent=1))
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Kill each process of a learning run at seeded instants, and check that nothing learned is lost.
 
-    python scripts/kill_matrix.py [--kills 30] [--seed 1] [--kinds learner,sim_and_controller,simulator,controller]
+    python scripts/kill_matrix.py [--kills 30] [--seed 1]
+                                  [--kinds learner,sim_and_controller,simulator,controller]
                                   [--trials 4] [--retries 2] [--json FILE] [--keep DIR]
 
 Each kill is one ``ilc run`` of a short scenario (the two-link arm of Oh, Bien and Suh 1988: 1 s
@@ -15,10 +16,10 @@ the run directory every few ms, one process gets SIGKILL or SIGTERM:
 
 The instant is a seeded fraction (below 0.8) of that phase's length in an uninterrupted reference
 run of the same layout; a phase that ends before it (or is never seen) is reported as missed, not
-as a pass. The process is the learner, or the composed simulator+controller (``sim_and_controller``),
-or (``--processes separate``) the simulator or the controller alone. ``ilc run`` must recover by
-itself from a dead learner (it starts it again); any other death stops it (exit 1) and
-``ilc run --resume`` must finish the run. Invariants, against the reference run:
+as a pass. The process is the learner, or the composed simulator+controller
+(``sim_and_controller``), or (``--processes separate``) the simulator or the controller alone.
+``ilc run`` must recover by itself from a dead learner (it starts it again); any other death stops
+it (exit 1) and ``ilc run --resume`` must finish the run. Invariants, against the reference run:
 
   * every file the store had committed at the kill (memories, reports, law state) is unchanged;
   * every memory the store serves is bit for bit the reference's: the memory for trial j is the
@@ -26,7 +27,8 @@ itself from a dead learner (it starts it again); any other death stops it (exit 
     learned from: the run is one update behind per aborted trial, never on another path);
   * no report that learned names an ``_aborted`` or unsealed bag; only aborted trials are rejected,
     and none when the learner was killed;
-  * every sealed trial bag (aborted ones too) played the memory the store serves for its trial, or zeros;
+  * every sealed trial bag (aborted ones too) played the memory the store serves for its trial, or
+    zeros;
   * no process of the run is left.
 
 Prints the table kill point x process x signal -> outcome counts; exit 1 when an invariant broke.
@@ -65,8 +67,9 @@ SCENARIO = ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"
 POINTS = ("trial", "bag_write", "update", "commit")   # in the order of a trial's life
 DONE = len(POINTS)
 # every (point, signal) pair, in the order the kills of a kind take them
-PAIRS = (("update", "SIGKILL"), ("commit", "SIGTERM"), ("bag_write", "SIGKILL"), ("trial", "SIGTERM"),
-         ("update", "SIGTERM"), ("commit", "SIGKILL"), ("bag_write", "SIGTERM"), ("trial", "SIGKILL"))
+PAIRS = (("update", "SIGKILL"), ("commit", "SIGTERM"), ("bag_write", "SIGKILL"),
+         ("trial", "SIGTERM"), ("update", "SIGTERM"), ("commit", "SIGKILL"),
+         ("bag_write", "SIGTERM"), ("trial", "SIGKILL"))
 # process kind -> (layout, what its command line holds)
 KINDS = {"learner": ("composed", "lib/ilc_learner/learner"),
          "sim_and_controller": ("composed", "lib/ilc_bringup/sim_and_controller"),
@@ -78,7 +81,7 @@ RUN_TIMEOUT_SEC = 600.0        # one ilc run, on a busy machine
 RECOVERED, MISSED, BROKEN = "recovered", "missed", "BROKEN"
 
 
-# ------------------------------------------------------------------------------------ the run directory
+# ------------------------------------------------------------------------------ the run directory
 class RunFiles:
     """What the run directory says of trial k, read cheaply enough to poll every few ms, and the
     hashes of every store file a manifest named while ``recording``."""
@@ -129,7 +132,8 @@ class RunFiles:
             sealed = DIGEST_KEY in (bag / "metadata.yaml").read_text()
         except (FileNotFoundError, NotADirectoryError):
             sealed = False
-        if sealed:  # the learner learns from a sealed bag only: what the store writes before is not trial k
+        # the learner learns from a sealed bag only: what the store writes before is not trial k
+        if sealed:
             return POINTS.index("commit" if self._committing(k) else "update")
         if bag.is_dir():
             return POINTS.index("bag_write")
@@ -157,7 +161,8 @@ def processes_of(run: pathlib.Path, marker: str = "") -> List[int]:
         if not entry.name.isdigit():
             continue
         try:
-            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(
+                errors="replace")
         except OSError:
             continue
         if str(run) in command and marker in command and entry.name != str(os.getpid()):
@@ -165,7 +170,7 @@ def processes_of(run: pathlib.Path, marker: str = "") -> List[int]:
     return found
 
 
-# ------------------------------------------------------------------------------------ running ilc
+# ------------------------------------------------------------------------------ running ilc
 @dataclasses.dataclass
 class Reference:
     layout: str
@@ -174,7 +179,8 @@ class Reference:
 
     def typical_seconds(self, point: str) -> float:
         """The median length of a phase over trials 2.. (trial 1's 'trial' is the start-up)."""
-        lengths = [s for (k, p), s in self.phase_seconds.items() if k > 1 and p == POINTS.index(point)]
+        lengths = [s for (k, p), s in self.phase_seconds.items()
+                   if k > 1 and p == POINTS.index(point)]
         return float(np.median(lengths)) if lengths else 0.0
 
 
@@ -188,14 +194,15 @@ class Case:
     outcome: str = ""
     detail: str = ""                 # where the kill landed
     recovery: str = ""
-    misses: List[str] = dataclasses.field(default_factory=list)   # attempts whose instant was missed
+    # attempts whose instant was missed
+    misses: List[str] = dataclasses.field(default_factory=list)
     broken: List[str] = dataclasses.field(default_factory=list)
 
 
 def start_ilc(arguments, env, log: pathlib.Path) -> subprocess.Popen:
     with open(log.with_suffix(".out"), "w") as out, open(log.with_suffix(".err"), "w") as err:
-        return subprocess.Popen(["ilc", "run", *map(str, arguments)], env=env, stdout=out, stderr=err,
-                                start_new_session=True)
+        return subprocess.Popen(["ilc", "run", *map(str, arguments)], env=env, stdout=out,
+                                stderr=err, start_new_session=True)
 
 
 def finish(process: subprocess.Popen, log: pathlib.Path) -> Tuple[int, str]:
@@ -252,34 +259,40 @@ def wait_for_instant(files: RunFiles, case: Case, delay: float, process, run: pa
         elif phase is not None and phase > target:
             if seen_at is None:
                 return None, "the phase was never seen (shorter than a poll)"
-            return None, (f"the phase was over when looked at {1000 * (now - seen_at):.0f} ms after it began, "
-                          f"the kill being due at {1000 * delay:.0f} ms")
+            return None, (f"the phase was over when looked at {1000 * (now - seen_at):.0f} ms "
+                          f"after it began, the kill being due at {1000 * delay:.0f} ms")
         time.sleep(POLL_SEC)
 
 
-def run_case(case: Case, reference: Reference, trials: int, env, directory: pathlib.Path, retries: int) -> None:
+def run_case(case: Case, reference: Reference, trials: int, env, directory: pathlib.Path,
+             retries: int) -> None:
     """One kill, tried again (in a new run, at half the delay) when its instant was missed."""
     for attempt in range(retries + 1):
         run = directory / f"run_{attempt}"
-        delay = case.fraction * 0.5 ** attempt * LATEST_FRACTION * reference.typical_seconds(case.point)
-        process = start_ilc([SCENARIO, "--trials", trials, "--out", run, "--processes", KINDS[case.kind][0]], env,
+        delay = (case.fraction * 0.5 ** attempt * LATEST_FRACTION
+                 * reference.typical_seconds(case.point))
+        process = start_ilc([SCENARIO, "--trials", trials, "--out", run,
+                             "--processes", KINDS[case.kind][0]], env,
                             directory / f"first_{attempt}")
         files = RunFiles(run)
         pid, missed = wait_for_instant(files, case, delay, process, run, KINDS[case.kind][1])
         if pid is not None:
             os.kill(pid, getattr(signal, case.signal))
-            files.recording = False   # the files committed at the kill: these must survive unchanged
+            # the files committed at the kill: these must survive unchanged
+            files.recording = False
             case.detail = f"{1000 * delay:.0f} ms into the phase"
             recover(case, process, run, env, directory / f"first_{attempt}")
             if not case.broken:
-                case.broken += check_invariants(run, reference.run, files, trials, case.kind == "learner")
+                case.broken += check_invariants(run, reference.run, files, trials,
+                                                case.kind == "learner")
             break
         case.misses.append(missed)
         if process.poll() is None:   # no kill in this run: stopped as Ctrl-C stops it
             os.killpg(process.pid, signal.SIGINT)
         code, stderr = finish(process, directory / f"first_{attempt}")
         if code not in (0, 130):
-            case.broken.append(f"the run failed before the kill (status {code}): {stderr[-800:]}")
+            case.broken.append(f"the run failed before the kill (status {code}): "
+                               f"{stderr[-800:]}")
             break
     left = processes_of(directory)
     for pid in left:  # ours: started by this script's ilc run
@@ -290,7 +303,8 @@ def run_case(case: Case, reference: Reference, trials: int, env, directory: path
 
 
 def recover(case: Case, process, run: pathlib.Path, env, log: pathlib.Path) -> None:
-    """ilc run recovers from a dead learner by itself; any other death stops it, and --resume goes on."""
+    """ilc run recovers from a dead learner by itself; any other death stops it, and --resume goes
+    on."""
     code, stderr = finish(process, log)
     if case.kind == "learner":
         restarted = stderr.count("starting it again")
@@ -300,9 +314,10 @@ def recover(case: Case, process, run: pathlib.Path, env, log: pathlib.Path) -> N
                                f"{restarted} restart(s)): {stderr[-800:]}")
         return
     # the dead process named, or (SIGTERM: it aborted its trial first) the aborted trial
-    if code != 1 or not ("exited with status" in stderr or "was aborted" in stderr) or "--resume" not in stderr:
-        case.broken.append(f"ilc run did not stop with exit 1 naming the dead process or its aborted trial "
-                           f"(status {code}): {stderr[-800:]}")
+    if (code != 1 or not ("exited with status" in stderr or "was aborted" in stderr)
+            or "--resume" not in stderr):
+        case.broken.append(f"ilc run did not stop with exit 1 naming the dead process or its "
+                           f"aborted trial (status {code}): {stderr[-800:]}")
     left = processes_of(run)
     if left:
         case.broken.append(f"processes of the run left after it stopped: {left}")
@@ -313,7 +328,7 @@ def recover(case: Case, process, run: pathlib.Path, env, log: pathlib.Path) -> N
         case.broken.append(f"ilc run --resume failed (status {code}): {stderr[-800:]}")
 
 
-# ------------------------------------------------------------------------------------ invariants
+# ------------------------------------------------------------------------------ invariants
 def open_store(run: pathlib.Path) -> MemoryStore:
     return MemoryStore(run / "store", identity_of(learned_scenario(run)))
 
@@ -342,8 +357,10 @@ def check_invariants(run: pathlib.Path, reference_run: pathlib.Path, files: RunF
         twin = j - len([k for k in rejected if k < j])
         if twin not in expected.memory_for:
             broken.append(f"trial {j}: no reference trial {twin} to compare with")
-        elif not same_bits(store.memory(memory_id).values, reference.memory(expected.memory_for[twin]).values):
-            broken.append(f"the memory served for trial {j} is not the reference's for trial {twin}")
+        elif not same_bits(store.memory(memory_id).values,
+                           reference.memory(expected.memory_for[twin]).values):
+            broken.append(f"the memory served for trial {j} is not the reference's for trial "
+                          f"{twin}")
     for k, report in reports.items():
         if report.action == Action.REJECTED:
             continue
@@ -354,18 +371,20 @@ def check_invariants(run: pathlib.Path, reference_run: pathlib.Path, files: RunF
         except (ILCInputError, OSError) as error:
             broken.append(f"trial {k} was learned from a bag that is not sealed: {error}")
     for bag in sorted((run / "trials").iterdir()):
-        try:  # sealed, also a trial aborted before its first sample (it holds only its memory_played)
+        # sealed, also a trial aborted before its first sample (it holds only its memory_played)
+        try:
             verify_bag(bag, require_digest=True)
             k, played = trial_index_of(bag), read_memory(bag)
         except (ILCInputError, OSError):
             continue  # a bag cut short by a kill: never learned from (checked above)
         served = store.memory(state.memory_for[k]).values if k in state.memory_for else None
-        if not (np.all(played.values == 0) or (served is not None and same_bits(played.values, served))):
+        if not (np.all(played.values == 0)
+                or (served is not None and same_bits(played.values, served))):
             broken.append(f"{bag.name} played a memory that is neither trial {k}'s nor zeros")
     return broken
 
 
-# ------------------------------------------------------------------------------------ the matrix
+# ------------------------------------------------------------------------------ the matrix
 def plan_cases(kinds: List[str], kills: int, trials: int, seed: int) -> List[Case]:
     """``kills`` cases per kind: the 8 (point, signal) pairs in turn (each kind starting elsewhere,
     so that a few kills per kind cover them all), a seeded trial and instant for each."""
@@ -374,20 +393,22 @@ def plan_cases(kinds: List[str], kills: int, trials: int, seed: int) -> List[Cas
         for i in range(kills):
             point, signal_name = PAIRS[(i + 2 * n) % len(PAIRS)]
             first = 2 if point == "trial" else 1   # trial 1 begins with start-up: no file marks it
-            cases.append(Case(kind, point, signal_name, rng.randint(first, trials - 1), rng.random()))
+            cases.append(Case(kind, point, signal_name, rng.randint(first, trials - 1),
+                              rng.random()))
     return cases
 
 
 def print_table(cases: List[Case]) -> None:
-    """Kill point x process x signal -> how many kills recovered, missed their phase every time, broke
-    an invariant; and how many attempts missed their instant (then tried again)."""
+    """Kill point x process x signal -> how many kills recovered, missed their phase every time,
+    broke an invariant; and how many attempts missed their instant (then tried again)."""
     rows = collections.defaultdict(collections.Counter)
     for case in cases:
         row = rows[case.point, case.kind, case.signal]
         row[case.outcome] += 1
         row["missed attempts"] += len(case.misses)
     columns = (RECOVERED, MISSED, BROKEN, "missed attempts")
-    print(f"{'kill point':<10} {'process':<19} {'signal':<8} " + " ".join(f"{c:>9}" for c in columns))
+    print(f"{'kill point':<10} {'process':<19} {'signal':<8} "
+          + " ".join(f"{c:>9}" for c in columns))
     for point, kind, signal_name in sorted(rows, key=lambda r: (POINTS.index(r[0]), r[1], r[2])):
         print(f"{point:<10} {kind:<19} {signal_name:<8} "
               + " ".join(f"{rows[point, kind, signal_name][c]:>9}" for c in columns))
@@ -395,40 +416,49 @@ def print_table(cases: List[Case]) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--kills", type=int, default=30, help="kills per process kind (default 30)")
+    parser.add_argument("--kills", type=int, default=30,
+                        help="kills per process kind (default 30)")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--kinds", default=",".join(KINDS), help=f"comma-separated, of {', '.join(KINDS)}")
-    parser.add_argument("--trials", type=int, default=4, help="trials of each run (at least 3; default 4)")
-    parser.add_argument("--retries", type=int, default=2, help="a kill whose instant was missed is tried again in a "
-                                                                  "new run, at half the delay, this often (default 2)")
+    parser.add_argument("--kinds", default=",".join(KINDS),
+                        help=f"comma-separated, of {', '.join(KINDS)}")
+    parser.add_argument("--trials", type=int, default=4,
+                        help="trials of each run (at least 3; default 4)")
+    parser.add_argument("--retries", type=int, default=2,
+                        help="a kill whose instant was missed is tried again in a "
+                             "new run, at half the delay, this often (default 2)")
     parser.add_argument("--json", metavar="FILE", help="write every case and its outcome here")
-    parser.add_argument("--keep", metavar="DIR", help="work in DIR and keep every run (default: a temporary one, "
-                                                      "kept only when an invariant broke)")
+    parser.add_argument("--keep", metavar="DIR",
+                        help="work in DIR and keep every run (default: a temporary one, "
+                             "kept only when an invariant broke)")
     args = parser.parse_args(argv)
     kinds = [kind for kind in args.kinds.split(",") if kind]
     unknown = set(kinds) - set(KINDS)
     if unknown or args.trials < 3 or args.kills < 1:
-        parser.error(f"unknown kinds {sorted(unknown)}" if unknown else "--trials must be 3 or more, --kills 1 or more")
+        parser.error(f"unknown kinds {sorted(unknown)}" if unknown
+                     else "--trials must be 3 or more, --kills 1 or more")
     if shutil.which("ilc") is None:
         parser.error("no ilc on PATH: source install/setup.bash")
     work = pathlib.Path(args.keep or tempfile.mkdtemp(prefix="kill_matrix_")).absolute()
     work.mkdir(parents=True, exist_ok=True)
     from ilc_ros.ros_domain import claim_domain_id
     with claim_domain_id() as domain_id:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                   PYTHONUNBUFFERED="1")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
         layouts = sorted({KINDS[kind][0] for kind in kinds})
         references = {layout: reference_run(layout, args.trials, env, work) for layout in layouts}
         for reference in references.values():
             print(f"reference run ({reference.layout}): median phase, ms: "
-                  + ", ".join(f"{point} {1000 * reference.typical_seconds(point):.0f}" for point in POINTS), flush=True)
+                  + ", ".join(f"{point} {1000 * reference.typical_seconds(point):.0f}"
+                              for point in POINTS), flush=True)
         cases = plan_cases(kinds, args.kills, args.trials, args.seed)
         for n, case in enumerate(cases, 1):
             directory = work / f"case_{n:03d}_{case.kind}_{case.point}_{case.signal}"
             directory.mkdir()
-            run_case(case, references[KINDS[case.kind][0]], args.trials, env, directory, args.retries)
+            run_case(case, references[KINDS[case.kind][0]], args.trials, env, directory,
+                     args.retries)
             (directory / "case.json").write_text(json.dumps(dataclasses.asdict(case), indent=1))
-            print(f"[{n}/{len(cases)}] {case.kind} {case.signal} in {case.point} of trial {case.trial}: "
+            print(f"[{n}/{len(cases)}] {case.kind} {case.signal} in {case.point} "
+                  f"of trial {case.trial}: "
                   f"{case.outcome}" + (f" ({case.recovery})" if case.recovery else "")
                   + (f"; {case.detail}" if case.detail else "")
                   + "".join(f"\n    missed: {m}" for m in case.misses)
@@ -438,12 +468,14 @@ def main(argv=None) -> int:
     print_table(cases)
     broken = [case for case in cases if case.outcome == BROKEN]
     print(f"{len(cases)} kill(s): {sum(c.outcome == RECOVERED for c in cases)} recovered, "
-          f"{sum(c.outcome == MISSED for c in cases)} missed their phase every time, {len(broken)} broke an "
-          f"invariant; {sum(len(c.broken) for c in broken)} invariant(s) broken"
+          f"{sum(c.outcome == MISSED for c in cases)} missed their phase every time, "
+          f"{len(broken)} broke an invariant; "
+          f"{sum(len(c.broken) for c in broken)} invariant(s) broken"
           + (f" (runs kept in {work})" if broken or args.keep else ""))
     if args.json:
-        pathlib.Path(args.json).write_text(json.dumps({"cases": [dataclasses.asdict(c) for c in cases],
-                                                       "violations": [b for c in broken for b in c.broken]}, indent=1))
+        pathlib.Path(args.json).write_text(json.dumps(
+            {"cases": [dataclasses.asdict(c) for c in cases],
+             "violations": [b for c in broken for b in c.broken]}, indent=1))
     if not broken and not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     return 1 if broken else 0

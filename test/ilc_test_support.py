@@ -1,5 +1,5 @@
-"""Helpers shared by the tests of every package and of the workspace (imported by name: the root
-conftest puts this directory on sys.path)."""
+"""Helpers shared by the tests of every package and of the workspace (imported by name:
+pytest.ini's pythonpath puts this directory on sys.path)."""
 
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ def wait_until(predicate, timeout=30.0, what="condition", processes=()):
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.005)
+
 
 class SpinningExecutor:
     """A SingleThreadedExecutor spinning in a thread that is joined on close.
@@ -81,9 +82,10 @@ class RosProcesses:
         return pathlib.Path(get_package_prefix(package)) / "lib" / package / name
 
     def start(self, package: str, name: str, *ros_arguments) -> subprocess.Popen:
-        command = [str(self.executable(package, name))] + (["--ros-args", *ros_arguments] if ros_arguments else [])
-        process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True)
+        command = [str(self.executable(package, name))] + (
+            ["--ros-args", *ros_arguments] if ros_arguments else [])
+        process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, text=True)
         self.started.append(process)
         return process
 
@@ -136,34 +138,37 @@ def private_tmpfs_problem() -> str:
         return "no unshare or mount command (util-linux) on this machine"
     with tempfile.TemporaryDirectory() as probe:
         try:
-            result = subprocess.run(["unshare", "-m", "--propagation", "private", "mount", "-t", "tmpfs",
-                                     "-o", "size=64k", "tmpfs", probe], capture_output=True, text=True, timeout=30)
+            result = subprocess.run(["unshare", "-m", "--propagation", "private", "mount",
+                                     "-t", "tmpfs", "-o", "size=64k", "tmpfs", probe],
+                                    capture_output=True, text=True, timeout=30)
         except (OSError, subprocess.TimeoutExpired) as error:
             return f"unshare -m could not run: {error}"
     if result.returncode != 0:
-        return f"unshare -m + mount -t tmpfs failed here: {result.stderr.strip() or result.returncode}"
+        return ("unshare -m + mount -t tmpfs failed here: "
+                f"{result.stderr.strip() or result.returncode}")
     return ""
 
 
-def run_on_small_disk(mountpoint, size: str, argv, env=None, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    """``argv`` run (output captured, text) in a mount namespace of its own (``unshare -m``, private
-    propagation) where a tmpfs of ``size`` (e.g. "400k") is mounted at ``mountpoint``: a disk that
-    fills up, seen by that command and its children only, and gone with them. The test is skipped,
-    saying why, where that cannot be done."""
+def run_on_small_disk(mountpoint, size: str, argv, env=None,
+                      timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """``argv`` run (output captured, text) in a mount namespace of its own (``unshare -m``,
+    private propagation) where a tmpfs of ``size`` (e.g. "400k") is mounted at ``mountpoint``: a
+    disk that fills up, seen by that command and its children only, and gone with them. The test
+    is skipped, saying why, where that cannot be done."""
     problem = private_tmpfs_problem()
     if problem:
         pytest.skip(problem)
     pathlib.Path(mountpoint).mkdir(parents=True, exist_ok=True)
     script = 'mount -t tmpfs -o "size=$1" tmpfs "$2" && shift 2 && exec "$@"'
-    return subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script, "sh", size,
-                           str(mountpoint), *map(str, argv)], env=env, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script, "sh",
+                           size, str(mountpoint), *map(str, argv)],
+                          env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def fill_disk(directory, leave_bytes: int = 0) -> pathlib.Path:
-    """Fill the file system of ``directory`` with one file (``FILLER`` in it), leaving ``leave_bytes``
-    free (in whole blocks of the file system: give a multiple of its block size); delete the file to
-    free the space again."""
+    """Fill the file system of ``directory`` with one file (``FILLER`` in it), leaving
+    ``leave_bytes`` free (in whole blocks of the file system: give a multiple of its block size);
+    delete the file to free the space again."""
     filler = pathlib.Path(directory) / FILLER
     with open(filler, "wb", buffering=0) as handle:  # unbuffered: what a write took is on the disk
         for chunk in (b"\0" * 1048576, b"\0" * 4096, b"\0"):
@@ -179,13 +184,15 @@ def fill_disk(directory, leave_bytes: int = 0) -> pathlib.Path:
 
 
 def run_json_script(script, *arguments, env=None, timeout=1800.0):
-    """(CompletedProcess, its JSON) of ``python <script> ... --json FILE``: the seeded scripts CI runs
-    shortened (bag fuzzing, the kill matrix, the soak). Their stdout, the tables, is printed for
-    the log of a failing test."""
+    """(CompletedProcess, its JSON) of ``python <script> ... --json FILE``: the seeded scripts CI
+    runs shortened (bag fuzzing, the kill matrix, the soak). Their stdout, the tables, is printed
+    for the log of a failing test."""
     with tempfile.TemporaryDirectory(prefix="ilc_script_") as work:
         out = pathlib.Path(work) / "result.json"
-        run = subprocess.run([sys.executable, str(ROOT / script), *map(str, arguments), "--json", str(out)],
+        run = subprocess.run([sys.executable, str(ROOT / script), *map(str, arguments),
+                              "--json", str(out)],
                              env=env, capture_output=True, text=True, timeout=timeout)
         print(run.stdout)
-        assert out.is_file(), f"{script} wrote no result (exit {run.returncode}):\n{run.stdout[-3000:]}{run.stderr[-3000:]}"
+        assert out.is_file(), (f"{script} wrote no result (exit {run.returncode}):\n"
+                               f"{run.stdout[-3000:]}{run.stderr[-3000:]}")
         return run, json.loads(out.read_text())

@@ -1,17 +1,17 @@
-"""Two hosts on one machine (issue 18, a learner on another host): two network namespaces joined by a
-veth pair, each with its own address and its own ``lo``, and nothing else. A process started in one of
-them sees only that namespace's interfaces, so DDS discovery with default settings finds the other
-host over the veth link only, as it would over a lab's Ethernet; the file system is shared, as an NFS
-mount of the trial directory at the same path would share it.
+"""Two hosts on one machine (issue 18, a learner on another host): two network namespaces joined by
+a veth pair, each with its own address and its own ``lo``, and nothing else. A process started in
+one of them sees only that namespace's interfaces, so DDS discovery with default settings finds the
+other host over the veth link only, as it would over a lab's Ethernet; the file system is shared,
+as an NFS mount of the trial directory at the same path would share it.
 
     with two_hosts() as hosts:                 # skipped, saying why, when it cannot be done here
         hosts.a.command(["ip", "addr"])        # argv that runs in host A (``ip netns exec``)
         spec = hosts.b.runs(process_spec)      # an ilc_bringup ProcessSpec that starts in host B
         hosts.link_down(); hosts.link_up()
 
-Only addresses of the test's own /30 are used, inside its own namespaces: no route leads out of them.
-Names carry the pid and a counter, so concurrent runs never meet; everything is removed on exit, on
-failure too (the processes still in a namespace are killed by their ids first).
+Only addresses of the test's own /30 are used, inside its own namespaces: no route leads out of
+them. Names carry the pid and a counter, so concurrent runs never meet; everything is removed on
+exit, on failure too (the processes still in a namespace are killed by their ids first).
 """
 
 from __future__ import annotations
@@ -37,8 +37,10 @@ _serial = itertools.count(1)
 
 def run_ip(*arguments: str) -> str:
     """``ip ARGUMENTS`` (stdout); AssertionError with ip's own message when it fails."""
-    result = subprocess.run(["ip", *arguments], capture_output=True, text=True, timeout=IP_TIMEOUT_SEC)
-    assert result.returncode == 0, f"ip {' '.join(arguments)}: {result.stderr.strip() or result.returncode}"
+    result = subprocess.run(["ip", *arguments], capture_output=True, text=True,
+                            timeout=IP_TIMEOUT_SEC)
+    assert result.returncode == 0, (f"ip {' '.join(arguments)}: "
+                                    f"{result.stderr.strip() or result.returncode}")
     return result.stdout
 
 
@@ -52,23 +54,28 @@ def netns_problem() -> str:
         return "no ip command (iproute2) on this machine"
     probe = f"ilcprobe{os.getpid()}"
     try:
-        made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True, timeout=IP_TIMEOUT_SEC)
+        made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True,
+                              timeout=IP_TIMEOUT_SEC)
         if made.returncode != 0:
             return f"ip netns add failed here: {made.stderr.strip() or made.returncode}"
-        link = subprocess.run(["ip", "-n", probe, "link", "add", "p0", "type", "veth", "peer", "name", "p1"],
+        link = subprocess.run(["ip", "-n", probe, "link", "add", "p0", "type", "veth",
+                               "peer", "name", "p1"],
                               capture_output=True, text=True, timeout=IP_TIMEOUT_SEC)
         if link.returncode != 0:
-            return f"no veth links here (ip link add type veth): {link.stderr.strip() or link.returncode}"
+            return ("no veth links here (ip link add type veth): "
+                    f"{link.stderr.strip() or link.returncode}")
     except (OSError, subprocess.TimeoutExpired) as error:
         return f"ip netns could not run: {error}"
     finally:
-        subprocess.run(["ip", "netns", "delete", probe], capture_output=True, timeout=IP_TIMEOUT_SEC)
+        subprocess.run(["ip", "netns", "delete", probe], capture_output=True,
+                       timeout=IP_TIMEOUT_SEC)
     return ""
 
 
 @dataclasses.dataclass(frozen=True)
 class Host:
-    """One end of the link: a network namespace, its veth interface and that interface's address."""
+    """One end of the link: a network namespace, its veth interface and that interface's
+    address."""
 
     namespace: str
     interface: str
@@ -80,7 +87,8 @@ class Host:
         return ["ip", "netns", "exec", self.namespace, *map(str, argv)]
 
     def runs(self, spec) -> "InHost":
-        """An ilc_bringup ProcessSpec started inside this host (for ilc_bringup.processes.Children)."""
+        """An ilc_bringup ProcessSpec started inside this host (for
+        ilc_bringup.processes.Children)."""
         return InHost(spec, self)
 
     def pids(self) -> List[int]:
@@ -125,7 +133,8 @@ class TwoHosts:
 
 
 def _hosts(tag: str) -> TwoHosts:
-    return TwoHosts(Host(f"ilc{tag}a", f"ilc{tag}a", ADDRESSES[0]), Host(f"ilc{tag}b", f"ilc{tag}b", ADDRESSES[1]))
+    return TwoHosts(Host(f"ilc{tag}a", f"ilc{tag}a", ADDRESSES[0]),
+                    Host(f"ilc{tag}b", f"ilc{tag}b", ADDRESSES[1]))
 
 
 def _make(hosts: TwoHosts) -> None:
@@ -133,10 +142,11 @@ def _make(hosts: TwoHosts) -> None:
     for host in (a, b):
         run_ip("netns", "add", host.namespace)
     # made inside the namespaces: the pair never appears among this machine's own interfaces
-    run_ip("link", "add", a.interface, "netns", a.namespace, "type", "veth", "peer", "name", b.interface,
-           "netns", b.namespace)
+    run_ip("link", "add", a.interface, "netns", a.namespace, "type", "veth",
+           "peer", "name", b.interface, "netns", b.namespace)
     for host in (a, b):
-        run_ip("-n", host.namespace, "addr", "add", f"{host.address}/{SUBNET_PREFIX}", "dev", host.interface)
+        run_ip("-n", host.namespace, "addr", "add", f"{host.address}/{SUBNET_PREFIX}",
+               "dev", host.interface)
         run_ip("-n", host.namespace, "link", "set", "lo", "up")
         run_ip("-n", host.namespace, "link", "set", host.interface, "up")
 
@@ -164,7 +174,8 @@ def two_hosts() -> Iterator[TwoHosts]:
     if problem:
         pytest.skip(problem)
     hosts = _hosts(f"{os.getpid()}x{next(_serial)}")
-    assert len(hosts.a.namespace) <= 15, hosts.a.namespace  # an interface name has at most 15 characters
+    # an interface name has at most 15 characters
+    assert len(hosts.a.namespace) <= 15, hosts.a.namespace
     try:
         _make(hosts)
         yield hosts
@@ -173,5 +184,6 @@ def two_hosts() -> Iterator[TwoHosts]:
 
 
 def network_names() -> List[str]:
-    """The network namespaces on this machine (``ip netns list``): for a test that checks it left none."""
+    """The network namespaces on this machine (``ip netns list``): for a test that checks it left
+    none."""
     return [line.split()[0] for line in run_ip("netns", "list").splitlines() if line.strip()]

@@ -1,7 +1,8 @@
-"""The controller node with the simulator node in one process (one SingleThreadedExecutor), each test
-on a ROS domain of its own: trials on every robot, memories from a stand-in learner, the watchdog,
-joint order by name. Every lockstep trial is compared with the same TrialLoop played straight on
-an ArmSimulator built from the same parameter file: the ROS loop must match it bit for bit."""
+"""The controller node with the simulator node in one process (one SingleThreadedExecutor), each
+test on a ROS domain of its own: trials on every robot, memories from a stand-in learner, the
+watchdog, joint order by name. Every lockstep trial is compared with the same TrialLoop played
+straight on an ArmSimulator built from the same parameter file: the ROS loop must match it bit for
+bit."""
 
 import pathlib
 import threading
@@ -9,45 +10,47 @@ import time
 
 import numpy as np
 import pytest
+from ilc_msgs.msg import FeedforwardMemory, TrialFinished
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
-pytest.importorskip("rclpy")
-from ilc_msgs.msg import FeedforwardMemory, TrialFinished  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+from ilc_controller.direct import play_trial
+from ilc_controller.feedforward import MemoryChoice, zero_memory
+from ilc_controller.settings import build_controller
+from ilc_controller.trial_loop import TrialLoop
+from ilc_formats import topics
+from ilc_formats.stamps import to_nanoseconds
+from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS, STATE_QOS, topic_qos
+from ilc_core.memory_message import memory_from_message
+from ilc_formats.parameter_files import ParameterError, load_parameter_file
+from ilc_core.trial_bag import TrialBagError, read_trial_bag
+from sim_bridge.parameters import simulator_from_parameters
 
-from ilc_controller.direct import play_trial  # noqa: E402
-from ilc_controller.feedforward import MemoryChoice, zero_memory  # noqa: E402
-from ilc_controller.settings import build_controller  # noqa: E402
-from ilc_controller.trial_loop import TrialLoop  # noqa: E402
-from ilc_formats import topics  # noqa: E402
-from ilc_formats.stamps import to_nanoseconds  # noqa: E402
-from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS, STATE_QOS, topic_qos  # noqa: E402
-from ilc_core.memory_message import memory_from_message  # noqa: E402
-from ilc_formats.parameter_files import ParameterError, load_parameter_file  # noqa: E402
-from ilc_core.trial_bag import TrialBagError, read_trial_bag  # noqa: E402
-from sim_bridge.parameters import simulator_from_parameters  # noqa: E402
-
-import controller_rig as rig  # noqa: E402
+import controller_rig as rig
 
 # The 9 s trial of the 1989 arm takes ~20 s in lockstep; the tests play a short quintic on it
 # (the full trial is bench/bench_controller.py's).
-SHORT_1989 = {"reference.type": "quintic", "reference.unit": "deg", "reference.start": [-10.0, -10.0],
-              "reference.final": [10.0, 5.0], "reference.move_time": 0.3, "reference.duration": 0.4}
+SHORT_1989 = {"reference.type": "quintic", "reference.unit": "deg",
+              "reference.start": [-10.0, -10.0], "reference.final": [10.0, 5.0],
+              "reference.move_time": 0.3, "reference.duration": 0.4}
 
 
 def direct_recording(robot, overrides, memory=None):
     """The same trial without ROS: TrialLoop + ArmSimulator from the same files."""
-    built = build_controller(dict(load_parameter_file(rig.PARAMS / f"controller_{robot}.yaml", "ilc_controller"),
+    built = build_controller(dict(load_parameter_file(rig.PARAMS / f"controller_{robot}.yaml",
+                                                      "ilc_controller"),
                                   **overrides))
     settings, reference = built.settings, built.reference
-    choice = zero_memory(settings.joints, settings.sample_period, reference.n_samples, settings.injection, 1,
-                         "none", "") if memory is None else MemoryChoice(memory, "played", "")
+    choice = (zero_memory(settings.joints, settings.sample_period, reference.n_samples,
+                          settings.injection, 1, "none", "")
+              if memory is None else MemoryChoice(memory, "played", ""))
     loop = TrialLoop(built.law, reference, choice, 1)
-    simulator, _ = simulator_from_parameters(load_parameter_file(rig.PARAMS / f"sim_{robot}.yaml", "sim_bridge"))
+    simulator, _ = simulator_from_parameters(load_parameter_file(rig.PARAMS / f"sim_{robot}.yaml",
+                                                                 "sim_bridge"))
     try:
         return play_trial(simulator, loop)
     finally:
@@ -56,11 +59,13 @@ def direct_recording(robot, overrides, memory=None):
 
 @pytest.fixture
 def pair(ros_context, spin, tmp_path):
-    """pair(robot, learner=None, **controller parameters) -> (simulator, controller, probe), all spun."""
+    """pair(robot, learner=None, **controller parameters) -> (simulator, controller, probe), all
+    spun."""
     made = []
 
     def make(robot, learner=None, sim_overrides=None, **overrides):
-        sim, controller = rig.make_pair(ros_context, robot, tmp_path / "trials", controller_overrides=overrides,
+        sim, controller = rig.make_pair(ros_context, robot, tmp_path / "trials",
+                                        controller_overrides=overrides,
                                         sim_overrides=sim_overrides)
         nodes = [sim, controller] + ([learner.node] if learner is not None else [])
         made.append((spin(*nodes), nodes, sim))
@@ -75,7 +80,8 @@ def pair(ros_context, spin, tmp_path):
 
 
 @pytest.mark.parametrize("robot", rig.ROBOTS)
-def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_matches_the_pd_alone(pair, robot):
+def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_matches_the_pd_alone(
+        pair, robot):
     overrides = SHORT_1989 if robot == "deluca_1989" else {}
     _, controller = pair(robot, **overrides)
     finished = rig.run_one_trial(controller)
@@ -93,8 +99,10 @@ def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_match
     import yaml
     metadata = yaml.safe_load((pathlib.Path(finished.bag_path) / "metadata.yaml").read_text())
     information = metadata["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in information["topics_with_message_count"]}
-    assert counts.pop("/ilc_controller/memory_played") == 1 and set(counts.values()) == {n} and len(counts) == 6
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in information["topics_with_message_count"]}
+    assert (counts.pop("/ilc_controller/memory_played") == 1 and set(counts.values()) == {n}
+            and len(counts) == 6)
     assert information["duration"]["nanoseconds"] == round((n - 1) * period * 1e9)
     assert information["ros_distro"] == "jazzy"
     # each topic's QoS as published live (ilc_formats.topics)
@@ -112,12 +120,15 @@ def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_match
     with open(next(pathlib.Path(finished.bag_path).glob("*.mcap")), "rb") as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert [record.metadata["ROS_DISTRO"] for record in reader.iter_metadata()] == ["jazzy"]
-        stamps = [message.log_time for _, channel, message, decoded in reader.iter_decoded_messages(
-            topics=["/effort_commands"])]
-    np.testing.assert_allclose(np.diff(stamps), period * 1e9, atol=1.0)  # one command per control period
+        stamps = [message.log_time
+                  for _, channel, message, decoded in reader.iter_decoded_messages(
+                      topics=["/effort_commands"])]
+    # one command per control period
+    np.testing.assert_allclose(np.diff(stamps), period * 1e9, atol=1.0)
 
     expected = direct_recording(robot, overrides)
-    np.testing.assert_array_equal(trial.position, expected.position[:n])  # zero feedforward = the PD loop alone
+    # zero feedforward = the PD loop alone
+    np.testing.assert_array_equal(trial.position, expected.position[:n])
     np.testing.assert_array_equal(trial.feedback_effort, expected.feedback_effort[:n])
     if trial.injection == "effort":
         np.testing.assert_array_equal(trial.command, expected.command[:n])
@@ -126,8 +137,9 @@ def test_a_trial_on_each_robot_records_every_topic_at_the_control_rate_and_match
 
 def test_a_constant_feedforward_from_the_learner_shows_in_the_applied_command(pair, ros_context):
     joints, period, n = ("joint1", "joint2"), 2.5e-3, 401
+    # the learner's own joint order
     learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(
-        ("joint2", "joint1"), period, n, [-0.5, 1.5], trial_index=k))  # the learner's own joint order
+        ("joint2", "joint1"), period, n, [-0.5, 1.5], trial_index=k))
     _, controller = pair("oh_1988", learner=learner)
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 1
@@ -138,23 +150,30 @@ def test_a_constant_feedforward_from_the_learner_shows_in_the_applied_command(pa
     np.testing.assert_array_equal(record.trial.feedforward, np.tile([1.5, -0.5], (n, 1)))
     saturated = np.any(np.abs(record.trial.command) >= [60.0, 30.0], axis=1)
     np.testing.assert_allclose((record.trial.command - record.trial.feedback_effort)[~saturated],
-                               np.tile([1.5, -0.5], (np.count_nonzero(~saturated), 1)), atol=1e-12)
-    assert record.memory.provenance.law == "constant_test" and record.custom_data["ilc.memory_status"] == "played"
-    memory = memory_from_message(rig.constant_memory(("joint2", "joint1"), period, n, [-0.5, 1.5]), list(joints))
+                               np.tile([1.5, -0.5], (np.count_nonzero(~saturated), 1)),
+                               atol=1e-12)
+    assert (record.memory.provenance.law == "constant_test"
+            and record.custom_data["ilc.memory_status"] == "played")
+    memory = memory_from_message(rig.constant_memory(("joint2", "joint1"), period, n, [-0.5, 1.5]),
+                                 list(joints))
     expected = direct_recording("oh_1988", {}, memory)
     np.testing.assert_array_equal(record.trial.position, expected.position)
     zero = direct_recording("oh_1988", {})
-    assert np.max(np.abs(record.trial.position - zero.position)) > 1e-3  # and it did move the arm
+    # and it did move the arm
+    assert np.max(np.abs(record.trial.position - zero.position)) > 1e-3
 
 
-def test_a_memory_that_does_not_fit_is_refused_and_the_trial_plays_zeros_saying_why(pair, ros_context):
-    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, 2.5e-3, 400, [1.0, 1.0], k))
+def test_a_memory_that_does_not_fit_is_refused_and_the_trial_plays_zeros_saying_why(
+        pair, ros_context):
+    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(
+        names, 2.5e-3, 400, [1.0, 1.0], k))
     _, controller = pair("oh_1988", learner=learner)
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE and finished.memory_trial_index == 0
     record = read_trial_bag(finished.bag_path)
     assert record.custom_data["ilc.memory_status"] == "refused"
-    assert "memory has 400 samples, the trial has 401" in record.custom_data["ilc.memory_reason"]
+    assert ("memory has 400 samples, the trial has 401"
+            in record.custom_data["ilc.memory_reason"])
     assert record.memory.provenance.details["status"] == "refused"
     np.testing.assert_array_equal(record.trial.feedforward, 0.0)
 
@@ -190,22 +209,28 @@ def test_the_watchdog_aborts_the_trial_when_the_simulator_is_paused(pair, ros_co
     probe.destroy_node()
 
 
-def test_joint_order_differences_between_simulator_and_controller_are_handled_by_name(pair, ros_context):
+def test_joint_order_differences_between_simulator_and_controller_are_handled_by_name(
+        pair, ros_context):
     reversed_order = {"joints": ["joint2", "joint1"], "reference.type": "quintic",
                       "reference.start": [-5.0 / 6.0, 0.0], "reference.final": [-0.5, 0.3],
                       "reference.move_time": 0.4, "reference.duration": 0.5,
                       "controller.kp": [100.0, 300.0], "controller.kd": [6.0, 28.0],
-                      "controller.effort_limit": [30.0, 60.0], "watchdog.max_position_error": [0.5, 0.5]}
-    natural_order = dict(reversed_order, **{"joints": ["joint1", "joint2"], "reference.start": [0.0, -5.0 / 6.0],
-                                            "reference.final": [0.3, -0.5], "controller.kp": [300.0, 100.0],
-                                            "controller.kd": [28.0, 6.0], "controller.effort_limit": [60.0, 30.0]})
-    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(("joint1", "joint2"), 2.5e-3, 201,
-                                                                                 [2.0, -1.0], k))
+                      "controller.effort_limit": [30.0, 60.0],
+                      "watchdog.max_position_error": [0.5, 0.5]}
+    natural_order = dict(reversed_order, **{"joints": ["joint1", "joint2"],
+                                            "reference.start": [0.0, -5.0 / 6.0],
+                                            "reference.final": [0.3, -0.5],
+                                            "controller.kp": [300.0, 100.0],
+                                            "controller.kd": [28.0, 6.0],
+                                            "controller.effort_limit": [60.0, 30.0]})
+    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(
+        ("joint1", "joint2"), 2.5e-3, 201, [2.0, -1.0], k))
     _, controller = pair("oh_1988", learner=learner, **reversed_order)
     record = read_trial_bag(rig.run_one_trial(controller).bag_path)
     assert record.trial.joint_names == ("joint2", "joint1")
     np.testing.assert_array_equal(record.trial.feedforward[0], [-1.0, 2.0])
-    memory = memory_from_message(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 201, [2.0, -1.0]))
+    memory = memory_from_message(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 201,
+                                                     [2.0, -1.0]))
     expected = direct_recording("oh_1988", natural_order, memory)
     np.testing.assert_array_equal(record.trial.position, expected.position[:, ::-1])
     np.testing.assert_array_equal(record.trial.command, expected.command[:, ::-1])
@@ -218,7 +243,8 @@ def test_joint_order_differences_between_simulator_and_controller_are_handled_by
     ({"actuated_joints": ["motor1"]}, "actuated_joints"),
     ({"trial.storage": "rosbag1"}, "trial.storage"),
 ])
-def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, tmp_path, overrides, problem):
+def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, tmp_path, overrides,
+                                                                problem):
     from ilc_controller.controller_node import ControllerNode
     with pytest.raises(ParameterError) as caught:
         ControllerNode(context=ros_context, parameter_overrides=rig.parameters(
@@ -227,33 +253,42 @@ def test_bad_parameters_fail_at_construction_naming_the_problem(ros_context, tmp
 
 
 def test_a_memory_pushed_on_the_topic_is_played_when_the_service_has_none(pair, ros_context):
-    learner = rig.MemoryServer(ros_context, lambda k, names: None)  # the service answers "nothing learned yet"
+    # the service answers "nothing learned yet"
+    learner = rig.MemoryServer(ros_context, lambda k, names: None)
     _, controller = pair("oh_1988", learner=learner, **{"trial.storage": "sqlite3"})
-    learner.topic.publish(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 401, [0.25, 0.75], trial_index=1))
-    rig.wait_until(lambda: controller._topic_memory is not None, 10, "the memory on feedforward_memory")
+    learner.topic.publish(rig.constant_memory(("joint1", "joint2"), 2.5e-3, 401, [0.25, 0.75],
+                                              trial_index=1))
+    rig.wait_until(lambda: controller._topic_memory is not None, 10,
+                   "the memory on feedforward_memory")
     finished = rig.run_one_trial(controller)
-    assert finished.memory_trial_index == 1 and pathlib.Path(finished.bag_path, "trial_0001.db3").is_file()
+    assert (finished.memory_trial_index == 1
+            and pathlib.Path(finished.bag_path, "trial_0001.db3").is_file())
     record = read_trial_bag(finished.bag_path)
     assert "from the topic" in record.custom_data["ilc.memory_reason"]
     np.testing.assert_array_equal(record.trial.feedforward, np.tile([0.25, 0.75], (401, 1)))
 
 
 def test_move_mode_repositions_the_arm_with_the_pd_before_the_recorded_trial(pair):
-    # No reset service: the arm rests at the simulator's initial (0, -5/6); the trial starts at (0.2, -0.6).
+    # No reset service: the arm rests at the simulator's initial (0, -5/6); the trial starts at
+    # (0.2, -0.6).
     overrides = {"reset.mode": "move", "reset.move_duration": 0.5, "reset.settle_time": 0.25,
-                 "reference.type": "quintic", "reference.start": [0.2, -0.6], "reference.final": [0.3, -0.5],
-                 "reference.move_time": 0.3, "reference.duration": 0.4}
-    sim, controller = pair("oh_1988", **overrides, **{"between_trials.mode": "none"})  # the steps counted: no hold
+                 "reference.type": "quintic", "reference.start": [0.2, -0.6],
+                 "reference.final": [0.3, -0.5], "reference.move_time": 0.3,
+                 "reference.duration": 0.4}
+    # the steps counted: no hold
+    sim, controller = pair("oh_1988", **overrides, **{"between_trials.mode": "none"})
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
     trial = read_trial_bag(finished.bag_path).trial
     assert np.max(np.abs(trial.position[0] - [0.2, -0.6])) < 0.02  # repositioned before sample 0
     assert np.max(np.abs(trial.error)) < 0.05
-    assert sim.step_count == 301 + trial.n_samples  # (0.75 s move + hold) + trial, one step per command
+    # (0.75 s move + hold) + trial, one step per command
+    assert sim.step_count == 301 + trial.n_samples
 
 
 def test_without_a_reset_the_trial_starts_from_the_state_the_robot_is_in(pair):
-    # reset.mode none: the arm rests at the simulator's initial (0, -5/6), which is where (28) starts.
+    # reset.mode none: the arm rests at the simulator's initial (0, -5/6), which is where (28)
+    # starts.
     sim, controller = pair("oh_1988", **{"reset.mode": "none"})
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
@@ -270,10 +305,10 @@ def test_a_simulator_stepping_in_realtime_is_followed_sample_by_sample(pair):
     assert trial.n_samples == 301 and trial.sample_period == pytest.approx(0.01, abs=1e-15)
     lockstep = direct_recording("kuka_iiwa", {})
     # Not bit for bit: a command that comes late leaves the previous one acting for part of a tick,
-    # and on a busy machine ticks come late: 0.022 rad from lockstep in a quiet CI run, 0.077 with two
-    # CI runs sharing the two cores. The bound is the PD's own tracking error on this trial (0.108
-    # rad): late ticks may cost as much again, not more. Samples are followed one by one regardless
-    # (a missed one aborts the trial).
+    # and on a busy machine ticks come late: 0.022 rad from lockstep in a quiet CI run, 0.077 with
+    # two CI runs sharing the two cores. The bound is the PD's own tracking error on this trial
+    # (0.108 rad): late ticks may cost as much again, not more. Samples are followed one by one
+    # regardless (a missed one aborts the trial).
     tracking_error = np.max(np.abs(lockstep.reference_position - lockstep.position))
     assert np.max(np.abs(trial.position - lockstep.position)) < tracking_error
 
@@ -307,8 +342,9 @@ def bag_messages(bag_path, *topic_names):
     from mcap_ros2.decoder import DecoderFactory
     found = {name: [] for name in topic_names}
     with open(next(pathlib.Path(bag_path).glob("*.mcap")), "rb") as stream:
-        for _, channel, _, decoded in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=list(topic_names)):
+        for _, channel, _, decoded in make_reader(
+                stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                    topics=list(topic_names)):
             found[channel.topic].append(decoded)
     return found
 
@@ -320,15 +356,16 @@ def stamp_ns(message):
 @pytest.mark.parametrize("use_sim_time", [False, True], ids=["wall_clock", "use_sim_time"])
 def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node_clock(
         pair, ros_context, spin, use_sim_time):
-    """The rule of the controller's docstring: commands and per-step signals are stamped with the joint
-    state they answer (the robot's time); trial_finished and memory_played (live and in the bag) with
-    the node's ROS clock (simulation time under use_sim_time)."""
+    """The rule of the controller's docstring: commands and per-step signals are stamped with the
+    joint state they answer (the robot's time); trial_finished and memory_played (live and in the
+    bag) with the node's ROS clock (simulation time under use_sim_time)."""
     probe = Node("stamp_probe", context=ros_context)
     memories, announced, commands, live_states = [], [], [], []
     probe.create_subscription(FeedforwardMemory, "ilc_controller/memory_played", memories.append,
                               topic_qos(topics.MEMORY_PLAYED))
     probe.create_subscription(TrialFinished, "trial_finished", announced.append, ANNOUNCE_QOS)
-    everything = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)  # none lost to the probe
+    # none lost to the probe
+    everything = QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)
     probe.create_subscription(JointState, "effort_commands", commands.append, everything)
     probe.create_subscription(JointState, "joint_states", live_states.append, everything)
     spin(probe)
@@ -336,18 +373,24 @@ def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node
     before = time.time_ns()
     finished = rig.run_one_trial(controller)
     after = time.time_ns()
-    rig.wait_until(lambda: memories and announced, 10, "memory_played and trial_finished at the probe")
+    rig.wait_until(lambda: memories and announced, 10,
+                   "memory_played and trial_finished at the probe")
     assert finished.outcome == finished.OUTCOME_COMPLETE, finished.abort_reason
-    bag = bag_messages(finished.bag_path, "/joint_states", "/effort_commands", "/ilc_controller/reference",
-                       "/ilc_controller/tracking_error", "/ilc_controller/memory_played")
+    bag = bag_messages(finished.bag_path, "/joint_states", "/effort_commands",
+                       "/ilc_controller/reference", "/ilc_controller/tracking_error",
+                       "/ilc_controller/memory_played")
     states = [stamp_ns(m) for m in bag["/joint_states"]]
-    for name in ("/effort_commands", "/ilc_controller/reference", "/ilc_controller/tracking_error"):
+    for name in ("/effort_commands", "/ilc_controller/reference",
+                 "/ilc_controller/tracking_error"):
         assert [stamp_ns(m) for m in bag[name]] == states, name
-    # live, as received: the trial's, and the hold's after it (between_trials.py), each the stamp of a state
+    # live, as received: the trial's, and the hold's after it (between_trials.py), each the stamp
+    # of a state
     sent = {stamp_ns(m) for m in list(commands)}
     assert sent and {stamp for stamp in sent if stamp <= states[-1]} <= set(states)
-    rig.wait_until(lambda: sent <= {stamp_ns(m) for m in list(live_states)}, 10, "the states the commands answer")
-    memory_live, memory_bag = stamp_ns(memories[-1]), stamp_ns(bag["/ilc_controller/memory_played"][0])
+    rig.wait_until(lambda: sent <= {stamp_ns(m) for m in list(live_states)}, 10,
+                   "the states the commands answer")
+    memory_live, memory_bag = (stamp_ns(memories[-1]),
+                               stamp_ns(bag["/ilc_controller/memory_played"][0]))
     announced_stamp = stamp_ns(announced[-1])
     assert memory_bag == memory_live and announced_stamp == stamp_ns(finished)
     if use_sim_time:  # the simulation clock: the trial's 1 s, not the wall clock
@@ -358,13 +401,14 @@ def test_per_sample_messages_carry_the_joint_state_stamp_and_the_others_the_node
 
 
 def set_parameters(call_service, client, **values):
-    request = SetParameters.Request(parameters=[Parameter(name.replace("__", "."), value=value).to_parameter_msg()
-                                                for name, value in values.items()])
+    request = SetParameters.Request(parameters=[
+        Parameter(name.replace("__", "."), value=value).to_parameter_msg()
+        for name, value in values.items()])
     return call_service(client, request).results
 
 
-def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(pair, ros_context, spin,
-                                                                                 call_service):
+def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(
+        pair, ros_context, spin, call_service):
     _, controller = pair("oh_1988")
     probe = Node("parameter_probe", context=ros_context)
     spin(probe)
@@ -378,14 +422,16 @@ def test_gains_set_at_run_time_are_checked_and_applied_at_the_next_trial_start(p
         (result,) = set_parameters(call_service, client, **values)
         assert not result.successful and problem in result.reason, (values, result.reason)
     assert list(controller.get_parameter("controller.kp").value) == [300.0, 100.0]
-    assert all(result.successful for result in set_parameters(call_service, client, controller__kp=[200.0, 80.0],
-                                                              controller__kd=5.0))
+    assert all(result.successful
+               for result in set_parameters(call_service, client,
+                                            controller__kp=[200.0, 80.0], controller__kd=5.0))
     tuned = {"controller.kp": [200.0, 80.0], "controller.kd": 5.0}
     first = read_trial_bag(rig.run_one_trial(controller).bag_path).trial
     assert controller.settings.kp == (200.0, 80.0) and controller.settings.kd == (5.0, 5.0)
     np.testing.assert_array_equal(first.position, direct_recording("oh_1988", tuned).position)
     original = direct_recording("oh_1988", {})
-    assert np.max(np.abs(first.position - original.position)) > 1e-4  # the gains did change the loop
+    # the gains did change the loop
+    assert np.max(np.abs(first.position - original.position)) > 1e-4
 
     # a change made while a trial is under way waits for the next trial
     def start_then_set():
@@ -407,22 +453,26 @@ def test_a_silent_learner_aborts_the_trial_with_the_reason_when_the_fallback_is_
     finished = rig.run_one_trial(controller)
     assert finished.outcome == finished.OUTCOME_ABORTED
     assert "did not answer within 0.5 s (learner.fallback wait)" in finished.abort_reason
-    assert finished.bag_path.endswith("trial_0001_aborted") and sim.step_count == 0  # nothing was played
+    # nothing was played
+    assert finished.bag_path.endswith("trial_0001_aborted") and sim.step_count == 0
     import yaml
+    # a bag with no sample: its record says why
     custom = yaml.safe_load((pathlib.Path(finished.bag_path) / "metadata.yaml").read_text())[
-        "rosbag2_bagfile_information"]["custom_data"]  # a bag with no sample: its record says why
+        "rosbag2_bagfile_information"]["custom_data"]
     assert custom["ilc.learner_fallback"] == "wait" and custom["ilc.n_recorded"] == "0"
-    assert custom["ilc.outcome"] == "aborted" and "learner.fallback wait" in custom["ilc.abort_reason"]
+    assert (custom["ilc.outcome"] == "aborted"
+            and "learner.fallback wait" in custom["ilc.abort_reason"])
     with pytest.raises(TrialBagError, match="no messages"):
         read_trial_bag(finished.bag_path, allow_aborted=True)
 
 
-def test_a_learner_that_goes_silent_is_replaced_by_the_last_memory_played_when_the_fallback_is_hold(
+def test_a_silent_learner_is_replaced_by_the_last_memory_played_when_the_fallback_is_hold(
         pair, ros_context):
     period, n = 2.5e-3, 401
-    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(names, period, n, [0.5, -0.5],
-                                                                               trial_index=k))
-    _, controller = pair("oh_1988", learner=learner, **{"learner.fallback": "hold", "learner.timeout": 0.5})
+    learner = rig.MemoryServer(ros_context, lambda k, names: rig.constant_memory(
+        names, period, n, [0.5, -0.5], trial_index=k))
+    _, controller = pair("oh_1988", learner=learner,
+                         **{"learner.fallback": "hold", "learner.timeout": 0.5})
     first = rig.run_one_trial(controller)
     assert first.memory_trial_index == 1
     gone = controller.executor.create_task(lambda: learner.node.destroy_service(learner.service))
@@ -430,7 +480,9 @@ def test_a_learner_that_goes_silent_is_replaced_by_the_last_memory_played_when_t
     second = rig.run_one_trial(controller)
     assert second.outcome == second.OUTCOME_COMPLETE and second.memory_trial_index == 1
     record = read_trial_bag(second.bag_path)
-    assert record.custom_data["ilc.learner_fallback"] == "hold" and record.custom_data["ilc.memory_status"] == "played"
+    assert (record.custom_data["ilc.learner_fallback"] == "hold"
+            and record.custom_data["ilc.memory_status"] == "played")
     assert "holding the memory of trial 1 played last" in record.custom_data["ilc.memory_reason"]
     np.testing.assert_array_equal(record.trial.feedforward, np.tile([0.5, -0.5], (n, 1)))
-    np.testing.assert_array_equal(record.trial.position, read_trial_bag(first.bag_path).trial.position)
+    np.testing.assert_array_equal(record.trial.position,
+                                  read_trial_bag(first.bag_path).trial.position)

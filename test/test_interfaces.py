@@ -7,8 +7,8 @@ import pytest
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
-from ilc_msgs.msg import (ConvergenceCertificate, FeedforwardMemory, FrequencyBand, JointCertificate,
-                          TrialFinished, TrialReport)
+from ilc_msgs.msg import (ConvergenceCertificate, FeedforwardMemory, FrequencyBand,
+                          JointCertificate, TrialFinished, TrialReport)
 from ilc_msgs.srv import GetNextMemory, LearnFromBag, ResetJoints
 from ilc_core.memory_message import build_memory_message, memory_from_message
 from ilc_ros.messages import MESSAGE_CLASSES
@@ -21,8 +21,10 @@ def sample_memory(trial_index=4):
     samples = np.arange(6, dtype=float)
     values = np.column_stack([samples * 0.5, -samples])  # distinct per joint and sample
     return Memory(JOINTS, 0.0004, values, trial_index=trial_index,
-                  provenance=MemoryProvenance(law="deluca_paesano_ulivi", source_trial_index=trial_index - 1,
-                                              source_bags=("/tmp/trials/trial_0003",), details={"alpha": "0.25"}))
+                  provenance=MemoryProvenance(law="deluca_paesano_ulivi",
+                                              source_trial_index=trial_index - 1,
+                                              source_bags=("/tmp/trials/trial_0003",),
+                                              details={"alpha": "0.25"}))
 
 
 def sample_certificate():
@@ -34,16 +36,20 @@ def sample_certificate():
     return ConvergenceCertificate(verdict=ConvergenceCertificate.VERDICT_MAY_DIVERGE,
                                   summary="may diverge: joint3 above 1 in 3.1-8.7 Hz",
                                   margin_threshold=2 ** -0.5, worst_contraction=1.07,
-                                  worst_contraction_hz=7.0, contraction_margin=-0.07, joints=[joint])
+                                  worst_contraction_hz=7.0, contraction_margin=-0.07,
+                                  joints=[joint])
 
 
 def test_every_message_round_trips_through_cdr():
-    report = TrialReport(trial_index=3, bag_path="/tmp/trials/trial_0003", joint_names=list(JOINTS),
+    report = TrialReport(trial_index=3, bag_path="/tmp/trials/trial_0003",
+                         joint_names=list(JOINTS),
                          rms_error=[0.01, 0.02], max_abs_error=[0.03, 0.04],
-                         action=TrialReport.ACTION_HELD, action_reason="certificate says may diverge",
+                         action=TrialReport.ACTION_HELD,
+                         action_reason="certificate says may diverge",
                          next_memory_trial_index=3, certificate=sample_certificate())
     finished = TrialFinished(trial_index=3, outcome=TrialFinished.OUTCOME_ABORTED,
-                             abort_reason="joint states stopped", bag_path="/tmp/trials/trial_0003",
+                             abort_reason="joint states stopped",
+                             bag_path="/tmp/trials/trial_0003",
                              memory_trial_index=3, joint_names=list(JOINTS))
     memory = build_memory_message(sample_memory(), MESSAGE_CLASSES)
     for message in (report, finished, memory, sample_certificate()):
@@ -61,7 +67,8 @@ def test_memory_message_is_joint_major_and_reorders_by_name():
 
     back = memory_from_message(msg)
     np.testing.assert_array_equal(back.values, memory.values)
-    assert back.provenance.details["alpha"] == "0.25" and back.provenance.law == "deluca_paesano_ulivi"
+    assert (back.provenance.details["alpha"] == "0.25"
+            and back.provenance.law == "deluca_paesano_ulivi")
 
     swapped = memory_from_message(msg, joint_order=["joint3", "joint2"])
     np.testing.assert_array_equal(swapped.values, memory.values[:, ::-1])
@@ -104,7 +111,8 @@ def test_service_call_between_two_nodes(ros_context, spin, call_service):
     spin(client_node)
     client = client_node.create_client(GetNextMemory, "get_next_memory")
 
-    response = call_service(client, GetNextMemory.Request(trial_index=5, joint_names=["joint3", "joint2"]))
+    response = call_service(client, GetNextMemory.Request(trial_index=5,
+                                                          joint_names=["joint3", "joint2"]))
 
     assert response.success and response.message == "memory for trial 5"
     received = memory_from_message(response.memory)
@@ -113,7 +121,8 @@ def test_service_call_between_two_nodes(ros_context, spin, call_service):
     np.testing.assert_array_equal(received.values, sample_memory().values[:, ::-1])
     assert response.certificate.joints[0].bands_above_one[0].high_hz == pytest.approx(8.7)
     # (asked again only if an answer was lost: every request is the same)
-    assert server.requests and all(request == (5, ["joint3", "joint2"]) for request in server.requests)
+    assert server.requests and all(request == (5, ["joint3", "joint2"])
+                                   for request in server.requests)
 
 
 def test_trial_finished_crosses_a_topic(ros_context, spin):
@@ -142,7 +151,8 @@ def test_other_services_have_the_documented_fields():
     learn = LearnFromBag.Request(bag_path="/tmp/trials/trial_0001", trial_index=1, dry_run=True)
     assert deserialize_message(serialize_message(learn), LearnFromBag.Request) == learn
     reset = ResetJoints.Request(joint_names=["joint2"], positions=[0.5], velocities=[])
-    assert list(deserialize_message(serialize_message(reset), ResetJoints.Request).positions) == [0.5]
+    assert list(deserialize_message(serialize_message(reset),
+                                    ResetJoints.Request).positions) == [0.5]
     assert ResetJoints.Response().state.name == []
     assert FeedforwardMemory.INJECTION_POSITION_REFERENCE == 1
 
@@ -154,4 +164,5 @@ def test_the_bags_and_the_nodes_pack_a_memory_into_the_same_bytes_of_meaning():
     store = typestore()
     memory = sample_memory()
     raw = bytes(store.serialize_cdr(memory_message(store, memory), FEEDFORWARD_MEMORY))
-    assert deserialize_message(raw, FeedforwardMemory) == build_memory_message(memory, MESSAGE_CLASSES)
+    assert deserialize_message(raw, FeedforwardMemory) == build_memory_message(memory,
+                                                                               MESSAGE_CLASSES)

@@ -1,22 +1,24 @@
 """The kill matrix, the CI-run version of scripts/kill_matrix.py: 2 seeded kills of each process
-kind of a learning run (the learner, the composed simulator+controller, and with --processes
-separate the simulator and the controller alone), with SIGKILL and SIGTERM, in the learner's update,
-the store's commit, the bag write and the trial. A dead learner is started again by ilc run, any
-other death is finished by ilc run --resume; not one kill may lose or change a committed memory,
-learn from a partial or aborted bag, serve other memories than an uninterrupted run, or play a
-memory that is not its trial's."""
+of the default layout of a learning run (the learner, the composed simulator+controller), which
+between them take SIGKILL and SIGTERM in the learner's update, the store's commit, the bag write
+and the trial. (The separate layout's simulator and controller alone take their kills in the
+script's full matrix, docs/reliability.md: one reference run and 4 kills keep CI's time down.)
+A dead learner is started again by ilc run, any other death is finished by ilc run --resume; not
+one kill may lose or change a committed memory, learn from a partial or aborted bag, serve other
+memories than an uninterrupted run, or play a memory that is not its trial's."""
 
 import pytest
 
 from ilc_test_support import run_json_script
 
 pytestmark = pytest.mark.slow
-KINDS = ("learner", "sim_and_controller", "simulator", "controller")
+KINDS = ("learner", "sim_and_controller")
 
 
 @pytest.fixture(scope="module")
 def matrix():
-    return run_json_script("scripts/kill_matrix.py", "--kills", 2, "--trials", 3, "--seed", 1)
+    return run_json_script("scripts/kill_matrix.py", "--kills", 2, "--trials", 3,
+                           "--seed", 1, "--kinds", ",".join(KINDS))
 
 
 def test_no_kill_of_any_process_breaks_an_invariant(matrix):
@@ -29,9 +31,13 @@ def test_no_kill_of_any_process_breaks_an_invariant(matrix):
     assert {case["signal"] for case in cases} == {"SIGKILL", "SIGTERM"}
     assert {case["point"] for case in cases} == {"trial", "bag_write", "update", "commit"}
     learner = [case for case in cases if case["kind"] == "learner"]
-    assert [(case["point"], case["signal"]) for case in learner] == [("update", "SIGKILL"), ("commit", "SIGTERM")]
+    assert [(case["point"], case["signal"]) for case in learner] == [("update", "SIGKILL"),
+                                                                     ("commit", "SIGTERM")]
     landed = [case for case in cases if case["outcome"] == "recovered"]
-    assert len(landed) >= len(cases) // 2, run.stdout  # a phase missed (the machine stalled) is tried again
-    assert all(case["recovery"].startswith("learner started again 1x") for case in landed if case["kind"] == "learner")
-    assert all(case["recovery"] == "ilc run --resume" for case in landed if case["kind"] != "learner")
+    # a phase missed (the machine stalled) is tried again
+    assert len(landed) >= len(cases) // 2, run.stdout
+    assert all(case["recovery"].startswith("learner started again 1x")
+               for case in landed if case["kind"] == "learner")
+    assert all(case["recovery"] == "ilc run --resume"
+               for case in landed if case["kind"] != "learner")
     assert "0 invariant(s) broken" in run.stdout

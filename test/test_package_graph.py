@@ -49,7 +49,8 @@ def all_depends(package):
 
 
 def imports(path):
-    """Top-level names of the absolute imports in one file, and whether they are message packages."""
+    """Top-level names of the absolute imports in one file, and whether they are message
+    packages."""
     tree = ast.parse(path.read_text(), filename=str(path))
     found = set()
     for node in ast.walk(tree):
@@ -68,7 +69,8 @@ def python_files(package, tests):
 
 
 def top_levels(package, tests):
-    return {(path, name.split(".")[0], name) for path in python_files(package, tests) for name in imports(path)}
+    return {(path, name.split(".")[0], name) for path in python_files(package, tests)
+            for name in imports(path)}
 
 
 def is_message_package(module):
@@ -82,7 +84,8 @@ def test_node_packages_never_import_or_depend_on_a_peer(package):
     crossing = [f"{path.relative_to(ROOT)} imports {module}" for tests in (False, True)
                 for path, top, module in top_levels(package, tests) if top in peers]
     assert not crossing, crossing
-    assert not all_depends(package) & peers, f"{package}/package.xml depends on {all_depends(package) & peers}"
+    assert not all_depends(package) & peers, (f"{package}/package.xml depends on "
+                                              f"{all_depends(package) & peers}")
 
 
 def test_the_core_has_no_rclpy_and_no_generated_messages():
@@ -90,7 +93,8 @@ def test_the_core_has_no_rclpy_and_no_generated_messages():
                  for path, top, module in top_levels("ilc_core", tests)
                  if top in ROS_RUNTIME | NODE_PACKAGES | {"ilc_ros"} or is_message_package(module)]
     assert not offending, offending
-    assert runtime_depends("ilc_core") & (ROS_RUNTIME | NODE_PACKAGES | {"ilc_ros", BRINGUP}) == set()
+    assert runtime_depends("ilc_core") & (ROS_RUNTIME | NODE_PACKAGES
+                                          | {"ilc_ros", BRINGUP}) == set()
 
 
 def test_ilc_formats_is_plain_python_below_everything():
@@ -103,7 +107,8 @@ def test_ilc_formats_is_plain_python_below_everything():
 
 def test_the_shared_ros_layer_never_needs_the_core():
     offending = [f"{path.relative_to(ROOT)} imports {module}" for tests in (False, True)
-                 for path, top, module in top_levels("ilc_ros", tests) if top in NODE_PACKAGES | {"ilc_core"}]
+                 for path, top, module in top_levels("ilc_ros", tests)
+                 if top in NODE_PACKAGES | {"ilc_core"}]
     assert not offending, offending
     assert not runtime_depends("ilc_ros") & (NODE_PACKAGES | {"ilc_core"})
 
@@ -113,21 +118,24 @@ def test_every_workspace_import_is_declared_in_package_xml(package):
     workspace = PYTHON_PACKAGES | {"ilc_msgs"}
     for tests, declared in ((False, runtime_depends(package)), (True, all_depends(package))):
         used = {top for _, top, _ in top_levels(package, tests) if top in workspace} - {package}
-        assert used <= declared, f"{package} {'tests ' if tests else ''}import {sorted(used - declared)} " \
-                                 "without declaring them in package.xml"
+        assert used <= declared, (f"{package} {'tests ' if tests else ''}import "
+                                  f"{sorted(used - declared)} without declaring them in "
+                                  "package.xml")
 
 
 @pytest.mark.parametrize("package", sorted(PYTHON_PACKAGES - {BRINGUP}))
 def test_nothing_depends_on_the_bringup_package(package):
     assert BRINGUP not in all_depends(package)
-    assert not [path for tests in (False, True) for path, top, _ in top_levels(package, tests) if top == BRINGUP]
+    assert not [path for tests in (False, True) for path, top, _ in top_levels(package, tests)
+                if top == BRINGUP]
 
 
 def runtime_closure(package):
     seen, todo = set(), [package]
     while todo:
         current = todo.pop()
-        for dependency in runtime_depends(current) if (SOURCE / current / "package.xml").exists() else ():
+        for dependency in (runtime_depends(current)
+                           if (SOURCE / current / "package.xml").exists() else ()):
             if dependency not in seen:
                 seen.add(dependency)
                 todo.append(dependency)
@@ -138,8 +146,10 @@ def test_the_simulator_needs_no_scipy_matplotlib_or_rosbags():
     closure = runtime_closure("sim_bridge")
     assert not closure & {"python3-scipy", "python3-matplotlib", "ilc_core"}, closure
     code = ("import sys; import sim_bridge.simulator_node, sim_bridge.physics\n"
-            "print(sorted(m for m in ('scipy', 'matplotlib', 'rosbags', 'ilc_core') if m in sys.modules))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+            "print(sorted(m for m in ('scipy', 'matplotlib', 'rosbags', 'ilc_core') "
+            "if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
 
@@ -148,10 +158,13 @@ def test_importing_the_whole_core_loads_no_ros():
     code = ("import sys, pkgutil, importlib, ilc_core\n"
             "for info in pkgutil.walk_packages(ilc_core.__path__, 'ilc_core.'):\n"
             "    importlib.import_module(info.name)\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'ilc_ros', 'ilc_msgs', 'rcl_interfaces')"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'ilc_ros', 'ilc_msgs', 'rcl_interfaces')"
             " or is_msg(m)))\n")
-    prelude = "def is_msg(m):\n    p = m.split('.')\n    return len(p) > 1 and p[1] in ('msg', 'srv')\n"
-    result = subprocess.run([sys.executable, "-c", prelude + code], capture_output=True, text=True, timeout=120)
+    prelude = ("def is_msg(m):\n    p = m.split('.')\n"
+               "    return len(p) > 1 and p[1] in ('msg', 'srv')\n")
+    result = subprocess.run([sys.executable, "-c", prelude + code], capture_output=True,
+                            text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
 

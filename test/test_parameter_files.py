@@ -41,10 +41,12 @@ def node_name_for(path) -> str:
 # list [0.0, 1e-05] comes back as a string and "a: b" text as a mapping.)
 @pytest.mark.parametrize("namespace", ["", "/arm1", "/cell/arm2"])
 @pytest.mark.parametrize("path", FILES, ids=lambda path: str(path.relative_to(PARAMS)))
-def test_a_node_started_with_params_file_sees_every_value_in_any_namespace(path, namespace, ros_domain_id):
+def test_a_node_started_with_params_file_sees_every_value_in_any_namespace(path, namespace,
+                                                                           ros_domain_id):
     node_name = node_name_for(path)
     context = rclpy.context.Context()
-    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context, domain_id=ros_domain_id)
+    rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context,
+               domain_id=ros_domain_id)
     try:
         node = Node(node_name, namespace=namespace, context=context,
                     automatically_declare_parameters_from_overrides=True)

@@ -1,11 +1,11 @@
-"""What a ROS user expects of the installed `simulator` and `controller` executables, each checked
-over a real graph with the executables started as `ros2 run` starts them:
+"""What a ROS user expects of the installed `simulator` and `controller` executables, each
+checked over a real graph with the executables started as `ros2 run` starts them:
 
 * every declared parameter answers `ros2 param get`, and a `ros2 param dump` (done here as the
   CLI does it: list_parameters + get_parameters, the YAML it prints) fed back with --params-file
   starts a node with the same parameters and the same start-up;
-* a node in a namespace (-r __ns:=/arm1) picks up the shipped files (keyed /**/<node>), and a file
-  that sets nothing for the node is warned about, naming the file and its sections;
+* a node in a namespace (-r __ns:=/arm1) picks up the shipped files (keyed /**/<node>), and a
+  file that sets nothing for the node is warned about, naming the file and its sections;
 * one SIGINT, two in quick succession, or SIGTERM: exit 0, no traceback;
 * bags go to an absolute, resolved directory (the default one shown in the start-up log), and a
   second run into the same directory writes trial_0001.1;
@@ -20,26 +20,26 @@ import time
 import numpy as np
 import pytest
 import yaml
+from ilc_msgs.msg import TrialFinished
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-pytest.importorskip("rclpy")
-from ilc_msgs.msg import TrialFinished  # noqa: E402
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-from rcl_interfaces.srv import GetParameters, ListParameters  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import parameter_value_to_python  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from ilc_core.trial_bag import TrialBagError, read_trial_bag
+from ilc_formats.parameter_files import load_parameter_file
+from ilc_ros.parameters import parameter_file_arguments
+from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS
+from ilc_test_support import PARAMS, wait_until
 
-from ilc_core.trial_bag import TrialBagError, read_trial_bag  # noqa: E402
-from ilc_formats.parameter_files import load_parameter_file  # noqa: E402
-from ilc_ros.parameters import parameter_file_arguments  # noqa: E402
-from ilc_ros.qos import ANNOUNCE_QOS, SIGNAL_QOS  # noqa: E402
-from ilc_test_support import PARAMS, wait_until  # noqa: E402
-
-EXECUTABLES = {"sim_bridge": ("sim_bridge", "simulator"), "ilc_controller": ("ilc_controller", "controller"),
+EXECUTABLES = {"sim_bridge": ("sim_bridge", "simulator"),
+               "ilc_controller": ("ilc_controller", "controller"),
                "ilc_learner": ("ilc_learner", "learner")}
 # A service each node creates last, just before it spins: once it answers, the node is up.
-READY_SERVICE = {"sim_bridge": ("pause",), "ilc_controller": ("run_trial",), "ilc_learner": ("reset_memory",)}
+READY_SERVICE = {"sim_bridge": ("pause",), "ilc_controller": ("run_trial",),
+                 "ilc_learner": ("reset_memory",)}
 ZERO_FALLBACK = ["-p", "learner.fallback:=zero", "-p", "learner.timeout:=0.3"]
 
 
@@ -48,8 +48,9 @@ def start(ros_processes, node, *ros_arguments, cwd=None):
     not what is tested: the signals are sent to the process)."""
     package, name = EXECUTABLES[node]
     command = [str(ros_processes.executable(package, name)), "--ros-args", *ros_arguments]
-    process = subprocess.Popen(command, env=ros_processes.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, cwd=cwd, start_new_session=True)
+    process = subprocess.Popen(command, env=ros_processes.env, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True, cwd=cwd,
+                               start_new_session=True)
     ros_processes.started.append(process)
     return process
 
@@ -59,17 +60,21 @@ def full_name(node, namespace=""):
 
 
 def on_graph(probe, node, namespace=""):
-    """Whether a server of the node's last service is on the graph (a client of ours does not count)."""
+    """Whether a server of the node's last service is on the graph (a client of ours does not
+    count)."""
     return probe.count_services(f"{full_name(node, namespace)}/{READY_SERVICE[node][0]}") > 0
 
 
 def wait_until_up(probe, node, process, namespace=""):
-    wait_until(lambda: on_graph(probe, node, namespace), 60, f"{full_name(node, namespace)} on the graph", (process,))
+    wait_until(lambda: on_graph(probe, node, namespace), 60,
+               f"{full_name(node, namespace)} on the graph", (process,))
 
 
 def wait_until_gone(probe, node, namespace=""):
-    """After a node stopped: until the graph forgets it, so that the next one's services are its own."""
-    wait_until(lambda: not on_graph(probe, node, namespace), 30, f"{full_name(node, namespace)} to leave the graph")
+    """After a node stopped: until the graph forgets it, so that the next one's services are its
+    own."""
+    wait_until(lambda: not on_graph(probe, node, namespace), 30,
+               f"{full_name(node, namespace)} to leave the graph")
 
 
 def stopped(process, *signals, timeout=60, storm=False):
@@ -101,7 +106,8 @@ def parameters_of(probe, call_service, name):
     names = sorted(call_service(lister, ListParameters.Request(), timeout=30).result.names)
     values = call_service(getter, GetParameters.Request(names=names), timeout=30).values
     assert len(values) == len(names)
-    return {name: (value.type, parameter_value_to_python(value)) for name, value in zip(names, values)}
+    return {name: (value.type, parameter_value_to_python(value))
+            for name, value in zip(names, values)}
 
 
 def dump_text(name, parameters):
@@ -122,7 +128,8 @@ def info_lines(output):
 
 
 def same_parameter(file_value, node_value):
-    """A file's value as the node holds it (a number given for all joints may be shown per joint)."""
+    """A file's value as the node holds it (a number given for all joints may be shown per
+    joint)."""
     if isinstance(node_value, list) and not isinstance(file_value, list):
         return all(item == file_value for item in node_value)
     return file_value == node_value
@@ -142,7 +149,7 @@ def probe(ros_context, spin):
     ("ilc_controller", "controller_deluca_1989.yaml", "/arm1"),
     ("ilc_learner", "oh_bien_suh_1988_two_link.yaml", "/arm1"),
 ])
-def test_every_parameter_has_a_value_the_file_applies_in_a_namespace_and_a_dump_fed_back_is_the_same_node(
+def test_every_parameter_has_a_value_a_file_applies_in_a_namespace_and_a_dump_is_the_same_node(
         ros_processes, probe, call_service, tmp_path, node, file, namespace):
     remap = ["-r", f"__ns:={namespace}"] if namespace else []
     if node == "ilc_learner":  # its store, not the working directory's
@@ -155,10 +162,11 @@ def test_every_parameter_has_a_value_the_file_applies_in_a_namespace_and_a_dump_
     assert code == 0 and "Traceback" not in output and "sets nothing" not in output, output
     wait_until_gone(probe, node, namespace)
 
-    unset = [key for key, (kind, value) in seen.items() if kind == ParameterType.PARAMETER_NOT_SET or value is None
-             or value == []]
+    unset = [key for key, (kind, value) in seen.items()
+             if kind == ParameterType.PARAMETER_NOT_SET or value is None or value == []]
     assert not unset, f"parameters without a value: {unset}"
-    for key, value in load_parameter_file(PARAMS / file, node_name=name).items():  # the namespaced node got its file
+    # the namespaced node got its file
+    for key, value in load_parameter_file(PARAMS / file, node_name=name).items():
         assert same_parameter(value, seen[key][1]), (key, value, seen[key])
 
     dump = tmp_path / "dump.yaml"
@@ -170,17 +178,21 @@ def test_every_parameter_has_a_value_the_file_applies_in_a_namespace_and_a_dump_
     assert code == 0 and "Traceback" not in output_again, output_again
     assert again == seen
     assert dump_text(name, again) == dump.read_text()      # byte for byte
-    assert info_lines(output_again) == info_lines(output)   # the same node: robot, gains, reference, bags, ...
+    # the same node: robot, gains, reference, bags, ...
+    assert info_lines(output_again) == info_lines(output)
 
 
-@pytest.mark.parametrize("signals, storm", [((signal.SIGINT,), False), ((signal.SIGINT, signal.SIGINT), False),
-                                           ((signal.SIGTERM,), False), ((signal.SIGTERM,), True)],
-                         ids=["sigint", "two_sigints", "sigterm", "sigterm_then_sigints_until_gone"])
+@pytest.mark.parametrize("signals, storm", [((signal.SIGINT,), False),
+                                            ((signal.SIGINT, signal.SIGINT), False),
+                                            ((signal.SIGTERM,), False), ((signal.SIGTERM,), True)],
+                         ids=["sigint", "two_sigints", "sigterm",
+                              "sigterm_then_sigints_until_gone"])
 @pytest.mark.parametrize("node", ["sim_bridge", "ilc_controller", "ilc_learner"])
 def test_each_executable_exits_0_without_a_traceback_on_sigint_twice_sigint_and_sigterm(
         ros_processes, probe, node, signals, storm, tmp_path):
-    arguments = ["--params-file", str(PARAMS / {"sim_bridge": "sim_oh_1988.yaml", "ilc_controller": "controller_oh_1988.yaml",
-                                                 "ilc_learner": "oh_bien_suh_1988_two_link.yaml"}[node])]
+    arguments = ["--params-file", str(PARAMS / {
+        "sim_bridge": "sim_oh_1988.yaml", "ilc_controller": "controller_oh_1988.yaml",
+        "ilc_learner": "oh_bien_suh_1988_two_link.yaml"}[node])]
     if node == "ilc_learner":
         arguments += ["-p", f"store.directory:={tmp_path / 'store'}"]
     process = start(ros_processes, node, *arguments)
@@ -211,34 +223,38 @@ def test_a_parameter_file_that_sets_nothing_for_the_node_is_warned_about_naming_
     wait_until_up(probe, "sim_bridge", process, "/arm1")
     code, output = stopped(process, signal.SIGINT)
     assert code == 0 and "oh_1988 (lockstep" in output, output
-    assert f"parameter file {other} sets nothing for /arm1/sim_bridge: its sections are ['/arm2/sim_bridge']" in output
+    assert (f"parameter file {other} sets nothing for /arm1/sim_bridge: its sections are "
+            "['/arm2/sim_bridge']") in output
     assert "sim_oh_1988.yaml sets nothing" not in output
-    # the controller given the simulator's file: the warning, then one FATAL line naming what it lacks
+    # the controller given the simulator's file: the warning, then one FATAL line naming what it
+    # lacks
     simulator_file = PARAMS / "sim_oh_1988.yaml"
-    result = subprocess.run([str(ros_processes.executable("ilc_controller", "controller")), "--ros-args",
-                             "--params-file", str(simulator_file)], env=ros_env, capture_output=True, text=True,
-                            timeout=60)
+    result = subprocess.run([str(ros_processes.executable("ilc_controller", "controller")),
+                             "--ros-args", "--params-file", str(simulator_file)],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
     output = result.stdout + result.stderr
     assert result.returncode == 1 and "Traceback" not in output, output
-    assert f"parameter file {simulator_file} sets nothing for /ilc_controller: its sections are ['/**/sim_bridge']" \
-        in output
+    assert (f"parameter file {simulator_file} sets nothing for /ilc_controller: its sections are "
+            "['/**/sim_bridge']") in output
     fatal = [line for line in output.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and "parameter 'joints' is required" in fatal[0], output
 
 
-def test_a_controller_started_without_a_parameter_file_is_no_robot_it_stops_naming_what_is_missing(ros_env,
-                                                                                                  ros_processes):
-    result = subprocess.run([str(ros_processes.executable("ilc_controller", "controller"))], env=ros_env,
-                            capture_output=True, text=True, timeout=60)
+def test_a_controller_started_without_a_parameter_file_is_no_robot_it_stops_naming_what_is_missing(
+        ros_env, ros_processes):
+    result = subprocess.run([str(ros_processes.executable("ilc_controller", "controller"))],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
     output = result.stdout + result.stderr
     fatal = [line for line in output.splitlines() if "FATAL" in line]
     assert result.returncode == 1 and "Traceback" not in output, output
-    assert len(fatal) == 1 and "cannot start" in fatal[0] and "parameter 'joints' is required" in fatal[0]
+    assert (len(fatal) == 1 and "cannot start" in fatal[0]
+            and "parameter 'joints' is required" in fatal[0])
 
 
 def test_parameter_files_are_found_in_the_ros_arguments_as_rcl_reads_them():
-    arguments = ["controller", "--ros-args", "-p", "a:=--params-file", "--params-file", "one.yaml", "--", "--params-file",
-                 "not_ros.yaml", "--ros-args", "-r", "__ns:=/x", "--params-file", "two.yaml"]
+    arguments = ["controller", "--ros-args", "-p", "a:=--params-file", "--params-file", "one.yaml",
+                 "--", "--params-file", "not_ros.yaml", "--ros-args", "-r", "__ns:=/x",
+                 "--params-file", "two.yaml"]
     assert parameter_file_arguments(arguments) == ["one.yaml", "two.yaml"]
 
 
@@ -256,11 +272,12 @@ def test_bags_go_to_an_absolute_resolved_directory_and_a_second_run_does_not_ove
         ros_processes, probe, call_service, tmp_path):
     finished = []
     probe.create_subscription(TrialFinished, "/trial_finished", finished.append, ANNOUNCE_QOS)
-    simulator = start(ros_processes, "sim_bridge", "--params-file", str(PARAMS / "sim_oh_1988.yaml"))
+    simulator = start(ros_processes, "sim_bridge", "--params-file",
+                      str(PARAMS / "sim_oh_1988.yaml"))
     wait_until_up(probe, "sim_bridge", simulator)
     # the default directory: ./ilc_trials, shown absolute in the log and in the parameter
-    controller = start(ros_processes, "ilc_controller", "--params-file", str(PARAMS / "controller_oh_1988.yaml"),
-                       *ZERO_FALLBACK, cwd=tmp_path)
+    controller = start(ros_processes, "ilc_controller", "--params-file",
+                       str(PARAMS / "controller_oh_1988.yaml"), *ZERO_FALLBACK, cwd=tmp_path)
     wait_until_up(probe, "ilc_controller", controller)
     directory = parameters_of(probe, call_service, "/ilc_controller")["trial.directory"][1]
     code, output = stopped(controller, signal.SIGINT)
@@ -271,7 +288,8 @@ def test_bags_go_to_an_absolute_resolved_directory_and_a_second_run_does_not_ove
     relative = "runs/../runs/today"
     bags = []
     for run in (1, 2):
-        controller = start(ros_processes, "ilc_controller", "--params-file", str(PARAMS / "controller_oh_1988.yaml"),
+        controller = start(ros_processes, "ilc_controller", "--params-file",
+                           str(PARAMS / "controller_oh_1988.yaml"),
                            "-p", f"trial.directory:={relative}", *ZERO_FALLBACK, cwd=tmp_path)
         wait_until_up(probe, "ilc_controller", controller)
         message = run_trial(probe, call_service, finished, controller, run)
@@ -289,19 +307,24 @@ def test_bags_go_to_an_absolute_resolved_directory_and_a_second_run_does_not_ove
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
-def test_stopping_the_controller_in_the_middle_of_a_trial_writes_what_was_recorded_as_an_aborted_bag(
+def test_stopping_the_controller_mid_trial_writes_what_was_recorded_as_an_aborted_bag(
         ros_processes, probe, call_service, tmp_path, stop_signal):
     errors = []
-    probe.create_subscription(JointState, "/ilc_controller/tracking_error", errors.append, SIGNAL_QOS)
-    simulator = start(ros_processes, "sim_bridge", "--params-file", str(PARAMS / "sim_deluca_1989.yaml"))
+    probe.create_subscription(JointState, "/ilc_controller/tracking_error", errors.append,
+                              SIGNAL_QOS)
+    simulator = start(ros_processes, "sim_bridge", "--params-file",
+                      str(PARAMS / "sim_deluca_1989.yaml"))
     # the 9 s trial of the 1989 arm (22,501 samples) takes several seconds across two processes
-    controller = start(ros_processes, "ilc_controller", "--params-file", str(PARAMS / "controller_deluca_1989.yaml"),
+    controller = start(ros_processes, "ilc_controller", "--params-file",
+                       str(PARAMS / "controller_deluca_1989.yaml"),
                        "-p", f"trial.directory:={tmp_path / 'trials'}", *ZERO_FALLBACK)
     wait_until_up(probe, "sim_bridge", simulator)
     wait_until_up(probe, "ilc_controller", controller)
-    result = call_service(probe.create_client(Trigger, "/ilc_controller/run_trial"), Trigger.Request(), timeout=30)
+    result = call_service(probe.create_client(Trigger, "/ilc_controller/run_trial"),
+                          Trigger.Request(), timeout=30)
     assert result.success or "is " in result.message, result.message
-    wait_until(lambda: len(errors) >= 1000, 120, "1000 samples of the trial", (simulator, controller))
+    wait_until(lambda: len(errors) >= 1000, 120, "1000 samples of the trial",
+               (simulator, controller))
     code, output = stopped(controller, stop_signal)
     assert code == 0 and "Traceback" not in output, output
     code_simulator, simulator_output = stopped(simulator, signal.SIGINT)
@@ -311,7 +334,8 @@ def test_stopping_the_controller_in_the_middle_of_a_trial_writes_what_was_record
     with pytest.raises(TrialBagError, match="aborted"):
         read_trial_bag(bag)
     record = read_trial_bag(bag, allow_aborted=True)
-    assert record.outcome == "aborted" and "shut down while the trial was running" in record.abort_reason
+    assert (record.outcome == "aborted"
+            and "shut down while the trial was running" in record.abort_reason)
     recorded = record.trial.n_samples
     assert 1000 <= recorded < 22501 and record.custom_data["ilc.n_recorded"] == str(recorded)
     assert np.all(np.isfinite(record.trial.position)) and record.trial.trial_index == 1

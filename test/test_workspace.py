@@ -14,8 +14,8 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("ilc_msgs", "ilc_formats", "ilc_core", "ilc_ros", "sim_bridge", "ilc_controller", "ilc_learner",
-            "ilc_bringup")
+PACKAGES = ("ilc_msgs", "ilc_formats", "ilc_core", "ilc_ros", "sim_bridge", "ilc_controller",
+            "ilc_learner", "ilc_bringup")
 
 # Every executable a package installs, and how to check that it starts:
 # a command line tool (arguments, text) must exit 0 printing the text;
@@ -31,11 +31,12 @@ EXECUTABLES = {
 }
 # What a node needs to start (the controller has no robot of its own: a robot's parameter file;
 # the learner learns a scenario).
-NODE_ARGUMENTS = {"controller": ["--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")],
-                  "learner": ["--params-file", str(ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"),
-                              "-p", f"store.directory:={tempfile.mkdtemp(prefix='ilc_learner_store_')}"],
-                  "sim_and_controller": ["--params-file", str(ROOT / "params" / "sim_oh_1988.yaml"),
-                                         "--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")]}
+NODE_ARGUMENTS = {
+    "controller": ["--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")],
+    "learner": ["--params-file", str(ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"),
+                "-p", f"store.directory:={tempfile.mkdtemp(prefix='ilc_learner_store_')}"],
+    "sim_and_controller": ["--params-file", str(ROOT / "params" / "sim_oh_1988.yaml"),
+                           "--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")]}
 
 
 def executable_path(package, name):
@@ -98,14 +99,15 @@ def test_executable_starts_the_way_ros2_run_starts_it(package, name, ros_env, ro
 
 
 def run_setup(workspace, env):
-    result = subprocess.run(["bash", "scripts/setup.sh"], cwd=workspace, env=env, capture_output=True,
-                            text=True, timeout=900)
+    result = subprocess.run(["bash", "scripts/setup.sh"], cwd=workspace, env=env,
+                            capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr
     return result.stderr
 
 
 def python_in_workspace(workspace, env, code):
-    result = subprocess.run(["bash", "-c", f"set +u; source install/setup.bash; python -c '{code}'"],
+    result = subprocess.run(["bash", "-c",
+                             f"set +u; source install/setup.bash; python -c '{code}'"],
                             cwd=workspace, env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     return result.stdout.strip()
@@ -132,7 +134,8 @@ def test_setup_rebuilds_a_changed_message_and_works_on_a_sourced_ros(tmp_path):
     pip_mode = dict(fresh_shell, ILC_VENV=str(venv))
     log = run_setup(workspace, pip_mode)
     assert "colcon build" in log and "installing pinned packages" not in log
-    has_label = "from ilc_msgs.msg import FrequencyBand; print(hasattr(FrequencyBand(), \"label\"))"
+    has_label = ("from ilc_msgs.msg import FrequencyBand; "
+                 "print(hasattr(FrequencyBand(), \"label\"))")
     assert python_in_workspace(workspace, pip_mode, has_label) == "False"
 
     message = workspace / "src" / "ilc_msgs" / "msg" / "FrequencyBand.msg"
@@ -152,9 +155,10 @@ def test_a_fresh_shell_needs_only_the_install_setup_script():
     """README: later shells only `source install/setup.bash`; the pip-installed
     ROS underlay, the custom messages and the `ilc` command all come with it."""
     script = ("source install/setup.bash && ilc --version && "
-              "python -c 'from ilc_msgs.msg import FeedforwardMemory; import rclpy; print(\"imports ok\")'")
-    result = subprocess.run(["env", "-i", "HOME=" + os.environ.get("HOME", "/root"), "PATH=/usr/bin:/bin",
-                             "bash", "--norc", "-c", script], cwd=ROOT, capture_output=True, text=True,
-                            timeout=60)
+              "python -c 'from ilc_msgs.msg import FeedforwardMemory; import rclpy; "
+              "print(\"imports ok\")'")
+    result = subprocess.run(["env", "-i", "HOME=" + os.environ.get("HOME", "/root"),
+                             "PATH=/usr/bin:/bin", "bash", "--norc", "-c", script],
+                            cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "ilc 0.1.0" in result.stdout and "imports ok" in result.stdout

@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer="ILC developers",
     maintainer_email="dev@ilc.local",
-    description="ROS-free ILC engine: filters, laws, certificates, plant models, scenarios, trial bags, the ilc command.",
+    description=("ROS-free ILC engine: filters, laws, certificates, plant models, scenarios, "
+                 "trial bags, the ilc command."),
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={"console_scripts": ["ilc = ilc_core.cli:main"]},

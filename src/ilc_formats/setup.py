@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer="ILC developers",
     maintainer_email="dev@ilc.local",
-    description="ROS 2 data formats in plain Python: JointState CDR codec, stamps, parameter files and tables.",
+    description="ROS 2 data formats in plain Python: JointState CDR codec, stamps, "
+                "parameter files and tables.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
 )

@@ -26,7 +26,8 @@ def executable(package: str, name: str) -> pathlib.Path:
     try:
         path = pathlib.Path(get_package_prefix(package)) / "lib" / package / name
     except PackageNotFoundError:
-        raise ILCInputError(f"package {package} is not installed (source install/setup.bash)") from None
+        raise ILCInputError(f"package {package} is not installed (source install/setup.bash)") \
+            from None
     if not (path.is_file() and os.access(path, os.X_OK)):
         raise ILCInputError(f"{path} is not an executable: is {package} built?")
     return path
@@ -46,8 +47,9 @@ class ProcessSpec:
         return [str(executable(self.package, self.executable)), "--ros-args", *self.ros_arguments]
 
     def in_namespace(self, namespace: str) -> "ProcessSpec":
-        """The same process with every node of it in ``namespace`` (one robot of several: its topics,
-        services and parameter files, keyed /**/<node>, all apply there); named after the namespace."""
+        """The same process with every node of it in ``namespace`` (one robot of several: its
+        topics, services and parameter files, keyed /**/<node>, all apply there); named after the
+        namespace."""
         name = namespace.strip("/")
         return dataclasses.replace(self, name=f"{name}_{self.name}",
                                    ros_arguments=[*self.ros_arguments, "-r", f"__ns:=/{name}"])
@@ -67,7 +69,8 @@ def exit_status(code: int) -> str:
 
 class Children:
     """The running processes of one run (a context manager: leaves none behind). ``restarts``: how
-    often, in all, a restartable process that died is started again; ``say`` gets the line of each."""
+    often, in all, a restartable process that died is started again; ``say`` gets the line of
+    each."""
 
     def __init__(self, log_directory: pathlib.Path, environment: Optional[Dict[str, str]] = None,
                  restarts: int = 0, say: Callable[[str], None] = print):
@@ -94,7 +97,8 @@ class Children:
         handle.flush()
         # A process group of its own: a terminal's Ctrl-C reaches ilc run, which stops the children
         # itself, in order, instead of every child getting it at once.
-        process = subprocess.Popen(spec.command(), stdout=handle, stderr=subprocess.STDOUT, env=self.environment,
+        process = subprocess.Popen(spec.command(), stdout=handle, stderr=subprocess.STDOUT,
+                                   env=self.environment,
                                    start_new_session=True)
         handle.close()
         self.running[spec.name] = process
@@ -121,14 +125,16 @@ class Children:
             restartable = self.specs[name].restartable
             if restartable and self.restarted < self.restarts_allowed:
                 self.restarted += 1
-                self.say(f"ilc run: process {name} exited with status {exit_status(code)}; starting it again "
-                         f"(restart {self.restarted} of {self.restarts_allowed}), it goes on from its store "
+                self.say(f"ilc run: process {name} exited with status {exit_status(code)}; "
+                         f"starting it again (restart {self.restarted} of "
+                         f"{self.restarts_allowed}), it goes on from its store "
                          f"(log: {self.logs[name]})")
                 self.start(self.specs[name])
                 continue
             used_up = (f" after {self.restarted} restart(s) (at most {self.restarts_allowed})"
                        if restartable else "")
-            raise ChildDied(f"process {name} exited with status {exit_status(code)}{used_up}; the last lines of "
+            raise ChildDied(f"process {name} exited with status {exit_status(code)}{used_up}; "
+                            f"the last lines of "
                             f"{self.logs[name]}:\n{self.tail(name)}")
 
     def stop_all(self, timeout: float = STOP_TIMEOUT_SEC) -> Dict[str, int]:
@@ -148,4 +154,3 @@ class Children:
                     os.killpg(process.pid, signal.SIGKILL)
                 codes[name] = process.wait()
         return codes
-

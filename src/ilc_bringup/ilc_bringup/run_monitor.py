@@ -17,7 +17,8 @@ from .processes import ChildDied
 POLL_SEC = 0.2
 STARTUP_ALLOWANCE_SEC = 120.0   # processes starting, discovery, the first certificate
 TRIAL_ALLOWANCE_SEC = 60.0      # per trial, on top of 20 x its simulated duration
-DYING_CHILD_SEC = 5.0           # after a rejected trial: whether a process is exiting (it aborted the trial)
+# after a rejected trial: whether a process is exiting (it aborted the trial)
+DYING_CHILD_SEC = 5.0
 
 
 class RunStopped(Exception):
@@ -27,7 +28,8 @@ class RunStopped(Exception):
 
 
 class RunTimeout(ChildDied):
-    """A wait ran out; the message says what was waited for (the run stops like on a dead child)."""
+    """A wait ran out; the message says what was waited for (the run stops like on a dead
+    child)."""
 
 
 class RunMonitor:
@@ -84,20 +86,23 @@ class RunMonitor:
                 deadline = time.monotonic() + self._trial_bound()
                 if report.action == Action.REJECTED:  # it would be rejected again on every trial
                     self._name_a_dying_child(children)
-                    raise ChildDied(f"the learner rejected trial {k}: {report.reason}; see {self.plan.log_directory}")
+                    raise ChildDied(f"the learner rejected trial {k}: {report.reason}; "
+                                    f"see {self.plan.log_directory}")
             if finished:
                 return
             if time.monotonic() > deadline:
                 waiting = self.next_trial()
-                raise RunTimeout(f"no report of trial {waiting} within the bound of {self._trial_bound():.0f} s "
-                                 f"(waiting for the controller to play trial {waiting} and the learner to learn it); "
+                raise RunTimeout(f"no report of trial {waiting} within the bound of "
+                                 f"{self._trial_bound():.0f} s "
+                                 f"(waiting for the controller to play trial {waiting} and the "
+                                 f"learner to learn it); "
                                  f"see the logs in {self.plan.log_directory}")
             time.sleep(POLL_SEC)
 
     @staticmethod
     def _name_a_dying_child(children) -> None:
-        """A trial is rejected, too, when its controller was stopped in the middle (SIGTERM: it aborts
-        the trial and exits): then ChildDied names that process and its log, the cause."""
+        """A trial is rejected, too, when its controller was stopped in the middle (SIGTERM: it
+        aborts the trial and exits): then ChildDied names that process and its log, the cause."""
         deadline = time.monotonic() + DYING_CHILD_SEC
         while time.monotonic() < deadline:
             children.check()
@@ -116,7 +121,8 @@ class RunMonitor:
         rms, peak = report.rms(), report.max_abs()
         cells = "  ".join(f"{fmt(rms.get(j)):>14} {fmt(peak.get(j)):>14}" for j in self.joints)
         verdict = report.certificate.verdict if report.certificate is not None else "-"
-        print(f"{report.trial_index:5d}  {cells}  {report.action.value:<12} {verdict}", file=self.out, flush=True)
+        print(f"{report.trial_index:5d}  {cells}  {report.action.value:<12} {verdict}",
+              file=self.out, flush=True)
         if report.action != Action.UPDATED:
             print(f"       {report.action.value}: {report.reason}", file=self.out, flush=True)
 
@@ -124,7 +130,8 @@ class RunMonitor:
         done = k - first + 1
         elapsed = time.monotonic() - started
         left = (self.plan.trials - k) * elapsed / done if done > 0 else math.nan
-        print(f"[trial {k} of {self.plan.trials}] {elapsed:.0f} s elapsed, about {left:.0f} s left",
+        print(f"[trial {k} of {self.plan.trials}] {elapsed:.0f} s elapsed, "
+              f"about {left:.0f} s left",
               file=sys.stderr, flush=True)
 
     def print_table(self, reports: List[LearningReport]) -> None:
@@ -135,11 +142,14 @@ class RunMonitor:
         first, last = reports[0], reports[-1]
         for joint in self.joints:
             ratio = last.rms()[joint] / first.rms()[joint] if first.rms()[joint] else math.nan
-            print(f"{joint}: rms error trial {last.trial_index} / trial {first.trial_index} = {fmt(ratio)}", file=self.out)
+            print(f"{joint}: rms error trial {last.trial_index} / trial {first.trial_index} = "
+                  f"{fmt(ratio)}", file=self.out)
         tolerance = self.scenario.tolerance
         if tolerance:
-            reached = next((r.trial_index for r in reports if max(r.max_abs().values()) <= tolerance), None)
-            print(f"tolerance {tolerance:g}: " + (f"first met on trial {reached}" if reached else "not met"),
+            reached = next((r.trial_index for r in reports
+                            if max(r.max_abs().values()) <= tolerance), None)
+            print(f"tolerance {tolerance:g}: "
+                  + (f"first met on trial {reached}" if reached else "not met"),
                   file=self.out)
 
     def summary(self, reports: List[LearningReport]) -> dict:
@@ -148,14 +158,19 @@ class RunMonitor:
         for report in reports:
             entry = {"trial": report.trial_index, "rms": report.rms(), "max_abs": report.max_abs(),
                      "action": report.action.value,
-                     "verdict": report.certificate.verdict if report.certificate is not None else None}
-            if tolerance and report.action != Action.REJECTED:  # a rejected trial (aborted) has no errors
+                     "verdict": (report.certificate.verdict if report.certificate is not None
+                                 else None)}
+            # a rejected trial (aborted) has no errors
+            if tolerance and report.action != Action.REJECTED:
                 entry["within_tolerance"] = max(report.max_abs().values()) <= tolerance
             trials.append(entry)
         reached = next((t["trial"] for t in trials if t.get("within_tolerance")), None)
         return {"scenario": self.scenario.name, "description": self.scenario.description,
-                "sources": list(self.scenario.sources), "law": self.scenario.law.name, "joints": list(self.joints),
-                "unit": self.scenario.plant.unit, "sample_period": self.scenario.plant.sample_period,
-                "n_samples": self.scenario.plant.reference.n_samples, "tolerance": tolerance or None,
+                "sources": list(self.scenario.sources), "law": self.scenario.law.name,
+                "joints": list(self.joints), "unit": self.scenario.plant.unit,
+                "sample_period": self.scenario.plant.sample_period,
+                "n_samples": self.scenario.plant.reference.n_samples,
+                "tolerance": tolerance or None,
                 "tolerance_on": self.scenario.tolerance_on, "trials_to_tolerance": reached,
-                "layout": self.plan.layout, "run_directory": str(self.plan.directory), "trials": trials}
+                "layout": self.plan.layout, "run_directory": str(self.plan.directory),
+                "trials": trials}

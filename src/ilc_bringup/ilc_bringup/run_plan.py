@@ -37,7 +37,8 @@ LAYOUTS = ("composed", "separate")
 EXCITATION_PREFIX = "excitation."
 RUN_FILE = "run.json"
 WAIT_FOR_LEARNER_SEC = 600.0
-LEARNER_RESTARTS = 3   # how often a learner that died is started again, by default (ilc run, the launch file)
+# how often a learner that died is started again, by default (ilc run, the launch file)
+LEARNER_RESTARTS = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +51,8 @@ def robot_files(scenario, search: Sequence[pathlib.Path]) -> RobotFiles:
     """params/sim_<robot>.yaml and params/controller_<robot>.yaml of the scenario's robot."""
     if not scenario.robot:
         raise ILCInputError(
-            f"scenario {scenario.name} has no simulated robot (scenario.robot): its plant is the engine's "
+            f"scenario {scenario.name} has no simulated robot (scenario.robot): its plant is the "
+            f"engine's "
             f"model ({scenario.plant.loop.__class__.__name__}); run it with `ilc simulate "
             f"{' '.join(scenario.sources)}`")
     for directory in search:
@@ -58,7 +60,8 @@ def robot_files(scenario, search: Sequence[pathlib.Path]) -> RobotFiles:
         controller = directory / f"controller_{scenario.robot}.yaml"
         if simulator.is_file() and controller.is_file():
             return RobotFiles(simulator, controller)
-    raise ILCInputError(f"scenario {scenario.name}: no sim_{scenario.robot}.yaml and controller_{scenario.robot}.yaml "
+    raise ILCInputError(f"scenario {scenario.name}: no sim_{scenario.robot}.yaml and "
+                        f"controller_{scenario.robot}.yaml "
                         f"in {[str(d) for d in search]}")
 
 
@@ -67,15 +70,17 @@ def robot_files(scenario, search: Sequence[pathlib.Path]) -> RobotFiles:
 # (its certificate's models and its laws use the controller's gains).
 TRAJECTORY_KEYS = ("joints", "sample_period")
 LOOP_PREFIXES = ("reference.", "controller.")
-# The learner's largest |memory| per joint: the controller's effort limit unless the scenario sets it.
+# The learner's largest |memory| per joint: the controller's effort limit unless the scenario sets
+# it.
 SAFETY_LIMIT = "guard.max_abs"
 
 
 def learner_parameters(scenario_files, overrides, controller_file) -> dict:
     """The learner's flat parameters: the scenario (files, then --set), with the joints, sample
     period and reference of the controller's file, and (unless the scenario sets it) the safety
-    envelope's guard.max_abs from the controller's effort limit. ILCInputError when the scenario's law cannot
-    learn what the controller plays (other joints, injection) or the two references differ."""
+    envelope's guard.max_abs from the controller's effort limit. ILCInputError when the scenario's
+    law cannot learn what the controller plays (other joints, injection) or the two references
+    differ."""
     from ilc_controller.settings import build_controller
     controller_values = load_parameter_file(controller_file, "ilc_controller")
     controller = build_controller(controller_values, source=str(controller_file))
@@ -83,18 +88,24 @@ def learner_parameters(scenario_files, overrides, controller_file) -> dict:
             if not key.startswith("reference.")}
     flat.update({key: value for key, value in controller_values.items()
                  if key in TRAJECTORY_KEYS or key.startswith(LOOP_PREFIXES)})
-    source = " + ".join(str(path) for path in scenario_files) + f" on {controller_file.name}'s trajectory"
-    scenario = scenario_from_parameters(flat, source, default_name=pathlib.Path(scenario_files[0]).stem)
+    source = " + ".join(str(path) for path in scenario_files) \
+        + f" on {controller_file.name}'s trajectory"
+    scenario = scenario_from_parameters(flat, source,
+                                        default_name=pathlib.Path(scenario_files[0]).stem)
     identity, settings = identity_of(scenario), controller.settings
     if identity.injection != settings.injection:
-        raise ILCInputError(f"{source}: the {scenario.law.name} law learns a {identity.injection} memory, the "
+        raise ILCInputError(f"{source}: the {scenario.law.name} law learns a "
+                            f"{identity.injection} memory, the "
                             f"controller injects at {settings.injection}")
     reference = controller.reference.position
     if reference.shape != scenario.plant.reference.position.shape or \
             float(abs(reference - scenario.plant.reference.position).max()) > 1e-9:
-        raise ILCInputError(f"{source}: the scenario builds another reference than {controller_file.name} plays")
-    if identity.injection == INJECTION_EFFORT and SAFETY_LIMIT not in flat and settings.effort_limit_or_none:
-        # the safety envelope: no effort memory larger than the controller can apply (.inf: that joint unbounded)
+        raise ILCInputError(f"{source}: the scenario builds another reference than "
+                            f"{controller_file.name} plays")
+    if identity.injection == INJECTION_EFFORT and SAFETY_LIMIT not in flat \
+            and settings.effort_limit_or_none:
+        # the safety envelope: no effort memory larger than the controller can apply (.inf: that
+        # joint unbounded)
         flat[SAFETY_LIMIT] = list(settings.effort_limit)
     return flat
 
@@ -104,18 +115,20 @@ def excitation_overrides(trials: Sequence[int]) -> List[str]:
     overrides that say so for the learner's scenario and, through it, for the controller."""
     if not trials:
         return []
-    return ["excitation.kind=multisine", f"excitation.trials={sorted(set(int(k) for k in trials))}"]
+    return ["excitation.kind=multisine",
+            f"excitation.trials={sorted(set(int(k) for k in trials))}"]
 
 
 def controller_excitation(learner: dict) -> dict:
-    """The scenario's ``excitation.*`` for the controller, which plays it (its own keys only), or {}
-    when the scenario excites no trial. A scenario's ``trials: []`` (every trial) is the
+    """The scenario's ``excitation.*`` for the controller, which plays it (its own keys only), or
+    {} when the scenario excites no trial. A scenario's ``trials: []`` (every trial) is the
     controller's [0]: a ROS parameter cannot be an empty integer array."""
     from ilc_controller.excitation_settings import EVERY_TRIAL
     from ilc_controller.node_parameters import PARAMETERS
     if learner.get("excitation.kind", "none") == "none":
         return {}
-    flat = {key: value for key, value in learner.items() if key.startswith(EXCITATION_PREFIX) and key in PARAMETERS}
+    flat = {key: value for key, value in learner.items()
+            if key.startswith(EXCITATION_PREFIX) and key in PARAMETERS}
     if not flat.get("excitation.trials", [EVERY_TRIAL]):
         flat["excitation.trials"] = [EVERY_TRIAL]
     return flat
@@ -132,9 +145,10 @@ class RunPlan:
     first_trial: int = 1
     resumed: int = 0
     learner: dict = dataclasses.field(default_factory=dict)   # learner_parameters(...)
-    excite: Tuple[int, ...] = ()                              # the identification trials (--excite)
-    # more simulator files after the robot's (--sim-params): what the simulated robot really is, e.g.
-    # params/sim_deluca_1989_perturbed.yaml; the learner and the controller never read them
+    # the identification trials (--excite)
+    excite: Tuple[int, ...] = ()
+    # more simulator files after the robot's (--sim-params): what the simulated robot really is,
+    # e.g. params/sim_deluca_1989_perturbed.yaml; the learner and the controller never read them
     simulator_extra: Tuple[pathlib.Path, ...] = ()
 
     @property
@@ -160,7 +174,8 @@ class RunPlan:
     def write(self) -> None:
         """run.json, and the parameter files copied into params/ with the run's own settings."""
         self.params_directory.mkdir(parents=True, exist_ok=True)
-        for path in (*self.scenario_files, self.robot.simulator, *self.simulator_extra, self.robot.controller):
+        for path in (*self.scenario_files, self.robot.simulator, *self.simulator_extra,
+                     self.robot.controller):
             target = self.params_directory / path.name
             if path.resolve() != target.resolve():
                 shutil.copyfile(path, target)
@@ -169,34 +184,40 @@ class RunPlan:
         # own per-trial bound, which says what it waited for). The same wait covers a learner that
         # died and that ilc run starts again (--learner-restarts): the controller sends its request
         # again every few seconds while it is unanswered (ilc_controller/service_call.py), and the
-        # restarted learner, back on its store, hears the announcement of trial k-1 again (transient
-        # local) and answers once it has learned it. Not hold (it would replay trial k-1's memory as
-        # trial k's) nor zero (a trial spent on nothing, and learned from): the memory played is the
-        # one an uninterrupted run plays. WAIT_FOR_LEARNER_SEC is far longer than a restart.
+        # restarted learner, back on its store, hears the announcement of trial k-1 again
+        # (transient local) and answers once it has learned it. Not hold (it would replay trial
+        # k-1's memory as trial k's) nor zero (a trial spent on nothing, and learned from): the
+        # memory played is the one an uninterrupted run plays. WAIT_FOR_LEARNER_SEC is far longer
+        # than a restart.
         run = {"/**/ilc_controller": {"ros__parameters": {
-                   "trial": {"count": self.trials - self.first_trial + 1, "first_index": self.first_trial,
+                   "trial": {"count": self.trials - self.first_trial + 1,
+                             "first_index": self.first_trial,
                              "directory": str(self.trial_directory), "start_delay": 0.5},
                    "learner": {"fallback": "wait", "timeout": WAIT_FOR_LEARNER_SEC}}}}
         excitation = controller_excitation(self.learner)
         if excitation:  # the identification trials: the controller adds the scenario's excitation
             run["/**/ilc_controller"]["ros__parameters"].update(nest(excitation))
         if self.layout == "separate":
-            # Each lockstep step crosses the processes twice; the EventsExecutor spends a fraction of
-            # the SingleThreadedExecutor's CPU per wake-up (the composed process spins it too).
+            # Each lockstep step crosses the processes twice; the EventsExecutor spends a fraction
+            # of the SingleThreadedExecutor's CPU per wake-up (the composed process spins it too).
             run["/**/ilc_controller"]["ros__parameters"]["executor"] = "events"
             run["/**/sim_bridge"] = {"ros__parameters": {"executor": "events"}}
         learner = dict(self.learner, **{"store.directory": str(self.store_directory),
                                         "trial.directory": str(self.trial_directory),
                                         "service.wait_timeout": WAIT_FOR_LEARNER_SEC})
         (self.params_directory / "learner.yaml").write_text(
-            "# written by ilc run: the scenario, on the controller's trajectory, and the run's directories\n"
+            "# written by ilc run: the scenario, on the controller's trajectory, and the run's "
+            "directories\n"
             + yaml.safe_dump({"/**/ilc_learner": {"ros__parameters": nest(learner)}}))
         (self.params_directory / "run.yaml").write_text(
-            "# written by ilc run: the run's own settings, applied after the files above\n" + yaml.safe_dump(run))
+            "# written by ilc run: the run's own settings, applied after the files above\n"
+            + yaml.safe_dump(run))
         (self.directory / RUN_FILE).write_text(json.dumps({
             "scenario_files": [p.name for p in self.scenario_files], "overrides": self.overrides,
-            "simulator_file": self.robot.simulator.name, "controller_file": self.robot.controller.name,
-            "trials": self.trials, "layout": self.layout, "resumed": self.resumed, "excite": list(self.excite),
+            "simulator_file": self.robot.simulator.name,
+            "controller_file": self.robot.controller.name,
+            "trials": self.trials, "layout": self.layout, "resumed": self.resumed,
+            "excite": list(self.excite),
             "simulator_extra": [p.name for p in self.simulator_extra],
             "started": datetime.datetime.now().isoformat(timespec="seconds")}, indent=1))
 
@@ -208,26 +229,32 @@ class RunPlan:
 
     def processes(self) -> List[ProcessSpec]:
         run = self.params_directory / "run.yaml"
-        # restartable: all the learner knows is in its crash-safe store (ilc run --learner-restarts)
-        learner = ProcessSpec("learner", "ilc_learner", "learner", self._files(self.params_directory / "learner.yaml"),
+        # restartable: all the learner knows is in its crash-safe store (ilc run
+        # --learner-restarts)
+        learner = ProcessSpec("learner", "ilc_learner", "learner",
+                              self._files(self.params_directory / "learner.yaml"),
                               restartable=True)
         if self.layout == "composed":
             return [learner, ProcessSpec("sim_and_controller", "ilc_bringup", "sim_and_controller",
                                          self._files(self.robot.simulator, *self.simulator_extra,
                                                      self.robot.controller, run))]
         return [learner, ProcessSpec("simulator", "sim_bridge", "simulator",
-                                     self._files(self.robot.simulator, *self.simulator_extra, run)),
-                ProcessSpec("controller", "ilc_controller", "controller", self._files(self.robot.controller, run))]
+                                     self._files(self.robot.simulator, *self.simulator_extra,
+                                                 run)),
+                ProcessSpec("controller", "ilc_controller", "controller",
+                            self._files(self.robot.controller, run))]
 
     @classmethod
     def read(cls, directory: pathlib.Path) -> dict:
         try:
             return json.loads((pathlib.Path(directory) / RUN_FILE).read_text())
         except (OSError, ValueError) as error:
-            raise ILCInputError(f"--resume {directory}: not a run directory ({RUN_FILE}: {error})") from None
+            raise ILCInputError(f"--resume {directory}: not a run directory ({RUN_FILE}: "
+                                f"{error})") from None
 
 
-def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0, excite=(),
+def plan_run(directory, scenario_files, overrides, trials, layout, search, resumed: int = 0,
+             excite=(),
              simulator_extra=()):
     """(RunPlan, the scenario the learner learns: on the controller's trajectory) for a new run.
     ``excite``: trials that carry the excitation, checked on the controller's loop (whose effort
@@ -236,12 +263,15 @@ def plan_run(directory, scenario_files, overrides, trials, layout, search, resum
     files = [pathlib.Path(path).absolute() for path in scenario_files]
     given = load_scenario(files, list(overrides))
     plan = RunPlan(pathlib.Path(directory).absolute(), files, list(overrides),
-                   robot_files(given, [files[0].parent, *search]), trials or given.trials, layout, resumed=resumed,
+                   robot_files(given, [files[0].parent, *search]), trials or given.trials,
+                   layout, resumed=resumed,
                    excite=tuple(sorted(set(int(k) for k in excite))),
                    simulator_extra=_simulator_files(simulator_extra))
-    plan.learner = learner_parameters(plan.scenario_files, [*plan.overrides, *excitation_overrides(plan.excite)],
+    plan.learner = learner_parameters(plan.scenario_files,
+                                      [*plan.overrides, *excitation_overrides(plan.excite)],
                                       plan.robot.controller)
-    return plan, scenario_from_parameters(plan.learner, " + ".join(map(str, files)), default_name=files[0].stem)
+    return plan, scenario_from_parameters(plan.learner, " + ".join(map(str, files)),
+                                          default_name=files[0].stem)
 
 
 def _simulator_files(paths) -> tuple:
@@ -252,12 +282,14 @@ def _simulator_files(paths) -> tuple:
         load_parameter_file(path, "sim_bridge")   # refused now, with its reason, not in the child
     names = [path.name for path in files]
     if len(set(names)) != len(names):
-        raise ILCInputError(f"--sim-params: two files named alike ({names}); the run copies them by name")
+        raise ILCInputError(f"--sim-params: two files named alike ({names}); the run copies them "
+                            f"by name")
     return files
 
 
 def learned_scenario(run_directory):
-    """The scenario the learner of a run learned (its params/learner.yaml), e.g. to open its store."""
+    """The scenario the learner of a run learned (its params/learner.yaml), e.g. to open its
+    store."""
     path = pathlib.Path(run_directory) / "params" / "learner.yaml"
     flat = load_parameter_file(path, "ilc_learner")
     return scenario_from_parameters(flat, str(path), default_name=pathlib.Path(run_directory).name)

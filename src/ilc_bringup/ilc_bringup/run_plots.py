@@ -40,7 +40,8 @@ def plot_error_profiles(bags: _Trials, scenario, last: int, path) -> pathlib.Pat
     for row, joint in enumerate(joints):
         for k, trial in trials.items():
             if trial is not None:
-                axes[row, 0].plot(trial.time, trial.error[:, row], label=f"trial {k}", linewidth=1.0)
+                axes[row, 0].plot(trial.time, trial.error[:, row], label=f"trial {k}",
+                                  linewidth=1.0)
         axes[row, 0].set_ylabel(f"{joint} error ({scenario.plant.unit})")
         axes[row, 0].grid(True, alpha=0.3)
         axes[row, 0].legend(fontsize=8)
@@ -63,7 +64,8 @@ def plot_memory_against_feedback(bags: _Trials, scenario, last: int, path) -> pa
                                   label=f"feedback u', trial {k}")
             if k == last:
                 axes[row, 0].plot(trial.time, trial.feedforward[:, row], linewidth=1.4,
-                                  label=f"memory v played on trial {k} ({trial.injection.replace('_', ' ')})")
+                                  label=f"memory v played on trial {k} "
+                                        f"({trial.injection.replace('_', ' ')})")
         axes[row, 0].set_ylabel(joint)
         axes[row, 0].grid(True, alpha=0.3)
         axes[row, 0].legend(fontsize=8)
@@ -77,7 +79,9 @@ def plot_run(plan, scenario, reports) -> List[pathlib.Path]:
         return []
     directory = plan.plot_directory
     last, bags = reports[-1].trial_index, _Trials(plan)
-    return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png", scenario.plant.unit),
+    return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png",
+                         scenario.plant.unit),
             plot_error_profiles(bags, scenario, last, directory / "error_along_trial.png"),
-            plot_memory_against_feedback(bags, scenario, last, directory / "memory_vs_feedback.png"),
+            plot_memory_against_feedback(bags, scenario, last,
+                                         directory / "memory_vs_feedback.png"),
             plot_analysis(analyze(scenario), directory / "certificate.png")]

@@ -1,7 +1,7 @@
-"""The launch file a full ROS install runs (`ros2 launch ilc_bringup learning_run.launch.py`). launch
-is not on PyPI, so it is run here against stand-ins of launch and launch_ros that record what it
-asks for: every argument it reads is declared, and every executable and parameter file it names
-exists, in both layouts."""
+"""The launch file a full ROS install runs (`ros2 launch ilc_bringup learning_run.launch.py`).
+launch is not on PyPI, so it is run here against stand-ins of launch and launch_ros that record
+what it asks for: every argument it reads is declared, and every executable and parameter file it
+names exists, in both layouts."""
 
 import importlib.util
 import pathlib
@@ -53,13 +53,15 @@ def executable(package, name):
 
 def test_the_launch_file_is_installed():
     from ament_index_python.packages import get_package_share_directory
-    assert (pathlib.Path(get_package_share_directory("ilc_bringup")) / "launch" / LAUNCH_FILE.name).is_file()
+    assert (pathlib.Path(get_package_share_directory("ilc_bringup")) / "launch"
+            / LAUNCH_FILE.name).is_file()
 
 
 @pytest.mark.parametrize("layout", ["composed", "separate"])
 def test_every_argument_executable_and_parameter_file_it_names_exists(launch_module, layout):
     entities = launch_module.generate_launch_description()
-    declared = {entity.args[0]: entity.kwargs["default_value"] for entity in entities if "default_value" in entity.kwargs}
+    declared = {entity.args[0]: entity.kwargs["default_value"] for entity in entities
+                if "default_value" in entity.kwargs}
     opaque = [entity for entity in entities if "function" in entity.kwargs]
     assert len(opaque) == 1
     source = LAUNCH_FILE.read_text()
@@ -81,18 +83,24 @@ def test_every_argument_executable_and_parameter_file_it_names_exists(launch_mod
 @pytest.mark.parametrize("layout", ["composed", "separate"])
 def test_the_learner_is_respawned_and_the_controller_waits_for_it(launch_module, layout):
     """A learner that dies is started again (a bounded number of times, after a delay), as ilc run
-    does; meanwhile the controller waits for its answer (learner.fallback wait) for longer than that."""
+    does; meanwhile the controller waits for its answer (learner.fallback wait) for longer than
+    that."""
     from ilc_bringup.run_plan import LEARNER_RESTARTS, WAIT_FOR_LEARNER_SEC
     entities = launch_module.generate_launch_description()
     declared = {entity.args[0]: entity.kwargs["default_value"]
                 for entity in entities if "default_value" in entity.kwargs}
     opaque = next(entity for entity in entities if "function" in entity.kwargs)
     nodes = {node.kwargs["executable"]: node
-             for node in opaque.kwargs["function"](types.SimpleNamespace(values=dict(declared, layout=layout)))}
+             for node in opaque.kwargs["function"](
+                 types.SimpleNamespace(values=dict(declared, layout=layout)))}
     learner = nodes.pop("learner").kwargs
     assert learner["respawn"] is True and learner["respawn_delay"] == 2.0
     assert learner["respawn_max_retries"] == LEARNER_RESTARTS
-    assert not any(node.kwargs.get("respawn") for node in nodes.values())  # their death ends the run
-    controller = nodes["sim_and_controller" if layout == "composed" else "controller"].kwargs["parameters"]
-    run = next(parameters for parameters in controller if isinstance(parameters, dict) and "trial.count" in parameters)
-    assert run["learner.fallback"] == "wait" and run["learner.timeout"] == WAIT_FOR_LEARNER_SEC > 60.0
+    # their death ends the run
+    assert not any(node.kwargs.get("respawn") for node in nodes.values())
+    controller = nodes["sim_and_controller" if layout == "composed"
+                       else "controller"].kwargs["parameters"]
+    run = next(parameters for parameters in controller
+               if isinstance(parameters, dict) and "trial.count" in parameters)
+    assert run["learner.fallback"] == "wait" \
+        and run["learner.timeout"] == WAIT_FOR_LEARNER_SEC > 60.0

@@ -51,8 +51,10 @@ def _off_grid_limits(name, limits, grid, grid_values):
     return at
 
 
-def _phase_on_branch(response: np.ndarray, freqs: np.ndarray, grid: np.ndarray, grid_phase_deg: np.ndarray):
-    """Phase (degrees) of ``response`` at ``freqs`` on the branch the grid's unwrapped phase takes."""
+def _phase_on_branch(response: np.ndarray, freqs: np.ndarray, grid: np.ndarray,
+                     grid_phase_deg: np.ndarray):
+    """Phase (degrees) of ``response`` at ``freqs`` on the branch the grid's unwrapped phase
+    takes."""
     guide = np.interp(freqs, grid, grid_phase_deg)
     phase = np.degrees(np.angle(response))
     return phase + 360.0 * np.round((guide - phase) / 360.0)
@@ -72,7 +74,8 @@ class AmplitudePhaseWindow:
     limits_at: Optional[LimitsAt] = dataclasses.field(default=None, repr=False, compare=False)
 
     @classmethod
-    def around(cls, nominal, freqs_hz, gain_factor=(1.0, 1.0), phase_deg=(0.0, 0.0), sample_period=None):
+    def around(cls, nominal, freqs_hz, gain_factor=(1.0, 1.0), phase_deg=(0.0, 0.0),
+               sample_period=None):
         """Window around a nominal model: gain times [lo, hi], phase plus [lo, hi] degrees;
         limits are scalars, arrays over ``freqs_hz`` or callables of frequency."""
         freqs = systems.check_frequencies(freqs_hz)
@@ -82,8 +85,8 @@ class AmplitudePhaseWindow:
             raise ILCInputError("gain_factor: must be >= 0")
         phase_lo, phase_hi = _limits("phase_deg", phase_deg, freqs)
         phase = np.degrees(np.unwrap(np.angle(response)))
-        limits_at = None
-        if not isinstance(nominal, (np.ndarray, list)):  # an evaluated response exists on the grid only
+        # an evaluated response exists on the grid only
+        if not isinstance(nominal, (np.ndarray, list)):
             gains_at = _off_grid_limits("gain_factor", gain_factor, freqs, (gain_lo, gain_hi))
             phases_at = _off_grid_limits("phase_deg", phase_deg, freqs, (phase_lo, phase_hi))
 
@@ -92,9 +95,12 @@ class AmplitudePhaseWindow:
                 low, high = gains_at(at)
                 phase_low, phase_high = phases_at(at)
                 centre = _phase_on_branch(value, at, freqs, phase)
-                return np.abs(value) * low, np.abs(value) * high, centre + phase_low, centre + phase_high
-        return cls(freqs, np.abs(response) * gain_lo, np.abs(response) * gain_hi, phase + phase_lo, phase + phase_hi,
-                   limits_at)
+                return (np.abs(value) * low, np.abs(value) * high,
+                        centre + phase_low, centre + phase_high)
+        else:
+            limits_at = None
+        return cls(freqs, np.abs(response) * gain_lo, np.abs(response) * gain_hi, phase + phase_lo,
+                   phase + phase_hi, limits_at)
 
     @classmethod
     def envelope(cls, models: Mapping, freqs_hz, sample_period=None):
@@ -102,45 +108,55 @@ class AmplitudePhaseWindow:
         freqs = systems.check_frequencies(freqs_hz)
         if not models:
             raise ILCInputError("envelope: no models given")
-        responses = np.array([systems.frequency_response(model, freqs, sample_period) for model in models.values()])
+        responses = np.array([systems.frequency_response(model, freqs, sample_period)
+                              for model in models.values()])
         gains = np.abs(responses)
         phases = np.degrees(np.unwrap(np.angle(responses), axis=1))
         # keep every model on the same branch as the first at the lowest frequency
         phases -= 360.0 * np.round((phases[:, :1] - phases[:1, :1]) / 360.0)
-        limits_at = None
         if not any(isinstance(model, (np.ndarray, list)) for model in models.values()):
             def limits_at(at):
-                values = [systems.frequency_response(model, at, sample_period) for model in models.values()]
+                values = [systems.frequency_response(model, at, sample_period)
+                          for model in models.values()]
                 off_gains = np.abs(np.array(values))
                 off_phases = np.array([_phase_on_branch(value, at, freqs, grid_phase)
                                        for value, grid_phase in zip(values, phases)])
                 return off_gains.min(0), off_gains.max(0), off_phases.min(0), off_phases.max(0)
+        else:
+            limits_at = None
         return cls(freqs, gains.min(0), gains.max(0), phases.min(0), phases.max(0), limits_at)
 
     def widened(self, gain_factor: float = 1.0, phase_deg: float = 0.0) -> "AmplitudePhaseWindow":
-        """The window with gains divided/multiplied by ``gain_factor`` and phases -/+ ``phase_deg``."""
+        """The window with gains divided/multiplied by ``gain_factor`` and phases -/+
+        ``phase_deg``."""
         if gain_factor < 1.0 or phase_deg < 0.0:
-            raise ILCInputError(f"widen by a gain factor >= 1 and a phase >= 0, got {gain_factor!r}, {phase_deg!r}")
-        limits_at = None
+            raise ILCInputError("widen by a gain factor >= 1 and a phase >= 0, got "
+                                f"{gain_factor!r}, {phase_deg!r}")
         if self.limits_at is not None:
             inner = self.limits_at
 
             def limits_at(at):
                 gain_low, gain_high, phase_low, phase_high = inner(at)
-                return gain_low / gain_factor, gain_high * gain_factor, phase_low - phase_deg, phase_high + phase_deg
-        return AmplitudePhaseWindow(self.freqs_hz, self.gain_low / gain_factor, self.gain_high * gain_factor,
-                                    self.phase_low_deg - phase_deg, self.phase_high_deg + phase_deg, limits_at)
+                return (gain_low / gain_factor, gain_high * gain_factor,
+                        phase_low - phase_deg, phase_high + phase_deg)
+        else:
+            limits_at = None
+        return AmplitudePhaseWindow(self.freqs_hz, self.gain_low / gain_factor,
+                                    self.gain_high * gain_factor, self.phase_low_deg - phase_deg,
+                                    self.phase_high_deg + phase_deg, limits_at)
 
     @staticmethod
     def _corners(gain_low, gain_high, phase_low, phase_high) -> dict:
         result = {}
         for gain_name, gain in (("max gain", gain_high), ("min gain", gain_low)):
             for phase_name, phase in (("max phase", phase_high), ("min phase", phase_low)):
-                result[f"window corner ({gain_name}, {phase_name})"] = gain * np.exp(1j * np.radians(phase))
+                result[f"window corner ({gain_name}, {phase_name})"] = (
+                    gain * np.exp(1j * np.radians(phase)))
         return result
 
     def corners(self) -> dict:
-        return self._corners(self.gain_low, self.gain_high, self.phase_low_deg, self.phase_high_deg)
+        return self._corners(self.gain_low, self.gain_high, self.phase_low_deg,
+                             self.phase_high_deg)
 
     def corners_at(self, freqs_hz) -> Optional[dict]:
         """The corners at any frequencies, or None when the window exists on its grid only."""
@@ -157,11 +173,13 @@ class AmplitudePhaseWindow:
         return (gains * np.exp(1j * np.radians(phases))).reshape(-1, np.size(gain_low))
 
     def interior(self, n_gain: int = 5, n_phase: int = 13) -> np.ndarray:
-        """Responses on an n_gain x n_phase grid spanning the window, shape (n_gain*n_phase, n_freqs)."""
-        return self._interior(self.gain_low, self.gain_high, self.phase_low_deg, self.phase_high_deg,
-                              n_gain, n_phase)
+        """Responses on an n_gain x n_phase grid spanning the window, shape
+        (n_gain*n_phase, n_freqs)."""
+        return self._interior(self.gain_low, self.gain_high, self.phase_low_deg,
+                              self.phase_high_deg, n_gain, n_phase)
 
     def interior_at(self, freqs_hz, n_gain: int = 5, n_phase: int = 13) -> Optional[np.ndarray]:
         if self.limits_at is None:
             return None
-        return self._interior(*self.limits_at(systems.check_frequencies(freqs_hz)), n_gain, n_phase)
+        return self._interior(*self.limits_at(systems.check_frequencies(freqs_hz)), n_gain,
+                              n_phase)

@@ -39,9 +39,11 @@ PLUGIN_GROUP = "ilc.commands"
 
 
 def plugin_commands() -> tuple:
-    """(name, module, None) of the subcommands installed packages add (entry point group ilc.commands)."""
+    """(name, module, None) of the subcommands installed packages add (entry point group
+    ilc.commands)."""
     from importlib.metadata import entry_points
-    return tuple(sorted((entry.name, entry.value, None) for entry in entry_points(group=PLUGIN_GROUP)
+    return tuple(sorted((entry.name, entry.value, None)
+                        for entry in entry_points(group=PLUGIN_GROUP)
                         if entry.name not in {name for name, _, _ in SUBCOMMANDS}))
 
 
@@ -60,7 +62,8 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ilc", description="Iterative learning control for robot arms: analyse and simulate "
-                                "learning scenarios, learn from trial bags, run a learning run over ROS.")
+                                "learning scenarios, learn from trial bags, run a learning run "
+                                "over ROS.")
     parser.add_argument("--version", action="version", version=f"ilc {__version__}")
     # subparsers are made with the parent's class, so they refuse arguments the same way
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -21,7 +21,8 @@ from .trial import ILCInputError
 __all__ = ["JointPD", "MotorPD", "amp_gains_to_torque", "saturate"]
 
 
-def _gains(name: str, value, n_joints: Optional[int] = None, allow_zero: bool = True) -> np.ndarray:
+def _gains(name: str, value, n_joints: Optional[int] = None,
+           allow_zero: bool = True) -> np.ndarray:
     array = np.atleast_1d(np.asarray(value, dtype=float)).copy()
     if array.ndim != 1:
         raise ILCInputError(f"{name}: expected one value per joint, got shape {array.shape}")
@@ -46,17 +47,48 @@ def _limits(effort_limit, n_joints: int) -> Optional[np.ndarray]:
     if limit.shape[0] == 1:
         limit = np.full(n_joints, limit[0])
     if limit.shape != (n_joints,) or np.any(~(limit > 0.0)):
-        raise ILCInputError(f"effort_limit: need one positive value (or inf) per joint, got {limit.tolist()}")
+        raise ILCInputError("effort_limit: need one positive value (or inf) per joint, got "
+                            f"{limit.tolist()}")
     return limit
 
 
 def amp_gains_to_torque(gain_amp, torque_constant) -> np.ndarray:
-    """Gain in A per unit error times motor torque constant (N m/A) -> N m per unit."""
+    """Gain in A per unit error times motor torque constant (N m/A) -> N m per unit.
+
+    Parameters
+    ----------
+    gain_amp : array_like
+        Gains in A per unit error (the 1989 paper's Table 1).
+    torque_constant : array_like
+        K_M per joint, N m/A.
+
+    Returns
+    -------
+    numpy.ndarray
+        Torque gains, N m per unit error.
+    """
     return np.asarray(gain_amp, dtype=float) * np.asarray(torque_constant, dtype=float)
 
 
 def saturate(effort, limit, out=None):
-    """Clip ``effort`` to +-``limit``; returns (clipped, saturated-mask). ``limit`` None: no clipping."""
+    """Clip ``effort`` to +-``limit``.
+
+    Parameters
+    ----------
+    effort : array_like
+        The efforts.
+    limit : array_like or None
+        Positive limit(s), broadcast against ``effort``; None: no clipping.
+    out : numpy.ndarray, optional
+        Buffer for the clipped efforts.
+
+    Returns
+    -------
+    clipped : numpy.ndarray
+        The clipped efforts (``out`` when given).
+    saturated : numpy.ndarray of bool
+        Where |effort| exceeded the limit.
+    """
     effort = np.asarray(effort, dtype=float)
     if limit is None:
         if out is None:
@@ -75,6 +107,23 @@ class JointPD:
     springs balance ~90 % of the load. ``effort_limit`` clips the total command
     (feedback + feedforward) in :meth:`command`, and ``saturated`` records which
     joints hit the limit on the last call.
+
+    Parameters
+    ----------
+    kp, kd : array_like
+        Non-negative torque gains per joint (N m/rad, N m s/rad); one value is broadcast
+        to every joint of ``kp``.
+    gravity : callable, optional
+        q -> g(q), added to the feedback.
+    effort_limit : float or array_like, optional
+        Positive limit (or inf) per joint on the total command; None: unlimited.
+    joint_names : sequence of str, optional
+        One per gain.
+
+    Raises
+    ------
+    ILCInputError
+        Negative or non-finite gains, mismatched lengths, or a gravity that is not callable.
     """
 
     def __init__(self, kp, kd, gravity: Optional[Callable] = None, effort_limit=None,
@@ -88,7 +137,8 @@ class JointPD:
         self.effort_limit = _limits(effort_limit, n_joints)
         self.joint_names = tuple(joint_names) if joint_names is not None else None
         if self.joint_names is not None and len(self.joint_names) != n_joints:
-            raise ILCInputError(f"joint_names has {len(self.joint_names)} names for {n_joints} gains")
+            raise ILCInputError(f"joint_names has {len(self.joint_names)} names for {n_joints} "
+                                "gains")
         self.saturated = np.zeros(n_joints, dtype=bool)
         self._scratch = np.empty(n_joints)
 
@@ -96,8 +146,21 @@ class JointPD:
     def n_joints(self) -> int:
         return self.kp.shape[0]
 
-    def feedback(self, position_reference, velocity_reference, position, velocity, out=None) -> np.ndarray:
-        """u' for one sample (1-D arrays over joints)."""
+    def feedback(self, position_reference, velocity_reference, position, velocity,
+                 out=None) -> np.ndarray:
+        """u' for one sample.
+
+        Parameters
+        ----------
+        position_reference, velocity_reference, position, velocity : array_like, shape (n_joints,)
+            q_d, qdot_d, q, qdot.
+        out : numpy.ndarray, optional
+            Buffer for the result.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_joints,)
+        """
         out = np.subtract(position_reference, position, out=out)
         out *= self.kp
         np.subtract(velocity_reference, velocity, out=self._scratch)
@@ -108,7 +171,21 @@ class JointPD:
         return out
 
     def command(self, feedback_effort, feedforward=None, out=None) -> np.ndarray:
-        """Total effort u' + v, clipped to the limit; updates ``saturated``."""
+        """Total effort u' + v, clipped to the limit; updates ``saturated``.
+
+        Parameters
+        ----------
+        feedback_effort : array_like, shape (n_joints,)
+            u'.
+        feedforward : array_like, optional
+            v; None: no feedforward.
+        out : numpy.ndarray, optional
+            Buffer for the result.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_joints,)
+        """
         if out is None:
             out = np.array(feedback_effort, dtype=float)
         else:
@@ -120,8 +197,19 @@ class JointPD:
             np.clip(out, -self.effort_limit, self.effort_limit, out=out)
         return out
 
-    def feedback_series(self, position_reference, velocity_reference, position, velocity) -> np.ndarray:
-        """u' for whole trials, arrays of shape (n_samples, n_joints)."""
+    def feedback_series(self, position_reference, velocity_reference, position,
+                        velocity) -> np.ndarray:
+        """u' for whole trials (unclipped).
+
+        Parameters
+        ----------
+        position_reference, velocity_reference, position, velocity : array_like
+            Shape (n_samples, n_joints).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_samples, n_joints)
+        """
         effort = self.kp * (np.asarray(position_reference) - position) \
             + self.kd * (np.asarray(velocity_reference) - velocity)
         if self.gravity is not None:
@@ -144,6 +232,19 @@ class MotorPD:
     a static gain [K_P (I + K_E^-1 G0) + G0]^-1 K_P from the offset to q
     (G0 = d e1/d q), which is I only where the gravity gradient vanishes
     (e.g. the horizontal q = 0 of the paper's linearisation).
+
+    Parameters
+    ----------
+    kp, kd : array_like
+        Non-negative motor-side torque gains per joint.
+    stiffness : array_like
+        K_E, positive joint stiffness per joint.
+    gravity : callable
+        q -> e1(q), the gravity term.
+    effort_limit : float or array_like, optional
+        Positive limit (or inf) per joint; None: unlimited.
+    joint_names : sequence of str, optional
+        One per gain.
     """
 
     def __init__(self, kp, kd, stiffness, gravity: Callable, effort_limit=None,
@@ -165,14 +266,38 @@ class MotorPD:
         return self.kp.shape[0]
 
     def motor_reference(self, link_reference) -> np.ndarray:
-        """theta_d = q_d + K_E^-1 e1(q_d) (eq. 3); works per sample or on (n, joints)."""
+        """theta_d = q_d + K_E^-1 e1(q_d) (eq. 3).
+
+        Parameters
+        ----------
+        link_reference : array_like, shape (n_joints,) or (n_samples, n_joints)
+            The link reference v (y_d + mu with a memory played).
+
+        Returns
+        -------
+        numpy.ndarray
+            theta_d, the shape of ``link_reference``.
+        """
         link_reference = np.asarray(link_reference, dtype=float)
         if link_reference.ndim == 1:
             return link_reference + self.gravity(link_reference) / self.stiffness
-        return link_reference + np.apply_along_axis(self.gravity, 1, link_reference) / self.stiffness
+        return (link_reference
+                + np.apply_along_axis(self.gravity, 1, link_reference) / self.stiffness)
 
     def feedback(self, link_reference, motor_position, motor_velocity, out=None) -> np.ndarray:
-        """u for one sample; clipped to the limit (``saturated`` is updated)."""
+        """u for one sample; clipped to the limit (``saturated`` is updated).
+
+        Parameters
+        ----------
+        link_reference, motor_position, motor_velocity : array_like, shape (n_joints,)
+            v, theta, thetadot.
+        out : numpy.ndarray, optional
+            Buffer for the result.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_joints,)
+        """
         gravity = self.gravity(link_reference)
         out = np.divide(gravity, self.stiffness, out=out)
         out += link_reference
@@ -187,7 +312,17 @@ class MotorPD:
         return out
 
     def feedback_series(self, link_reference, motor_position, motor_velocity) -> np.ndarray:
-        """u for whole trials (unclipped), arrays of shape (n_samples, n_joints)."""
+        """u for whole trials (unclipped).
+
+        Parameters
+        ----------
+        link_reference, motor_position, motor_velocity : array_like
+            Shape (n_samples, n_joints).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_samples, n_joints)
+        """
         link_reference = np.asarray(link_reference, dtype=float)
         gravity = np.apply_along_axis(self.gravity, 1, link_reference)
         theta_d = link_reference + gravity / self.stiffness

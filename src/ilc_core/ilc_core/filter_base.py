@@ -28,9 +28,33 @@ def _as_operand(obj, combination: str) -> "Filter":
 
 
 class Filter:
-    """Base of all off-line filters (see the module docstring for the contract)."""
+    """Base of all off-line filters (see ``filters``' module docstring for the contract).
+
+    A subclass implements ``_apply(series, period)`` on a 2-D (n_samples, n_channels) series
+    and ``_response(freqs, period)``, and may give an exact ``_lifted`` faster than filtering
+    the identity. ``a * b`` is "b, then a", ``a + b`` adds outputs; numbers act as gains.
+    """
 
     def apply(self, series, sample_period) -> np.ndarray:
+        """Filter a whole trial along time, its edges padded as the filter says.
+
+        Parameters
+        ----------
+        series : array_like, shape (n_samples,) or (n_samples, n_joints)
+            The recorded signal, finite.
+        sample_period : float
+            s.
+
+        Returns
+        -------
+        numpy.ndarray
+            The filtered series, the shape of ``series``.
+
+        Raises
+        ------
+        ILCInputError
+            A series that is not 1-D or 2-D or holds non-finite values, or a bad period.
+        """
         series = check_series(series)
         period = check_sample_period(sample_period)
         flat = series[:, None] if series.ndim == 1 else series
@@ -38,9 +62,37 @@ class Filter:
         return out[:, 0] if series.ndim == 1 else out
 
     def frequency_response(self, freqs_hz, sample_period) -> np.ndarray:
+        """The response of what ``apply`` does away from the trial's edges.
+
+        Parameters
+        ----------
+        freqs_hz : array_like
+            Frequencies in Hz, finite and >= 0.
+        sample_period : float
+            s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response per frequency.
+        """
         return self._response(check_frequencies(freqs_hz), check_sample_period(sample_period))
 
     def lifted_matrix(self, n_samples, sample_period) -> np.ndarray:
+        """The exact matrix of ``apply`` on a trial of ``n_samples``, edges included.
+
+        Parameters
+        ----------
+        n_samples : int
+            Trial length N.
+        sample_period : float
+            s.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, N)
+            F with ``apply(u) == F @ u`` for every series u of that length.
+        """
         return self._lifted(check_n_samples(n_samples), check_sample_period(sample_period))
 
     def _lifted(self, n_samples, period):
@@ -48,6 +100,7 @@ class Filter:
         return self._apply(np.eye(n_samples), period)
 
     def describe(self) -> dict:
+        """The filter as JSON-serialisable data (its type and settings), for provenance."""
         return {"type": type(self).__name__}
 
     def __mul__(self, other):
@@ -63,6 +116,14 @@ class Filter:
 
 
 class Gain(Filter):
+    """y = value * u.
+
+    Parameters
+    ----------
+    value : float
+        A finite real number.
+    """
+
     def __init__(self, value):
         if not isinstance(value, numbers.Real) or not np.isfinite(value):
             raise ILCInputError(f"gain must be a finite real number, got {value!r}")
@@ -82,7 +143,13 @@ class Gain(Filter):
 
 
 class Cascade(Filter):
-    """Apply ``filters`` one after the other; responses multiply, lifted matrices too."""
+    """Apply ``filters`` one after the other; responses multiply, lifted matrices too.
+
+    Parameters
+    ----------
+    *filters : Filter or float
+        At least one, applied first to last (a number is a Gain).
+    """
 
     def __init__(self, *filters):
         if not filters:
@@ -111,6 +178,14 @@ class Cascade(Filter):
 
 
 class ParallelSum(Filter):
+    """The sum of the filters' outputs; responses and lifted matrices add.
+
+    Parameters
+    ----------
+    *filters : Filter or float
+        At least one (a number is a Gain).
+    """
+
     def __init__(self, *filters):
         if not filters:
             raise ILCInputError("ParallelSum needs at least one filter")

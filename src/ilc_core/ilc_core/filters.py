@@ -41,20 +41,38 @@ from . import systems
 from .filter_base import Cascade, Filter, Gain, ParallelSum
 from .fir_filters import END_POLICIES, FIR, CumulativeIntegral, Derivative, TimeLead
 from .iir_filters import CausalIIR, ZeroPhaseIIR, _default_pad_length  # noqa: F401 (bench uses it)
-from .padding import DEFAULT_PADDING, PADDINGS, check_n_samples, check_padding, check_series, pad_series
+from .padding import (DEFAULT_PADDING, PADDINGS, check_n_samples, check_padding, check_series,
+                      pad_series)
 from .systems import check_sample_period
 from .trial import ILCInputError
 
-__all__ = ["PADDINGS", "DEFAULT_PADDING", "END_POLICIES", "Filter", "Gain", "FIR", "TimeLead", "ZeroPhaseIIR",
-           "CausalIIR", "Derivative", "CumulativeIntegral", "Cascade", "ParallelSum", "as_filter", "zero_phase",
-           "wcam", "time_lead", "window_values", "windowed_sinc_design", "windowed_sinc_lowpass", "pad_series",
-           "check_padding", "check_series", "check_n_samples"]
+__all__ = ["PADDINGS", "DEFAULT_PADDING", "END_POLICIES", "Filter", "Gain", "FIR", "TimeLead",
+           "ZeroPhaseIIR", "CausalIIR", "Derivative", "CumulativeIntegral", "Cascade",
+           "ParallelSum", "as_filter", "zero_phase", "wcam", "time_lead", "window_values",
+           "windowed_sinc_design", "windowed_sinc_lowpass", "pad_series", "check_padding",
+           "check_series", "check_n_samples"]
 
 
 def as_filter(obj) -> Filter:
-    """A Filter for ``obj``: scalars become gains, FIRFilter a FIR with the default padding,
-    DiscreteTransferFunction a causal IIR (plus its shift as a time lead), a continuous
-    TransferFunction a causal discretised IIR (bilinear) plus its lead."""
+    """A Filter for ``obj``, as a law applies it.
+
+    Parameters
+    ----------
+    obj : Filter, float, systems.FIRFilter, systems.DiscreteTransferFunction or
+          systems.TransferFunction
+        A Filter is returned as it is; a number becomes a Gain, an FIRFilter a FIR with the
+        default padding, a DiscreteTransferFunction a causal IIR (plus its shift as a time
+        lead), a continuous TransferFunction a causal discretised IIR (bilinear) plus its lead.
+
+    Returns
+    -------
+    Filter
+
+    Raises
+    ------
+    ILCInputError
+        Anything else.
+    """
     if isinstance(obj, Filter):
         return obj
     if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
@@ -67,65 +85,155 @@ def as_filter(obj) -> Filter:
                 FIR(obj.num / obj.den[0], sample_period=obj.sample_period),
                 TimeLead(obj.shift * obj.sample_period))
         rational = CausalIIR(systems.DiscreteTransferFunction(obj.num, obj.den, obj.sample_period))
-        return rational if obj.shift == 0 else Cascade(rational, TimeLead(obj.shift * obj.sample_period))
+        return (rational if obj.shift == 0
+                else Cascade(rational, TimeLead(obj.shift * obj.sample_period)))
     if isinstance(obj, systems.TransferFunction):
         rational = CausalIIR(systems.TransferFunction(obj.num, obj.den))
         return rational if obj.lead == 0.0 else Cascade(rational, TimeLead(obj.lead))
     raise ILCInputError(f"cannot use a {type(obj).__name__} as a filter")
 
 
-def zero_phase(model, padding: str = DEFAULT_PADDING, pad_length=None, method: str = "bilinear") -> Filter:
-    """Zero-phase application: an FIR with symmetric use of its taps' origin, or filtfilt for an IIR."""
+def zero_phase(model, padding: str = DEFAULT_PADDING, pad_length=None,
+               method: str = "bilinear") -> Filter:
+    """Zero-phase application of ``model``.
+
+    Parameters
+    ----------
+    model : systems.FIRFilter or transfer function
+        An FIR (applied about its taps' origin) or an IIR (applied forward and backward,
+        filtfilt: response |H|^2).
+    padding : str, optional
+        One of ``PADDINGS``; default ``DEFAULT_PADDING``.
+    pad_length : int, optional
+        Samples padded at each end of an IIR (default: from its slowest pole).
+    method : str, optional
+        How a continuous IIR is discretised (default 'bilinear').
+
+    Returns
+    -------
+    Filter
+        A FIR or a ZeroPhaseIIR.
+    """
     if isinstance(model, systems.FIRFilter):
         return FIR(model, padding=padding)
     return ZeroPhaseIIR(model, padding=padding, pad_length=pad_length, method=method)
 
 
 def wcam(order: int = 1, repeats: int = 1, weights=None, padding: str = DEFAULT_PADDING) -> Filter:
-    """Weighted Centred Arithmetic Mean, De Luca-Ulivi 1992 eq. (12), (21), applied ``repeats`` times.
+    """Weighted Centred Arithmetic Mean, De Luca-Ulivi 1992 eq. (12), (21), applied ``repeats``
+    times.
 
     Order n averages u(k-n) .. u(k+n) with weights (a_n .. a_1, a_0, a_1 .. a_n)/(2n+1); the
     default a_i = 1 gives y(k) = (u(k-1) + u(k) + u(k+1))/3 for n = 1, response
     (1 + 2 cos wT)/3 per pass (real). Each pass pads the record again, as repeated
     application does.
+
+    Parameters
+    ----------
+    order : int, optional
+        n >= 1 (default 1).
+    repeats : int, optional
+        Passes >= 1 (default 1).
+    weights : array_like, optional
+        a_0 .. a_n (n + 1 values); default all 1.
+    padding : str, optional
+        One of ``PADDINGS``.
+
+    Returns
+    -------
+    Filter
+        One FIR pass, or a Cascade of ``repeats`` of them.
     """
     if int(order) != order or order < 1 or int(repeats) != repeats or repeats < 1:
-        raise ILCInputError(f"wcam: order and repeats must be positive whole numbers, got {order!r}, {repeats!r}")
+        raise ILCInputError("wcam: order and repeats must be positive whole numbers, got "
+                            f"{order!r}, {repeats!r}")
     order, repeats = int(order), int(repeats)
     weights = np.ones(order + 1) if weights is None else systems._coefficients("weights", weights)
     if weights.size != order + 1:
-        raise ILCInputError(f"wcam: weights must be a_0 .. a_{order} ({order + 1} values), got {weights.size}")
+        raise ILCInputError(f"wcam: weights must be a_0 .. a_{order} ({order + 1} values), got "
+                            f"{weights.size}")
     taps = np.r_[weights[:0:-1], weights] / (2 * order + 1)
     one_pass = FIR(taps, origin=order, padding=padding)
     return one_pass if repeats == 1 else Cascade(*([one_pass] * repeats))
 
 
 def time_lead(seconds, padding: str = DEFAULT_PADDING, interpolation: str = "exact") -> TimeLead:
+    """y(t) = u(t + seconds), the end of the trial padded; a ``TimeLead``.
+
+    Parameters
+    ----------
+    seconds : float
+        The lead (negative: a delay).
+    padding : str, optional
+        One of ``PADDINGS``.
+    interpolation : str, optional
+        'exact' (default) or how a lead between samples is interpolated (``TimeLead``).
+
+    Returns
+    -------
+    TimeLead
+    """
     return TimeLead(seconds, padding=padding, interpolation=interpolation)
 
 
 def window_values(window: str, n_taps: int, definition: str = "oppenheim_schafer") -> np.ndarray:
-    """Window samples. 'oppenheim_schafer' Hann/Hamming/Blackman have no zero end points
-    (numpy.hanning(n + 2)[1:-1] for Hann, as in Kavli's Table 2); 'scipy' is
-    scipy.signal.get_window(window, n_taps, fftbins=False) (Hann with zero ends, like firwin)."""
+    """Window samples.
+
+    Parameters
+    ----------
+    window : str
+        'hann' ('hanning'), 'hamming', 'blackman' or 'rectangular' ('boxcar'); with
+        definition 'scipy', any ``scipy.signal.get_window`` name.
+    n_taps : int
+        Number of samples.
+    definition : {'oppenheim_schafer', 'scipy'}, optional
+        'oppenheim_schafer' (default) windows have no zero end points (numpy.hanning(n +
+        2)[1:-1] for Hann, as in Kavli's Table 2); 'scipy' is scipy.signal.get_window(window,
+        n_taps, fftbins=False) (Hann with zero ends, like firwin).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_taps,)
+    """
     if definition == "scipy":
         return scipy.signal.get_window(window, n_taps, fftbins=False)
     if definition != "oppenheim_schafer":
-        raise ILCInputError(f"window definition must be 'oppenheim_schafer' or 'scipy', got {definition!r}")
-    shapes = {"hann": np.hanning, "hanning": np.hanning, "hamming": np.hamming, "blackman": np.blackman}
+        raise ILCInputError("window definition must be 'oppenheim_schafer' or 'scipy', got "
+                            f"{definition!r}")
+    shapes = {"hann": np.hanning, "hanning": np.hanning, "hamming": np.hamming,
+              "blackman": np.blackman}
     if window == "rectangular" or window == "boxcar":
         return np.ones(n_taps)
     if window not in shapes:
-        raise ILCInputError(f"window must be one of {sorted(shapes) + ['rectangular']}, got {window!r}")
+        raise ILCInputError(f"window must be one of {sorted(shapes) + ['rectangular']}, got "
+                            f"{window!r}")
     return shapes[window](n_taps + 2)[1:-1]
 
 
 def windowed_sinc_design(cutoff_hz, n_taps, sample_period, window: str = "hann",
                          definition: str = "oppenheim_schafer") -> systems.FIRFilter:
-    """Centred windowed-sinc low pass with unit DC gain, as a systems.FIRFilter."""
+    """Centred windowed-sinc low pass with unit DC gain.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        In (0, Nyquist).
+    n_taps : int
+        Odd (zero phase).
+    sample_period : float
+        s.
+    window, definition : str, optional
+        As ``window_values`` takes them (default Hann, 'oppenheim_schafer').
+
+    Returns
+    -------
+    systems.FIRFilter
+        Taps centred on the origin, summing to 1.
+    """
     period = check_sample_period(sample_period)
     if int(n_taps) != n_taps or n_taps < 1 or n_taps % 2 == 0:
-        raise ILCInputError(f"n_taps must be an odd positive whole number (zero phase), got {n_taps!r}")
+        raise ILCInputError("n_taps must be an odd positive whole number (zero phase), got "
+                            f"{n_taps!r}")
     n_taps = int(n_taps)
     nyquist = 0.5 / period
     if not np.isfinite(cutoff_hz) or not 0.0 < cutoff_hz < nyquist:
@@ -138,6 +246,21 @@ def windowed_sinc_design(cutoff_hz, n_taps, sample_period, window: str = "hann",
 
 
 def windowed_sinc_lowpass(cutoff_hz, n_taps, sample_period, window: str = "hann",
-                          definition: str = "oppenheim_schafer", padding: str = DEFAULT_PADDING) -> FIR:
-    """Zero-phase FIR low pass, Kavli 1992 Table 2 style (27 taps, 5 Hz at 100 Hz by default window)."""
-    return FIR(windowed_sinc_design(cutoff_hz, n_taps, sample_period, window, definition), padding=padding)
+                          definition: str = "oppenheim_schafer",
+                          padding: str = DEFAULT_PADDING) -> FIR:
+    """Zero-phase FIR low pass, Kavli 1992 Table 2 style (27 taps, 5 Hz at 100 Hz there).
+
+    Parameters
+    ----------
+    cutoff_hz, n_taps, sample_period, window, definition
+        As ``windowed_sinc_design`` takes them.
+    padding : str, optional
+        One of ``PADDINGS``.
+
+    Returns
+    -------
+    FIR
+        The designed low pass as a filter.
+    """
+    return FIR(windowed_sinc_design(cutoff_hz, n_taps, sample_period, window, definition),
+               padding=padding)

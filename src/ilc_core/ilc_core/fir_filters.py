@@ -1,4 +1,5 @@
-"""FIR-type filters: non-causal FIR with edge policies, time lead, numerical derivative and integral."""
+"""FIR-type filters: non-causal FIR with edge policies, time lead, numerical derivative and
+integral."""
 
 from __future__ import annotations
 
@@ -27,7 +28,24 @@ class FIR(Filter):
     error, and a memory sample whose effect is never measured (the plant's
     delay) would otherwise accumulate it trial after trial (Kavli's 3 s trial:
     lifted spectral radius 6.5 with 'pad', below 1 with 'hold').
-    ``sample_period`` None means taps are per sample whatever the rate.
+
+    Parameters
+    ----------
+    taps : array_like or systems.FIRFilter
+        The taps (a systems.FIRFilter brings its origin and sample period along).
+    origin : int, optional
+        Index of the tap at lag 0 (default 0: causal).
+    padding : str, optional
+        One of ``PADDINGS``; default ``DEFAULT_PADDING``.
+    sample_period : float, optional
+        The rate the taps are designed for; None (default): per sample whatever the rate.
+    end : {'pad', 'hold'}, optional
+        How the last ``origin`` outputs are computed (default 'pad').
+
+    Raises
+    ------
+    ILCInputError
+        An origin outside the taps, or an unknown padding or end.
     """
 
     def __init__(self, taps, origin: int = 0, padding: str = DEFAULT_PADDING, sample_period=None,
@@ -36,7 +54,8 @@ class FIR(Filter):
             origin, sample_period, taps = taps.origin, taps.sample_period, taps.taps
         self.taps = systems._coefficients("taps", taps)
         if int(origin) != origin or not 0 <= origin < self.taps.size:
-            raise ILCInputError(f"origin must be a tap index in [0, {self.taps.size - 1}], got {origin!r}")
+            raise ILCInputError(f"origin must be a tap index in [0, {self.taps.size - 1}], got "
+                                f"{origin!r}")
         self.origin = int(origin)
         self.padding = check_padding(padding)
         if end not in END_POLICIES:
@@ -49,14 +68,16 @@ class FIR(Filter):
         if self.end == "hold" and self.origin > 0:
             n_samples = out.shape[0]
             if n_samples <= self.origin:
-                raise ILCInputError(f"a trial of {n_samples} samples is too short for an FIR reaching "
-                                    f"{self.origin} samples ahead")
+                raise ILCInputError(f"a trial of {n_samples} samples is too short for an FIR "
+                                    f"reaching {self.origin} samples ahead")
             out[n_samples - self.origin:] = out[n_samples - self.origin - 1]
         return out
 
     def _check(self, period):
-        if self.sample_period is not None and not np.isclose(period, self.sample_period, rtol=1e-9, atol=0):
-            raise ILCInputError(f"FIR designed for sample_period {self.sample_period} s, used at {period} s")
+        if self.sample_period is not None and not np.isclose(period, self.sample_period, rtol=1e-9,
+                                                             atol=0):
+            raise ILCInputError(f"FIR designed for sample_period {self.sample_period} s, used at "
+                                f"{period} s")
 
     def _apply(self, series, period):
         self._check(period)
@@ -77,7 +98,8 @@ class FIR(Filter):
         reach = max(self.taps.size - 1 - self.origin, self.origin)
         if self.padding in ("reflect", "reflect_odd") and reach >= n_samples:
             raise ILCInputError(
-                f"a trial of {n_samples} samples is too short for {self.padding!r} padding of {reach} samples")
+                f"a trial of {n_samples} samples is too short for {self.padding!r} padding of "
+                f"{reach} samples")
         lags = np.arange(self.taps.size) - self.origin
         column = np.zeros(n_samples)
         row = np.zeros(n_samples)
@@ -99,16 +121,26 @@ class FIR(Filter):
         return self._hold_end(matrix)
 
     def describe(self):
-        return {"type": "FIR", "n_taps": int(self.taps.size), "origin": self.origin, "padding": self.padding,
-                "end": self.end}
+        return {"type": "FIR", "n_taps": int(self.taps.size), "origin": self.origin,
+                "padding": self.padding, "end": self.end}
 
 
 class TimeLead(Filter):
-    """Shift data earlier by ``seconds`` (negative: later), the e^{s T_d} of De Luca-Ulivi eq. (20).
+    """Shift data earlier by ``seconds`` (negative: later), the e^{s T_d} of De Luca-Ulivi
+    eq. (20).
 
     A whole number of samples is an exact shift; otherwise ``interpolation='linear'`` blends
     the two neighbouring samples (a 2-tap FIR whose response is computed, not idealised) and
     the default ``'exact'`` refuses. Samples shifted in past the end come from ``padding``.
+
+    Parameters
+    ----------
+    seconds : float
+        The lead, finite (negative: a delay).
+    padding : str, optional
+        One of ``PADDINGS``.
+    interpolation : {'exact', 'linear'}, optional
+        Default 'exact'.
     """
 
     def __init__(self, seconds, padding: str = DEFAULT_PADDING, interpolation: str = "exact"):
@@ -116,10 +148,13 @@ class TimeLead(Filter):
         if not np.isfinite(seconds):
             raise ILCInputError(f"time lead must be finite, got {seconds!r}")
         if interpolation not in ("exact", "linear"):
-            raise ILCInputError(f"interpolation must be 'exact' or 'linear', got {interpolation!r}")
-        self.seconds, self.padding, self.interpolation = seconds, check_padding(padding), interpolation
+            raise ILCInputError("interpolation must be 'exact' or 'linear', got "
+                                f"{interpolation!r}")
+        self.seconds, self.padding, self.interpolation = (seconds, check_padding(padding),
+                                                          interpolation)
 
     def fir(self, period) -> FIR:
+        """The lead at ``period`` (s) as a FIR (one tap, or two when interpolated)."""
         samples = self.seconds / period
         if self.interpolation == "exact" or abs(samples - round(samples)) <= 1e-6:
             weights = {-systems.whole_samples(self.seconds, period, "time lead"): 1.0}
@@ -176,7 +211,8 @@ class CumulativeIntegral(Filter):
     def _response(self, freqs, period):
         z_inverse = np.exp(-2j * np.pi * freqs * period)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(freqs > 0, 0.5 * period * (1 + z_inverse) / (1 - z_inverse), np.inf + 0j)
+            return np.where(freqs > 0, 0.5 * period * (1 + z_inverse) / (1 - z_inverse),
+                            np.inf + 0j)
 
     def _lifted(self, n_samples, period):
         matrix = np.tril(np.full((n_samples, n_samples), period))

@@ -83,8 +83,9 @@ class GridComposition:
     n_delays: int
 
     def to_dict(self) -> dict:
-        return {"n_points": self.n_points, "kinds": dict(self.points_per_kind), "low_hz": self.low_hz,
-                "high_hz": self.high_hz, "resonances": self.n_resonances, "delays": self.n_delays}
+        return {"n_points": self.n_points, "kinds": dict(self.points_per_kind),
+                "low_hz": self.low_hz, "high_hz": self.high_hz, "resonances": self.n_resonances,
+                "delays": self.n_delays}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +117,8 @@ def _polynomial_roots(coefficients) -> np.ndarray:
 
 
 def _discrete_features(num, den, period: float, shift_samples: int = 0) -> Features:
-    resonances = _from_z_roots(_polynomial_roots(num), period) + _from_z_roots(_polynomial_roots(den), period)
+    resonances = (_from_z_roots(_polynomial_roots(num), period)
+                  + _from_z_roots(_polynomial_roots(den), period))
     return Features(resonances, (abs(shift_samples) * period,) if shift_samples else ())
 
 
@@ -126,7 +128,8 @@ def features(obj, sample_period: float) -> Features:
     if obj is None or isinstance(obj, (numbers.Number, np.ndarray, list, tuple)):
         return Features()  # a gain, an evaluated response or a lifted matrix: nothing to place
     if isinstance(obj, systems.TransferFunction):
-        resonances = _from_s_roots(_polynomial_roots(obj.num)) + _from_s_roots(_polynomial_roots(obj.den))
+        resonances = (_from_s_roots(_polynomial_roots(obj.num))
+                      + _from_s_roots(_polynomial_roots(obj.den)))
         return Features(resonances, (abs(obj.lead),) if obj.lead else ())
     if isinstance(obj, systems.DiscreteTransferFunction):
         return _discrete_features(obj.num, obj.den, obj.sample_period, obj.shift)
@@ -146,7 +149,8 @@ def features(obj, sample_period: float) -> Features:
         return _discrete_features(b, a, period)
     for attribute in ("model", "plant"):  # a filter built on a model has that model's features
         held = getattr(obj, attribute, None)
-        if isinstance(held, (systems.TransferFunction, systems.DiscreteTransferFunction, systems.FIRFilter)):
+        if isinstance(held, (systems.TransferFunction, systems.DiscreteTransferFunction,
+                             systems.FIRFilter)):
             return features(held, period)
     return Features()
 
@@ -186,7 +190,8 @@ def resolving_grid(sample_period: float, objects: Iterable = (), n_samples: Opti
     found = Features()
     for obj in objects:
         found = found + features(obj, period)
-    in_band = [item for item in found.resonances if 0.0 < item.frequency_hz <= nyquist * (1.0 + 1e-9)]
+    in_band = [item for item in found.resonances
+               if 0.0 < item.frequency_hz <= nyquist * (1.0 + 1e-9)]
     if low_hz is None:
         slowest = min((item.frequency_hz for item in in_band), default=nyquist)
         low_hz = min(LOW_BOUND_OF_NYQUIST * nyquist, 0.1 * slowest)
@@ -200,17 +205,20 @@ def resolving_grid(sample_period: float, objects: Iterable = (), n_samples: Opti
         n_samples = filters.check_n_samples(n_samples)
         parts.append(("dft", np.arange(n_samples // 2 + 1) / (n_samples * period)))
     resonance_points = [_resonance_points(item, nyquist) for item in in_band]
-    parts.append(("resonance", np.concatenate(resonance_points) if resonance_points else np.zeros(0)))
+    parts.append(("resonance", np.concatenate(resonance_points) if resonance_points
+                  else np.zeros(0)))
     delays = sorted({round(delay, 15) for delay in found.delays_s if delay > 0.0})
     delay_points = [_delay_points(delay, nyquist) for delay in delays]
     parts.append(("delay", np.concatenate(delay_points) if delay_points else np.zeros(0)))
     include = list(include)
     extra = systems.check_frequencies(include, "include") if include else np.zeros(0)
-    freqs = np.unique(np.clip(np.concatenate([points for _, points in parts] + [extra]), 0.0, nyquist))
+    freqs = np.unique(np.clip(np.concatenate([points for _, points in parts] + [extra]), 0.0,
+                              nyquist))
     # one point where two kinds meet up to rounding: two values of one frequency a bit apart would
     # make a "local maximum" out of the last bit
     freqs = freqs[np.r_[True, np.diff(freqs) > _MERGE_RELATIVE * freqs[1:]]]
-    composition = GridComposition(int(freqs.size), tuple((kind, int(points.size)) for kind, points in parts),
+    composition = GridComposition(int(freqs.size),
+                                  tuple((kind, int(points.size)) for kind, points in parts),
                                   float(low_hz), float(nyquist), len(in_band), len(delays))
     return FrequencyGrid(freqs, composition)
 
@@ -218,6 +226,6 @@ def resolving_grid(sample_period: float, objects: Iterable = (), n_samples: Opti
 def given_grid(freqs_hz) -> FrequencyGrid:
     """A grid the caller chose: its points as they are."""
     freqs = systems.check_frequencies(freqs_hz)
-    composition = GridComposition(int(np.unique(freqs).size), (("given", int(freqs.size)),), float(freqs.min()),
-                                  float(freqs.max()), 0, 0)
+    composition = GridComposition(int(np.unique(freqs).size), (("given", int(freqs.size)),),
+                                  float(freqs.min()), float(freqs.max()), 0, 0)
     return FrequencyGrid(freqs, composition)

@@ -42,8 +42,8 @@ class _Discretisable(Filter):
         try:
             numerator, denominator = model
         except (TypeError, ValueError):
-            raise ILCInputError(f"expected (b, a), a DiscreteTransferFunction or a TransferFunction, "
-                                f"got {type(model).__name__}") from None
+            raise ILCInputError("expected (b, a), a DiscreteTransferFunction or a "
+                                f"TransferFunction, got {type(model).__name__}") from None
         checked = systems.DiscreteTransferFunction(numerator, denominator, 1.0)
         self._num, self._den = checked.num, checked.den
 
@@ -67,8 +67,10 @@ class _Discretisable(Filter):
             model = self.continuous.discretize(period, self.method)
             num, den = model.num, model.den
         else:
-            if self._period is not None and not np.isclose(self._period, period, rtol=1e-9, atol=0):
-                raise ILCInputError(f"filter designed for sample_period {self._period} s, used at {period} s")
+            if self._period is not None and not np.isclose(self._period, period, rtol=1e-9,
+                                                           atol=0):
+                raise ILCInputError(f"filter designed for sample_period {self._period} s, used at "
+                                    f"{period} s")
             num, den = self._num, self._den
         return num / den[0], den / den[0]
 
@@ -83,9 +85,22 @@ class ZeroPhaseIIR(_Discretisable):
     ``model`` is (b, a), a DiscreteTransferFunction, or a continuous TransferFunction
     discretised at the trial's rate by ``method``. The response returned is |H(e^{jwT})|^2,
     real and non-negative: the magnitude is squared because the filter runs twice.
+
+    Parameters
+    ----------
+    model : (b, a), systems.DiscreteTransferFunction, systems.FIRFilter or
+            systems.TransferFunction
+        The filter H, without a lead or shift (use TimeLead for those).
+    padding : str, optional
+        One of ``PADDINGS``.
+    pad_length : int, optional
+        Samples padded at each end; None (default): five time constants of the slowest pole.
+    method : str, optional
+        How a continuous model is discretised (default 'bilinear').
     """
 
-    def __init__(self, model, padding: str = DEFAULT_PADDING, pad_length=None, method: str = "bilinear"):
+    def __init__(self, model, padding: str = DEFAULT_PADDING, pad_length=None,
+                 method: str = "bilinear"):
         self._init_model(model, method)
         self.padding = check_padding(padding)
         self.pad_length = None if pad_length is None else int(pad_length)
@@ -110,8 +125,16 @@ class ZeroPhaseIIR(_Discretisable):
 class CausalIIR(_Discretisable):
     """One causal pass (lfilter), e.g. the 1989 beta = 1/(1 + 0.008 s) as implemented on line.
 
-    ``initial='constant'`` starts in steady state at the first sample (the past held at
-    u[0], as for an arm at rest); ``'zero'`` starts from rest at zero.
+    Parameters
+    ----------
+    model : (b, a), systems.DiscreteTransferFunction, systems.FIRFilter or
+            systems.TransferFunction
+        The filter, without a lead or shift (use TimeLead for those).
+    initial : {'constant', 'zero'}, optional
+        'constant' (default) starts in steady state at the first sample (the past held at
+        u[0], as for an arm at rest); 'zero' starts from rest at zero.
+    method : str, optional
+        How a continuous model is discretised (default 'bilinear').
     """
 
     def __init__(self, model, initial: str = "constant", method: str = "bilinear"):

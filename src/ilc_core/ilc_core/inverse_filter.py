@@ -30,17 +30,17 @@ class StableInverse(Filter):
         self.b = np.trim_zeros(np.asarray(b, dtype=float), "b")
         self.delay = int(delay)
         if not self.a.size or not self.b.size or not self.b[0] or self.delay < 0:
-            raise ILCInputError(f"model inverse: need a, a b with b[0] != 0 and delay >= 0, got a={self.a.tolist()}, "
-                                f"b={self.b.tolist()}, delay={self.delay}")
+            raise ILCInputError("model inverse: need a, a b with b[0] != 0 and delay >= 0, got "
+                                f"a={self.a.tolist()}, b={self.b.tolist()}, delay={self.delay}")
         if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.b))):
             raise ILCInputError("model inverse: the coefficients contain NaN or infinite values")
         zeros = np.roots(self.b) if self.b.size > 1 else np.zeros(0)
         if np.any(np.abs(np.abs(zeros) - 1.0) < UNIT_CIRCLE_TOLERANCE):
-            raise ILCInputError(f"model inverse: the model has a zero on the unit circle ({zeros.tolist()}): "
-                                "no stable inverse")
+            raise ILCInputError("model inverse: the model has a zero on the unit circle "
+                                f"({zeros.tolist()}): no stable inverse")
         inside, outside = zeros[np.abs(zeros) < 1.0], zeros[np.abs(zeros) > 1.0]
-        # b(z^-1) = b0 prod_inside (1 - z_i z^-1) prod_outside (1 - z_o z^-1), and for an outside zero
-        # 1 - z_o z^-1 = -z_o z^-1 (1 - z z_o^-1): an anticausal factor, an advance and a gain
+        # b(z^-1) = b0 prod_inside (1 - z_i z^-1) prod_outside (1 - z_o z^-1), and for an outside
+        # zero 1 - z_o z^-1 = -z_o z^-1 (1 - z z_o^-1): an anticausal factor, an advance and a gain
         self._causal = np.real(np.poly(inside)) if inside.size else np.ones(1)
         self._anticausal = np.real(np.poly(1.0 / outside[::-1])) if outside.size else np.ones(1)
         self._gain = float(np.real(self.b[0] * np.prod(-outside)))
@@ -84,4 +84,5 @@ class StableInverse(Filter):
         return numerator / denominator * z_inverse ** (-self.delay)
 
     def describe(self) -> dict:
-        return {"type": "StableInverse", "a": self.a.tolist(), "b": self.b.tolist(), "delay": self.delay}
+        return {"type": "StableInverse", "a": self.a.tolist(), "b": self.b.tolist(),
+                "delay": self.delay}

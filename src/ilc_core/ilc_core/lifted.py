@@ -28,7 +28,21 @@ _DENSE_SVD_LIMIT = 600
 
 
 def toeplitz_from_impulse(impulse_response, n_samples: int, anticausal=()) -> np.ndarray:
-    """Lower-triangular Toeplitz matrix of h[0..] plus optional anticausal taps h[-1], h[-2], ..."""
+    """Lower-triangular Toeplitz matrix of h[0..] plus optional anticausal taps h[-1], h[-2], ...
+
+    Parameters
+    ----------
+    impulse_response : array_like
+        h[0], h[1], ... (truncated or zero-filled to ``n_samples``).
+    n_samples : int
+        N.
+    anticausal : array_like, optional
+        Taps at lags -shift .. -1, as ``DiscreteTransferFunction.anticausal_taps`` gives them.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, N)
+    """
     n_samples = filters.check_n_samples(n_samples)
     impulse = np.asarray(impulse_response, dtype=float).ravel()
     column = np.zeros(n_samples)
@@ -52,19 +66,43 @@ def discrete_plant(model, sample_period: float, method: str = "zoh"):
         model = model.to_transfer_function()
     if isinstance(model, systems.DiscreteTransferFunction) and not np.isclose(
             model.sample_period, sample_period, rtol=1e-9, atol=0):
-        raise ILCInputError(f"plant is defined at {model.sample_period} s, trial sampled at {sample_period} s")
+        raise ILCInputError(f"plant is defined at {model.sample_period} s, trial sampled at "
+                            f"{sample_period} s")
     return model
 
 
 def plant_lifted_matrix(model, n_samples, sample_period, method: str = "zoh") -> np.ndarray:
     """Lifted matrix of a plant: TransferFunction (discretised by ``method``, default ZOH,
     the exact equivalent for a sampled, piecewise-constant input), DiscreteTransferFunction,
-    systems.FIRFilter, a 1-D impulse response (lag 0 first), an N x N matrix, or a Filter."""
+    systems.FIRFilter, a 1-D impulse response (lag 0 first), an N x N matrix, or a Filter.
+
+    Parameters
+    ----------
+    model : model, Filter, float or array_like
+        The plant, in one of the forms above.
+    n_samples : int
+        N.
+    sample_period : float
+        s; a discrete model must be defined at it.
+    method : str, optional
+        How a continuous model is discretised (default 'zoh').
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, N)
+        G with y = G u on a trial from rest.
+
+    Raises
+    ------
+    ILCInputError
+        Another sample period, non-finite values, or a matrix of the wrong shape.
+    """
     n_samples = filters.check_n_samples(n_samples)
     period = systems.check_sample_period(sample_period)
     model = discrete_plant(model, period, method)
     if isinstance(model, systems.DiscreteTransferFunction):
-        return toeplitz_from_impulse(model.impulse_response(n_samples), n_samples, model.anticausal_taps())
+        return toeplitz_from_impulse(model.impulse_response(n_samples), n_samples,
+                                     model.anticausal_taps())
     if isinstance(model, filters.Filter):
         return model.lifted_matrix(n_samples, period)
     if isinstance(model, numbers.Real):
@@ -77,15 +115,38 @@ def plant_lifted_matrix(model, n_samples, sample_period, method: str = "zoh") ->
     if array.shape == (n_samples, n_samples):
         return array
     raise ILCInputError(
-        f"plant: expected an impulse response or a {n_samples} x {n_samples} lifted matrix, got shape {array.shape}")
+        f"plant: expected an impulse response or a {n_samples} x {n_samples} lifted matrix, got "
+        f"shape {array.shape}")
 
 
 def filter_lifted_matrix(obj, n_samples, sample_period) -> np.ndarray:
+    """``filters.as_filter(obj).lifted_matrix(n_samples, sample_period)``: the (N, N) matrix of
+    the filter as a law applies it, edges included."""
     return filters.as_filter(obj).lifted_matrix(n_samples, sample_period)
 
 
-def trial_map(memory_filter, learning_filter, plant, n_samples, sample_period, method: str = "zoh") -> np.ndarray:
-    """T = lifted(memory_filter) - lifted(learning_filter) @ lifted(plant)."""
+def trial_map(memory_filter, learning_filter, plant, n_samples, sample_period,
+              method: str = "zoh") -> np.ndarray:
+    """T = lifted(memory_filter) - lifted(learning_filter) @ lifted(plant), dense.
+
+    Parameters
+    ----------
+    memory_filter, learning_filter : filter
+        M and L (anything ``filters.as_filter`` takes).
+    plant : model or array_like
+        P, in a form ``plant_lifted_matrix`` takes.
+    n_samples : int
+        N.
+    sample_period : float
+        s.
+    method : str, optional
+        How a continuous plant is discretised (default 'zoh').
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, N)
+        The map u_k -> u_{k+1} of the memory over one trial (inputs held).
+    """
     memory = filter_lifted_matrix(memory_filter, n_samples, sample_period)
     learning = filter_lifted_matrix(learning_filter, n_samples, sample_period)
     return memory - learning @ plant_lifted_matrix(plant, n_samples, sample_period, method)
@@ -101,7 +162,17 @@ def _check_square(matrix) -> np.ndarray:
 
 
 def triangular_structure(matrix) -> str:
-    """'lower', 'upper' or 'full' (exactly, no tolerance: a triangular shortcut must be exact)."""
+    """'lower', 'upper' or 'full' (exactly, no tolerance: a triangular shortcut must be exact).
+
+    Parameters
+    ----------
+    matrix : array_like
+        Square, finite.
+
+    Returns
+    -------
+    str
+    """
     array = _check_square(matrix)
     if not np.any(np.triu(array, 1)):
         return "lower"
@@ -113,7 +184,18 @@ def triangular_structure(matrix) -> str:
 def spectral_radius(matrix) -> float:
     """max |eigenvalue|. Exact from the diagonal for a triangular map (the usual causal ILC case,
     where the eigenvalues of a non-normal Toeplitz matrix are otherwise computed badly);
-    dense LAPACK eigenvalues otherwise (about 2 s at N = 2000 on this machine)."""
+    dense LAPACK eigenvalues otherwise (about 2 s at N = 2000 on this machine).
+
+    Parameters
+    ----------
+    matrix : array_like
+        Square, finite.
+
+    Returns
+    -------
+    float
+        < 1: the iteration converges.
+    """
     array = _check_square(matrix)
     if triangular_structure(array) != "full":
         return float(np.max(np.abs(np.diag(array))))
@@ -121,7 +203,18 @@ def spectral_radius(matrix) -> float:
 
 
 def max_singular_value(matrix) -> float:
-    """Largest singular value (induced 2-norm): dense for small N, ARPACK above."""
+    """Largest singular value (induced 2-norm): dense for small N, ARPACK above.
+
+    Parameters
+    ----------
+    matrix : array_like
+        Square, finite.
+
+    Returns
+    -------
+    float
+        < 1: the iteration converges monotonically in the 2-norm.
+    """
     array = _check_square(matrix)
     if array.shape[0] <= _DENSE_SVD_LIMIT:
         return float(np.linalg.norm(array, 2))
@@ -133,6 +226,19 @@ def max_singular_value(matrix) -> float:
 
 
 def analyse(matrix) -> dict:
+    """The figures of a trial map.
+
+    Parameters
+    ----------
+    matrix : array_like
+        Square, finite.
+
+    Returns
+    -------
+    dict
+        n_samples, structure ('lower', 'upper', 'full'), spectral_radius, max_singular_value.
+    """
     array = _check_square(matrix)
     return {"n_samples": int(array.shape[0]), "structure": triangular_structure(array),
-            "spectral_radius": spectral_radius(array), "max_singular_value": max_singular_value(array)}
+            "spectral_radius": spectral_radius(array),
+            "max_singular_value": max_singular_value(array)}

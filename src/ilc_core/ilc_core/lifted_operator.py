@@ -62,8 +62,19 @@ class LiftedUnavailable(ILCInputError):
 
 @dataclasses.dataclass(frozen=True)
 class TrialOperator:
-    """A linear map on trial vectors (N,) or (N, k): forward, transpose, and whether it is
-    lower triangular (then ``diagonal`` gives its exact diagonal)."""
+    """A linear map on trial vectors (N,) or (N, k), matrix-free.
+
+    Attributes
+    ----------
+    n_samples : int
+        N.
+    forward, transpose : callable
+        x -> A x and y -> A^T y on (N,) or (N, k) arrays.
+    lower_triangular : bool
+        True when A is lower triangular (causal); then ``diagonal`` gives its exact diagonal.
+    diagonal : callable or None
+        () -> diag(A), (N,).
+    """
 
     n_samples: int
     forward: Map
@@ -72,18 +83,39 @@ class TrialOperator:
     diagonal: Optional[Callable[[], np.ndarray]] = None
 
     def linear_operator(self) -> scipy.sparse.linalg.LinearOperator:
-        return scipy.sparse.linalg.LinearOperator((self.n_samples, self.n_samples), matvec=self.forward,
-                                                  rmatvec=self.transpose, matmat=self.forward,
-                                                  rmatmat=self.transpose, dtype=float)
+        """The map as a ``scipy.sparse.linalg.LinearOperator`` (for ARPACK and friends)."""
+        return scipy.sparse.linalg.LinearOperator((self.n_samples, self.n_samples),
+                                                  matvec=self.forward, rmatvec=self.transpose,
+                                                  matmat=self.forward, rmatmat=self.transpose,
+                                                  dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
 class LiftedFigures:
+    """The finite-trial test's figures of one trial map, and how each was computed.
+
+    Attributes
+    ----------
+    n_samples : int
+        N.
+    spectral_radius : float or None
+        rho(T) (< 1: converges); None when not determined (``spectral_radius_method`` says why).
+    max_singular_value : float
+        sigma_max(T) (< 1: monotone in the 2-norm); bounds rho.
+    structure : str
+        'lower_triangular' or 'full'.
+    spectral_radius_method, singular_value_method : str
+        How the two were computed.
+    lanczos_steps : int or None
+        Steps of the Lanczos bidiagonalisation, when it ran.
+    """
+
     n_samples: int
     spectral_radius: Optional[float]   # None: not determined (said in spectral_radius_method)
     max_singular_value: float
     structure: str                  # 'lower_triangular' or 'full'
-    spectral_radius_method: str     # 'diagonal (exact)', 'dense eigenvalues (LAPACK)', 'eigs (ARPACK)' or 'dense'
+    # 'diagonal (exact)', 'dense eigenvalues (LAPACK)', 'eigs (ARPACK)' or 'dense'
+    spectral_radius_method: str
     singular_value_method: str      # 'Lanczos bidiagonalisation' or 'dense'
     lanczos_steps: Optional[int] = None   # how many steps sigma_max took (two products each)
 
@@ -105,7 +137,8 @@ def _probed_diagonal(forward: Map, n_samples: int) -> Callable[[], np.ndarray]:
 
 
 def _operator(n_samples: int, forward: Map, transpose: Map, lower: bool) -> TrialOperator:
-    return TrialOperator(n_samples, forward, transpose, lower, _probed_diagonal(forward, n_samples) if lower else None)
+    return TrialOperator(n_samples, forward, transpose, lower,
+                         _probed_diagonal(forward, n_samples) if lower else None)
 
 
 # ------------------------------------------------------------------------- filters
@@ -121,7 +154,8 @@ def _padding_transpose(n_samples: int, before: int, after: int, padding: str) ->
                "periodic": [(np.pad(index, widths, mode="wrap"), 1.0)],
                # u[-k] = 2 u[0] - u[k]: twice the edge sample minus the mirrored one
                "reflect_odd": [(np.pad(index, widths, mode="edge"), 2.0),
-                               (np.pad(index, widths, mode="reflect", reflect_type="even"), -1.0)]}[padding]
+                               (np.pad(index, widths, mode="reflect", reflect_type="even"),
+                                -1.0)]}[padding]
 
     def transpose(padded: np.ndarray) -> np.ndarray:
         record = padded[before: before + n_samples].copy()
@@ -145,7 +179,8 @@ def _fir_transpose(fir: filters.FIR, n_samples: int) -> Map:
         # forward: y[n] = sum_j taps[L-1-j] padded[n+j]; transpose: correlate the zero-extended
         # outputs with the taps in their own order
         extended = np.pad(held, [(taps.size - 1, taps.size - 1)] + [(0, 0)] * (held.ndim - 1))
-        correlated = scipy.signal.correlate(extended, taps.reshape((-1,) + (1,) * (held.ndim - 1)), mode="valid")
+        correlated = scipy.signal.correlate(extended, taps.reshape((-1,) + (1,) * (held.ndim - 1)),
+                                            mode="valid")
         return unpad(correlated)
     return transpose
 
@@ -155,7 +190,8 @@ def _causal_pass_transpose(b, a, initial_response: Optional[np.ndarray]) -> Map:
     def transpose(series: np.ndarray) -> np.ndarray:
         out = _reverse(scipy.signal.lfilter(b, a, _reverse(series), axis=0)).copy()
         if initial_response is not None:
-            out[0] += np.einsum("i,i...->...", initial_response, series)  # not BLAS: see spectral_norm
+            # not BLAS: see spectral_norm
+            out[0] += np.einsum("i,i...->...", initial_response, series)
         return out
     return transpose
 
@@ -197,10 +233,12 @@ def _zero_phase_transpose(item: filters.ZeroPhaseIIR, n_samples: int, period: fl
 def _derivative_transpose(n_samples: int, period: float) -> Map:
     if n_samples < 2:
         raise ILCInputError("a numerical derivative needs at least 2 samples")
-    matrix = scipy.sparse.diags([np.full(n_samples - 1, -0.5 / period), np.full(n_samples - 1, 0.5 / period)],
+    matrix = scipy.sparse.diags([np.full(n_samples - 1, -0.5 / period),
+                                 np.full(n_samples - 1, 0.5 / period)],
                                 [-1, 1], format="lil")
     matrix[0, 0], matrix[0, 1] = -1.0 / period, 1.0 / period
-    matrix[n_samples - 1, n_samples - 2], matrix[n_samples - 1, n_samples - 1] = -1.0 / period, 1.0 / period
+    (matrix[n_samples - 1, n_samples - 2],
+     matrix[n_samples - 1, n_samples - 1]) = -1.0 / period, 1.0 / period
     transposed = matrix.T.tocsr()
     return lambda series: transposed @ series
 
@@ -215,7 +253,21 @@ def _integral_transpose(period: float) -> Map:
 
 
 def filter_operator(obj, n_samples: int, sample_period: float) -> TrialOperator:
-    """The lifted map of a law filter, applied exactly as the update applies it."""
+    """The lifted map of a law filter, applied exactly as the update applies it.
+
+    Parameters
+    ----------
+    obj : filter
+        Anything ``filters.as_filter`` takes.
+    n_samples : int
+        N.
+    sample_period : float
+        s.
+
+    Returns
+    -------
+    TrialOperator
+    """
     item = filters.as_filter(obj)
     period = systems.check_sample_period(sample_period)
     n_samples = filters.check_n_samples(n_samples)
@@ -254,8 +306,9 @@ def filter_operator(obj, n_samples: int, sample_period: float) -> TrialOperator:
     if callable(own):
         return _operator(n_samples, forward, lambda series: own(series, period), False)
     if n_samples > DENSE_FALLBACK_SAMPLES:
-        raise LiftedUnavailable(f"{type(item).__name__} has no matrix-free transpose: its lifted test is limited to "
-                                f"{DENSE_FALLBACK_SAMPLES} samples (dense), the trial has {n_samples}")
+        raise LiftedUnavailable(f"{type(item).__name__} has no matrix-free transpose: its lifted "
+                                f"test is limited to {DENSE_FALLBACK_SAMPLES} samples (dense), "
+                                f"the trial has {n_samples}")
     matrix = item.lifted_matrix(n_samples, period)
     return _operator(n_samples, forward, lambda series: matrix.T @ series, False)
 
@@ -265,7 +318,8 @@ def _discrete_plant(model: systems.DiscreteTransferFunction, n_samples: int) -> 
     num, den, shift = model.num, model.den, model.shift
 
     def forward(series):
-        if shift >= 0:  # z^shift: the first outputs read inputs up to shift samples ahead (zero past the end)
+        # z^shift: the first outputs read inputs up to shift samples ahead (zero past the end)
+        if shift >= 0:
             extended = np.concatenate([series, np.zeros((shift,) + series.shape[1:])])
             return scipy.signal.lfilter(num, den, extended, axis=0)[shift: shift + n_samples]
         out = np.zeros_like(series)
@@ -273,11 +327,29 @@ def _discrete_plant(model: systems.DiscreteTransferFunction, n_samples: int) -> 
         return out
 
     # a Toeplitz matrix is persymmetric: its transpose is the same map on the time-reversed trial
-    return _operator(n_samples, forward, lambda series: _reverse(forward(_reverse(series))), shift <= 0)
+    return _operator(n_samples, forward, lambda series: _reverse(forward(_reverse(series))),
+                     shift <= 0)
 
 
-def plant_operator(model, n_samples: int, sample_period: float, method: str = "zoh") -> TrialOperator:
-    """The lifted map of a plant (the forms ``lifted.plant_lifted_matrix`` takes), from rest."""
+def plant_operator(model, n_samples: int, sample_period: float,
+                   method: str = "zoh") -> TrialOperator:
+    """The lifted map of a plant, from rest.
+
+    Parameters
+    ----------
+    model : model, Filter, float or array_like
+        The forms ``lifted.plant_lifted_matrix`` takes.
+    n_samples : int
+        N.
+    sample_period : float
+        s.
+    method : str, optional
+        How a continuous model is discretised (default 'zoh').
+
+    Returns
+    -------
+    TrialOperator
+    """
     n_samples = filters.check_n_samples(n_samples)
     period = systems.check_sample_period(sample_period)
     model = lifted.discrete_plant(model, period, method)
@@ -287,21 +359,24 @@ def plant_operator(model, n_samples: int, sample_period: float, method: str = "z
         return filter_operator(model, n_samples, period)
     if isinstance(model, numbers.Real):
         gain = float(model)
-        return _operator(n_samples, lambda series: gain * series, lambda series: gain * series, True)
+        return _operator(n_samples, lambda series: gain * series, lambda series: gain * series,
+                         True)
     array = np.asarray(model, dtype=float)
     if array.ndim == 2:
         matrix = lifted.plant_lifted_matrix(array, n_samples, period)
-        return TrialOperator(n_samples, lambda series: matrix @ series, lambda series: matrix.T @ series,
-                             not np.any(np.triu(matrix, 1)), lambda: np.diag(matrix).copy())
+        return TrialOperator(n_samples, lambda series: matrix @ series,
+                             lambda series: matrix.T @ series, not np.any(np.triu(matrix, 1)),
+                             lambda: np.diag(matrix).copy())
     if array.ndim != 1 or array.size == 0 or not np.all(np.isfinite(array)):
-        raise ILCInputError(f"plant: expected a finite impulse response or a {n_samples} x {n_samples} lifted "
-                            f"matrix, got shape {array.shape}")
+        raise ILCInputError(f"plant: expected a finite impulse response or a {n_samples} x "
+                            f"{n_samples} lifted matrix, got shape {array.shape}")
     impulse = array[:n_samples]
 
     def convolve(series):
         kernel = impulse.reshape((-1,) + (1,) * (series.ndim - 1))
         return scipy.signal.oaconvolve(series, kernel, axes=0)[:n_samples]
-    return _operator(n_samples, convolve, lambda series: _reverse(convolve(_reverse(series))), True)
+    return _operator(n_samples, convolve, lambda series: _reverse(convolve(_reverse(series))),
+                     True)
 
 
 # ------------------------------------------------------------------------- the trial map
@@ -312,20 +387,46 @@ def _check_transpose(operator: TrialOperator, what: str) -> None:
     rng = np.random.default_rng(0)
     x, y = rng.standard_normal(operator.n_samples), rng.standard_normal(operator.n_samples)
     forward, transpose = operator.forward(x), operator.transpose(y)
-    scale = np.linalg.norm(forward) * np.linalg.norm(y) + np.linalg.norm(x) * np.linalg.norm(transpose)
+    scale = (np.linalg.norm(forward) * np.linalg.norm(y)
+             + np.linalg.norm(x) * np.linalg.norm(transpose))
     if abs(forward @ y - x @ transpose) > _ADJOINT_TOLERANCE * max(scale, np.finfo(float).tiny):
-        raise LiftedUnavailable(f"the matrix-free transpose of the {what} disagrees with its forward map "
-                                f"(<Ax, y> = {forward @ y!r}, <x, A'y> = {x @ transpose!r}): its apply changed "
-                                f"without its transpose in lifted_operator")
+        raise LiftedUnavailable(f"the matrix-free transpose of the {what} disagrees with its "
+                                f"forward map (<Ax, y> = {forward @ y!r}, <x, A'y> = "
+                                f"{x @ transpose!r}): its apply changed without its transpose in "
+                                "lifted_operator")
 
 
 def trial_map_operator(memory_filter, learning_filter, plant, n_samples: int, sample_period: float,
                        method: str = "zoh") -> TrialOperator:
-    """T = lifted(memory_filter) - lifted(learning_filter) lifted(plant), matrix-free."""
+    """T = lifted(memory_filter) - lifted(learning_filter) lifted(plant), matrix-free.
+
+    Parameters
+    ----------
+    memory_filter, learning_filter : filter
+        M and L (anything ``filters.as_filter`` takes).
+    plant : model or array_like
+        P (the forms ``plant_operator`` takes).
+    n_samples : int
+        N.
+    sample_period : float
+        s.
+    method : str, optional
+        How a continuous plant is discretised (default 'zoh').
+
+    Returns
+    -------
+    TrialOperator
+
+    Raises
+    ------
+    ILCInputError
+        A part whose transpose does not match its forward map.
+    """
     memory = filter_operator(memory_filter, n_samples, sample_period)
     learning = filter_operator(learning_filter, n_samples, sample_period)
     plant_map = plant_operator(plant, n_samples, sample_period, method)
-    for part, what in ((memory, "memory filter"), (learning, "learning filter"), (plant_map, "plant")):
+    for part, what in ((memory, "memory filter"), (learning, "learning filter"),
+                       (plant_map, "plant")):
         _check_transpose(part, what)
 
     def forward(series):
@@ -336,7 +437,8 @@ def trial_map_operator(memory_filter, learning_filter, plant, n_samples: int, sa
 
     lower = memory.lower_triangular and learning.lower_triangular and plant_map.lower_triangular
     # diag(A B) = diag(A) diag(B) for lower-triangular A and B
-    diagonal = (lambda: memory.diagonal() - learning.diagonal() * plant_map.diagonal()) if lower else None
+    diagonal = ((lambda: memory.diagonal() - learning.diagonal() * plant_map.diagonal())
+                if lower else None)
     return TrialOperator(int(n_samples), forward, transpose, lower, diagonal)
 
 
@@ -345,35 +447,54 @@ def _largest_eigenvalue_magnitude(operator: TrialOperator):
     map's largest eigenvalues crowd (a zero-phase beta at 22,501 samples: no convergence in 10^4
     products, at 5,000 in ~200); then the radius is left undetermined (sigma_max bounds it)."""
     n_samples = operator.n_samples
-    linear = scipy.sparse.linalg.LinearOperator((n_samples,) * 2, matvec=operator.forward, dtype=float)
+    linear = scipy.sparse.linalg.LinearOperator((n_samples,) * 2, matvec=operator.forward,
+                                                dtype=float)
     ncv = min(n_samples - 1, 100)
-    budget = max(EIGS_MIN_PRODUCTS, EIGS_SAMPLE_PRODUCTS // n_samples)   # products are O(N): a time budget
-    start = np.random.default_rng(0).standard_normal(n_samples)          # ARPACK's own start is not seeded
+    # products are O(N): a time budget
+    budget = max(EIGS_MIN_PRODUCTS, EIGS_SAMPLE_PRODUCTS // n_samples)
+    # ARPACK's own start is not seeded
+    start = np.random.default_rng(0).standard_normal(n_samples)
     try:
-        values = scipy.sparse.linalg.eigs(linear, k=1, which="LM", tol=EIGS_TOLERANCE, return_eigenvectors=False,
-                                          ncv=ncv, maxiter=max(1, budget // (ncv - 1)), v0=start)
+        values = scipy.sparse.linalg.eigs(linear, k=1, which="LM", tol=EIGS_TOLERANCE,
+                                          return_eigenvectors=False, ncv=ncv,
+                                          maxiter=max(1, budget // (ncv - 1)), v0=start)
     except scipy.sparse.linalg.ArpackNoConvergence:
-        return None, (f"eigs (ARPACK) did not converge within {budget} products: the largest eigenvalues of "
-                      f"this {n_samples}-sample map crowd; rho <= sigma_max")
+        return None, (f"eigs (ARPACK) did not converge within {budget} products: the largest "
+                      f"eigenvalues of this {n_samples}-sample map crowd; rho <= sigma_max")
     return float(np.max(np.abs(values))), "eigs (ARPACK)"
 
 
 def _largest_singular_value(operator: TrialOperator):
-    estimate = spectral_norm.largest_singular_value(operator.forward, operator.transpose, operator.n_samples)
+    estimate = spectral_norm.largest_singular_value(operator.forward, operator.transpose,
+                                                    operator.n_samples)
     method = "Lanczos bidiagonalisation"
     if not estimate.converged:
-        method += f" (stopped at its step limit, last relative growth {estimate.relative_change:.1e})"
+        method += (" (stopped at its step limit, last relative growth "
+                   f"{estimate.relative_change:.1e})")
     return estimate.value, method, estimate.steps
 
 
-def lifted_figures(operator: TrialOperator, dense_eigenvalue_limit: int = DENSE_EIGENVALUE_LIMIT) -> LiftedFigures:
-    """Spectral radius and largest singular value of ``operator``, and how they were computed."""
+def lifted_figures(operator: TrialOperator,
+                   dense_eigenvalue_limit: int = DENSE_EIGENVALUE_LIMIT) -> LiftedFigures:
+    """Spectral radius and largest singular value of ``operator``, and how they were computed.
+
+    Parameters
+    ----------
+    operator : TrialOperator
+        The map.
+    dense_eigenvalue_limit : int, optional
+        Up to this N a full map's eigenvalues are computed densely, ARPACK above.
+
+    Returns
+    -------
+    LiftedFigures
+    """
     n_samples = operator.n_samples
     structure = "lower_triangular" if operator.lower_triangular else "full"
     if n_samples <= 3:  # ARPACK and Lanczos need room; a three-sample trial is cheap dense
         matrix = operator.forward(np.eye(n_samples))
-        return LiftedFigures(n_samples, lifted.spectral_radius(matrix), lifted.max_singular_value(matrix),
-                             structure, "dense", "dense")
+        return LiftedFigures(n_samples, lifted.spectral_radius(matrix),
+                             lifted.max_singular_value(matrix), structure, "dense", "dense")
     if operator.lower_triangular:
         radius, radius_method = float(np.max(np.abs(operator.diagonal()))), "diagonal (exact)"
     elif n_samples <= dense_eigenvalue_limit:
@@ -386,6 +507,14 @@ def lifted_figures(operator: TrialOperator, dense_eigenvalue_limit: int = DENSE_
 
 
 def trial_map_figures(memory_filter, learning_filter, plant, n_samples: int, sample_period: float,
-                      method: str = "zoh", dense_eigenvalue_limit: int = DENSE_EIGENVALUE_LIMIT) -> LiftedFigures:
-    return lifted_figures(trial_map_operator(memory_filter, learning_filter, plant, n_samples, sample_period,
-                                             method), dense_eigenvalue_limit)
+                      method: str = "zoh",
+                      dense_eigenvalue_limit: int = DENSE_EIGENVALUE_LIMIT) -> LiftedFigures:
+    """``lifted_figures`` of ``trial_map_operator(memory_filter, learning_filter, plant,
+    n_samples, sample_period, method)``: the finite-trial test of one (joint, model).
+
+    Returns
+    -------
+    LiftedFigures
+    """
+    return lifted_figures(trial_map_operator(memory_filter, learning_filter, plant, n_samples,
+                                             sample_period, method), dense_eigenvalue_limit)

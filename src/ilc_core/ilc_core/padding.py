@@ -22,7 +22,8 @@ def check_padding(padding: str) -> str:
 def check_series(series, name: str = "series") -> np.ndarray:
     array = np.asarray(series, dtype=float)
     if array.ndim not in (1, 2) or array.shape[0] == 0:
-        raise ILCInputError(f"{name}: expected shape (n_samples,) or (n_samples, n_joints), got {array.shape}")
+        raise ILCInputError(f"{name}: expected shape (n_samples,) or (n_samples, n_joints), got "
+                            f"{array.shape}")
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         raise ILCInputError(f"{name}: non-finite value at sample {bad[0]}")
@@ -39,7 +40,8 @@ def pad_series(series: np.ndarray, before: int, after: int, padding: str) -> np.
     n_samples = series.shape[0]
     if padding in ("reflect", "reflect_odd") and max(before, after) >= n_samples:
         raise ILCInputError(
-            f"a trial of {n_samples} samples is too short for {padding!r} padding of {max(before, after)} samples")
+            f"a trial of {n_samples} samples is too short for {padding!r} padding of "
+            f"{max(before, after)} samples")
     widths = [(before, after)] + [(0, 0)] * (series.ndim - 1)
     return np.pad(series, widths, **_NP_PAD[padding])
 

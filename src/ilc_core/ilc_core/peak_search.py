@@ -41,7 +41,8 @@ class RefinedPeak:
     refined: bool = True  # False: the grid point itself (no response to search between points)
 
     def to_dict(self) -> dict:
-        return {"frequency_hz": self.frequency_hz, "value": self.value, "tolerance_hz": self.tolerance_hz}
+        return {"frequency_hz": self.frequency_hz, "value": self.value,
+                "tolerance_hz": self.tolerance_hz}
 
 
 def _tolerance(frequency: float) -> float:
@@ -84,8 +85,9 @@ def refine_peaks(magnitude: Optional[Magnitude], freqs_hz: np.ndarray, values: n
             continue
         low, high = freqs[max(index - 1, 0)], freqs[min(index + 1, freqs.size - 1)]
         tolerance = _tolerance(freqs[index])
-        result = scipy.optimize.minimize_scalar(lambda f: -_scalar(magnitude, f), bounds=(low, high),
-                                                method="bounded", options={"xatol": tolerance})
+        result = scipy.optimize.minimize_scalar(lambda f: -_scalar(magnitude, f),
+                                                bounds=(low, high), method="bounded",
+                                                options={"xatol": tolerance})
         # bounded Brent never evaluates the bounds themselves: a maximum at an end of the
         # range (0 Hz, Nyquist) is the grid point
         if np.isfinite(result.fun) and -result.fun > grid_value:
@@ -95,21 +97,23 @@ def refine_peaks(magnitude: Optional[Magnitude], freqs_hz: np.ndarray, values: n
     return peaks
 
 
-def _crossing(magnitude: Optional[Magnitude], threshold: float, f_low, v_low, f_high, v_high) -> float:
+def _crossing(magnitude: Optional[Magnitude], threshold: float, f_low, v_low, f_high,
+              v_high) -> float:
     if magnitude is None or not (np.isfinite(v_low) and np.isfinite(v_high)):
         if not (np.isfinite(v_low) and np.isfinite(v_high)) or v_high == v_low:
             return float(f_low if np.isfinite(v_low) else f_high)
         return float(f_low + (threshold - v_low) / (v_high - v_low) * (f_high - f_low))
     try:
         # a crossing is well conditioned (unlike a maximum's location): find it to rounding
-        return float(scipy.optimize.brentq(lambda f: _scalar(magnitude, f) - threshold, f_low, f_high,
-                                           xtol=_MIN_TOLERANCE_HZ, rtol=4 * np.finfo(float).eps))
+        return float(scipy.optimize.brentq(lambda f: _scalar(magnitude, f) - threshold, f_low,
+                                           f_high, xtol=_MIN_TOLERANCE_HZ,
+                                           rtol=4 * np.finfo(float).eps))
     except ValueError:  # the grid value and the response evaluated alone differ in the last bit
         return _crossing(None, threshold, f_low, v_low, f_high, v_high)
 
 
-def bands_above(magnitude: Optional[Magnitude], freqs_hz: np.ndarray, values: np.ndarray, threshold: float,
-                peaks=()) -> list:
+def bands_above(magnitude: Optional[Magnitude], freqs_hz: np.ndarray, values: np.ndarray,
+                threshold: float, peaks=()) -> list:
     """[[low_hz, high_hz], ...] where the magnitude exceeds ``threshold``: edges by root finding
     on ``magnitude`` (linear interpolation without one), refined ``peaks`` taken as points."""
     freqs = np.asarray(freqs_hz, dtype=float)
@@ -124,11 +128,13 @@ def bands_above(magnitude: Optional[Magnitude], freqs_hz: np.ndarray, values: np
     start = None
     for index in range(freqs.size):
         if above[index] and start is None:
-            start = freqs[0] if index == 0 else _crossing(magnitude, threshold, freqs[index - 1], values[index - 1],
-                                                          freqs[index], values[index])
+            start = freqs[0] if index == 0 else _crossing(magnitude, threshold, freqs[index - 1],
+                                                          values[index - 1], freqs[index],
+                                                          values[index])
         if start is not None and (index == freqs.size - 1 or not above[index + 1]):
             end = freqs[index] if index == freqs.size - 1 else _crossing(
-                magnitude, threshold, freqs[index], values[index], freqs[index + 1], values[index + 1])
+                magnitude, threshold, freqs[index], values[index], freqs[index + 1],
+                values[index + 1])
             bands.append([float(start), float(end)])
             start = None
     return bands

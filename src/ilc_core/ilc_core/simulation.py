@@ -48,8 +48,10 @@ class TrialRecord:
     """A simulated trial with what a real robot would not log."""
 
     trial: TrialData
-    states: np.ndarray                      # (n_samples + 1, n_states), last row at t = n_samples * T
-    saturated: Optional[np.ndarray] = None  # (n_samples, n_joints) bool, where a limit clipped the command
+    # (n_samples + 1, n_states), last row at t = n_samples * T
+    states: np.ndarray
+    # (n_samples, n_joints) bool, where a limit clipped the command
+    saturated: Optional[np.ndarray] = None
 
 
 @dataclasses.dataclass
@@ -122,14 +124,15 @@ class Arm1989Loop:
         if self.pd.n_joints != self.arm.n_joints:
             raise ILCInputError(f"pd has {self.pd.n_joints} joints, the arm {self.arm.n_joints}")
         if feedback_timing not in ("sampled", "continuous"):
-            raise ILCInputError(f"feedback_timing must be 'sampled' or 'continuous', got {feedback_timing!r}")
+            raise ILCInputError("feedback_timing must be 'sampled' or 'continuous', got "
+                                f"{feedback_timing!r}")
         linear = p.is_linear and self.pd.gravity is None and self.pd.effort_limit is None
         if feedback_timing == "continuous" and not linear:
             raise ILCInputError("continuous feedback needs the linear arm (no gravity, friction, "
                                 "quantisation or limits)")
         if p.transmission and not (linear and feedback_timing == "sampled"):
-            raise ILCInputError("transmission modes are simulated on the linear arm (no gravity, friction, "
-                                "quantisation or limits) under the sampled PD")
+            raise ILCInputError("transmission modes are simulated on the linear arm (no gravity, "
+                                "friction, quantisation or limits) under the sampled PD")
         self.feedback_timing = feedback_timing
         self.linear = linear
         self.initial_jitter = float(initial_jitter)
@@ -214,8 +217,8 @@ class Arm1989Loop:
                                  history[:, :, 2:].reshape(w.shape[0], -1)], axis=1)
         feedback = self.pd.kp * (reference.position - q) + self.pd.kd * (reference.velocity - qdot)
         acceleration = (acting - self.arm.damping * qdot) / self.arm.inertia
-        return _Run(q, states, feedforward.copy(), feedback + feedforward, feedback, qdot, acceleration,
-                    np.zeros(q.shape, dtype=bool))
+        return _Run(q, states, feedforward.copy(), feedback + feedforward, feedback, qdot,
+                    acceleration, np.zeros(q.shape, dtype=bool))
 
     def _run_stepwise(self, reference, feedforward, x0) -> _Run:
         n_samples, n = reference.n_samples, self.arm.n_joints
@@ -229,7 +232,8 @@ class Arm1989Loop:
         arm, pd = self.arm, self.pd
         for k in range(n_samples):
             q_meas, qdot_meas = arm.measure_split(q, qdot)
-            u_fb = pd.feedback(reference.position[k], reference.velocity[k], q_meas, qdot_meas, out=feedback[k])
+            u_fb = pd.feedback(reference.position[k], reference.velocity[k], q_meas, qdot_meas,
+                               out=feedback[k])
             u = pd.command(u_fb, feedforward[k], out=command[k])
             states[k, :n], states[k, n:] = q, qdot
             position[k], velocity[k] = q_meas, qdot_meas
@@ -237,7 +241,8 @@ class Arm1989Loop:
             acceleration[k] = arm.acceleration(q, qdot, u)
             q, qdot = arm.step_split(q, qdot, u, period)
         states[n_samples, :n], states[n_samples, n:] = q, qdot
-        return _Run(position, states, feedforward.copy(), command, feedback, velocity, acceleration, saturated)
+        return _Run(position, states, feedforward.copy(), command, feedback, velocity,
+                    acceleration, saturated)
 
 
 # --- Kavli 1992: closed servo, memory as a reference offset ---------------------
@@ -265,11 +270,13 @@ class KavliLoop:
             ratio = program_period / self.sample_period
             if not np.isfinite(ratio) or ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
                 raise ILCInputError(
-                    f"program_period {program_period!r} s must be a whole multiple of {self.sample_period} s")
+                    f"program_period {program_period!r} s must be a whole multiple of "
+                    f"{self.sample_period} s")
         self.program_period = program_period
         self.noise_std = float(noise_std)
         if int(input_delay_samples) != input_delay_samples or input_delay_samples < 0:
-            raise ILCInputError(f"input_delay_samples must be a whole number >= 0, got {input_delay_samples!r}")
+            raise ILCInputError("input_delay_samples must be a whole number >= 0, got "
+                                f"{input_delay_samples!r}")
         # a transport delay the AR models do not contain (the robot program's interface,
         # the hydraulics): the servo sees the reference this many samples late
         self.input_delay_samples = int(input_delay_samples)
@@ -285,7 +292,8 @@ class KavliLoop:
     def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
         d = reference.position[:, 0]
         played = self._played(d + feedforward[:, 0])
-        delayed = np.concatenate([np.full(self.input_delay_samples, played[0]), played])[:played.size]
+        delayed = np.concatenate([np.full(self.input_delay_samples, played[0]),
+                                  played])[:played.size]
         response = self.servo.respond(_extend(delayed), rest_position=d[0])
         measured = response[:-1] + self.servo.noise(d.shape[0], self.noise_std, rng)
         applied = (played - d)[:, None]
@@ -306,20 +314,24 @@ class ElasticArmLoop:
     ``initial_state`` gives the state outright.
     """
 
-    def __init__(self, arm: Optional[ElasticArm1992] = None, pd=None, injection: str = INJECTION_POSITION_REFERENCE,
-                 integrator: str = "rk2", substeps: int = 1, initial_deformation: bool = False,
-                 initial_state=None):
+    def __init__(self, arm: Optional[ElasticArm1992] = None, pd=None,
+                 injection: str = INJECTION_POSITION_REFERENCE, integrator: str = "rk2",
+                 substeps: int = 1, initial_deformation: bool = False, initial_state=None):
         self.arm = arm if arm is not None else ElasticArm1992()
         self.pd = pd if pd is not None else self.arm.motor_pd()
         if injection not in (INJECTION_POSITION_REFERENCE, INJECTION_EFFORT):
-            raise ILCInputError(f"injection must be 'position_reference' or 'effort', got {injection!r}")
+            raise ILCInputError("injection must be 'position_reference' or 'effort', got "
+                                f"{injection!r}")
         self.injection = injection
         self.integrator, self.substeps = integrator, int(substeps)
-        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, self.substeps)  # validates
+        # validates
+        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, self.substeps)
         self.initial_deformation = bool(initial_deformation)
-        self.initial_state = None if initial_state is None else np.asarray(initial_state, float).copy()
+        self.initial_state = (None if initial_state is None
+                              else np.asarray(initial_state, float).copy())
         if self.initial_state is not None and self.initial_state.shape != (8,):
-            raise ILCInputError(f"initial_state must have the 8 entries of the state layout, got {self.initial_state.shape}")
+            raise ILCInputError("initial_state must have the 8 entries of the state layout, got "
+                                f"{self.initial_state.shape}")
         self.joint_names = self.arm.joint_names
         self.sample_period = self.arm.parameters.sample_period
 
@@ -377,7 +389,8 @@ class TorqueLoop:
                  substeps: int = 1, sample_period: float = 0.001):
         if input_hold not in ("foh", "zoh"):
             raise ILCInputError(f"input_hold must be 'foh' or 'zoh', got {input_hold!r}")
-        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, substeps)  # validates
+        # validates
+        integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, substeps)
         self.plant, self.nominal, self.pd = plant, nominal, pd
         self.input_hold, self.integrator, self.substeps = input_hold, integrator, int(substeps)
         self.joint_names = tuple(plant.joint_names)
@@ -386,9 +399,11 @@ class TorqueLoop:
     def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
         n_samples, n = reference.n_samples, len(self.joint_names)
         period = reference.sample_period
-        nominal = np.zeros_like(feedforward) if self.nominal is None else np.asarray(self.nominal(reference), float)
+        nominal = (np.zeros_like(feedforward) if self.nominal is None
+                   else np.asarray(self.nominal(reference), float))
         if nominal.shape != feedforward.shape:
-            raise ILCInputError(f"nominal torque has shape {nominal.shape}, expected {feedforward.shape}")
+            raise ILCInputError(f"nominal torque has shape {nominal.shape}, expected "
+                                f"{feedforward.shape}")
         open_loop = _extend(nominal + feedforward)
         state = np.concatenate([reference.position[0], reference.velocity[0]])
         states = np.empty((n_samples + 1, 2 * n))
@@ -396,7 +411,8 @@ class TorqueLoop:
         command = np.empty((n_samples, n))
         acceleration = np.empty((n_samples, n))
         for k in range(n_samples):
-            u_fb = (self.pd.feedback(reference.position[k], reference.velocity[k], state[:n], state[n:])
+            u_fb = (self.pd.feedback(reference.position[k], reference.velocity[k],
+                                     state[:n], state[n:])
                     if self.pd is not None else np.zeros(n))
             u = u_fb + open_loop[k]
             states[k], feedback[k], command[k] = state, u_fb, u
@@ -418,27 +434,30 @@ class TorqueLoop:
 # --- the trial ----------------------------------------------------------------------------
 def _check_inputs(loop, reference: Reference, memory: Optional[Memory]) -> np.ndarray:
     if not isinstance(reference, Reference):
-        raise ILCInputError(f"reference must be a trajectories.Reference, got {type(reference).__name__}")
+        raise ILCInputError("reference must be a trajectories.Reference, got "
+                            f"{type(reference).__name__}")
     if tuple(reference.joint_names) != tuple(loop.joint_names):
-        raise ILCInputError(f"reference joints {list(reference.joint_names)} do not match the plant's "
-                            f"{list(loop.joint_names)}")
+        raise ILCInputError(f"reference joints {list(reference.joint_names)} do not match the "
+                            f"plant's {list(loop.joint_names)}")
     if not np.isclose(reference.sample_period, loop.sample_period, rtol=1e-9, atol=0.0):
-        raise ILCInputError(f"reference sample period {reference.sample_period} s differs from the "
-                            f"loop's {loop.sample_period} s")
+        raise ILCInputError(f"reference sample period {reference.sample_period} s differs from "
+                            f"the loop's {loop.sample_period} s")
     if memory is None:
         return np.zeros((reference.n_samples, reference.n_joints))
     if not isinstance(memory, Memory):
         raise ILCInputError(f"memory must be a trial.Memory or None, got {type(memory).__name__}")
     if memory.joint_names != reference.joint_names:
-        raise ILCInputError(f"memory joints {list(memory.joint_names)} do not match the reference's "
-                            f"{list(reference.joint_names)}")
+        raise ILCInputError(f"memory joints {list(memory.joint_names)} do not match the "
+                            f"reference's {list(reference.joint_names)}")
     if memory.n_samples != reference.n_samples:
-        raise ILCInputError(f"memory has {memory.n_samples} samples, the reference {reference.n_samples}")
+        raise ILCInputError(f"memory has {memory.n_samples} samples, the reference "
+                            f"{reference.n_samples}")
     if not np.isclose(memory.sample_period, reference.sample_period, rtol=1e-9, atol=0.0):
-        raise ILCInputError(f"memory sample period {memory.sample_period} s differs from the reference's "
-                            f"{reference.sample_period} s")
+        raise ILCInputError(f"memory sample period {memory.sample_period} s differs from the "
+                            f"reference's {reference.sample_period} s")
     if memory.injection != loop.injection:
-        raise ILCInputError(f"memory is injected as {memory.injection!r}, this loop takes {loop.injection!r}")
+        raise ILCInputError(f"memory is injected as {memory.injection!r}, this loop takes "
+                            f"{loop.injection!r}")
     return memory.values
 
 

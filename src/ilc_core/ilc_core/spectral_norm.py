@@ -56,8 +56,9 @@ def _largest_ritz_value(alphas, betas) -> float:
     return float(np.sqrt(max(top[0], 0.0)))
 
 
-def largest_singular_value(forward: Map, transpose: Map, n_samples: int, tolerance: float = RELATIVE_TOLERANCE,
-                           max_steps: int = 4000, seed: int = 0) -> SingularValueEstimate:
+def largest_singular_value(forward: Map, transpose: Map, n_samples: int,
+                           tolerance: float = RELATIVE_TOLERANCE, max_steps: int = 4000,
+                           seed: int = 0) -> SingularValueEstimate:
     """sigma_max of the N x N map given by ``forward`` (A x) and ``transpose`` (A^T y).
 
     Stops when the largest Ritz value grew by less than ``tolerance`` (relative) from half the

@@ -24,7 +24,8 @@ def _per_sample(name: str, matrix, n_samples=None) -> np.ndarray:
     if array.ndim == 2:
         array = array[None]
     if array.ndim != 3:
-        raise ILCInputError(f"{name}: expected a matrix or one matrix per sample, got shape {array.shape}")
+        raise ILCInputError(f"{name}: expected a matrix or one matrix per sample, got shape "
+                            f"{array.shape}")
     if not np.all(np.isfinite(array)):
         raise ILCInputError(f"{name}: contains NaN or infinite values")
     if n_samples is not None and array.shape[0] not in (1, n_samples):
@@ -43,7 +44,8 @@ def input_space_contraction(learning_gain, output_matrix, input_matrix) -> np.nd
     gain = _per_sample("learning_gain", learning_gain, n_samples)
     output = _per_sample("output_matrix", output_matrix, n_samples)
     m = input_matrix.shape[2]
-    if gain.shape[1] != m or gain.shape[2] != output.shape[1] or output.shape[2] != input_matrix.shape[1]:
+    if (gain.shape[1] != m or gain.shape[2] != output.shape[1]
+            or output.shape[2] != input_matrix.shape[1]):
         raise ILCInputError(f"shapes do not chain: Gamma {gain.shape[1:]}, C {output.shape[1:]}, "
                             f"B {input_matrix.shape[1:]} (need m x r, r x n, n x m)")
     loop = np.eye(m)[None] - gain @ output @ input_matrix

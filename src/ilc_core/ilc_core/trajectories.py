@@ -77,7 +77,8 @@ class Reference(SampledSeries):
             pieces = tuple(self.piecewise)
             if len(pieces) != len(names):
                 raise ILCInputError(
-                    f"piecewise: has {len(pieces)} polynomial(s), expected one per joint ({len(names)})")
+                    f"piecewise: has {len(pieces)} polynomial(s), expected one per joint "
+                    f"({len(names)})")
             object.__setattr__(self, "piecewise", pieces)
 
     @property
@@ -103,7 +104,8 @@ class Reference(SampledSeries):
         if self.piecewise is not None:
             time = self.time
             return np.column_stack([
-                piece.derivative(order)(time) if order else piece(time) for piece in self.piecewise])
+                piece.derivative(order)(time) if order else piece(time)
+                for piece in self.piecewise])
         stored = (self.position, self.velocity, self.acceleration, self.jerk)
         if order < len(stored) and stored[order] is not None:
             return stored[order]
@@ -146,7 +148,8 @@ def piecewise_polynomial_reference(joint_names: Sequence[str], sample_period: fl
         raise ILCInputError(f"pieces: got {len(pieces)} polynomial(s) for {len(names)} joint(s)")
     time = _grid(duration, sample_period)
     columns = [[piece(time)] + [piece.derivative(k)(time) for k in (1, 2, 3)] for piece in pieces]
-    position, velocity, acceleration, jerk = (np.column_stack([c[k] for c in columns]) for k in range(4))
+    position, velocity, acceleration, jerk = (np.column_stack([c[k] for c in columns])
+                                              for k in range(4))
     return Reference(names, sample_period, position, velocity, acceleration, jerk, unit=unit,
                      description=description, piecewise=pieces)
 
@@ -173,7 +176,8 @@ def _per_joint(name: str, value, n_joints: int) -> np.ndarray:
     array = np.broadcast_to(np.asarray(value, dtype=float), (n_joints,)).copy() \
         if np.ndim(value) == 0 else np.asarray(value, dtype=float)
     if array.shape != (n_joints,):
-        raise ILCInputError(f"{name}: expected one value per joint ({n_joints}), got shape {array.shape}")
+        raise ILCInputError(f"{name}: expected one value per joint ({n_joints}), got shape "
+                            f"{array.shape}")
     if not np.all(np.isfinite(array)):
         raise ILCInputError(f"{name}: non-finite value in {array.tolist()}")
     return array
@@ -210,10 +214,10 @@ def _trapezoid_pieces(t0: float, p0: float, travel: float, vmax: float, amax: fl
     return breaks, coefficients, p0 + travel
 
 
-def back_and_forth_trapezoid(joint_names: Sequence[str], start, travel, max_velocity, max_acceleration,
-                             sample_period: float, dwell: float = 0.0, final_hold: float = 0.0,
-                             stroke_time: Optional[float] = None, unit: str = "rad",
-                             description: str = "") -> Reference:
+def back_and_forth_trapezoid(joint_names: Sequence[str], start, travel, max_velocity,
+                             max_acceleration, sample_period: float, dwell: float = 0.0,
+                             final_hold: float = 0.0, stroke_time: Optional[float] = None,
+                             unit: str = "rad", description: str = "") -> Reference:
     """Forward trapezoidal-velocity stroke, dwell, the same stroke back, final hold.
 
     All joints start each stroke together. The stroke window is the slowest
@@ -238,14 +242,15 @@ def back_and_forth_trapezoid(joint_names: Sequence[str], start, travel, max_velo
     if stroke_time is not None:
         if not np.isfinite(stroke_time) or stroke_time < window - 1e-12:
             raise ILCInputError(
-                f"stroke_time {stroke_time!r} s is shorter than the slowest joint's stroke ({window:.6g} s)")
+                f"stroke_time {stroke_time!r} s is shorter than the slowest joint's stroke "
+                f"({window:.6g} s)")
         window = float(stroke_time)
     duration = 2.0 * window + dwell + final_hold
     pieces = []
     for i in range(n):
         breaks, coefficients = [], []
         for stroke_start, p_from, signed in ((0.0, start[i], travel[i]),
-                                            (window + dwell, start[i] + travel[i], -travel[i])):
+                                             (window + dwell, start[i] + travel[i], -travel[i])):
             b, c, p_to = _trapezoid_pieces(stroke_start, p_from, signed, vmax[i], amax[i])
             if breaks and b[0] > breaks[-1]:  # hold between strokes
                 coefficients.append([p_from])
@@ -255,7 +260,8 @@ def back_and_forth_trapezoid(joint_names: Sequence[str], start, travel, max_velo
         coefficients.append([start[i]])
         breaks.append(duration + 1.0)  # hold past the end so sampling never extrapolates
         pieces.append(_ppoly(breaks, coefficients))
-    return piecewise_polynomial_reference(names, sample_period, duration, pieces, unit, description)
+    return piecewise_polynomial_reference(names, sample_period, duration, pieces, unit,
+                                          description)
 
 
 def deluca_1989_reference(sample_period: float = 400e-6, final_hold: float = 0.1,
@@ -287,8 +293,9 @@ def _quintic_move(start: float, travel: float, move_time: float):
     return coefficients
 
 
-def quintic_point_to_point(joint_names: Sequence[str], start, final, move_time: float, duration: float,
-                           sample_period: float, unit: str = "rad", description: str = "") -> Reference:
+def quintic_point_to_point(joint_names: Sequence[str], start, final, move_time: float,
+                           duration: float, sample_period: float, unit: str = "rad",
+                           description: str = "") -> Reference:
     """q(t) = q0 + (qf - q0)(10 s^3 - 15 s^4 + 6 s^5), s = t/tf, then hold until ``duration``.
 
     De Luca & Ulivi 1992 eq. (22): zero velocity and acceleration at both ends.
@@ -303,7 +310,8 @@ def quintic_point_to_point(joint_names: Sequence[str], start, final, move_time: 
     for q0, qf in zip(start, final):
         move = _quintic_move(q0, qf - q0, move_time)
         pieces.append(_ppoly([0.0, move_time, duration + 1.0], [move, [qf]]))
-    return piecewise_polynomial_reference(names, sample_period, duration, pieces, unit, description)
+    return piecewise_polynomial_reference(names, sample_period, duration, pieces, unit,
+                                          description)
 
 
 def deluca_ulivi_1992_reference(sample_period: float = 0.0025, duration: float = 1.5) -> Reference:
@@ -324,15 +332,18 @@ def kavli_1992_reference(sample_period: float = 0.01, delay: float = 0.5,
     """
     move_time, low, high = 1.25, -1500.0, 38500.0
     if not np.isfinite(delay) or delay < 0.0 or not np.isfinite(final_hold) or final_hold < 0.0:
-        raise ILCInputError(f"delay and final_hold must be non-negative seconds, got {delay!r}, {final_hold!r}")
+        raise ILCInputError(f"delay and final_hold must be non-negative seconds, got {delay!r}, "
+                            f"{final_hold!r}")
     back_start = move_time + delay
     duration = back_start + move_time + final_hold
     forward = _quintic_move(low, high - low, move_time)
     backward = _quintic_move(high, low - high, move_time)
-    breaks = [0.0, move_time] + ([back_start] if delay > 0 else []) + [back_start + move_time, duration + 1.0]
+    breaks = ([0.0, move_time] + ([back_start] if delay > 0 else [])
+              + [back_start + move_time, duration + 1.0])
     coefficients = [forward] + ([[high]] if delay > 0 else []) + [backward, [low]]
-    return piecewise_polynomial_reference(("axis1",), sample_period, duration, [_ppoly(breaks, coefficients)],
-                                          unit="resolver units", description="Kavli 1992, Fig. 9")
+    return piecewise_polynomial_reference(("axis1",), sample_period, duration,
+                                          [_ppoly(breaks, coefficients)], unit="resolver units",
+                                          description="Kavli 1992, Fig. 9")
 
 
 def oh_1988_two_link_reference(sample_period: float = 0.001) -> Reference:
@@ -343,7 +354,8 @@ def oh_1988_two_link_reference(sample_period: float = 0.001) -> Reference:
     """
     first = _ppoly([0.0, 2.0], [[0.0, 0.0, 2.5, -5.0 / 3.0]])
     second = _ppoly([0.0, 2.0], [[-5.0 / 6.0, 0.0, -2.5, 5.0 / 3.0]])
-    return piecewise_polynomial_reference(("joint1", "joint2"), sample_period, 1.0, [first, second],
+    return piecewise_polynomial_reference(("joint1", "joint2"), sample_period, 1.0,
+                                          [first, second],
                                           description="Oh, Bien, Suh 1988, eq. (28)")
 
 
@@ -357,18 +369,22 @@ def oh_1988_example1_reference(sample_period: float = 0.001) -> Reference:
                                           description="Oh, Bien, Suh 1988, Example 1, eq. (20)")
 
 
-def scaled(reference: Reference, joint_names: Sequence[str], scale, offset, unit: Optional[str] = None) -> Reference:
+def scaled(reference: Reference, joint_names: Sequence[str], scale, offset,
+           unit: Optional[str] = None) -> Reference:
     """offset + scale x ``reference``, one column per joint; a one-axis profile (Kavli's) drives
     every joint. Kavli's profile is in resolver units: the scale makes it radians on a robot."""
     names = tuple(joint_names)
     if reference.n_joints not in (1, len(names)):
-        raise ILCInputError(f"a reference of {reference.n_joints} joints cannot drive {len(names)} joints {list(names)}")
+        raise ILCInputError(f"a reference of {reference.n_joints} joints cannot drive "
+                            f"{len(names)} joints {list(names)}")
     columns = np.zeros(len(names), dtype=int) if reference.n_joints == 1 else np.arange(len(names))
     scale, offset = np.asarray(scale, dtype=float), np.asarray(offset, dtype=float)
-    return Reference(names, reference.sample_period, offset + scale * reference.position[:, columns],
-                     scale * reference.velocity[:, columns], scale * reference.acceleration[:, columns],
-                     unit=unit or reference.unit,
-                     description=f"{reference.description}, x {scale.tolist()} + {offset.tolist()}")
+    return Reference(names, reference.sample_period,
+                     offset + scale * reference.position[:, columns],
+                     scale * reference.velocity[:, columns],
+                     scale * reference.acceleration[:, columns], unit=unit or reference.unit,
+                     description=f"{reference.description}, x {scale.tolist()} + "
+                                 f"{offset.tolist()}")
 
 
 def reference_from_samples(time, positions, joint_names: Sequence[str], sample_period: float,
@@ -395,9 +411,11 @@ def reference_from_samples(time, positions, joint_names: Sequence[str], sample_p
     steps = np.diff(time)
     if np.any(steps <= 0.0):
         bad = int(np.argmax(steps <= 0.0)) + 1
-        raise ILCInputError(f"time: not strictly increasing at sample {bad} ({time[bad - 1]} -> {time[bad]})")
+        raise ILCInputError(f"time: not strictly increasing at sample {bad} ({time[bad - 1]} -> "
+                            f"{time[bad]})")
     if boundary not in ("not-a-knot", "clamped", "natural"):
-        raise ILCInputError(f"boundary must be 'not-a-knot', 'clamped' or 'natural', got {boundary!r}")
+        raise ILCInputError("boundary must be 'not-a-knot', 'clamped' or 'natural', got "
+                            f"{boundary!r}")
     local = time - time[0]
     pieces = tuple(_spline_ppoly(local, positions[:, j], boundary) for j in range(len(names)))
     return piecewise_polynomial_reference(names, sample_period, local[-1], pieces, unit,
@@ -421,9 +439,11 @@ def reference_from_csv(path, sample_period: float, joint_names: Optional[Sequenc
             header = [name.strip() for name in handle.readline().strip().split(",")]
             data = np.loadtxt(handle, delimiter=",", ndmin=2)
     except (OSError, ValueError) as error:
-        raise ILCInputError(f"{path}: cannot read a numeric CSV with a header row ({error})") from error
+        raise ILCInputError(f"{path}: cannot read a numeric CSV with a header row "
+                            f"({error})") from error
     if len(header) < 2 or data.shape[1] != len(header):
-        raise ILCInputError(f"{path}: expected a header 'time, joint, ...' matching {data.shape[1]} columns")
+        raise ILCInputError(f"{path}: expected a header 'time, joint, ...' matching "
+                            f"{data.shape[1]} columns")
     columns = header[1:]
     names = list(columns) if joint_names is None else list(joint_names)
     missing = [name for name in names if name not in columns]

@@ -1,6 +1,7 @@
 """The verdict of one certificate entry, and the sentence that says why.
 
-  'converges_monotonically'  lifted sigma_max < 1 (or, without a lifted test, contraction < 1 everywhere);
+  'converges_monotonically'  lifted sigma_max < 1 (or, without a lifted test, contraction < 1
+                             everywhere);
   'converges'                spectral radius < 1 and contraction < 1, but sigma_max >= 1 (edge
                              transients), or a spectral radius of exactly 1 (marginal: a memory
                              sample the learning signal never sees is kept, not learned);
@@ -29,9 +30,9 @@ def format_bands(bands) -> str:
     return ", ".join(f"{low:.4g}-{high:.4g} Hz" for low, high in bands)
 
 
-def judge(name: str, model: str, peak: float, peak_hz: float, above_1: Sequence, above_margin: Sequence,
-          margin: float, rho: Optional[float], sigma: Optional[float], n_samples: Optional[int],
-          unstable: str = "") -> Judgement:
+def judge(name: str, model: str, peak: float, peak_hz: float, above_1: Sequence,
+          above_margin: Sequence, margin: float, rho: Optional[float], sigma: Optional[float],
+          n_samples: Optional[int], unstable: str = "") -> Judgement:
     """Verdict and one-line summary of an entry from its frequency test (refined peak, bands) and
     its lifted figures (None when the lifted test did not run). ``unstable``: why the plant model
     itself is unstable (then |M - L P(jw)| means nothing: the loop diverges without learning)."""
@@ -39,37 +40,44 @@ def judge(name: str, model: str, peak: float, peak_hz: float, above_1: Sequence,
     marginal = rho is not None and abs(rho - 1.0) <= MARGINAL
     if unstable:
         verdict = "may_diverge"
-        reason = f"the plant model is unstable ({unstable}): its loop diverges whatever the learning does"
+        reason = (f"the plant model is unstable ({unstable}): its loop diverges whatever the "
+                  "learning does")
     elif rho is not None and rho > 1.0 + MARGINAL:
         verdict = "may_diverge"
         reason = (f"the lifted {n_samples}-sample map has spectral radius {rho:.4g} >= 1"
                   + ("" if not above_1 else f"; contraction above 1 in {format_bands(above_1)}")
-                  + ("" if above_1 else " although the frequency test passes: the trial edges (padding) cause it"))
+                  + ("" if above_1
+                     else " although the frequency test passes: the trial edges (padding) "
+                          "cause it"))
     elif sigma is not None and sigma < 1.0:
         verdict = "converges_monotonically"
         reason = f"lifted sigma_max {sigma:.4g} < 1"
         if not frequency_ok:
-            reason += (f" for {n_samples} samples, but the contraction exceeds 1 in {format_bands(above_1)}:"
-                       f" a longer trial may diverge")
+            reason += (f" for {n_samples} samples, but the contraction exceeds 1 in "
+                       f"{format_bands(above_1)}: a longer trial may diverge")
     elif not frequency_ok:
         verdict = "may_diverge"
-        reason = f"contraction reaches {peak:.4g} at {peak_hz:.5g} Hz, above 1 in {format_bands(above_1)}"
+        reason = (f"contraction reaches {peak:.4g} at {peak_hz:.5g} Hz, above 1 in "
+                  f"{format_bands(above_1)}")
         if marginal:
             reason += " (lifted spectral radius 1, marginal)"
         elif rho is not None:
-            reason += f" (lifted spectral radius {rho:.4g} < 1: converges in theory after transient growth)"
+            reason += (f" (lifted spectral radius {rho:.4g} < 1: converges in theory after "
+                       "transient growth)")
     elif sigma is not None and rho is None:
         verdict = "converges"
-        reason = (f"contraction < 1 at every frequency (max {peak:.4g} at {peak_hz:.5g} Hz); lifted sigma_max "
-                  f"{sigma:.4g} >= 1 (edge transients), spectral radius not determined")
+        reason = (f"contraction < 1 at every frequency (max {peak:.4g} at {peak_hz:.5g} Hz); "
+                  f"lifted sigma_max {sigma:.4g} >= 1 (edge transients), spectral radius not "
+                  "determined")
     elif sigma is not None:
         verdict = "converges"
-        reason = (f"spectral radius {rho:.4g} < 1 but sigma_max {sigma:.4g} >= 1: the error can grow for"
-                  f" a few trials (edge transients) before it converges")
+        reason = (f"spectral radius {rho:.4g} < 1 but sigma_max {sigma:.4g} >= 1: the error can "
+                  f"grow for a few trials (edge transients) before it converges")
         if marginal:
-            reason = (f"spectral radius 1 (marginal): a memory direction the learning signal cannot correct"
-                      f" is kept at gain 1 (typically the first or last samples of a delayed loop; whatever the"
-                      f" learning filter adds there accumulates trial after trial); sigma_max {sigma:.4g}")
+            reason = ("spectral radius 1 (marginal): a memory direction the learning signal "
+                      "cannot correct is kept at gain 1 (typically the first or last samples of "
+                      "a delayed loop; whatever the learning filter adds there accumulates trial "
+                      f"after trial); sigma_max {sigma:.4g}")
     else:
         verdict = "converges_monotonically"
         reason = f"contraction < 1 at every frequency (max {peak:.4g} at {peak_hz:.5g} Hz)"

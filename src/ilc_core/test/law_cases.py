@@ -17,12 +17,13 @@ def _columns(values):
 
 
 def make_trial(error, feedforward, injection="effort", trial_index=0, names=None, **fields):
-    """A TrialData whose tracking error is ``error`` (reference a ramp, position = reference - error)."""
+    """A TrialData whose tracking error is ``error`` (reference a ramp, position = reference -
+    error)."""
     error = _columns(error)
     names = names or tuple(f"joint_{i}" for i in range(error.shape[1]))
     reference = np.tile(np.linspace(0, 1, error.shape[0])[:, None], (1, error.shape[1]))
-    return TrialData(tuple(names), PERIOD, reference, reference - error, feedforward, trial_index=trial_index,
-                     injection=injection, **fields)
+    return TrialData(tuple(names), PERIOD, reference, reference - error, feedforward,
+                     trial_index=trial_index, injection=injection, **fields)
 
 
 def make_memory(values, injection="effort", names=None, trial_index=None):

@@ -3,6 +3,7 @@ those trials written as the controller writes its trial bags."""
 
 from __future__ import annotations
 
+import os
 import pathlib
 
 from ilc_core.scenario import load_scenario
@@ -33,5 +34,14 @@ def recording_of(trial, memory, outcome="complete", n_recorded=None, abort_reaso
 
 
 def write_bag(directory, trial, memory, **options):
-    name = f"trial_{trial.trial_index:04d}" + ("_aborted" if options.get("outcome") == "aborted" else "")
+    name = f"trial_{trial.trial_index:04d}" + ("_aborted" if options.get("outcome") == "aborted"
+                                               else "")
     return write_trial_bag(pathlib.Path(directory) / name, recording_of(trial, memory, **options))
+
+
+def environment_importing(*directories) -> dict:
+    """This process's environment with ``directories`` first on PYTHONPATH (before the inherited
+    one): a child Python that imports the sources and the test helpers by plain ``import``."""
+    inherited = os.environ.get("PYTHONPATH")
+    entries = [str(directory) for directory in directories] + ([inherited] if inherited else [])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(entries)}

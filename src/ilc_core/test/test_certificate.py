@@ -7,12 +7,14 @@ import pytest
 import scipy.signal
 
 from ilc_core import certificate, filters, systems
+from ilc_core.certificate import VERDICTS, Verdict
 from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass
 from ilc_core.trial import ILCInputError
 from law_cases import make_memory, make_trial
 
 # De Luca, Paesano, Ulivi 1989 Table 1: J, D, K_P [A/rad], K_D [A s/rad], K_M [Nm/A]
-TABLE_1989 = {"joint_2": (82.5, 130.0, 22.7, 20.4, 45.7), "joint_3": (26.0, 100.0, 47.2, 12.3, 27.5)}
+TABLE_1989 = {"joint_2": (82.5, 130.0, 22.7, 20.4, 45.7),
+              "joint_3": (26.0, 100.0, 47.2, 12.3, 27.5)}
 # Kavli 1992 Table 1
 KAVLI_AR = {"centred": [333.3, -1173.4, 1596.2, -991.8, 236.7],
             "retracted": [111.8, -357.8, 455.0, -271.6, 63.6],
@@ -28,7 +30,8 @@ def loop_1989(joint, delay=0.0):
 def test_bands_and_crossings():
     freqs = np.arange(6.0)
     values = np.array([0.5, 1.5, 1.5, 0.5, 0.5, 2.0])
-    assert certificate.bands_above(freqs, values, 1.0) == [[0.5, 2.5], [pytest.approx(4 + 1 / 3), 5.0]]
+    assert certificate.bands_above(freqs, values, 1.0) == [[0.5, 2.5],
+                                                           [pytest.approx(4 + 1 / 3), 5.0]]
     assert certificate.bands_above(freqs, values, 3.0) == []
 
 
@@ -38,7 +41,8 @@ def test_converged_error_ratio_closed_form():
     plant = systems.TransferFunction([1.0], [0.1, 1.0])
     ratio = certificate.converged_error_ratio(beta, 0.5, plant, freqs, 0.01)
     # beta as implemented: bilinear discretisation (scipy.signal.bilinear + freqz), the plant at jw
-    _, b = scipy.signal.freqz(*scipy.signal.bilinear([1.0], [0.05, 1.0], fs=100.0), worN=freqs, fs=100.0)
+    _, b = scipy.signal.freqz(*scipy.signal.bilinear([1.0], [0.05, 1.0], fs=100.0), worN=freqs,
+                              fs=100.0)
     p = plant.frequency_response(freqs)
     np.testing.assert_allclose(ratio, np.abs((1 - b) / (1 - b + 0.5 * p)), atol=1e-12)
     assert ratio[0] == 0.0  # beta(0) = 1: exact learning at DC (1992 eq. 11)
@@ -46,14 +50,16 @@ def test_converged_error_ratio_closed_form():
 
 def test_window_corners_and_envelope():
     freqs = np.linspace(0, 5, 6)
-    models = {"a": systems.TransferFunction([1.0], [1.0, 1.0]), "b": systems.TransferFunction([2.0], [0.5, 1.0])}
+    models = {"a": systems.TransferFunction([1.0], [1.0, 1.0]),
+              "b": systems.TransferFunction([2.0], [0.5, 1.0])}
     window = certificate.AmplitudePhaseWindow.envelope(models, freqs)
     responses = np.array([m.frequency_response(freqs) for m in models.values()])
     np.testing.assert_allclose(window.gain_high, np.abs(responses).max(0))
     np.testing.assert_allclose(window.phase_low_deg, np.degrees(np.angle(responses)).min(0))
     corners = window.corners()
     assert len(corners) == 4
-    np.testing.assert_allclose(np.abs(corners["window corner (max gain, min phase)"]), window.gain_high)
+    np.testing.assert_allclose(np.abs(corners["window corner (max gain, min phase)"]),
+                               window.gain_high)
     assert window.interior().shape == (65, freqs.size)
     around = certificate.AmplitudePhaseWindow.around(models["a"], freqs, (0.5, 2.0), (-10.0, 10.0))
     np.testing.assert_allclose(around.gain_high / around.gain_low, 4.0)
@@ -68,12 +74,14 @@ def test_certificate_dict_is_json_ready_with_the_fields_the_cli_prints():
     data = json.loads(json.dumps(cert.to_dict()))
     assert data["verdict"] in certificate.VERDICTS
     for entry in data["entries"]:
-        for key in ("name", "model", "max_contraction", "max_contraction_hz", "bands_above_1", "bands_above_margin",
-                    "lifted_spectral_radius", "lifted_max_singular_value", "verdict"):
+        for key in ("name", "model", "max_contraction", "max_contraction_hz", "bands_above_1",
+                    "bands_above_margin", "lifted_spectral_radius", "lifted_max_singular_value",
+                    "verdict"):
             assert key in entry
     assert {entry["model"] for entry in data["entries"]} == {"nominal", "with 1.6 ms delay"}
     with_curves = cert.to_dict(include_curves=True)
-    assert len(with_curves["entries"][0]["contraction"]) == len(with_curves["entries"][0]["freqs_hz"])
+    assert (len(with_curves["entries"][0]["contraction"])
+            == len(with_curves["entries"][0]["freqs_hz"]))
 
 
 def test_1989_alpha_beta_contraction_on_table_1_loops():
@@ -81,7 +89,8 @@ def test_1989_alpha_beta_contraction_on_table_1_loops():
     period = 0.0008  # the 400 us loop stored every other sample
     freqs = certificate.frequency_grid(period, 5001)
     beta = systems.TransferFunction([1.0], [0.008, 1.0])
-    assert abs(beta.frequency_response([19.9])[0]) == pytest.approx(1 / np.sqrt(2), abs=1e-3)  # "20 Hz"
+    # "20 Hz"
+    assert abs(beta.frequency_response([19.9])[0]) == pytest.approx(1 / np.sqrt(2), abs=1e-3)
     for joint in TABLE_1989:
         loop = loop_1989(joint)
         assert loop.dc_gain() == pytest.approx(1.0)
@@ -93,16 +102,19 @@ def test_1989_alpha_beta_contraction_on_table_1_loops():
         without_beta = certificate.contraction(1.0, 0.25, loop, freqs, period)
         assert without_beta.max() < 1.0
         assert without_beta[-1] > 0.99999
-        # a small unmodelled delay (1.6 ms, 2 samples) pushes the beta = 1 plot out of the circle ...
+        # a small unmodelled delay (1.6 ms, 2 samples) pushes the beta = 1 plot out of
+        # the circle ...
         delayed = loop_1989(joint, 0.0016)
-        out = certificate.bands_above(freqs, certificate.contraction(1.0, 0.25, delayed, freqs, period), 1.0)
+        out = certificate.bands_above(freqs, certificate.contraction(1.0, 0.25, delayed, freqs,
+                                                                     period), 1.0)
         assert out and 5.0 < out[0][0] < 20.0
         # ... the slow growth the paper saw (just above 1: a few percent per trial) ...
         assert 1.0 < certificate.contraction(1.0, 0.25, delayed, freqs, period).max() < 1.05
         # ... and beta pulls it back in.
         assert certificate.contraction(beta, 0.25, delayed, freqs, period).max() < 0.95
     law = FilterPairLaw.de_luca_paesano_ulivi(0.25, beta)
-    cert = certificate.certify(law, {j: loop_1989(j) for j in TABLE_1989}, 0.02, n_samples=450)  # 9 s at 20 ms
+    # 9 s at 20 ms
+    cert = certificate.certify(law, {j: loop_1989(j) for j in TABLE_1989}, 0.02, n_samples=450)
     assert cert.verdict != "may_diverge"
     cert_no_beta = certificate.certify(FilterPairLaw.de_luca_paesano_ulivi(0.25, 1.0),
                                        {j: loop_1989(j, 0.0016) for j in TABLE_1989}, period)
@@ -119,26 +131,31 @@ def test_kavli_criterion_for_three_arm_positions_and_windows():
     freqs = certificate.frequency_grid(period, 2001)
     models = {name: ar_model(coefficients, period) for name, coefficients in KAVLI_AR.items()}
     window = certificate.AmplitudePhaseWindow.envelope(models, freqs)
-    five = certificate.certify(kavli_law(5.0), {"axis_1": models}, period, freqs_hz=freqs, n_samples=250,
-                               windows=window, window_interior=True)
+    five = certificate.certify(kavli_law(5.0), {"axis_1": models}, period, freqs_hz=freqs,
+                               n_samples=250, windows=window, window_interior=True)
     by_model = {entry.model: entry for entry in five.entries}
     assert by_model["centred"].max_contraction < 1e-12  # L = B P_c^-1 is exact for the centred arm
     # every model and window corner inside the unit circle; the worst is Kavli's
     # "maximum amplitude and most negative phase" corner, close to the 0.7 margin
     assert all(entry.max_contraction < 1.0 for entry in five.entries)
-    worst_corner = max((e for e in five.entries if "corner" in e.model), key=lambda e: e.max_contraction)
+    worst_corner = max((e for e in five.entries if "corner" in e.model),
+                       key=lambda e: e.max_contraction)
     assert worst_corner.model == "window corner (max gain, min phase)"
     assert 0.65 < worst_corner.max_contraction < certificate.KAVLI_MARGIN
     assert 4.0 < worst_corner.max_contraction_hz < 5.5
-    six = certificate.certify(kavli_law(6.0), {"axis_1": models}, period, freqs_hz=freqs, windows=window)
-    # 6 Hz: the margin is exceeded, but with the three-model envelope the plot stays inside the circle
+    six = certificate.certify(kavli_law(6.0), {"axis_1": models}, period, freqs_hz=freqs,
+                              windows=window)
+    # 6 Hz: the margin is exceeded, but with the three-model envelope the plot stays inside
+    # the circle
     assert max(entry.max_contraction for entry in six.entries) < 1.0
     assert any(entry.bands_above_margin for entry in six.entries)
     # a window 20 degrees and 10 % wider than the envelope separates the designs as the paper says
     wider = certificate.AmplitudePhaseWindow(freqs, window.gain_low / 1.1, window.gain_high * 1.1,
                                              window.phase_low_deg - 20, window.phase_high_deg + 20)
-    five_wide = certificate.certify(kavli_law(5.0), {"axis_1": {}}, period, freqs_hz=freqs, windows=wider)
-    six_wide = certificate.certify(kavli_law(6.0), {"axis_1": {}}, period, freqs_hz=freqs, windows=wider)
+    five_wide = certificate.certify(kavli_law(5.0), {"axis_1": {}}, period, freqs_hz=freqs,
+                                    windows=wider)
+    six_wide = certificate.certify(kavli_law(6.0), {"axis_1": {}}, period, freqs_hz=freqs,
+                                   windows=wider)
     assert five_wide.verdict == "converges_monotonically"
     assert six_wide.verdict == "may_diverge"
     band = six_wide.worst().bands_above_1[0]
@@ -150,9 +167,11 @@ def test_kavli_predicted_converged_error_extended_arm():
     lowpass = filters.windowed_sinc_design(5.0, 27, 0.01)
     learning = inverse_model_lowpass(KAVLI_AR["centred"], lowpass)
     freqs = np.linspace(0, 10, 1001)
-    ratio = certificate.converged_error_ratio(lowpass, learning, ar_model(KAVLI_AR["extended"], 0.01), freqs, 0.01)
+    ratio = certificate.converged_error_ratio(lowpass, learning,
+                                              ar_model(KAVLI_AR["extended"], 0.01), freqs, 0.01)
     assert np.all(ratio[freqs <= 0.25] < 0.01)  # paper: below -40 dB under 0.25 Hz
-    assert np.all(ratio[(freqs >= 5.0)] > 0.5)  # paper: above -6 dB over 4 Hz (computed: from 4.7 Hz)
+    # paper: above -6 dB over 4 Hz (computed: from 4.7 Hz)
+    assert np.all(ratio[(freqs >= 5.0)] > 0.5)
     assert ratio[np.argmin(np.abs(freqs - 4.0))] < 0.5
 
 
@@ -190,15 +209,19 @@ def test_1992_filters_as_implemented():
     beta = filters.Cascade(filters.CausalIIR(lead_lag), filters.wcam(1, 4))
     wcam4 = ((1 + 2 * np.cos(2 * np.pi * freqs * period)) / 3) ** 4
     implemented = beta.frequency_response(freqs, period)
-    np.testing.assert_allclose(implemented / filters.CausalIIR(lead_lag).frequency_response(freqs, period), wcam4,
-                               atol=1e-12)
+    np.testing.assert_allclose(implemented
+                               / filters.CausalIIR(lead_lag).frequency_response(freqs, period),
+                               wcam4, atol=1e-12)
     low = freqs <= 50
-    np.testing.assert_allclose(implemented[low], (lead_lag.frequency_response(freqs) * wcam4)[low], rtol=0.02)
+    np.testing.assert_allclose(implemented[low], (lead_lag.frequency_response(freqs) * wcam4)[low],
+                               rtol=0.02)
     rational = systems.TransferFunction(10 * np.polymul([0.1, 1], [1, 16, 1600]),
                                         np.polymul([0.01, 1], [1, 640, 160000]))
     alpha = filters.Cascade(filters.CausalIIR(rational), filters.time_lead(0.015))
-    continuous = systems.TransferFunction(rational.num, rational.den, lead=0.015).frequency_response(freqs)
-    np.testing.assert_allclose(alpha.frequency_response(freqs, period)[freqs <= 20], continuous[freqs <= 20], rtol=0.03)
+    continuous = systems.TransferFunction(rational.num, rational.den,
+                                          lead=0.015).frequency_response(freqs)
+    np.testing.assert_allclose(alpha.frequency_response(freqs, period)[freqs <= 20],
+                               continuous[freqs <= 20], rtol=0.03)
     assert rational.dc_gain() == pytest.approx(0.1)
 
 
@@ -216,18 +239,21 @@ def test_1992_contraction_on_the_linearised_elastic_arm():
     assert any(abs(frequency - 40.0) < 5.0 for frequency in frequencies)
     second_mode = max(modes, key=lambda mode: abs(mode.imag))
     assert -second_mode.real / abs(second_mode) < 0.01  # almost undamped
-    beta = filters.Cascade(filters.CausalIIR(systems.TransferFunction([0.00025, 1.0], [0.001, 1.0])),
+    beta = filters.Cascade(filters.CausalIIR(systems.TransferFunction([0.00025, 1.0],
+                                                                      [0.001, 1.0])),
                            filters.wcam(1, 4))
     gains = {0: (10.0, [1, 640, 160000]), 1: (2.5, [1, 320, 40000])}
     for joint, loop in enumerate(loops):
         gain, poles = gains[joint]
-        rational = systems.TransferFunction(gain * np.polymul([0.1, 1], [1, 16, 1600]), np.polymul([0.01, 1], poles))
+        rational = systems.TransferFunction(gain * np.polymul([0.1, 1], [1, 16, 1600]),
+                                            np.polymul([0.01, 1], poles))
         alpha = filters.Cascade(filters.CausalIIR(rational), filters.time_lead(0.015))
         curve = certificate.contraction(beta, alpha, loop, freqs, period)
         bands = certificate.bands_above(freqs, curve, 1.0)
         assert curve[freqs < 20].max() < 1.0 and curve[freqs > 24].max() < 1.0
         assert len(bands) == 1 and 20.0 < bands[0][0] < bands[0][1] < 24.0
-        assert abs(second_mode.imag) / (2 * np.pi) == pytest.approx(freqs[np.argmax(curve)], abs=0.3)
+        assert abs(second_mode.imag) / (2 * np.pi) == pytest.approx(freqs[np.argmax(curve)],
+                                                                    abs=0.3)
 
 
 def test_reference_learning_law_certifies_against_w():
@@ -240,7 +266,8 @@ def test_reference_learning_law_certifies_against_w():
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda: certificate.certify(FilterPairLaw.de_luca_paesano_ulivi({"a": 0.5}), {"b": 1.0}, 0.01), "'b'"),
+    (lambda: certificate.certify(FilterPairLaw.de_luca_paesano_ulivi({"a": 0.5}), {"b": 1.0},
+                                 0.01), "'b'"),
     (lambda: certificate.certify(FilterPairLaw.de_luca_paesano_ulivi(0.5), 1.0, 0.01), "joints"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, 0.01, margin=1.5), "margin"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, -0.01), "sample_period"),
@@ -249,7 +276,8 @@ def test_reference_learning_law_certifies_against_w():
     (lambda: certificate.frequency_grid(0.01, 1), "n_points"),
     (lambda: certificate.AmplitudePhaseWindow.around(1.0, [1.0], (2.0, 1.0)), "lower limit"),
     (lambda: certificate.certify_filters("j", 1.0, 0.5, 1.0, 0.01, freqs_hz=[1.0, 2.0],
-                                         window=certificate.AmplitudePhaseWindow.around(1.0, [1.0, 3.0])), "grid"),
+                                         window=certificate.AmplitudePhaseWindow.around(
+                                             1.0, [1.0, 3.0])), "grid"),
 ])
 def test_bad_input_is_refused_with_a_named_problem(call, message):
     with pytest.raises(ILCInputError, match=message):
@@ -265,7 +293,8 @@ def test_a_per_joint_plant_mapping_without_a_joint_is_refused_naming_it():
     trial_values = np.zeros((20, 2))
     trial = make_trial(trial_values, trial_values, names=joints, feedback_effort=trial_values)
     with pytest.raises(ILCInputError, match="joint_3"):
-        law.update(trial, make_memory(trial_values, names=joints), plants={"joint_2": loop_1989("joint_2")})
+        law.update(trial, make_memory(trial_values, names=joints),
+                   plants={"joint_2": loop_1989("joint_2")})
 
 
 def test_the_legitimate_plant_forms_still_certify_every_joint_against_its_own_models():
@@ -283,7 +312,8 @@ def test_the_legitimate_plant_forms_still_certify_every_joint_against_its_own_mo
     one = loop_1989("joint_2")
     assert models(one) == [("joint_2", "model", peak(one)), ("joint_3", "model", peak(one))]
     model_set = {"nominal": one, "delayed": loop_1989("joint_2", 0.0016)}
-    assert [entry[:2] for entry in models(model_set)] == [(joint, name) for joint in joints for name in model_set]
+    assert [entry[:2] for entry in models(model_set)] == [(joint, name) for joint in joints
+                                                          for name in model_set]
     own = {joint: loop_1989(joint) for joint in joints}
     assert models(own) == [(joint, "model", peak(own[joint])) for joint in joints]
     named = {joint: {"nominal": loop_1989(joint)} for joint in joints}
@@ -291,3 +321,9 @@ def test_the_legitimate_plant_forms_still_certify_every_joint_against_its_own_mo
     # a robot-wide mapping: the joints the law does not learn are not used
     assert models({**own, "joint_1": one}) == models(own)
     assert models(own, joints=None) == models(own)
+
+
+def test_the_verdict_enum_is_the_verdict_strings_the_reports_and_json_carry():
+    assert tuple(Verdict) == VERDICTS
+    assert Verdict.MAY_DIVERGE == "may_diverge"
+    assert json.dumps(Verdict.MAY_DIVERGE) == '"may_diverge"'

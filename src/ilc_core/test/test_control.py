@@ -13,13 +13,17 @@ def test_table_1_gains_convert_to_torque_gains():
 
 
 def test_joint_pd_is_eq_14_and_reuses_buffers():
-    gravity = lambda q: np.array([2.0 * np.sin(q[0]), -np.cos(q[1])])
+    def gravity(q):
+        return np.array([2.0 * np.sin(q[0]), -np.cos(q[1])])
+
     pd = JointPD([10.0, 20.0], [1.0, 3.0], gravity=gravity)
-    q_d, v_d, q, v = np.array([0.3, -0.2]), np.array([1.0, 0.5]), np.array([0.1, 0.1]), np.array([0.0, 1.5])
+    q_d, v_d, q, v = (np.array([0.3, -0.2]), np.array([1.0, 0.5]), np.array([0.1, 0.1]),
+                      np.array([0.0, 1.5]))
     buffer = np.empty(2)
     out = pd.feedback(q_d, v_d, q, v, out=buffer)
     assert out is buffer
-    np.testing.assert_allclose(out, [10 * 0.2 + 1 * 1.0 + 2 * np.sin(0.1), 20 * -0.3 + 3 * -1.0 - np.cos(0.1)])
+    np.testing.assert_allclose(out, [10 * 0.2 + 1 * 1.0 + 2 * np.sin(0.1),
+                                     20 * -0.3 + 3 * -1.0 - np.cos(0.1)])
 
 
 def test_joint_pd_series_equals_the_per_step_call():
@@ -42,7 +46,8 @@ def test_command_adds_feedforward_and_reports_saturation():
 
 
 def test_motor_pd_holds_the_elastic_arm_at_rest_at_its_reference():
-    """P4 of the 1992 paper: with theta_d = q_d + K_E^-1 e1(q_d) the set-point is an equilibrium."""
+    """P4 of the 1992 paper: with theta_d = q_d + K_E^-1 e1(q_d) the set-point is an
+    equilibrium."""
     arm = ElasticArm1992()
     pd = arm.motor_pd()
     for q_d in ([0.0, 0.0], [0.7, -0.4], [-1.2, 2.0]):
@@ -65,7 +70,7 @@ def test_motor_pd_series_matches_steps():
 
 @pytest.mark.parametrize("build", [
     lambda: JointPD([1.0, -1.0], [0.0, 0.0]),
-    lambda: JointPD([1.0, 1.0], [0.0]  * 3),
+    lambda: JointPD([1.0, 1.0], [0.0] * 3),
     lambda: JointPD([1.0, np.nan], [0.0, 0.0]),
     lambda: JointPD([1.0], [1.0], effort_limit=[-1.0]),
     lambda: MotorPD([1.0], [1.0], [0.0], gravity=lambda q: q),

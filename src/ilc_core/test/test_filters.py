@@ -12,8 +12,8 @@ PERIOD = 0.01
 RNG = np.random.default_rng(7)
 
 # Kavli 1992 Table 2, b0 .. b13 (b26-n = bn), as printed.
-KAVLI_TABLE_2 = np.array([-0.00026, -0.00080, -0.00101, 0.0, 0.00322, 0.00948, 0.01919, 0.03219, 0.04764,
-                          0.06412, 0.07982, 0.09280, 0.10138, 0.10438])
+KAVLI_TABLE_2 = np.array([-0.00026, -0.00080, -0.00101, 0.0, 0.00322, 0.00948, 0.01919, 0.03219,
+                          0.04764, 0.06412, 0.07982, 0.09280, 0.10138, 0.10438])
 
 
 def brute_force_fir(taps, origin, padding, signal):
@@ -37,10 +37,13 @@ def all_filters(padding):
         "lead": filters.time_lead(0.03, padding=padding),
         "delay": filters.time_lead(-0.02, padding=padding),
         "fractional_lead": filters.time_lead(0.025, padding=padding, interpolation="linear"),
-        "zero_phase_iir": filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.05, 1.0]), padding=padding),
-        "cascade": filters.Cascade(filters.time_lead(0.02, padding=padding), filters.wcam(1, 2, padding=padding)),
+        "zero_phase_iir": filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.05, 1.0]),
+                                               padding=padding),
+        "cascade": filters.Cascade(filters.time_lead(0.02, padding=padding),
+                                   filters.wcam(1, 2, padding=padding)),
         "sum": filters.Gain(0.5) + filters.time_lead(0.01, padding=padding),
-        "fir_end_hold": filters.FIR([0.1, 0.2, 0.4, 0.2, 0.1, 0.05], origin=2, padding=padding, end="hold"),
+        "fir_end_hold": filters.FIR([0.1, 0.2, 0.4, 0.2, 0.1, 0.05], origin=2, padding=padding,
+                                    end="hold"),
     }
 
 
@@ -49,19 +52,23 @@ def test_fir_apply_matches_brute_force_convolution(padding):
     taps, origin = np.array([0.1, 0.2, 0.4, 0.2, 0.1, 0.05]), 2
     signal = RNG.standard_normal(40)
     fir = filters.FIR(taps, origin=origin, padding=padding)
-    np.testing.assert_allclose(fir.apply(signal, PERIOD), brute_force_fir(taps, origin, padding, signal), atol=1e-12)
+    np.testing.assert_allclose(fir.apply(signal, PERIOD),
+                               brute_force_fir(taps, origin, padding, signal), atol=1e-12)
     both = np.c_[signal, 2 * signal]
-    np.testing.assert_allclose(fir.apply(both, PERIOD)[:, 1], 2 * fir.apply(signal, PERIOD), atol=1e-12)
+    np.testing.assert_allclose(fir.apply(both, PERIOD)[:, 1], 2 * fir.apply(signal, PERIOD),
+                               atol=1e-12)
 
 
 def test_end_hold_repeats_the_last_output_computed_from_recorded_samples():
-    taps, origin = np.array([333.3, -1173.4, 1596.2, -991.8, 236.7]), 1   # Kavli's inverse AR model
+    taps, origin = np.array([333.3, -1173.4, 1596.2, -991.8, 236.7]), 1  # Kavli's inverse AR model
     signal = RNG.standard_normal(30)
     held = filters.FIR(taps, origin=origin, end="hold").apply(signal, PERIOD)
     padded = filters.FIR(taps, origin=origin).apply(signal, PERIOD)
-    before = taps.size - 1 - origin                                    # the start is held (at rest) ...
-    full = np.convolve(np.r_[[signal[0]] * before, signal], taps)[before + origin:before + origin + signal.size]
-    np.testing.assert_allclose(held[:-1], full[:-1], atol=1e-9)  # ... no sample past the end is read but by the last
+    before = taps.size - 1 - origin  # the start is held (at rest) ...
+    full = np.convolve(np.r_[[signal[0]] * before, signal],
+                       taps)[before + origin:before + origin + signal.size]
+    # ... no sample past the end is read but by the last
+    np.testing.assert_allclose(held[:-1], full[:-1], atol=1e-9)
     assert held[-1] == held[-2] and padded[-1] != padded[-2]
     with pytest.raises(ILCInputError, match="too short"):
         filters.FIR(taps, origin=4, end="hold").apply(signal[:3], PERIOD)
@@ -74,7 +81,8 @@ def test_lifted_matrix_is_apply_on_identity_columns(padding):
     n_samples = 35
     for name, item in all_filters(padding).items():
         brute = np.column_stack([item.apply(column, PERIOD) for column in np.eye(n_samples)])
-        np.testing.assert_allclose(item.lifted_matrix(n_samples, PERIOD), brute, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(item.lifted_matrix(n_samples, PERIOD), brute, atol=1e-12,
+                                   err_msg=name)
 
 
 def test_causal_iir_lifted_and_apply_match_lfilter():
@@ -86,7 +94,8 @@ def test_causal_iir_lifted_and_apply_match_lfilter():
     brute = np.column_stack([beta.apply(column, 0.0008) for column in np.eye(30)])
     np.testing.assert_allclose(beta.lifted_matrix(30, 0.0008), brute, atol=1e-12)
     zero_start = filters.CausalIIR((b, a), initial="zero")
-    np.testing.assert_allclose(zero_start.apply(signal, 0.0008), scipy.signal.lfilter(b, a, signal))
+    np.testing.assert_allclose(zero_start.apply(signal, 0.0008),
+                               scipy.signal.lfilter(b, a, signal))
 
 
 def test_1989_beta_as_implemented_has_its_20_hz_cutoff():
@@ -119,13 +128,15 @@ def test_wcam_response_is_the_closed_form_and_real():
     np.testing.assert_allclose(wcam.frequency_response(freqs, 0.0025), expected, atol=1e-14)
     signal = RNG.standard_normal(20)
     once = filters.wcam(1, 1).apply(signal, 0.0025)
-    np.testing.assert_allclose(once[1:-1], (signal[:-2] + signal[1:-1] + signal[2:]) / 3)  # eq. (21)
+    # eq. (21)
+    np.testing.assert_allclose(once[1:-1], (signal[:-2] + signal[1:-1] + signal[2:]) / 3)
 
 
 def test_time_lead_response_and_shift():
     freqs = np.linspace(0, 50, 26)
     lead = filters.time_lead(0.03)
-    np.testing.assert_allclose(lead.frequency_response(freqs, PERIOD), np.exp(2j * np.pi * freqs * 0.03), atol=1e-12)
+    np.testing.assert_allclose(lead.frequency_response(freqs, PERIOD),
+                               np.exp(2j * np.pi * freqs * 0.03), atol=1e-12)
     signal = np.arange(10.0)
     np.testing.assert_allclose(lead.apply(signal, PERIOD), np.r_[signal[3:], [9.0] * 3])
     with pytest.raises(ILCInputError, match="whole number"):
@@ -154,19 +165,23 @@ def test_cascade_applies_in_order_and_multiplies():
     first, second = filters.time_lead(0.02), filters.wcam(1, 1)
     cascade = filters.Cascade(first, second)
     signal = RNG.standard_normal(30)
-    np.testing.assert_allclose(cascade.apply(signal, PERIOD), second.apply(first.apply(signal, PERIOD), PERIOD))
+    np.testing.assert_allclose(cascade.apply(signal, PERIOD),
+                               second.apply(first.apply(signal, PERIOD), PERIOD))
     freqs = np.linspace(0, 50, 11)
     np.testing.assert_allclose(cascade.frequency_response(freqs, PERIOD),
-                               first.frequency_response(freqs, PERIOD) * second.frequency_response(freqs, PERIOD))
+                               first.frequency_response(freqs, PERIOD)
+                               * second.frequency_response(freqs, PERIOD))
     np.testing.assert_allclose(cascade.lifted_matrix(30, PERIOD),
                                second.lifted_matrix(30, PERIOD) @ first.lifted_matrix(30, PERIOD))
     # a * b means b first
-    np.testing.assert_allclose((second * first).apply(signal, PERIOD), cascade.apply(signal, PERIOD))
+    np.testing.assert_allclose((second * first).apply(signal, PERIOD),
+                               cascade.apply(signal, PERIOD))
 
 
 def test_derivative_and_integral_match_numpy_and_scipy():
     signal = np.sin(np.arange(50) * 0.2)
-    np.testing.assert_allclose(filters.Derivative().apply(signal, PERIOD), np.gradient(signal, PERIOD))
+    np.testing.assert_allclose(filters.Derivative().apply(signal, PERIOD),
+                               np.gradient(signal, PERIOD))
     integral = filters.CumulativeIntegral()
     brute = np.column_stack([integral.apply(column, PERIOD) for column in np.eye(12)])
     np.testing.assert_allclose(integral.lifted_matrix(12, PERIOD), brute, atol=1e-15)
@@ -186,12 +201,14 @@ def test_end_of_record_policy_can_make_a_convergent_iteration_diverge():
     for implementation in ("recursive", "fft"):
         alpha = filters.Cascade(InverseModel(joint, implementation=implementation), beta)
         contraction = np.abs(beta.frequency_response(freqs, period)
-                             - alpha.frequency_response(freqs, period) * joint.discretize(period, "zoh")
+                             - alpha.frequency_response(freqs, period)
+                             * joint.discretize(period, "zoh")
                              .frequency_response(freqs))
         assert contraction.max() < 1e-9
-    default = lifted.trial_map(beta, filters.Cascade(InverseModel(joint), beta), joint, n_samples, period)
-    naive = lifted.trial_map(beta, filters.Cascade(InverseModel(joint, implementation="fft"), beta), joint,
-                             n_samples, period)
+    default = lifted.trial_map(beta, filters.Cascade(InverseModel(joint), beta), joint, n_samples,
+                               period)
+    naive = lifted.trial_map(beta, filters.Cascade(InverseModel(joint, implementation="fft"),
+                                                   beta), joint, n_samples, period)
     assert lifted.spectral_radius(default) < 0.65  # the last sample, which no error sees
     assert lifted.spectral_radius(naive) > 1.25
     # and by iteration: the memory error of the naive policy grows, the default's vanishes
@@ -210,9 +227,10 @@ def test_padding_changes_transient_growth():
     plant = systems.FIRFilter([0.0, 0.0, 1.0], period)  # two-sample transport delay
     sigmas = {}
     for padding in filters.PADDINGS:
-        alpha = filters.Cascade(filters.wcam(1, 2, padding=padding), filters.time_lead(0.02, padding=padding),
-                                filters.Gain(1.5))
-        sigmas[padding] = lifted.max_singular_value(lifted.trial_map(0.98, alpha, plant, n_samples, period))
+        alpha = filters.Cascade(filters.wcam(1, 2, padding=padding),
+                                filters.time_lead(0.02, padding=padding), filters.Gain(1.5))
+        sigmas[padding] = lifted.max_singular_value(
+            lifted.trial_map(0.98, alpha, plant, n_samples, period))
     assert sigmas["reflect_odd"] == max(sigmas.values())
     assert sigmas["reflect_odd"] > 2 * sigmas["constant"] > 2.0
 
@@ -224,7 +242,8 @@ def test_padding_changes_transient_growth():
     (lambda: filters.FIR([1.0]).apply(np.ones((3, 2, 2)), PERIOD), "shape"),
     (lambda: filters.FIR([1.0]).apply(np.ones(3), 0.0), "sample_period"),
     (lambda: filters.FIR([1.0]).lifted_matrix(0, PERIOD), "n_samples"),
-    (lambda: filters.FIR([1.0, 1.0, 1.0], origin=1, padding="reflect").apply(np.ones(1), PERIOD), "too short"),
+    (lambda: filters.FIR([1.0, 1.0, 1.0], origin=1, padding="reflect").apply(np.ones(1), PERIOD),
+     "too short"),
     (lambda: filters.windowed_sinc_lowpass(60.0, 27, PERIOD), "cutoff_hz"),
     (lambda: filters.wcam(0), "wcam"),
     (lambda: filters.time_lead(float("inf")), "finite"),

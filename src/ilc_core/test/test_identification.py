@@ -36,14 +36,17 @@ def test_an_arx4_fit_returns_each_table_1_servo_within_one_percent_up_to_10_hz(p
     frequencies = np.linspace(0.0, 10.0, 201)
     truth = servo.frequency_response(frequencies)
     assert np.max(np.abs(model.frequency_response(frequencies) - truth) / np.abs(truth)) < 0.01
-    exact = fit_arx(reference, servo.respond(reference, rest_position=0.0), KAVLI_PERIOD, na=4, nb=1, delay=1)
+    exact = fit_arx(reference, servo.respond(reference, rest_position=0.0), KAVLI_PERIOD, na=4,
+                    nb=1, delay=1)
     # noise-free: the printed coefficients, normalised by a0 as the ARX form writes them
-    np.testing.assert_allclose(exact.a, np.asarray(KAVLI_AR4[position]) / KAVLI_AR4[position][0], rtol=1e-8)
+    np.testing.assert_allclose(exact.a, np.asarray(KAVLI_AR4[position]) / KAVLI_AR4[position][0],
+                               rtol=1e-8)
 
 
-def test_an_order_chosen_by_the_information_criterion_holds_the_four_poles_and_fits_within_one_percent():
+def test_the_order_the_information_criterion_picks_holds_the_four_poles_and_fits_within_1_pct():
     servo, reference, measured = servo_data("centred")
-    model = select_arx_order(reference, measured, KAVLI_PERIOD, na_range=range(1, 7), nb_range=range(1, 4))
+    model = select_arx_order(reference, measured, KAVLI_PERIOD, na_range=range(1, 7),
+                             nb_range=range(1, 4))
     assert model.orders[0] >= 4  # a lower order cannot hold the four poles
     frequencies = np.linspace(0.0, 10.0, 101)
     truth = servo.frequency_response(frequencies)
@@ -54,8 +57,8 @@ def multisine(n_samples, period, lines_hz, seed):
     """Random-phase multisine with the given lines, unit RMS."""
     phases = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, lines_hz.size)
     time = np.arange(n_samples) * period
-    return np.cos(2.0 * np.pi * lines_hz[None, :] * time[:, None] + phases[None, :]).sum(axis=1) / np.sqrt(
-        lines_hz.size / 2)
+    return np.cos(2.0 * np.pi * lines_hz[None, :] * time[:, None]
+                  + phases[None, :]).sum(axis=1) / np.sqrt(lines_hz.size / 2)
 
 
 def test_two_trials_of_the_1989_arm_recover_w_within_the_stated_error_where_they_excite_it():
@@ -69,19 +72,22 @@ def test_two_trials_of_the_1989_arm_recover_w_within_the_stated_error_where_they
     lines = np.arange(0.5, 20.0 + 1e-9, 0.5)
     excitation = np.column_stack([5.0 * multisine(n, period, lines, seed) for seed in (1, 2)])
     played = [np.zeros((n, 2)), excitation]
-    trials = [simulate_trial(plant.loop, plant.reference, Memory(plant.joint_names, period, v), seed=k + 1)
-              for k, v in enumerate(played)]
+    trials = [simulate_trial(plant.loop, plant.reference, Memory(plant.joint_names, period, v),
+                             seed=k + 1) for k, v in enumerate(played)]
     for j, joint in enumerate(plant.joint_names):
         estimate = estimate_frequency_response(played[1][:, j] - played[0][:, j],
-                                               -(trials[1].feedback_effort[:, j] - trials[0].feedback_effort[:, j]),
+                                               -(trials[1].feedback_effort[:, j]
+                                                 - trials[0].feedback_effort[:, j]),
                                                period, segment_length=segment, window="boxcar")
         excited = np.isin(np.round(estimate.frequencies, 9), np.round(lines, 9))
         assert excited.sum() == lines.size and np.all(estimate.informed(0.95)[excited])
         # The loop as sampled: the certificate's continuous model and the zero-order hold's half
-        # sample of delay (1.4 degrees at 20 Hz, which the estimate resolves: 2.5 % error without it).
+        # sample of delay (1.4 degrees at 20 Hz, which the estimate resolves: 2.5 % error
+        # without it).
         nominal = plant.certificate_models[joint]["nominal"]
-        truth = systems.TransferFunction(nominal.num, nominal.den, lead=-period / 2).frequency_response(
-            estimate.frequencies[excited])
+        truth = systems.TransferFunction(nominal.num, nominal.den,
+                                         lead=-period / 2).frequency_response(
+                                             estimate.frequencies[excited])
         error = np.abs(estimate.response[excited] - truth) / np.abs(truth)
         # three standard errors, and 0.5 % for what the half-sample delay only approximates of the
         # hold and for the loop's transient from rest in the first segment (joint 3's 0.2-0.3 %)

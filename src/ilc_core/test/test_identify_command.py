@@ -35,7 +35,8 @@ def identify(capsys, *arguments):
     return status, captured.out, captured.err
 
 
-def test_a_multisine_trial_against_a_plain_one_recovers_w_where_it_excites(scenario, tmp_path, capsys):
+def test_a_multisine_trial_against_a_plain_one_recovers_w_where_it_excites(scenario, tmp_path,
+                                                                           capsys):
     plant = scenario.plant
     n, period = plant.reference.n_samples, plant.sample_period
     excitation = np.column_stack([5.0 * multisine(n, period, LINES, seed) for seed in (1, 2)])
@@ -55,18 +56,21 @@ def test_a_multisine_trial_against_a_plain_one_recovers_w_where_it_excites(scena
         assert np.all(coherence[lines] > 0.95)
         assert any(low <= 0.5 and high >= 20.0 for low, high in found["informed_bands_hz"])
         nominal = plant.certificate_models[joint]["nominal"]
-        truth = systems.TransferFunction(nominal.num, nominal.den, lead=-period / 2).frequency_response(
-            frequencies[lines])
+        truth = systems.TransferFunction(nominal.num, nominal.den,
+                                         lead=-period / 2).frequency_response(frequencies[lines])
         magnitude = np.array(found["magnitude"])[lines]
         bound = 3.0 * np.array(found["relative_error"])[lines] + 0.01  # see test_identification
         assert np.all(np.abs(magnitude - np.abs(truth)) / np.abs(truth) < bound)
-        assert found["arx"]["median_relative_deviation_from_h1"] < 0.02  # the fit follows H1 where informed
+        # the fit follows H1 where informed
+        assert found["arx"]["median_relative_deviation_from_h1"] < 0.02
     assert "informed" in err
 
 
-def test_consecutive_learning_trials_identify_the_loop_where_learning_changed_the_memory(scenario, tmp_path, capsys):
+def test_consecutive_learning_trials_identify_the_loop_where_learning_changed_the_memory(
+        scenario, tmp_path, capsys):
     plant = scenario.plant
-    memory = Memory(plant.joint_names, plant.sample_period, np.zeros((plant.reference.n_samples, 2)))
+    memory = Memory(plant.joint_names, plant.sample_period,
+                    np.zeros((plant.reference.n_samples, 2)))
     for k in (1, 2, 3):
         trial = simulated(scenario, memory, k)
         write_bag(tmp_path / "bags", trial, memory)
@@ -77,10 +81,12 @@ def test_consecutive_learning_trials_identify_the_loop_where_learning_changed_th
     assert result["pairs"] == [[1, 2], [2, 3]]
     for joint in plant.joint_names:
         bands = result["joints"][joint]["informed_bands_hz"]
-        assert bands and bands[0][0] <= 1.0  # learning moves the memory at the reference's low frequencies
+        # learning moves the memory at the reference's low frequencies
+        assert bands and bands[0][0] <= 1.0
 
 
-def test_bags_that_cannot_identify_the_loop_are_refused_with_the_reason(scenario, tmp_path, capsys):
+def test_bags_that_cannot_identify_the_loop_are_refused_with_the_reason(scenario, tmp_path,
+                                                                        capsys):
     plant = scenario.plant
     n = plant.reference.n_samples
     zeros = np.zeros((n, 2))
@@ -96,10 +102,12 @@ def test_bags_that_cannot_identify_the_loop_are_refused_with_the_reason(scenario
     assert status == 2 and "another reference" in err and "trial_0001" in err
 
 
-def test_trials_shorter_than_the_segment_are_refused_naming_the_segment(scenario, tmp_path, capsys):
+def test_trials_shorter_than_the_segment_are_refused_naming_the_segment(scenario, tmp_path,
+                                                                        capsys):
     plant = scenario.plant
     n = plant.reference.n_samples
     bag_of(tmp_path / "bags", scenario, np.zeros((n, 2)), 1)
     bag_of(tmp_path / "bags", scenario, np.full((n, 2), 1.0), 2)
-    status, _, err = identify(capsys, tmp_path / "bags", "--params", SCENARIO_1989, "--segment", 20)
+    status, _, err = identify(capsys, tmp_path / "bags", "--params", SCENARIO_1989, "--segment",
+                              20)
     assert status == 2 and "shorter than --segment 20 s" in err and len(err.splitlines()) == 1

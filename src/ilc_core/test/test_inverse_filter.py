@@ -14,7 +14,8 @@ from ilc_formats.parameter_files import ParameterError, Parameters
 
 PERIOD = 0.0004
 A = [1.0, -1.93, 0.867, 0.0645]
-CASES = {"zeros inside": [0.00348, -0.00325, -0.000225], "a zero outside": [0.00348, -0.0035, -0.000225]}
+CASES = {"zeros inside": [0.00348, -0.00325, -0.000225],
+         "a zero outside": [0.00348, -0.0035, -0.000225]}
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -42,9 +43,11 @@ def test_its_transpose_is_the_transpose_of_its_trial_map():
 def test_a_zero_on_the_unit_circle_is_refused_and_the_parameter_named():
     with pytest.raises(ILCInputError, match="unit circle"):
         StableInverse(A, [1.0, -1.0], delay=1)
-    section = Parameters({"f.type": "arx_inverse", "f.a": A, "f.b": [1.0, -1.0], "f.delay": 1}, source="file.yaml")
+    section = Parameters({"f.type": "arx_inverse", "f.a": A, "f.b": [1.0, -1.0], "f.delay": 1},
+                         source="file.yaml")
     with pytest.raises(ParameterError, match="file.yaml: f: model inverse"):
         build_filter(section.section("f"), PERIOD)
-    built = build_filter(Parameters({"f.type": "arx_inverse", "f.a": A, "f.b": CASES["zeros inside"],
-                                     "f.delay": 1}).section("f"), PERIOD)
+    built = build_filter(Parameters({"f.type": "arx_inverse", "f.a": A,
+                                     "f.b": CASES["zeros inside"], "f.delay": 1}).section("f"),
+                         PERIOD)
     assert isinstance(built, StableInverse)

@@ -19,8 +19,8 @@ def test_pd_type_with_numerical_derivative_matches_lifted_prediction():
     law = Arimoto(p_gain=0.6, d_gain=0.004)
     plant = lifted.plant_lifted_matrix(PLANT, n_samples, PERIOD)
     learning = law.contraction_terms("j").learning_filter.lifted_matrix(n_samples, PERIOD)
-    np.testing.assert_allclose(learning, 0.6 * np.eye(n_samples) + 0.004 * filters.Derivative().lifted_matrix(
-        n_samples, PERIOD))
+    np.testing.assert_allclose(learning, 0.6 * np.eye(n_samples)
+                               + 0.004 * filters.Derivative().lifted_matrix(n_samples, PERIOD))
     initial_error = np.sin(np.linspace(0, np.pi, n_samples))
     memory = Memory.zeros(("j",), PERIOD, n_samples)
     predicted = np.zeros(n_samples)
@@ -37,7 +37,8 @@ def test_recorded_velocity_error_is_used_when_present():
     n_samples = 20
     error = np.linspace(0, 1, n_samples) ** 2
     rate = np.cos(np.arange(n_samples))  # deliberately not the derivative of error
-    trial = trial_from_error(error, np.zeros(n_samples), reference_velocity=rate, velocity=np.zeros(n_samples))
+    trial = trial_from_error(error, np.zeros(n_samples), reference_velocity=rate,
+                             velocity=np.zeros(n_samples))
     result = Arimoto(p_gain=0.0, d_gain=2.0).update(trial, Memory.zeros(("j",), PERIOD, n_samples))
     np.testing.assert_allclose(result.memory.values[:, 0], 2.0 * rate)
     assert result.diagnostics["error_derivative"] == "recorded"
@@ -66,4 +67,4 @@ def test_per_joint_gains_and_refusals():
         Arimoto(output="torque")
     with pytest.raises(ILCInputError, match="reference_velocity"):
         Arimoto(d_gain=1.0, output="velocity").update(trial_from_error(np.zeros(5), np.zeros(5)),
-                                                       Memory.zeros(("j",), PERIOD, 5))
+                                                      Memory.zeros(("j",), PERIOD, 5))

@@ -1,4 +1,5 @@
-"""FilterPairLaw.de_luca_paesano_ulivi: iterated on a linear lifted loop, against the matrix-power prediction."""
+"""FilterPairLaw.de_luca_paesano_ulivi: iterated on a linear lifted loop, against the matrix-power
+prediction."""
 
 import numpy as np
 
@@ -19,7 +20,8 @@ def test_iteration_matches_lifted_prediction_and_converges_to_the_fixed_point():
     predicted = np.zeros(n_samples)
     for trial_index in range(25):
         effort = drive - loop @ memory.values[:, 0]
-        trial = make_trial(np.zeros(n_samples), memory.values, trial_index=trial_index, feedback_effort=effort)
+        trial = make_trial(np.zeros(n_samples), memory.values, trial_index=trial_index,
+                           feedback_effort=effort)
         memory = law.update(trial, memory).memory
         predicted = a_matrix @ (drive - loop @ predicted) + b_matrix @ predicted
         np.testing.assert_allclose(memory.values[:, 0], predicted, atol=1e-10)

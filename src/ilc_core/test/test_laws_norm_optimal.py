@@ -21,10 +21,13 @@ def test_update_is_the_lifted_minimiser_and_the_error_decreases_monotonically():
         error = initial_error - plant @ memory.values[:, 0]
         norms.append(np.linalg.norm(error))
         reference = np.zeros(n_samples)
-        trial = TrialData(("j",), PERIOD, reference, reference - error, memory.values, trial_index=trial_index)
+        trial = TrialData(("j",), PERIOD, reference, reference - error, memory.values,
+                          trial_index=trial_index)
         memory = law.update(trial, memory).memory
-        predicted = np.linalg.matrix_power(np.eye(n_samples) - plant @ gain, trial_index + 1) @ initial_error
-        np.testing.assert_allclose(initial_error - plant @ memory.values[:, 0], predicted, atol=1e-9)
+        predicted = np.linalg.matrix_power(np.eye(n_samples) - plant @ gain,
+                                           trial_index + 1) @ initial_error
+        np.testing.assert_allclose(initial_error - plant @ memory.values[:, 0], predicted,
+                                   atol=1e-9)
     assert all(later < earlier for earlier, later in zip(norms, norms[1:]))
     # memory map I - K G: eigenvalues r / (q s_i^2 + r), real in (0, 1]; exactly 1 for the last
     # input sample, which a strictly causal plant never shows in the trial
@@ -39,7 +42,8 @@ def test_frequency_response_is_the_long_trial_limit():
     freqs = np.linspace(0, 50, 11)
     response = PLANT.frequency_response(freqs)
     expected = 2.0 * np.conj(response) / (2.0 * np.abs(response) ** 2 + 0.5)
-    np.testing.assert_allclose(law.contraction_terms("j").learning_filter.frequency_response(freqs, PERIOD), expected)
+    np.testing.assert_allclose(
+        law.contraction_terms("j").learning_filter.frequency_response(freqs, PERIOD), expected)
 
 
 def test_refusals():
@@ -60,5 +64,6 @@ def test_impulse_response_plant_has_the_fir_response():
     law = NormOptimal(impulse, 1.0, 0.1)
     freqs = np.linspace(0, 50, 6)
     response = systems.FIRFilter(impulse, PERIOD).frequency_response(freqs)
-    np.testing.assert_allclose(law.contraction_terms("j").learning_filter.frequency_response(freqs, PERIOD),
-                               np.conj(response) / (np.abs(response) ** 2 + 0.1))
+    np.testing.assert_allclose(
+        law.contraction_terms("j").learning_filter.frequency_response(freqs, PERIOD),
+        np.conj(response) / (np.abs(response) ** 2 + 0.1))

@@ -37,14 +37,16 @@ def example_1_simulation(inputs, period):
 def example_1_trial(inputs, period, trial_index):
     time = np.arange(inputs.size) * period
     position, velocity, acceleration = example_1_simulation(inputs, period)
-    return TrialData(("x",), period, time ** 3 * (4 - 3 * time), position, inputs, velocity=velocity,
-                     reference_velocity=12 * time ** 2 * (1 - time), reference_acceleration=24 * time - 36 * time ** 2,
-                     acceleration=acceleration, trial_index=trial_index)
+    return TrialData(("x",), period, time ** 3 * (4 - 3 * time), position, inputs,
+                     velocity=velocity, reference_velocity=12 * time ** 2 * (1 - time),
+                     reference_acceleration=24 * time - 36 * time ** 2, acceleration=acceleration,
+                     trial_index=trial_index)
 
 
 def test_example_1_reaches_the_tolerance_in_five_iterations():
     period, n_samples = 0.01, 101
-    law = OhBienSuh([[0, 1], [0, 0]], [[0], [0.5]], initial_covariance=1e4, forgetting=1.0)  # eq. (21)-(22)
+    # eq. (21)-(22)
+    law = OhBienSuh([[0, 1], [0, 0]], [[0], [0.5]], initial_covariance=1e4, forgetting=1.0)
     memory = Memory.zeros(("x",), period, n_samples)
     state_errors = []
     for trial_index in range(7):
@@ -63,9 +65,10 @@ def synthetic_trial(a_true, b_true, offset, n_samples, period, trial_index):
     position, velocity, inputs = (RNG.standard_normal((n_samples, 1)) for _ in range(3))
     state = np.hstack([position, velocity])
     rate = np.einsum("tij,tj->ti", a_true, state) + b_true[:, :, 0] * inputs + offset
-    trial = TrialData(("j",), period, np.zeros((n_samples, 1)), position, inputs, velocity=velocity,
-                      reference_velocity=np.zeros((n_samples, 1)), reference_acceleration=np.zeros((n_samples, 1)),
-                      acceleration=rate[:, 1:], trial_index=trial_index)
+    trial = TrialData(("j",), period, np.zeros((n_samples, 1)), position, inputs,
+                      velocity=velocity, reference_velocity=np.zeros((n_samples, 1)),
+                      reference_acceleration=np.zeros((n_samples, 1)), acceleration=rate[:, 1:],
+                      trial_index=trial_index)
     return trial, np.hstack([state, inputs]), rate
 
 
@@ -90,7 +93,8 @@ def test_recursion_equals_weighted_batch_least_squares(form):
         if form == "paper":
             weights, prior_weight = [weight] * k_total, 1.0
         else:
-            weights, prior_weight = [weight ** (k_total - 1 - k) for k in range(k_total)], weight ** k_total
+            weights, prior_weight = ([weight ** (k_total - 1 - k) for k in range(k_total)],
+                                     weight ** k_total)
         information = prior_weight * np.eye(3) / prior
         moment = prior_weight * theta0 / prior
         for w_k, psi, rate in zip(weights, regressors, targets):
@@ -109,12 +113,14 @@ def test_an_offset_needs_differences_or_an_affine_term():
     offset = np.array([0.0, 9.81])
     errors = {}
     for regression in ("absolute", "difference", "affine"):
-        law = OhBienSuh(np.zeros((2, 2)), [[0.0], [1.0]], initial_covariance=1e6, regression=regression)
+        law = OhBienSuh(np.zeros((2, 2)), [[0.0], [1.0]], initial_covariance=1e6,
+                        regression=regression)
         for trial_index in range(8):
             trial, _, _ = synthetic_trial(a_true, b_true, offset, n_samples, period, trial_index)
             law.update(trial, Memory(("j",), period, trial.feedforward))
         a_estimate, b_estimate = law.estimates()
-        errors[regression] = max(np.abs(a_estimate - a_true).max(), np.abs(b_estimate - b_true).max())
+        errors[regression] = max(np.abs(a_estimate - a_true).max(),
+                                 np.abs(b_estimate - b_true).max())
     assert errors["difference"] < 1e-3 and errors["affine"] < 1e-3
     assert errors["absolute"] > 0.1
 
@@ -124,11 +130,11 @@ def test_time_varying_initial_b_and_numerical_derivatives_are_reported():
     initial_b = np.zeros((n_samples, 2, 1))
     initial_b[:, 1, 0] = np.linspace(1, 2, n_samples)  # e.g. D~^-1(theta^D(t)) of Example 2
     law = OhBienSuh(np.zeros((2, 2)), initial_b)
-    trial = TrialData(("j",), period, np.linspace(0, 1, n_samples), np.zeros(n_samples), np.zeros(n_samples),
-                      velocity=np.zeros(n_samples))
+    trial = TrialData(("j",), period, np.linspace(0, 1, n_samples), np.zeros(n_samples),
+                      np.zeros(n_samples), velocity=np.zeros(n_samples))
     result = law.update(trial, Memory.zeros(("j",), period, n_samples))
-    assert set(result.diagnostics["numerical_derivatives"]) == {"acceleration", "reference_velocity",
-                                                                 "reference_acceleration"}
+    assert (set(result.diagnostics["numerical_derivatives"])
+            == {"acceleration", "reference_velocity", "reference_acceleration"})
     # zero state and input: nothing to estimate, so u_hat = B0^+ (edot - A0 e), A0 = 0
     edot = np.gradient(np.linspace(0, 1, n_samples), period)
     second = np.gradient(edot, period)
@@ -139,7 +145,8 @@ def test_time_varying_initial_b_and_numerical_derivatives_are_reported():
     (dict(initial_A=np.zeros((2, 3)), initial_B=np.zeros((2, 1))), "initial_A"),
     (dict(initial_A=np.zeros((2, 2)), initial_B=np.zeros((3, 1))), "initial_B"),
     (dict(initial_A=np.zeros((2, 2)), initial_B=np.zeros((2, 1)), forgetting=1.5), "forgetting"),
-    (dict(initial_A=np.zeros((2, 2)), initial_B=np.zeros((2, 1)), regression="robust"), "regression"),
+    (dict(initial_A=np.zeros((2, 2)), initial_B=np.zeros((2, 1)), regression="robust"),
+     "regression"),
     (dict(initial_A=np.zeros((4, 4)), initial_B=np.zeros((4, 1))), "n = 2 m"),
 ])
 def test_bad_configuration_is_refused(kwargs, message):

@@ -1,4 +1,5 @@
-"""FilterPairLaw.reference_learning (De Luca-Ulivi 1992): mu_k = alpha e_k + beta mu_{k-1} on the reference."""
+"""FilterPairLaw.reference_learning (De Luca-Ulivi 1992): mu_k = alpha e_k + beta mu_{k-1} on the
+reference."""
 
 import numpy as np
 
@@ -20,7 +21,8 @@ def test_memory_is_the_reference_offset_and_matches_lifted_prediction():
     predicted = np.zeros(n_samples)
     for trial_index in range(12):
         error = desired - loop @ (desired + memory.values[:, 0])  # next reference: y_d + mu
-        trial = make_trial(error, memory.values, injection="position_reference", trial_index=trial_index)
+        trial = make_trial(error, memory.values, injection="position_reference",
+                           trial_index=trial_index)
         memory = law.update(trial, memory).memory
         predicted = a_matrix @ (desired - loop @ (desired + predicted)) + b_matrix @ predicted
         np.testing.assert_allclose(memory.values[:, 0], predicted, atol=1e-10)

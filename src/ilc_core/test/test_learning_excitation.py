@@ -12,7 +12,8 @@ from ilc_core.learning import Action, LearningSession
 from ilc_core.trial import Memory
 from ilc_core.trial_bag import write_trial_bag
 
-EXCITATION = Excitation(ExcitationKind.MULTISINE, (2.0, 1.0), (0.5, 40.0), period=0.2, seed=3, ramp=0.05)
+EXCITATION = Excitation(ExcitationKind.MULTISINE, (2.0, 1.0), (0.5, 40.0), period=0.2, seed=3,
+                        ramp=0.05)
 
 
 def excitation_trial(scenario, memory, k):
@@ -43,14 +44,16 @@ def test_an_excitation_bag_is_learned_from_memory_plus_excitation(tmp_path):
     report = session.learn_bag(write_trial_bag(tmp_path / "bags" / "trial_0002", recording))
     assert report.action == Action.UPDATED, report.reason
     assert any("identification trial" in note for note in report.notes)
-    assert not any("did not play the memory served" in note for note in report.notes)  # it did, plus the excitation
+    # it did, plus the excitation
+    assert not any("did not play the memory served" in note for note in report.notes)
 
     law = short_1989().law
     expected = law.update(trial, applied).memory
     learned = session.memory_for(3).memory
     np.testing.assert_allclose(learned.values, expected.values, rtol=1e-12, atol=1e-12)
     from_memory_alone = law.update(trial, memory).memory
-    assert np.max(np.abs(learned.values - from_memory_alone.values)) > 1e-3  # the excitation did count
+    # the excitation did count
+    assert np.max(np.abs(learned.values - from_memory_alone.values)) > 1e-3
 
 
 def test_the_same_bag_without_the_excitation_record_is_learned_from_the_memory_alone(tmp_path):
@@ -58,9 +61,11 @@ def test_the_same_bag_without_the_excitation_record_is_learned_from_the_memory_a
     session, memory = first_memory(scenario, tmp_path)
     trial, _, recording = excitation_trial(scenario, memory, 2)
     plain = dataclasses.replace(recording, extra_custom_data={})
-    assert session.learn_bag(write_trial_bag(tmp_path / "bags" / "trial_0002", plain)).action == Action.UPDATED
+    assert session.learn_bag(write_trial_bag(tmp_path / "bags" / "trial_0002",
+                                             plain)).action == Action.UPDATED
     np.testing.assert_allclose(session.memory_for(3).memory.values,
-                               short_1989().law.update(trial, memory).memory.values, rtol=1e-12, atol=1e-12)
+                               short_1989().law.update(trial, memory).memory.values, rtol=1e-12,
+                               atol=1e-12)
 
 
 def test_a_disabled_excitation_record_changes_nothing_and_a_damaged_one_is_refused(tmp_path):
@@ -71,9 +76,11 @@ def test_a_disabled_excitation_record_changes_nothing_and_a_damaged_one_is_refus
     recording = dataclasses.replace(recording_of(trial, memory),
                                     extra_custom_data={CUSTOM_DATA_KEY: disabled.to_json()})
     report = session.learn_bag(write_trial_bag(tmp_path / "bags" / "trial_0002", recording))
-    assert report.action == Action.UPDATED and not any("identification" in note for note in report.notes)
+    assert report.action == Action.UPDATED and not any("identification" in note
+                                                       for note in report.notes)
     np.testing.assert_allclose(session.memory_for(3).memory.values,
-                               short_1989().law.update(trial, memory).memory.values, rtol=1e-12, atol=1e-12)
+                               short_1989().law.update(trial, memory).memory.values, rtol=1e-12,
+                               atol=1e-12)
 
     trial3 = simulated(scenario, session.memory_for(3).memory, 3)
     damaged = dataclasses.replace(recording_of(trial3, session.memory_for(3).memory),
@@ -91,6 +98,7 @@ def test_learn_trial_takes_the_excitation_directly(tmp_path):
     session = LearningSession(short_1989(), tmp_path / "store")
     assert session.learn_trial(trial, zero, excitation=EXCITATION).action == Action.UPDATED
     law = short_1989().law
-    np.testing.assert_allclose(session.memory_for(2).memory.values, law.update(trial, applied).memory.values,
-                               rtol=1e-12, atol=1e-12)
-    assert np.max(np.abs(law.update(trial, zero).memory.values - session.memory_for(2).memory.values)) > 1e-3
+    np.testing.assert_allclose(session.memory_for(2).memory.values,
+                               law.update(trial, applied).memory.values, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(law.update(trial, zero).memory.values
+                         - session.memory_for(2).memory.values)) > 1e-3

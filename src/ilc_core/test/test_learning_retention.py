@@ -15,7 +15,8 @@ def test_the_policy_keeps_the_last_n_every_mth_and_the_ones_always_kept():
     assert policy.kept(range(1, 12), always={2}) == {2, 4, 8, 9, 10, 11}
     assert RetentionPolicy().kept(range(1, 12)) == set(range(1, 12))  # no policy: everything
     assert RetentionPolicy(keep_last=2).kept([5], always={7}) == {5}  # only what there is
-    parsed = RetentionPolicy.from_parameters(Parameters({"retention.keep_last": 5, "retention.prune_bags": True}))
+    parsed = RetentionPolicy.from_parameters(
+        Parameters({"retention.keep_last": 5, "retention.prune_bags": True}))
     assert parsed == RetentionPolicy(5, 0, True)
 
 
@@ -25,15 +26,18 @@ def run(session, scenario, trials, bags):
         session.learn_bag(write_bag(bags, simulated(scenario, served.memory, k), served.memory))
 
 
-def test_a_session_with_retention_learns_as_one_that_keeps_everything_and_keeps_only_what_it_says(tmp_path):
+def test_a_session_with_retention_learns_as_one_that_keeps_everything_and_keeps_only_what_it_says(
+        tmp_path):
     everything = LearningSession(short_1989(), tmp_path / "all")
     run(everything, short_1989(), 9, tmp_path / "all_bags")
     policy = RetentionPolicy(keep_last=2, keep_every=4, prune_bags=True)
     bags = tmp_path / "bags"
-    session = LearningSession(short_1989(), tmp_path / "store", trial_directory=bags, retention=policy)
+    session = LearningSession(short_1989(), tmp_path / "store", trial_directory=bags,
+                              retention=policy)
     run(session, short_1989(), 9, bags)
 
-    np.testing.assert_array_equal(session.memory_for(10).memory.values, everything.memory_for(10).memory.values)
+    np.testing.assert_array_equal(session.memory_for(10).memory.values,
+                                  everything.memory_for(10).memory.values)
     state = session.store.state
     best = state.best.memory_id
     # memories are named by the trial they serve: learned from trial k, memory k + 1
@@ -43,7 +47,8 @@ def test_a_session_with_retention_learns_as_one_that_keeps_everything_and_keeps_
     assert len(session.store.reports()) == 9  # the history stays
     kept_bags = {int(p.name.split("_")[1]) for p in bags.iterdir()}
     assert kept_bags == {4, 8, 9} | {state.best.trial_index}
-    reopened = MemoryStore(tmp_path / "store", identity_of(short_1989()), create=False)  # it still loads
+    # it still loads
+    reopened = MemoryStore(tmp_path / "store", identity_of(short_1989()), create=False)
     assert reopened.state == state
     with pytest.raises(StoreError, match="no memory 3"):
         reopened.memory(3)

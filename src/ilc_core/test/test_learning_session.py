@@ -60,21 +60,26 @@ def test_a_restarted_session_serves_and_learns_exactly_as_an_uninterrupted_one(t
     resumed = LearningSession(short_1989(), tmp_path / "resumed")  # a new process would do this
     assert resumed.memory_for(4).memory_id == 4
     run_trials(resumed, short_1989(), 3, first=4)
-    np.testing.assert_array_equal(resumed.memory_for(7).memory.values, straight.memory_for(7).memory.values)
-    assert [r.rms() for r in resumed.store.reports()] == [r.rms() for r in straight.store.reports()]
+    np.testing.assert_array_equal(resumed.memory_for(7).memory.values,
+                                  straight.memory_for(7).memory.values)
+    assert [r.rms() for r in resumed.store.reports()] == [r.rms()
+                                                          for r in straight.store.reports()]
 
 
 def test_a_law_with_an_estimate_resumes_it_from_the_store(tmp_path):
-    """Oh-Bien-Suh's recursive least squares carries its estimate between trials: the store keeps it."""
+    """Oh-Bien-Suh's recursive least squares carries its estimate between trials: the store
+    keeps it."""
     path = PARAMS / "oh_bien_suh_1988_two_link.yaml"
     straight_scenario = load_scenario([path])
     straight = LearningSession(straight_scenario, tmp_path / "straight")
     run_trials(straight, straight_scenario, 5)
-    run_trials(LearningSession(load_scenario([path]), tmp_path / "resumed"), load_scenario([path]), 2)
+    run_trials(LearningSession(load_scenario([path]), tmp_path / "resumed"), load_scenario([path]),
+               2)
     scenario = load_scenario([path])
     resumed = LearningSession(scenario, tmp_path / "resumed")
     run_trials(resumed, scenario, 3, first=3)
-    np.testing.assert_array_equal(resumed.memory_for(6).memory.values, straight.memory_for(6).memory.values)
+    np.testing.assert_array_equal(resumed.memory_for(6).memory.values,
+                                  straight.memory_for(6).memory.values)
 
 
 # ------------------------------------------------------------------------------------ bad bags
@@ -100,7 +105,8 @@ def assert_refused(session, report, *words):
 
 def test_an_aborted_trial_is_not_learned_from(first_trial):
     session, trial, memory, bags = first_trial
-    bag = write_bag(bags, trial, memory, outcome="aborted", abort_reason="watchdog: joint_states stopped")
+    bag = write_bag(bags, trial, memory, outcome="aborted",
+                    abort_reason="watchdog: joint_states stopped")
     assert_refused(session, session.learn_bag(bag), "aborted", "joint_states stopped")
 
 
@@ -117,13 +123,15 @@ def test_a_truncated_mcap_is_refused(first_trial):
     bag = write_bag(bags, trial, memory)
     data = next(bag.glob("*.mcap"))
     os.truncate(data, data.stat().st_size // 2)
-    assert_refused(session, session.learn_bag(bag), "trial_0001.mcap does not match its sha256 digest")
+    assert_refused(session, session.learn_bag(bag),
+                   "trial_0001.mcap does not match its sha256 digest")
 
 
 def test_a_bag_without_the_signal_the_law_learns_from_is_refused(first_trial):
     session, trial, memory, bags = first_trial
     recording = recording_of(trial, memory)
-    path = write_trial_bag(bags / "trial_0001", recording, topics={"feedback_effort": "/elsewhere/unrelated"})
+    path = write_trial_bag(bags / "trial_0001", recording,
+                           topics={"feedback_effort": "/elsewhere/unrelated"})
     metadata = yaml.safe_load((path / "metadata.yaml").read_text())
     assert any(t["topic_metadata"]["name"] == "/elsewhere/unrelated"
                for t in metadata["rosbag2_bagfile_information"]["topics_with_message_count"])
@@ -153,14 +161,17 @@ def test_a_bag_of_another_set_up_is_refused(first_trial, change, words):
         recording = dataclasses.replace(recording, sample_period=1e-3,
                                         stamps_ns=np.arange(recording.n_samples) * 1_000_000)
     elif change == "reference":
-        recording = dataclasses.replace(recording, reference_position=recording.reference_position + 1e-3)
+        recording = dataclasses.replace(recording, reference_position=recording.reference_position
+                                        + 1e-3)
     else:
-        names = ("joint2", "joint9") if change == "missing_joint" else ("joint1", "joint2", "joint3")
+        names = ("joint2", "joint9") if change == "missing_joint" else ("joint1", "joint2",
+                                                                        "joint3")
         widen = (lambda a: a) if len(names) == 2 else (lambda a: np.column_stack([a[:, :1], a]))
         recording = dataclasses.replace(
             recording, joint_names=names, actuated_joint_names=names, joint_states_raw=None,
             **{field: widen(getattr(recording, field)) for field in (
-                "reference_position", "reference_velocity", "position", "velocity", "feedback_effort",
+                "reference_position", "reference_velocity", "position", "velocity",
+                "feedback_effort",
                 "feedforward", "command")})
         recording = dataclasses.replace(recording, memory=dataclasses.replace(
             memory, joint_names=names, values=widen(memory.values)))
@@ -173,18 +184,22 @@ def test_a_reordered_joint_list_is_matched_by_name(tmp_path, first_trial):
     recording = recording_of(trial, memory)
     swap = lambda a: a[:, ::-1]  # noqa: E731
     swapped = dataclasses.replace(
-        recording, joint_names=("joint3", "joint2"), actuated_joint_names=("joint3", "joint2"), joint_states_raw=None,
+        recording, joint_names=("joint3", "joint2"), actuated_joint_names=("joint3", "joint2"),
+        joint_states_raw=None,
         **{field: swap(getattr(recording, field)) for field in (
-            "reference_position", "reference_velocity", "position", "velocity", "feedback_effort", "feedforward",
+            "reference_position", "reference_velocity", "position", "velocity", "feedback_effort",
+            "feedforward",
             "command")},
-        memory=dataclasses.replace(memory, joint_names=("joint3", "joint2"), values=swap(memory.values)))
+        memory=dataclasses.replace(memory, joint_names=("joint3", "joint2"),
+                                   values=swap(memory.values)))
     report = session.learn_bag(write_trial_bag(bags / "trial_0001", swapped))
     plain = LearningSession(short_1989(), tmp_path / "plain")
     expected = plain.learn_trial(trial, memory)
     # the same numbers up to the summation order of another memory layout
-    assert report.action == Action.UPDATED and report.rms() == pytest.approx(expected.rms(), rel=1e-12)
-    np.testing.assert_allclose(session.memory_for(2).memory.values, plain.memory_for(2).memory.values,
-                               rtol=1e-12, atol=1e-15)
+    assert (report.action == Action.UPDATED and report.rms()
+            == pytest.approx(expected.rms(), rel=1e-12))
+    np.testing.assert_allclose(session.memory_for(2).memory.values,
+                               plain.memory_for(2).memory.values, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("how", ["dotdot", "symlink", "absolute"])
@@ -214,7 +229,8 @@ def test_trials_are_learned_once_and_in_order(first_trial):
 
 
 # ------------------------------------------------------------------------------------ the guard
-KAVLI_WIDE_ON_DELAY = [PARAMS / "variants" / "kavli_1992_6hz.yaml", PARAMS / "variants" / "kavli_1992_unmodelled_delay.yaml"]
+KAVLI_WIDE_ON_DELAY = [PARAMS / "variants" / "kavli_1992_6hz.yaml",
+                       PARAMS / "variants" / "kavli_1992_unmodelled_delay.yaml"]
 
 
 def test_the_certificate_refuses_a_law_that_may_diverge_and_learns_with_a_narrower_band(tmp_path):
@@ -224,22 +240,25 @@ def test_the_certificate_refuses_a_law_that_may_diverge_and_learns_with_a_narrow
     session = LearningSession(scenario, tmp_path)
     assert session.certificate(0).verdict == "may_diverge"
     report = run_trials(session, scenario, 1)[0]
-    assert report.action == Action.UPDATED and "may diverge" in report.reason and "narrowed" in report.reason
-    assert report.certificate.verdict != "may_diverge" and report.learning_bandwidth_hz < session._base_bandwidth_hz
+    assert (report.action == Action.UPDATED and "may diverge" in report.reason
+            and "narrowed" in report.reason)
+    assert (report.certificate.verdict != "may_diverge"
+            and report.learning_bandwidth_hz < session._base_bandwidth_hz)
 
 
 def test_the_guard_rolls_back_a_growing_error_and_never_serves_a_grown_memory(tmp_path):
-    """The same law forced past its certificate (guard.allow_may_diverge) on the delayed servo grows
-    after a few cycles on the numpy plant. The guard puts the best memory back each time the error
-    grows, narrows the band, and after guard.max_rollbacks stops learning at the best memory: a
-    memory whose trial grew is never served again, and the error ends at its best value."""
+    """The same law forced past its certificate (guard.allow_may_diverge) on the delayed servo
+    grows after a few cycles on the numpy plant. The guard puts the best memory back each time the
+    error grows, narrows the band, and after guard.max_rollbacks stops learning at the best memory:
+    a memory whose trial grew is never served again, and the error ends at its best value."""
     scenario = load_scenario([PARAMS / "kavli_1992.yaml", *KAVLI_WIDE_ON_DELAY])
     guard = GuardSettings(growth_tolerance=1.2, max_rollbacks=2, allow_may_diverge=True)
     session = LearningSession(scenario, tmp_path, guard)
     assert session.certificate(0).verdict == "may_diverge"
     forced = run_learning(load_scenario([PARAMS / "kavli_1992.yaml", *KAVLI_WIDE_ON_DELAY]), 20)
     norms = [math.sqrt(np.mean(np.square(list(s.rms.values())))) for s in forced.summaries]
-    assert max(norms[4:]) > 1.5 * min(norms)  # without the guard the error grows again (README: after cycle 4)
+    # without the guard the error grows again (README: after cycle 4)
+    assert max(norms[4:]) > 1.5 * min(norms)
     reports = run_trials(session, scenario, 20)
     actions = [r.action for r in reports]
     assert actions.count(Action.ROLLED_BACK) == guard.max_rollbacks + 1

@@ -13,12 +13,15 @@ import time
 import numpy as np
 import pytest
 
-from ilc_core.learning import Action, LearningReport, MemoryStore, ScenarioIdentity, StoreError, StoreState, read_memory
+from ilc_core.learning import (Action, LearningReport, MemoryStore, ScenarioIdentity, StoreError,
+                               StoreState, read_memory)
 from ilc_core.learning import store as store_module
 from ilc_core.trial import Memory, MemoryProvenance
+from learning_cases import environment_importing
 
 JOINTS, PERIOD, N = ("joint2", "joint3"), 4e-4, 300
-IDENTITY = ScenarioIdentity(JOINTS, PERIOD, N, "effort", ScenarioIdentity.digest(np.zeros((N, 2))), "de_luca_paesano_ulivi")
+IDENTITY = ScenarioIdentity(JOINTS, PERIOD, N, "effort", ScenarioIdentity.digest(np.zeros((N, 2))),
+                            "de_luca_paesano_ulivi")
 
 
 def memory(trial_index, seed=0):
@@ -28,13 +31,14 @@ def memory(trial_index, seed=0):
 
 
 def report(k, action=Action.UPDATED):
-    return LearningReport(trial_index=k, bag_path=f"/bags/trial_{k:04d}", action=action, reason="test",
-                          joint_names=JOINTS, rms_error=(0.1 / k, 0.2 / k), max_abs_error=(0.3, 0.4),
-                          next_trial_index=k + 1, memory_in_force=k + 1)
+    return LearningReport(trial_index=k, bag_path=f"/bags/trial_{k:04d}", action=action,
+                          reason="test", joint_names=JOINTS, rms_error=(0.1 / k, 0.2 / k),
+                          max_abs_error=(0.3, 0.4), next_trial_index=k + 1, memory_in_force=k + 1)
 
 
 def learned(state, k):
-    return dataclasses.replace(state, next_trial_index=k + 1, memory_for={**state.memory_for, k + 1: k + 1},
+    return dataclasses.replace(state, next_trial_index=k + 1,
+                               memory_for={**state.memory_for, k + 1: k + 1},
                                learned=state.learned + (k,), memories=state.memories + (k + 1,))
 
 
@@ -56,8 +60,10 @@ def test_commits_reload_exactly_and_memories_are_readable_bags(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with open(next(bag.glob("*.mcap")), "rb") as stream:
-        decoded = [m for _, _, _, m in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
-    assert len(decoded) == 1 and decoded[0].trial_index == 4 and list(decoded[0].joint_names) == list(JOINTS)
+        decoded = [m for _, _, _, m in make_reader(stream, decoder_factories=[DecoderFactory()])
+                   .iter_decoded_messages()]
+    assert (len(decoded) == 1 and decoded[0].trial_index == 4
+            and list(decoded[0].joint_names) == list(JOINTS))
     np.testing.assert_array_equal(read_memory(bag).values, memory(4, seed=3).values)
 
 
@@ -84,7 +90,8 @@ def test_a_store_of_another_scenario_is_refused_with_the_reason(tmp_path, change
 
 
 @pytest.mark.parametrize("failing_call", range(1, 9))
-def test_a_commit_interrupted_at_any_write_leaves_the_last_committed_state(tmp_path, monkeypatch, failing_call):
+def test_a_commit_interrupted_at_any_write_leaves_the_last_committed_state(tmp_path, monkeypatch,
+                                                                           failing_call):
     store = MemoryStore(tmp_path, IDENTITY)
     store.commit(learned(store.state, 1), report(1), memory(2))
     committed = store.state
@@ -103,7 +110,8 @@ def test_a_commit_interrupted_at_any_write_leaves_the_last_committed_state(tmp_p
         monkeypatch.setattr(store_module.os, name, dying(name))
     try:
         store.commit(learned(committed, 2), report(2), memory(3, seed=5))
-    except StoreError:  # the failed write, said in one sentence (a real crash: the SIGKILL test below)
+    # the failed write, said in one sentence (a real crash: the SIGKILL test below)
+    except StoreError:
         pass
     monkeypatch.undo()
     reloaded = MemoryStore(tmp_path, IDENTITY)
@@ -112,7 +120,8 @@ def test_a_commit_interrupted_at_any_write_leaves_the_last_committed_state(tmp_p
         reloaded.memory(memory_id)  # every committed memory reads
     # and the next commit goes through whatever was left behind
     next_state = learned(reloaded.state, reloaded.state.next_trial_index)
-    reloaded.commit(next_state, report(next_state.learned[-1]), memory(next_state.next_trial_index, seed=7))
+    reloaded.commit(next_state, report(next_state.learned[-1]),
+                    memory(next_state.next_trial_index, seed=7))
     assert MemoryStore(tmp_path, IDENTITY).state == next_state
 
 
@@ -120,9 +129,10 @@ def test_a_process_killed_while_it_commits_loses_nothing_already_committed(tmp_p
     """SIGKILL at random instants of a stream of commits: the store reloads to a committed state
     every time, with every memory it names readable, and the writer can go on from it."""
     source = pathlib.Path(__file__).resolve().parents[2]
-    child = textwrap.dedent(f"""
+    environment = environment_importing(source / "ilc_core", source / "ilc_formats",
+                                        pathlib.Path(__file__).parent)
+    child = textwrap.dedent("""
         import dataclasses, sys
-        sys.path[:0] = [{str(source / 'ilc_core')!r}, {str(source / 'ilc_formats')!r}, {str(pathlib.Path(__file__).parent)!r}]
         from test_learning_store import IDENTITY, learned, memory, report
         from ilc_core.learning import MemoryStore
         store = MemoryStore(sys.argv[1], IDENTITY)
@@ -134,16 +144,20 @@ def test_a_process_killed_while_it_commits_loses_nothing_already_committed(tmp_p
     directory = tmp_path / "store"
     rng = np.random.default_rng(1)
     for attempt in range(6):
-        before = MemoryStore(directory, IDENTITY).state if (directory / "store.json").exists() else StoreState()
-        process = subprocess.Popen([sys.executable, "-c", child, str(directory)], stdout=subprocess.PIPE, text=True)
+        before = (MemoryStore(directory, IDENTITY).state if (directory / "store.json").exists()
+                  else StoreState())
+        process = subprocess.Popen([sys.executable, "-c", child, str(directory)],
+                                   stdout=subprocess.PIPE, text=True, env=environment)
         process.stdout.readline()  # at least one commit of this process went through
         time.sleep(float(rng.uniform(0.0, 0.3)))
         process.send_signal(signal.SIGKILL)
         process.wait()
         after = MemoryStore(directory, IDENTITY).state
-        assert after.next_trial_index > before.next_trial_index and after.learned[:len(before.learned)] == before.learned
+        assert (after.next_trial_index > before.next_trial_index
+                and after.learned[:len(before.learned)] == before.learned)
         store = MemoryStore(directory, IDENTITY)
         for memory_id in after.memories:
-            np.testing.assert_array_equal(store.memory(memory_id).values, memory(memory_id, seed=memory_id - 1).values)
+            np.testing.assert_array_equal(store.memory(memory_id).values,
+                                          memory(memory_id, seed=memory_id - 1).values)
         for k in after.learned:
             assert store.report(k) == report(k)

@@ -14,7 +14,8 @@ def simulate_columns(model, n_samples):
     """Brute force: the response to each unit impulse, one lfilter run per column."""
     columns = []
     for column in np.eye(n_samples):
-        causal = scipy.signal.lfilter(model.num, model.den, np.r_[column, np.zeros(max(model.shift, 0))])
+        causal = scipy.signal.lfilter(model.num, model.den,
+                                      np.r_[column, np.zeros(max(model.shift, 0))])
         # z^shift: output sample n is the causal response at n + shift
         shifted = np.zeros(n_samples)
         for n in range(n_samples):
@@ -27,7 +28,8 @@ def simulate_columns(model, n_samples):
 @pytest.mark.parametrize("shift", [0, 2, -3])
 def test_discrete_plant_matrix_matches_simulation(shift):
     model = systems.DiscreteTransferFunction([0.2, 0.1], [1.0, -0.7], 0.01, shift=shift)
-    np.testing.assert_allclose(lifted.plant_lifted_matrix(model, 25, 0.01), simulate_columns(model, 25), atol=1e-14)
+    np.testing.assert_allclose(lifted.plant_lifted_matrix(model, 25, 0.01),
+                               simulate_columns(model, 25), atol=1e-14)
 
 
 def test_continuous_plant_is_the_zoh_sampled_system():

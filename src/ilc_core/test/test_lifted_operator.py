@@ -32,8 +32,8 @@ FILTERS = {
     "causal IIR, held start": filters.CausalIIR(LOW_PASS),
     "causal IIR, from zero": filters.CausalIIR(LOW_PASS, initial="zero"),
     "zero-phase IIR": filters.ZeroPhaseIIR(LOW_PASS),
-    "zero-phase IIR, reflect_odd": filters.ZeroPhaseIIR(systems.TransferFunction([1.0], [0.2, 0.3, 1.0]),
-                                                        padding="reflect_odd"),
+    "zero-phase IIR, reflect_odd": filters.ZeroPhaseIIR(
+        systems.TransferFunction([1.0], [0.2, 0.3, 1.0]), padding="reflect_odd"),
     "zero-phase IIR, zero padding": filters.ZeroPhaseIIR(LOW_PASS, padding="zero", pad_length=10),
     "derivative": filters.Derivative(),
     "integral": filters.CumulativeIntegral(),
@@ -41,8 +41,10 @@ FILTERS = {
     "sum": filters.wcam(1, 1) + filters.Gain(0.5),
 }
 PLANTS = {
-    "discrete, anticausal shift": systems.DiscreteTransferFunction([0.2, 0.1], [1.0, -0.7], PERIOD, shift=2),
-    "discrete, delayed": systems.DiscreteTransferFunction([0.2, 0.1], [1.0, -0.7], PERIOD, shift=-3),
+    "discrete, anticausal shift": systems.DiscreteTransferFunction([0.2, 0.1], [1.0, -0.7], PERIOD,
+                                                                   shift=2),
+    "discrete, delayed": systems.DiscreteTransferFunction([0.2, 0.1], [1.0, -0.7], PERIOD,
+                                                          shift=-3),
     "continuous (ZOH)": systems.TransferFunction([4.0], [1.0, 2.0, 4.0]),
     "FIR": systems.FIRFilter([0.5, -1.0], PERIOD),
     "impulse response": np.array([0.0, 1.0, 0.5, 0.25]),
@@ -57,7 +59,8 @@ def test_every_filter_applies_and_transposes_as_its_dense_lifted_matrix(name):
     dense = item.lifted_matrix(N, PERIOD)
     np.testing.assert_allclose(operator.forward(np.eye(N)), dense, atol=1e-13)
     np.testing.assert_allclose(operator.transpose(np.eye(N)), dense.T, atol=1e-12)
-    assert operator.lower_triangular == (lifted.triangular_structure(dense) == "lower" and name != "gain") or name == "gain"
+    assert operator.lower_triangular == (lifted.triangular_structure(dense) == "lower"
+                                         and name != "gain") or name == "gain"
     if operator.lower_triangular:
         np.testing.assert_allclose(operator.diagonal(), np.diag(dense), atol=1e-14)
 
@@ -73,20 +76,26 @@ def test_every_plant_form_applies_and_transposes_as_its_dense_lifted_matrix(name
 
 
 def test_a_filter_it_does_not_know_transposes_through_its_dense_matrix_up_to_a_limit():
-    inverse = ModelInverse(systems.TransferFunction([1.0], [0.05, 1.0]).discretize(PERIOD, "zoh")).inverse.shared
+    inverse = ModelInverse(
+        systems.TransferFunction([1.0], [0.05, 1.0]).discretize(PERIOD, "zoh")).inverse.shared
     operator = lifted_operator.filter_operator(inverse, N, PERIOD)
-    np.testing.assert_allclose(operator.transpose(np.eye(N)), inverse.lifted_matrix(N, PERIOD).T, atol=1e-12)
+    np.testing.assert_allclose(operator.transpose(np.eye(N)), inverse.lifted_matrix(N, PERIOD).T,
+                               atol=1e-12)
     with pytest.raises(lifted_operator.LiftedUnavailable, match="no matrix-free transpose"):
-        lifted_operator.filter_operator(inverse, lifted_operator.DENSE_FALLBACK_SAMPLES + 1, PERIOD)
+        lifted_operator.filter_operator(inverse, lifted_operator.DENSE_FALLBACK_SAMPLES + 1,
+                                        PERIOD)
 
 
 def test_spectral_norm_on_an_isolated_and_on_a_clustered_top():
     isolated = RNG.standard_normal((300, 300))
-    estimate = spectral_norm.largest_singular_value(lambda x: isolated @ x, lambda y: isolated.T @ y, 300)
-    assert estimate.converged and estimate.value == pytest.approx(np.linalg.norm(isolated, 2), rel=1e-9)
+    estimate = spectral_norm.largest_singular_value(lambda x: isolated @ x,
+                                                    lambda y: isolated.T @ y, 300)
+    assert estimate.converged and estimate.value == pytest.approx(np.linalg.norm(isolated, 2),
+                                                                  rel=1e-9)
     # a lower-triangular Toeplitz matrix: its top singular values cluster near its symbol's peak
     toeplitz = scipy.linalg.toeplitz(np.r_[1.0, -0.25 * 0.9 ** np.arange(799)], np.zeros(800))
-    estimate = spectral_norm.largest_singular_value(lambda x: toeplitz @ x, lambda y: toeplitz.T @ y, 800)
+    estimate = spectral_norm.largest_singular_value(lambda x: toeplitz @ x,
+                                                    lambda y: toeplitz.T @ y, 800)
     assert estimate.value == pytest.approx(np.linalg.norm(toeplitz, 2), rel=1e-6)
 
 
@@ -96,9 +105,11 @@ def paper_cases(max_samples):
     ``max_samples``."""
     cases = ((["deluca_paesano_ulivi_1989.yaml"], (), ""),
              (["deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_beta_one.yaml"], (), ""),
-             (["deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_compliant_30hz.yaml"], (), "mode"),
+             (["deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_compliant_30hz.yaml"], (),
+              "mode"),
              (["kavli_1992.yaml"], (), ""),
-             (["kavli_1992.yaml", "variants/kavli_1992_6hz.yaml", "variants/kavli_1992_unmodelled_delay.yaml"], (), ""),
+             (["kavli_1992.yaml", "variants/kavli_1992_6hz.yaml",
+               "variants/kavli_1992_unmodelled_delay.yaml"], (), ""),
              (["kavli_1992.yaml"], ("law.learning_filter.inverse_model.end=pad",), ""),
              (["deluca_ulivi_1992.yaml"], (), ""))
     for files, overrides, only in cases:
@@ -107,8 +118,9 @@ def paper_cases(max_samples):
             terms = setup.law.contraction_terms(joint)
             for model_name, model in models.items():
                 if only in model_name:
-                    yield (f"{files[-1]} {joint} {model_name}", terms.memory_filter, terms.learning_filter, model,
-                           setup.plant.sample_period, min(setup.plant.reference.n_samples, max_samples))
+                    yield (f"{files[-1]} {joint} {model_name}", terms.memory_filter,
+                           terms.learning_filter, model, setup.plant.sample_period,
+                           min(setup.plant.reference.n_samples, max_samples))
 
 
 def eigenvalue_sensitivity(matrix) -> float:
@@ -125,21 +137,26 @@ def dense_sigma_max(matrix) -> float:
     """The largest singular value from the top eigenvalue of the Gram matrix (exact to rounding
     for the largest value; a full SVD at N = 2,500 costs 4x as much)."""
     n = matrix.shape[0]
-    return float(np.sqrt(scipy.linalg.eigvalsh(matrix.T @ matrix, subset_by_index=[n - 1, n - 1])[0]))
+    return float(np.sqrt(scipy.linalg.eigvalsh(matrix.T @ matrix,
+                                               subset_by_index=[n - 1, n - 1])[0]))
 
 
 def check_against_dense(label, memory, learning, plant, period, n_samples):
     short = min(n_samples, 200)  # the operator is the dense trial map (lifted.trial_map) ...
     np.testing.assert_allclose(
-        lifted_operator.trial_map_operator(memory, learning, plant, short, period).forward(np.eye(short)),
-        lifted.trial_map(memory, learning, plant, short, period), rtol=1e-10, atol=1e-12, err_msg=label)
+        lifted_operator.trial_map_operator(memory, learning, plant, short,
+                                           period).forward(np.eye(short)),
+        lifted.trial_map(memory, learning, plant, short, period), rtol=1e-10, atol=1e-12,
+        err_msg=label)
     operator = lifted_operator.trial_map_operator(memory, learning, plant, n_samples, period)
     dense = operator.forward(np.eye(n_samples))  # ... and its columns are the dense matrix
     figures = lifted_operator.lifted_figures(operator, dense_eigenvalue_limit=0)
     assert figures.max_singular_value == pytest.approx(dense_sigma_max(dense), rel=1e-6), label
     tolerance = max(1e-6, 100 * eigenvalue_sensitivity(dense))
-    assert figures.spectral_radius == pytest.approx(lifted.spectral_radius(dense), abs=tolerance), label
-    assert figures.structure == ("lower_triangular" if lifted.triangular_structure(dense) == "lower" else "full")
+    assert figures.spectral_radius == pytest.approx(lifted.spectral_radius(dense),
+                                                    abs=tolerance), label
+    assert figures.structure == ("lower_triangular" if lifted.triangular_structure(dense)
+                                 == "lower" else "full")
 
 
 @pytest.mark.slow
@@ -185,8 +202,11 @@ def test_a_seven_joint_ten_thousand_sample_trial_gets_both_lifted_figures():
     analysis = analyze(load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml",
                                       PARAMS / "variants/deluca_1989_seven_joints_1khz.yaml"]))
     assert len(analysis.entries) == 7
-    assert all(entry.n_samples == 10001 and entry.lifted_max_singular_value is not None for entry in analysis.entries)
+    assert all(entry.n_samples == 10001 and entry.lifted_max_singular_value is not None
+               for entry in analysis.entries)
     skipped = analyze(load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml"]), lifted=False)
-    assert all(entry.lifted is None for entry in skipped.entries) and "not asked for" in skipped.lifted_note
-    off = analyze(load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml"], ["certificate.max_lifted_samples=0"]))
+    assert (all(entry.lifted is None for entry in skipped.entries)
+            and "not asked for" in skipped.lifted_note)
+    off = analyze(load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml"],
+                                ["certificate.max_lifted_samples=0"]))
     assert all(entry.lifted is None for entry in off.entries) and "off" in off.lifted_note

@@ -24,7 +24,8 @@ def test_exact_discretisation_equals_scipy_cont2discrete():
     for j in range(2):
         a = np.array([[0, 1], [0, -arm.damping[j] / arm.inertia[j]]])
         b = np.array([[0], [1 / arm.inertia[j]]])
-        ad, bd, *_ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), 400e-6, method="zoh")
+        ad, bd, *_ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), 400e-6,
+                                          method="zoh")
         np.testing.assert_allclose(phi[j], ad, rtol=1e-13, atol=1e-16)
         np.testing.assert_allclose(gamma[j], bd[:, 0], rtol=1e-12)
 
@@ -38,7 +39,8 @@ def test_free_response_follows_the_closed_form():
     t = n_steps * 400e-6
     tau = arm.inertia / arm.damping
     expected_velocity = np.array([0.5, -0.3]) * np.exp(-t / tau)
-    expected_position = np.array([0.2, -0.1]) + np.array([0.5, -0.3]) * tau * (1 - np.exp(-t / tau))
+    expected_position = np.array([0.2, -0.1]) + np.array([0.5,
+                                                          -0.3]) * tau * (1 - np.exp(-t / tau))
     np.testing.assert_allclose(state[2:], expected_velocity, rtol=1e-11)
     np.testing.assert_allclose(state[:2], expected_position, rtol=1e-11)
 
@@ -49,7 +51,8 @@ def test_held_torque_step_matches_a_tight_ode_solution():
     stepped = state
     for _ in range(100):
         stepped = arm.step(stepped, torque)
-    solution = solve_ivp(lambda t, x: arm.derivatives(x, torque, t), (0, 0.04), state, rtol=1e-12, atol=1e-14)
+    solution = solve_ivp(lambda t, x: arm.derivatives(x, torque, t), (0, 0.04), state, rtol=1e-12,
+                         atol=1e-14)
     np.testing.assert_allclose(stepped, solution.y[:, -1], rtol=1e-9, atol=1e-12)
 
 
@@ -68,7 +71,10 @@ def test_closed_loop_transfer_is_pc_over_one_plus_pc():
 
 def test_residual_gravity_is_the_gradient_of_a_potential_with_upright_maximum():
     arm = Arm1989(Arm1989Parameters(residual_gravity=(30.0, 10.0)))
-    potential = lambda q: 30.0 * np.cos(q[0]) + 10.0 * np.cos(q[0] + q[1])
+
+    def potential(q):
+        return 30.0 * np.cos(q[0]) + 10.0 * np.cos(q[0] + q[1])
+
     q, h = np.array([0.4, -0.9]), 1e-6
     gradient = [(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(2)]
     np.testing.assert_allclose(arm.gravity(q), gradient, rtol=1e-7)
@@ -90,7 +96,8 @@ def test_static_friction_holds_a_resting_joint_until_breakaway():
 
 
 def test_quantised_measurements_sit_on_the_converter_grid():
-    arm = Arm1989(Arm1989Parameters(position_resolution=POSITION_LSB, velocity_resolution=VELOCITY_LSB))
+    arm = Arm1989(Arm1989Parameters(position_resolution=POSITION_LSB,
+                                    velocity_resolution=VELOCITY_LSB))
     state = np.array([0.123456, -1.0, 0.87654, 0.00011])
     q, v = arm.measure(state)
     np.testing.assert_allclose(q / POSITION_LSB, np.round(q / POSITION_LSB), atol=1e-9)

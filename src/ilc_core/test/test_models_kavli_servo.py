@@ -17,7 +17,8 @@ def test_static_gain_and_stability(position):
 
 
 def test_dc_gains_as_printed():
-    np.testing.assert_allclose([KavliServo(p).dc_gain for p in ("centred", "retracted", "extended")],
+    np.testing.assert_allclose([KavliServo(p).dc_gain
+                                for p in ("centred", "retracted", "extended")],
                                [1.0, 1.0, 1 / 1.1], rtol=1e-9)
 
 
@@ -30,8 +31,8 @@ def test_resonances_near_the_papers_4_6_8_hz():
         dominant = poles[np.argmax(np.abs(poles))]
         resonance[position] = np.angle(dominant) / (2 * np.pi * servo.sample_period)
     assert resonance["extended"] < resonance["centred"] < resonance["retracted"]
-    np.testing.assert_allclose([resonance["extended"], resonance["centred"], resonance["retracted"]],
-                               [4.0, 6.0, 8.0], atol=1.0)
+    np.testing.assert_allclose([resonance["extended"], resonance["centred"],
+                                resonance["retracted"]], [4.0, 6.0, 8.0], atol=1.0)
 
 
 def test_response_is_the_difference_equation_from_rest():
@@ -44,7 +45,8 @@ def test_response_is_the_difference_equation_from_rest():
     r_prev = rest_input
     expected = []
     for n in range(200):
-        q_n = (r_prev - a[1] * q_hist[-1] - a[2] * q_hist[-2] - a[3] * q_hist[-3] - a[4] * q_hist[-4]) / a[0]
+        q_n = (r_prev - a[1] * q_hist[-1] - a[2] * q_hist[-2] - a[3] * q_hist[-3]
+               - a[4] * q_hist[-4]) / a[0]
         expected.append(q_n)
         q_hist.append(q_n)
         r_prev = r[n]
@@ -66,7 +68,8 @@ def test_frequency_response_matches_the_formula():
     expected = z ** -1 / np.polyval(servo.denominator[::-1], z ** -1)
     np.testing.assert_allclose(servo.frequency_response(f), expected, rtol=1e-12)
     a, b, c, d = servo.state_space()
-    np.testing.assert_allclose(signal.ss2tf(a, b, c, d)[1], servo.denominator / servo.denominator[0])
+    np.testing.assert_allclose(signal.ss2tf(a, b, c, d)[1],
+                               servo.denominator / servo.denominator[0])
 
 
 def test_unknown_arm_position_is_refused():

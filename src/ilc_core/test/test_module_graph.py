@@ -22,7 +22,8 @@ def module_names() -> dict:
 
 
 def imported_modules(name: str, path: pathlib.Path, modules) -> set:
-    """The ilc_core modules ``name`` imports anywhere in its code, at the top or inside a function."""
+    """The ilc_core modules ``name`` imports anywhere in its code, at the top or inside a
+    function."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -35,8 +36,8 @@ def imported_modules(name: str, path: pathlib.Path, modules) -> set:
             else:
                 source = node.module
             # `from package import module` imports the module; `from module import name` the module
-            found.update(f"{source}.{alias.name}" if f"{source}.{alias.name}" in modules else source
-                         for alias in node.names)
+            found.update(f"{source}.{alias.name}" if f"{source}.{alias.name}" in modules
+                         else source for alias in node.names)
     return {module for module in found if module in modules and module != name}
 
 
@@ -78,7 +79,8 @@ def cycles(graph) -> list:
 
 def test_the_module_graph_of_ilc_core_has_no_cycle():
     graph = import_graph()
-    assert graph["ilc_core.filters"] >= {"ilc_core.filter_base", "ilc_core.fir_filters", "ilc_core.iir_filters"}
+    assert graph["ilc_core.filters"] >= {"ilc_core.filter_base", "ilc_core.fir_filters",
+                                         "ilc_core.iir_filters"}
     assert graph["ilc_core.laws.base"] >= {"ilc_core.certificate", "ilc_core.trial"}
     assert cycles(graph) == []
 
@@ -95,7 +97,7 @@ def test_filter_base_imports_and_combines_filters_on_its_own():
             "assert 'ilc_core.filters' not in sys.modules, 'filter_base pulled in filters'\n"
             "print(combined.frequency_response([0.0], 0.01)[0].real)\n")
     # run from the package's source root, so that the interpreter imports the ilc_core under test
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                            cwd=PACKAGE_ROOT.parent)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60, cwd=PACKAGE_ROOT.parent)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "2.0"

@@ -22,7 +22,8 @@ def scenario(*names, overrides=()):
 
 
 def entries_by_model(analysis, joint=None):
-    return {entry.model: entry for entry in analysis.entries if joint is None or entry.name == joint}
+    return {entry.model: entry for entry in analysis.entries if joint is None
+            or entry.name == joint}
 
 
 def rms(run, joint):
@@ -44,8 +45,10 @@ def test_1989_alpha_beta_certificate_on_the_table_1_loops():
         assert entry.max_contraction == pytest.approx(peak, abs=1e-6)
         assert entry.max_contraction_hz == pytest.approx(peak_hz, abs=1e-5)
         assert entry.bands_above_1 == []
-        # alpha = 0.25 leaves |1 - 0.25 w| = 0.75 at low frequency: above Kavli's 0.707 up to beta's corner
-        assert entry.bands_above_margin[0][0] == 0.0 and 18.7 < entry.bands_above_margin[0][1] < 18.95
+        # alpha = 0.25 leaves |1 - 0.25 w| = 0.75 at low frequency: above Kavli's 0.707
+        # up to beta's corner
+        assert (entry.bands_above_margin[0][0] == 0.0
+                and 18.7 < entry.bands_above_margin[0][1] < 18.95)
         # the lifted test of the whole 9 s trial (22,501 samples): beta runs causally from a past
         # held at the trial's first sample, so the memory's sample 0 is kept whatever is learned
         # (spectral radius exactly 1, marginal) and feeds beta's 8 ms transient (sigma_max 3.34)
@@ -63,7 +66,8 @@ def test_1989_error_falls_every_trial_over_twelve_trials():
         errors = rms(run, joint)
         assert np.all(np.diff(errors) < 0), f"{joint} RMS error did not fall every trial: {errors}"
         assert errors[-1] / errors[0] < 0.1
-        # the geometric rate matches the certificate's low-frequency contraction |1 - 0.25 w| ~ 0.75
+        # the geometric rate matches the certificate's low-frequency contraction |1 -
+        # 0.25 w| ~ 0.75
         assert 0.6 < errors[6] / errors[5] < 0.8
     # the memory has taken over the feedback effort (Figs. 9-10)
     last = run.kept_trials[12]
@@ -71,26 +75,29 @@ def test_1989_error_falls_every_trial_over_twelve_trials():
 
 
 def test_1989_beta_one_is_not_certified_once_a_small_delay_is_unmodelled():
-    analysis = analyze(scenario("deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_beta_one.yaml"))
+    analysis = analyze(scenario("deluca_paesano_ulivi_1989.yaml",
+                                "variants/deluca_1989_beta_one.yaml"))
     assert analysis.verdict == "may_diverge"
     for joint in ("joint2", "joint3"):
         models = entries_by_model(analysis, joint)
-        assert models["nominal"].bands_above_1 == []                      # the rigid loop alone: fine
+        assert models["nominal"].bands_above_1 == []  # the rigid loop alone: fine
         assert models["nominal"].max_contraction > 0.999                  # ... but with no margin
         delayed = models["nominal with 1.6 ms delay"]
         assert delayed.bands_above_1 and 5.0 < delayed.bands_above_1[0][0] < 20.0
-        assert 1.0 < delayed.max_contraction < 1.01                       # slow growth, as observed
+        assert 1.0 < delayed.max_contraction < 1.01  # slow growth, as observed
     # and the paper's beta pulls the same delayed loop back inside
     filtered = analyze(scenario("deluca_paesano_ulivi_1989.yaml",
                                 overrides=["certificate.unmodelled_delay=0.0016"]))
-    assert filtered.verdict == "converges"   # the marginal first sample of the lifted test, as above
+    # the marginal first sample of the lifted test, as above
+    assert filtered.verdict == "converges"
     assert max(entry.max_contraction for entry in filtered.entries) < 0.95
 
 
 def mode_overrides(frequency_hz, in_plant=False):
     sections = ("certificate", "plant") if in_plant else ("certificate",)
     return [override for section in sections for override in (
-        f"{section}.unmodelled_modes.frequency_hz=[{frequency_hz}]", f"{section}.unmodelled_modes.damping=[0.05]")]
+        f"{section}.unmodelled_modes.frequency_hz=[{frequency_hz}]",
+        f"{section}.unmodelled_modes.damping=[0.05]")]
 
 
 def test_1989_transmission_modes_in_the_model_set():
@@ -106,31 +113,40 @@ def test_1989_transmission_modes_in_the_model_set():
         ("one", 60): {"joint2": (1.107285, 59.8921), "joint3": (1.132082, 59.8959)},
     }
     for (beta, frequency), peaks in expected.items():
-        files = ("deluca_paesano_ulivi_1989.yaml",) + (("variants/deluca_1989_beta_one.yaml",) if beta == "one" else ())
+        files = ("deluca_paesano_ulivi_1989.yaml",) + (("variants/deluca_1989_beta_one.yaml",)
+                                                       if beta == "one" else ())
         analysis = analyze(scenario(*files, overrides=mode_overrides(f"{frequency}.0")
                                     + ["certificate.unmodelled_delay=0.0"]), lifted=False)
         for joint, (peak, peak_hz) in peaks.items():
-            entry = entries_by_model(analysis, joint)[f"nominal with {frequency} Hz mode (zeta 0.05)"]
+            entry = entries_by_model(analysis,
+                                     joint)[f"nominal with {frequency} Hz mode (zeta 0.05)"]
             assert entry.max_contraction == pytest.approx(peak, abs=2e-6), (beta, frequency, joint)
-            assert entry.max_contraction_hz == pytest.approx(peak_hz, abs=2e-4), (beta, frequency, joint)
+            assert entry.max_contraction_hz == pytest.approx(peak_hz,
+                                                             abs=2e-4), (beta, frequency, joint)
             assert (entry.verdict == "may_diverge") == (peak > 1.0)
-    band = entries_by_model(analyze(scenario("deluca_paesano_ulivi_1989.yaml", overrides=mode_overrides("30.0")),
-                                    lifted=False), "joint3")["nominal with 30 Hz mode (zeta 0.05)"].bands_above_1
+    band = entries_by_model(analyze(scenario("deluca_paesano_ulivi_1989.yaml",
+                                             overrides=mode_overrides("30.0")), lifted=False),
+                            "joint3")["nominal with 30 Hz mode (zeta 0.05)"].bands_above_1
     assert len(band) == 1 and 30.06 < band[0][0] < band[0][1] < 30.19
 
 
 @pytest.mark.slow
 def test_1989_simulated_compliant_drive_shows_what_the_certificate_predicts():
     """The numpy arm with the 30 Hz mode in its drives: beta = 1 diverges after ~18 trials, the
-    error growing by the certificate's peak per trial; with beta it learns as the rigid arm does."""
-    one = run_learning(scenario("deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_beta_one.yaml",
-                                overrides=mode_overrides("30.0", in_plant=True) + ["scenario.trials=26"]))
+    error growing by the certificate's peak per trial; with beta it learns as the rigid arm
+    does."""
+    one = run_learning(
+        scenario("deluca_paesano_ulivi_1989.yaml", "variants/deluca_1989_beta_one.yaml",
+                 overrides=mode_overrides("30.0", in_plant=True) + ["scenario.trials=26"]))
     errors = rms(one, "joint3")
     assert 15 <= int(np.argmin(errors)) <= 20 and errors[-1] > 10 * errors.min()
-    assert (errors[-1] / errors[-6]) ** 0.2 == pytest.approx(1.56, abs=0.08)   # certificate: 1.559 per trial
+    # certificate: 1.559 per trial
+    assert (errors[-1] / errors[-6]) ** 0.2 == pytest.approx(1.56, abs=0.08)
     with_beta = run_learning(scenario("deluca_paesano_ulivi_1989.yaml",
-                                      overrides=mode_overrides("30.0", in_plant=True) + ["scenario.trials=26"]))
-    rigid = run_learning(scenario("deluca_paesano_ulivi_1989.yaml", overrides=["scenario.trials=26"]))
+                                      overrides=mode_overrides("30.0", in_plant=True)
+                                      + ["scenario.trials=26"]))
+    rigid = run_learning(scenario("deluca_paesano_ulivi_1989.yaml",
+                                  overrides=["scenario.trials=26"]))
     for joint in ("joint2", "joint3"):
         np.testing.assert_allclose(rms(with_beta, joint), rms(rigid, joint), rtol=0.01)
 
@@ -140,7 +156,8 @@ def test_kavli_5hz_criterion_for_the_three_arm_positions():
     analysis = analyze(scenario("kavli_1992.yaml"))
     models = entries_by_model(analysis)
     assert analysis.verdict in ("converges", "converges_monotonically")
-    assert models["centred"].max_contraction < 1e-9          # L = B P_centred^-1 cancels that model exactly
+    # L = B P_centred^-1 cancels that model exactly
+    assert models["centred"].max_contraction < 1e-9
     for name in ("retracted", "extended"):
         assert models[name].max_contraction < 0.71 and models[name].bands_above_1 == []
     corners = [entry for model, entry in models.items() if model.startswith("window corner")]
@@ -157,14 +174,17 @@ def test_kavli_predicted_converged_error_on_the_extended_arm():
     analysis = analyze(scenario("kavli_1992.yaml")).to_dict()
     extended = next(entry for entry in analysis["joints"] if entry["model"] == "extended")
     assert extended["residual_below_1pct_up_to_hz"] >= 0.25     # "less than 1 % ... below 0.25 Hz"
-    assert 4.0 < extended["residual_above_half_from_hz"] < 5.0   # the paper: "above 4 Hz ... more than 50 %"
+    # the paper: "above 4 Hz ... more than 50 %"
+    assert 4.0 < extended["residual_above_half_from_hz"] < 5.0
 
 
 def test_kavli_learning_converges_in_a_few_cycles_to_about_one_percent():
     for position in ("centred", "retracted", "extended"):
-        run = run_learning(scenario("kavli_1992.yaml", overrides=[f"plant.simulated_model={position}"]))
+        run = run_learning(scenario("kavli_1992.yaml",
+                                    overrides=[f"plant.simulated_model={position}"]))
         errors = max_abs(run, "axis1")
-        assert errors[3] / errors[0] < 0.015, position          # ~1 % of the initial error by the 4th trial
+        # ~1 % of the initial error by the 4th trial
+        assert errors[3] / errors[0] < 0.015, position
         assert errors[-1] / errors[0] < 0.015, position         # ... and no oscillation builds up
         assert abs(errors[-1] - errors[4]) < 0.1 * errors[4], position
 
@@ -175,14 +195,17 @@ def test_kavli_naive_end_of_record_makes_the_convergent_iteration_diverge():
     extended = entries_by_model(analysis)["extended"]
     assert extended.bands_above_1 == [] and extended.lifted_spectral_radius > 2.0
     assert analysis.verdict == "may_diverge"
-    errors = max_abs(run_learning(scenario("kavli_1992.yaml", overrides=naive + ["scenario.trials=6"])), "axis1")
+    errors = max_abs(run_learning(scenario("kavli_1992.yaml",
+                                           overrides=naive + ["scenario.trials=6"])), "axis1")
     assert errors[-1] > 10 * errors[0]
 
 
 def test_kavli_6hz_filters_fail_where_5hz_survive_an_unmodelled_delay():
     six = analyze(scenario("kavli_1992.yaml", "variants/kavli_1992_6hz.yaml"))
-    assert all(entry.bands_above_1 == [] for entry in six.entries)   # the three models alone do not show it
-    five_delayed = analyze(scenario("kavli_1992.yaml", "variants/kavli_1992_unmodelled_delay.yaml"))
+    # the three models alone do not show it
+    assert all(entry.bands_above_1 == [] for entry in six.entries)
+    five_delayed = analyze(scenario("kavli_1992.yaml",
+                                    "variants/kavli_1992_unmodelled_delay.yaml"))
     assert all(entry.bands_above_1 == [] for entry in five_delayed.entries)
     six_delayed = analyze(scenario("kavli_1992.yaml", "variants/kavli_1992_6hz.yaml",
                                    "variants/kavli_1992_unmodelled_delay.yaml"))
@@ -190,7 +213,8 @@ def test_kavli_6hz_filters_fail_where_5hz_survive_an_unmodelled_delay():
     band = entries_by_model(six_delayed)["extended with 20 ms delay"].bands_above_1
     assert band and 3.5 < band[0][0] < 4.5 and 4.5 < band[0][1] < 5.5
 
-    converging = max_abs(run_learning(scenario("kavli_1992.yaml", "variants/kavli_1992_unmodelled_delay.yaml")),
+    converging = max_abs(run_learning(scenario("kavli_1992.yaml",
+                                               "variants/kavli_1992_unmodelled_delay.yaml")),
                          "axis1")
     assert converging[-1] < 1.05 * converging[5]
     growing_run = run_learning(scenario("kavli_1992.yaml", "variants/kavli_1992_6hz.yaml",
@@ -200,7 +224,8 @@ def test_kavli_6hz_filters_fail_where_5hz_survive_an_unmodelled_delay():
     error = growing_run.errors[-1][:, 0]
     spectrum = np.abs(np.fft.rfft(error - error.mean()))
     dominant_hz = np.fft.rfftfreq(error.size, 0.01)[np.argmax(spectrum)]
-    assert band[0][0] - 0.5 < dominant_hz < band[0][1] + 0.5   # ... at the frequency the certificate flags
+    # ... at the frequency the certificate flags
+    assert band[0][0] - 0.5 < dominant_hz < band[0][1] + 0.5
 
 
 # --- De Luca & Ulivi 1992 ----------------------------------------------------------------
@@ -224,17 +249,21 @@ def test_1992_learning_on_the_position_reference():
         assert errors[8] < 0.5 * errors[0]       # "halved in just 9 trials"
         assert errors[17] < 0.2 * errors[0]      # reduced several times by trial 18
         assert errors[-1] < 0.1 * errors[0]      # trial 51
-        assert 0.1 < errors[0] < 0.2             # first trial, motor PD + reference only (the paper prints 0.5)
+        # first trial, motor PD + reference only (the paper prints 0.5)
+        assert 0.1 < errors[0] < 0.2
 
 
 # --- Oh, Bien, Suh 1988 --------------------------------------------------------------------
 def test_1988_example_1_proposed_method_against_arimoto():
     proposed = run_learning(scenario("oh_bien_suh_1988_ltv.yaml"))
-    assert proposed.trials_to_tolerance is not None and proposed.trials_to_tolerance <= 6   # five iterations
-    gamma_1 = run_learning(scenario("oh_bien_suh_1988_ltv.yaml", "variants/oh_1988_ltv_arimoto_gamma1.yaml"))
-    gamma_2 = run_learning(scenario("oh_bien_suh_1988_ltv.yaml", "variants/oh_1988_ltv_arimoto_gamma2.yaml"))
+    # five iterations
+    assert proposed.trials_to_tolerance is not None and proposed.trials_to_tolerance <= 6
+    gamma_1 = run_learning(scenario("oh_bien_suh_1988_ltv.yaml",
+                                    "variants/oh_1988_ltv_arimoto_gamma1.yaml"))
+    gamma_2 = run_learning(scenario("oh_bien_suh_1988_ltv.yaml",
+                                    "variants/oh_1988_ltv_arimoto_gamma2.yaml"))
     for arimoto in (gamma_1, gamma_2):
-        assert arimoto.trials_to_tolerance is None            # neither meets 0.005 in ten iterations
+        assert arimoto.trials_to_tolerance is None  # neither meets 0.005 in ten iterations
     final = {name: run.summaries[-1].max_abs_state for name, run in
              (("proposed", proposed), ("gamma_1", gamma_1), ("gamma_2", gamma_2))}
     assert final["proposed"] < final["gamma_1"] < final["gamma_2"]
@@ -244,16 +273,19 @@ def test_1988_example_1_proposed_method_against_arimoto():
         ("gamma_1", ("oh_bien_suh_1988_ltv.yaml", "variants/oh_1988_ltv_arimoto_gamma1.yaml")),
         ("gamma_2", ("oh_bien_suh_1988_ltv.yaml", "variants/oh_1988_ltv_arimoto_gamma2.yaml")))}
     assert certificates["gamma_1"].entries[0].rho.max() == pytest.approx(0.0)   # I - C B Gamma = 0
-    assert certificates["gamma_2"].entries[0].rho.max() == pytest.approx(1.0)   # |1 - 2| = 1: no contraction
-    assert certificates["proposed"].entries[0].rho.max() == pytest.approx(1.0)  # B~_0 = B / 2, same
-    assert certificates["gamma_1"].verdict == "converges" and certificates["gamma_2"].verdict == "may_diverge"
+    # |1 - 2| = 1: no contraction
+    assert certificates["gamma_2"].entries[0].rho.max() == pytest.approx(1.0)
+    # B~_0 = B / 2, same
+    assert certificates["proposed"].entries[0].rho.max() == pytest.approx(1.0)
+    assert (certificates["gamma_1"].verdict == "converges"
+            and certificates["gamma_2"].verdict == "may_diverge")
 
 
 def test_1988_example_2_two_link_arm_reaches_one_degree():
     setup = scenario("oh_bien_suh_1988_two_link.yaml")
     run = run_learning(setup)
     first = run.summaries[0]
-    assert max(first.max_abs.values()) > 1.0            # modelled tau^N alone misses by more than a radian
+    assert max(first.max_abs.values()) > 1.0  # modelled tau^N alone misses by more than a radian
     assert run.trials_to_tolerance is not None and run.trials_to_tolerance <= 20
     assert max(run.summaries[-1].max_abs.values()) < 0.017
     certificate = analyze(setup)

@@ -20,7 +20,8 @@ def lsim_closed_loop(arm, ref):
     """q(t) from scipy.signal.lsim of w(s) (eq. 16), in deviations from the start."""
     out = np.empty_like(ref.position)
     for j in range(arm.n_joints):
-        _, y, _ = signal.lsim(arm.closed_loop_transfer(j), ref.position[:, j] - ref.position[0, j], ref.time)
+        _, y, _ = signal.lsim(arm.closed_loop_transfer(j), ref.position[:, j] - ref.position[0, j],
+                              ref.time)
         out[:, j] = y + ref.position[0, j]
     return out
 
@@ -29,8 +30,8 @@ def lsim_closed_loop(arm, ref):
 def test_1989_continuous_pd_matches_lsim_of_w_tightly():
     scenario = scenarios.scenario("deluca1989", feedback_timing="continuous")
     trial = sim.simulate_trial(scenario.loop, scenario.reference)
-    np.testing.assert_allclose(trial.position, lsim_closed_loop(scenario.loop.arm, scenario.reference),
-                               atol=5e-8, rtol=0)
+    np.testing.assert_allclose(
+        trial.position, lsim_closed_loop(scenario.loop.arm, scenario.reference), atol=5e-8, rtol=0)
 
 
 def test_1989_sampled_pd_matches_dlsim_exactly_and_lsim_to_sampling_accuracy():
@@ -44,7 +45,8 @@ def test_1989_sampled_pd_matches_dlsim_exactly_and_lsim_to_sampling_accuracy():
         ad, bd, *_ = signal.cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), ref.sample_period)
         gain = np.array([[p.kp[j], p.kd[j]]])
         # u = K (r - x) is state feedback plus the input [q_d, qdot_d] through K
-        closed = signal.dlti(ad - bd @ gain, bd @ gain, np.eye(2), np.zeros((2, 2)), dt=ref.sample_period)
+        closed = signal.dlti(ad - bd @ gain, bd @ gain, np.eye(2), np.zeros((2, 2)),
+                             dt=ref.sample_period)
         _, y, _ = signal.dlsim(closed, np.column_stack([ref.position[:, j], ref.velocity[:, j]]),
                                x0=[ref.position[0, j], 0.0])
         np.testing.assert_allclose(trial.position[:, j], y[:, 0], atol=1e-9)
@@ -61,12 +63,13 @@ def test_1989_records_feedback_and_command_consistently():
     values = rng.normal(0, 5.0, (ref.n_samples, 2))
     trial = sim.simulate_trial(scenario.loop, ref, memory_for(scenario, values, trial_index=4))
     p = scenario.loop.arm.parameters
-    np.testing.assert_allclose(trial.feedback_effort, p.kp * trial.error + p.kd * (ref.velocity - trial.velocity),
-                               atol=1e-9)
+    np.testing.assert_allclose(trial.feedback_effort, p.kp * trial.error
+                               + p.kd * (ref.velocity - trial.velocity), atol=1e-9)
     np.testing.assert_allclose(trial.command, trial.feedback_effort + values, atol=1e-12)
     np.testing.assert_array_equal(trial.feedforward, values)
     assert trial.trial_index == 4 and trial.injection == "effort"
-    np.testing.assert_allclose(trial.acceleration, (trial.command - p.damping * trial.velocity) / p.inertia)
+    np.testing.assert_allclose(trial.acceleration,
+                               (trial.command - p.damping * trial.velocity) / p.inertia)
 
 
 def test_1989_stepwise_path_equals_the_lti_path():
@@ -90,11 +93,13 @@ def test_1989_inverse_dynamics_memory_removes_the_error():
     assert residual < 2e-4 * baseline
     # with a smooth reference and the analog loop the same memory is exact up to the linear
     # interpolation of the torque between samples: |error| ~ T^2/8 max|d2v/dt2| / K_P ~ 6e-8 rad
-    smooth = quintic_point_to_point(("joint2", "joint3"), [-1.0, 0.5], [0.5, -0.5], 2.0, 3.0, 400e-6)
+    smooth = quintic_point_to_point(("joint2", "joint3"), [-1.0, 0.5], [0.5, -0.5], 2.0, 3.0,
+                                    400e-6)
     loop = sim.Arm1989Loop(feedback_timing="continuous")
     untaught = np.abs(sim.simulate_trial(loop, smooth).error).max()
     trial = sim.simulate_trial(loop, smooth, Memory(smooth.joint_names, smooth.sample_period,
-                                                    arm.inverse_dynamics(smooth.acceleration, smooth.velocity)))
+                                                    arm.inverse_dynamics(smooth.acceleration,
+                                                                         smooth.velocity)))
     assert np.abs(trial.error).max() < 1e-7 and np.abs(trial.error).max() < 1e-5 * untaught
 
 
@@ -123,7 +128,8 @@ def test_the_extra_logged_state_carries_the_last_command():
     np.testing.assert_allclose(kicked.trial.position, base.trial.position, atol=1e-12)
     assert np.all(kicked.states[-1, 2:] > base.states[-1, 2:])
     phi, gamma = scenario.loop.arm.discretize()
-    np.testing.assert_allclose(kicked.states[-1, 2:] - base.states[-1, 2:], gamma[:, 1] * 100.0, rtol=1e-6)
+    np.testing.assert_allclose(kicked.states[-1, 2:] - base.states[-1, 2:], gamma[:, 1] * 100.0,
+                               rtol=1e-6)
 
 
 # --- Kavli ----------------------------------------------------------------------------------
@@ -167,7 +173,8 @@ def test_elastic_first_trial_error_is_the_motor_pd_lag():
     peak = np.abs(trial.error).max(axis=0)
     fine = sim.simulate_trial(sim.ElasticArmLoop(integrator="rk4", substeps=8), ref)
     np.testing.assert_allclose(peak, np.abs(fine.error).max(axis=0), rtol=0.02)
-    # quasi-static estimate: -K_D thetadot is balanced by K_P (theta_d - theta), lag ~ K_D/K_P * max speed
+    # quasi-static estimate: -K_D thetadot is balanced by K_P (theta_d - theta), lag ~
+    # K_D/K_P * max speed
     p = scenario.loop.arm.parameters
     lag = np.array(p.kd) / np.array(p.kp) * np.abs(ref.velocity).max(axis=0)
     assert np.all((peak > 0.7 * lag) & (peak < 1.5 * lag))
@@ -180,8 +187,10 @@ def test_elastic_nominal_torque_tracks_the_quintic():
     ref, arm = base.reference, base.loop.arm
     nominal = arm.nominal_motion(ref)
     pd = arm.motor_pd()
-    pd_on_nominal = pd.feedback_series(ref.position, nominal.motor_position, nominal.motor_velocity)
-    start = np.concatenate([ref.position[0], nominal.motor_position[0], ref.velocity[0], nominal.motor_velocity[0]])
+    pd_on_nominal = pd.feedback_series(ref.position, nominal.motor_position,
+                                       nominal.motor_velocity)
+    start = np.concatenate([ref.position[0], nominal.motor_position[0], ref.velocity[0],
+                            nominal.motor_velocity[0]])
     loop = sim.ElasticArmLoop(injection="effort", initial_state=start)
     memory = Memory(ref.joint_names, ref.sample_period, nominal.effort - pd_on_nominal)
     trial = sim.simulate_trial(loop, ref, memory)
@@ -196,7 +205,8 @@ def test_elastic_reference_offset_is_a_shift_of_the_link_reference():
     scenario = scenarios.scenario("deluca_ulivi1992")
     ref = scenario.reference
     mu = 0.05 * np.sin(np.outer(ref.time, [3.0, 5.0]))
-    shifted = type(ref)(ref.joint_names, ref.sample_period, ref.position + mu, ref.velocity, ref.acceleration)
+    shifted = type(ref)(ref.joint_names, ref.sample_period, ref.position + mu, ref.velocity,
+                        ref.acceleration)
     with_memory = sim.simulate_trial(scenario.loop, ref, memory_for(scenario, mu))
     direct = sim.simulate_trial(scenario.loop, shifted)
     np.testing.assert_allclose(with_memory.position, direct.position, atol=1e-12)
@@ -214,7 +224,8 @@ def test_two_link_true_inverse_dynamics_tracks_and_modeled_does_not():
     true_arm = TwoLinkArm1988()
     ref = modeled.reference
     # the missing torque, played as the memory, restores exact tracking
-    missing = true_arm.inverse_dynamics(ref.position, ref.velocity, ref.acceleration) - baseline.command
+    missing = true_arm.inverse_dynamics(ref.position, ref.velocity,
+                                        ref.acceleration) - baseline.command
     repaired = sim.simulate_trial(modeled.loop, ref, memory_for(modeled, missing))
     assert np.abs(repaired.error).max() < 1e-5
     np.testing.assert_allclose(repaired.acceleration, ref.acceleration, atol=1e-3)
@@ -224,7 +235,8 @@ def test_ltv_example_exact_input_and_zero_input():
     scenario = scenarios.scenario("oh1988_example1")
     ref = scenario.reference
     assert sim.simulate_trial(scenario.loop, ref).position.max() == 0.0
-    u = LTV1988().input_for_state_trajectory(ref.time, ref.position[:, 0], ref.velocity[:, 0], ref.acceleration[:, 0])
+    u = LTV1988().input_for_state_trajectory(ref.time, ref.position[:, 0], ref.velocity[:, 0],
+                                             ref.acceleration[:, 0])
     trial = sim.simulate_trial(scenario.loop, ref, memory_for(scenario, u[:, None]))
     assert np.abs(trial.error).max() < 1e-5
     assert np.abs(trial.velocity - trial.reference_velocity).max() < 1e-5
@@ -245,10 +257,14 @@ def test_mismatched_memories_are_refused():
     scenario = scenarios.scenario("deluca_ulivi1992")
     ref = scenario.reference
     cases = [
-        (Memory(ref.joint_names, ref.sample_period, np.zeros((ref.n_samples, 2)), injection="effort"), "injected"),
-        (Memory(ref.joint_names, ref.sample_period, np.zeros((10, 2)), injection="position_reference"), "samples"),
-        (Memory(("a", "b"), ref.sample_period, np.zeros((ref.n_samples, 2)), injection="position_reference"), "joints"),
-        (Memory(ref.joint_names, 0.001, np.zeros((ref.n_samples, 2)), injection="position_reference"), "period"),
+        (Memory(ref.joint_names, ref.sample_period, np.zeros((ref.n_samples, 2)),
+                injection="effort"), "injected"),
+        (Memory(ref.joint_names, ref.sample_period, np.zeros((10, 2)),
+                injection="position_reference"), "samples"),
+        (Memory(("a", "b"), ref.sample_period, np.zeros((ref.n_samples, 2)),
+                injection="position_reference"), "joints"),
+        (Memory(ref.joint_names, 0.001, np.zeros((ref.n_samples, 2)),
+                injection="position_reference"), "period"),
     ]
     for memory, message in cases:
         with pytest.raises(ILCInputError, match=message):

@@ -13,7 +13,8 @@ FREQS = np.linspace(0.0, 40.0, 81)
 def test_continuous_response_matches_scipy_freqs_and_lead_is_a_pure_phase():
     tf = systems.TransferFunction([2.0, 3.0], [1.0, 4.0, 5.0], lead=0.01)
     _, expected = scipy.signal.freqs([2.0, 3.0], [1.0, 4.0, 5.0], worN=2 * np.pi * FREQS)
-    np.testing.assert_allclose(tf.frequency_response(FREQS), expected * np.exp(2j * np.pi * FREQS * 0.01))
+    np.testing.assert_allclose(tf.frequency_response(FREQS),
+                               expected * np.exp(2j * np.pi * FREQS * 0.01))
     assert tf.dc_gain() == pytest.approx(0.6)
 
 
@@ -29,7 +30,8 @@ def test_arithmetic_responses_combine_like_the_operators():
     np.testing.assert_allclose((1 - 0.5 * a).frequency_response(FREQS), 1 - 0.5 * ra)
     np.testing.assert_allclose(a.inverse().frequency_response(FREQS), 1 / ra)
     delayed = systems.TransferFunction([1.0], [1.0, 1.0], lead=-0.002)
-    np.testing.assert_allclose((a * delayed).frequency_response(FREQS), ra * delayed.frequency_response(FREQS))
+    np.testing.assert_allclose((a * delayed).frequency_response(FREQS),
+                               ra * delayed.frequency_response(FREQS))
     with pytest.raises(ILCInputError, match="different leads"):
         a + delayed
 
@@ -66,26 +68,32 @@ def test_discretize_turns_whole_sample_lead_into_shift_and_refuses_fractions():
 
 
 def test_discrete_response_matches_freqz_with_shift():
-    dtf = systems.DiscreteTransferFunction([0.0, 1.0], [333.3, -1173.4, 1596.2, -991.8, 236.7], 0.01, shift=2)
-    _, expected = scipy.signal.freqz([0.0, 1.0], [333.3, -1173.4, 1596.2, -991.8, 236.7], worN=FREQS, fs=100.0)
-    np.testing.assert_allclose(dtf.frequency_response(FREQS), expected * np.exp(2j * np.pi * FREQS * 0.02))
+    dtf = systems.DiscreteTransferFunction([0.0, 1.0], [333.3, -1173.4, 1596.2, -991.8, 236.7],
+                                           0.01, shift=2)
+    _, expected = scipy.signal.freqz([0.0, 1.0], [333.3, -1173.4, 1596.2, -991.8, 236.7],
+                                     worN=FREQS, fs=100.0)
+    np.testing.assert_allclose(dtf.frequency_response(FREQS),
+                               expected * np.exp(2j * np.pi * FREQS * 0.02))
     # inverse moves the z^-1 of the numerator into the shift
     inverse = systems.DiscreteTransferFunction([0.0, 1.0], [2.0, -1.0], 0.01).inverse()
     assert inverse.shift == 1
-    np.testing.assert_allclose(inverse.frequency_response(FREQS) * systems.DiscreteTransferFunction(
-        [0.0, 1.0], [2.0, -1.0], 0.01).frequency_response(FREQS), 1.0)
+    np.testing.assert_allclose(inverse.frequency_response(FREQS)
+                               * systems.DiscreteTransferFunction(
+                                   [0.0, 1.0], [2.0, -1.0], 0.01).frequency_response(FREQS), 1.0)
 
 
 def test_fir_response_and_convolution():
     fir = systems.FIRFilter([0.25, 0.5, 0.25], 0.01, origin=1)
     omega_t = 2 * np.pi * FREQS * 0.01
-    np.testing.assert_allclose(fir.frequency_response(FREQS), 0.5 + 0.5 * np.cos(omega_t), atol=1e-14)
+    np.testing.assert_allclose(fir.frequency_response(FREQS), 0.5 + 0.5 * np.cos(omega_t),
+                               atol=1e-14)
     causal = systems.FIRFilter([1.0, -1.0], 0.01, origin=0)
     _, expected = scipy.signal.freqz([1.0, -1.0], [1.0], worN=FREQS, fs=100.0)
     np.testing.assert_allclose(causal.frequency_response(FREQS), expected)
     product = fir * causal
     assert product.origin == 1 and product.taps.size == 4
-    np.testing.assert_allclose(product.frequency_response(FREQS), fir.frequency_response(FREQS) * expected)
+    np.testing.assert_allclose(product.frequency_response(FREQS),
+                               fir.frequency_response(FREQS) * expected)
     with pytest.raises(ILCInputError, match="convolve"):
         fir * systems.FIRFilter([1.0], 0.02)
 
@@ -94,7 +102,8 @@ def test_pd_closed_loop_is_eq16():
     joint = systems.pd_closed_loop(82.5, 130.0, 22.7 * 45.7, 20.4 * 45.7)
     s = 2j * np.pi * FREQS
     kp, kd = 22.7 * 45.7, 20.4 * 45.7
-    np.testing.assert_allclose(joint.frequency_response(FREQS), (kd * s + kp) / (82.5 * s ** 2 + (130 + kd) * s + kp))
+    np.testing.assert_allclose(joint.frequency_response(FREQS),
+                               (kd * s + kp) / (82.5 * s ** 2 + (130 + kd) * s + kp))
     assert joint.dc_gain() == pytest.approx(1.0)
     with pytest.raises(ILCInputError, match="inertia"):
         systems.pd_closed_loop(0.0, 1.0, 1.0, 1.0)
@@ -124,7 +133,8 @@ def test_frequency_response_helper_accepts_everything_with_a_response():
     (lambda: systems.FIRFilter([1.0], 0.0), "sample_period"),
     (lambda: systems.TransferFunction([1.0], [1.0, 1.0]).frequency_response([-1.0]), ">= 0"),
     (lambda: systems.TransferFunction([1.0], [1.0, 1.0]).frequency_response([[1.0]]), "1-D"),
-    (lambda: systems.TransferFunction([1.0], [1.0, 1.0]).discretize(float("nan")), "sample_period"),
+    (lambda: systems.TransferFunction([1.0], [1.0, 1.0]).discretize(float("nan")),
+     "sample_period"),
 ])
 def test_bad_input_is_refused_with_a_named_problem(call, message):
     with pytest.raises(ILCInputError, match=message):

@@ -22,10 +22,12 @@ def test_deluca_1989_profile_numbers_follow_from_the_text():
     np.testing.assert_allclose(ref.position.min(axis=0), -80 * DEG, atol=1e-12)
     np.testing.assert_allclose(ref.position.max(axis=0), 80 * DEG, atol=1e-12)
     np.testing.assert_allclose(np.abs(ref.velocity).max(axis=0), 50 * DEG, rtol=1e-12)
-    np.testing.assert_allclose(np.abs(ref.acceleration).max(axis=0), [40 * DEG, 50 * DEG], rtol=1e-12)
+    np.testing.assert_allclose(np.abs(ref.acceleration).max(axis=0), [40 * DEG, 50 * DEG],
+                               rtol=1e-12)
     # stroke time = travel / v + v / a: 4.45 s (joint 2) and 4.2 s (joint 3)
     arrival = [ref.time[np.argmax(ref.position[:, j] >= 80 * DEG - 1e-12)] for j in range(2)]
-    np.testing.assert_allclose(arrival, [160 / 50 + 50 / 40, 160 / 50 + 50 / 50], atol=ref.sample_period)
+    np.testing.assert_allclose(arrival, [160 / 50 + 50 / 40, 160 / 50 + 50 / 50],
+                               atol=ref.sample_period)
     # both joints start back together at 4.45 s and are home by 8.9 s, then hold
     moving = np.abs(ref.velocity) > 0
     assert ref.time[np.flatnonzero(moving[:, 0])[-1]] == pytest.approx(8.9, abs=ref.sample_period)
@@ -42,7 +44,8 @@ def test_analytic_derivatives_agree_with_finite_differences_and_integrals():
     assert mismatch.max() < 0.5 * 50 * DEG * period  # only at the few corners
     # integrating the acceleration gives the velocity back
     integrated = ref.velocity[0] + np.concatenate(
-        [[np.zeros(2)], np.cumsum(0.5 * (ref.acceleration[1:] + ref.acceleration[:-1]) * period, axis=0)])
+        [[np.zeros(2)], np.cumsum(0.5 * (ref.acceleration[1:] + ref.acceleration[:-1]) * period,
+                                  axis=0)])
     np.testing.assert_allclose(integrated, ref.velocity, atol=0.05 * DEG)
 
 
@@ -62,8 +65,8 @@ def test_quintic_matches_eq_22_and_holds():
     s = np.clip(t, 0, 1)
     expected = 6 * s ** 5 - 15 * s ** 4 + 10 * s ** 3
     np.testing.assert_allclose(ref.position, np.column_stack([expected, expected]), atol=1e-12)
-    np.testing.assert_allclose(ref.velocity[:, 0], np.where(t < 1, 30 * s ** 4 - 60 * s ** 3 + 30 * s ** 2, 0),
-                               atol=1e-10)
+    np.testing.assert_allclose(ref.velocity[:, 0], np.where(t < 1, 30 * s ** 4 - 60 * s ** 3
+                                                            + 30 * s ** 2, 0), atol=1e-10)
     assert ref.n_samples == 601 and ref.joint_names == ("link1", "link2")
     np.testing.assert_allclose(ref.velocity[[0, -1]], 0.0, atol=1e-12)
     np.testing.assert_allclose(ref.acceleration[[0, -1]], 0.0, atol=1e-12)
@@ -91,12 +94,14 @@ def test_oh_1988_references():
     ref = tr.oh_1988_two_link_reference()
     t = ref.time
     np.testing.assert_allclose(ref.position[:, 0], -5 / 3 * t ** 3 + 5 / 2 * t ** 2, atol=1e-12)
-    np.testing.assert_allclose(ref.position[:, 1], 5 / 3 * t ** 3 - 5 / 2 * t ** 2 - 5 / 6, atol=1e-12)
+    np.testing.assert_allclose(ref.position[:, 1], 5 / 3 * t ** 3 - 5 / 2 * t ** 2 - 5 / 6,
+                               atol=1e-12)
     np.testing.assert_allclose(ref.acceleration[:, 0], -10 * t + 5, atol=1e-10)
     example = tr.oh_1988_example1_reference()
     t = example.time
     np.testing.assert_allclose(example.position[:, 0], t ** 3 * (4 - 3 * t), atol=1e-12)
-    np.testing.assert_allclose(example.velocity[:, 0], 12 * t ** 2 * (1 - t), atol=1e-12)  # x2 of (20)
+    # x2 of (20)
+    np.testing.assert_allclose(example.velocity[:, 0], 12 * t ** 2 * (1 - t), atol=1e-12)
 
 
 def test_reference_from_samples_resamples_a_smooth_signal():
@@ -113,7 +118,8 @@ def test_reference_from_samples_resamples_a_smooth_signal():
 def test_reference_from_csv(tmp_path):
     path = tmp_path / "trajectory.csv"
     time = np.linspace(0, 1, 11)
-    np.savetxt(path, np.column_stack([time, time, 2 * time]), delimiter=",", header="time,j1,j2", comments="")
+    np.savetxt(path, np.column_stack([time, time, 2 * time]), delimiter=",", header="time,j1,j2",
+               comments="")
     ref = tr.reference_from_csv(path, 0.01, joint_names=("j2", "j1"))
     assert ref.joint_names == ("j2", "j1")
     np.testing.assert_allclose(ref.velocity, np.tile([2.0, 1.0], (ref.n_samples, 1)), atol=1e-9)
@@ -137,7 +143,8 @@ def test_sample_and_hold_lookup_is_allocation_free_views():
     (lambda: tr.deluca_ulivi_1992_reference(sample_period=0.0), "sample_period"),
     (lambda: tr.kavli_1992_reference(delay=-1.0), "delay"),
     (lambda: tr.back_and_forth_trapezoid(("a",), 0, 1, 0.0, 1.0, 0.01), "max_velocity"),
-    (lambda: tr.back_and_forth_trapezoid(("a",), 0, 1, 1.0, 1.0, 0.01, stroke_time=0.1), "stroke_time"),
+    (lambda: tr.back_and_forth_trapezoid(("a",), 0, 1, 1.0, 1.0, 0.01, stroke_time=0.1),
+     "stroke_time"),
     (lambda: tr.reference_from_samples([0, 1, 1], [0, 1, 2], ("a",), 0.1), "increasing"),
     (lambda: tr.reference_from_samples([0, 1, 2], [0, np.nan, 2], ("a",), 0.1), "non-finite"),
     (lambda: tr.Reference(("a",), 0.1, [0.0, np.inf], [0, 0], [0, 0]), "non-finite"),

@@ -92,7 +92,8 @@ class JointStateLayout:
 
 def read_stamp(data: bytes) -> Tuple[int, int]:
     """(sec, nanosec) of a serialized message whose first field is a std_msgs/Header."""
-    return struct.unpack_from("<iI" if bytes(data[:2]) == _LITTLE_ENDIAN else ">iI", data, _ENCAPSULATION)
+    return struct.unpack_from("<iI" if bytes(data[:2]) == _LITTLE_ENDIAN else ">iI", data,
+                              _ENCAPSULATION)
 
 
 class JointStateReader:
@@ -108,23 +109,28 @@ class JointStateReader:
         self._names: List[str] = []
 
     def _key(self, data: bytes, layout: JointStateLayout):
-        """The bytes that fix the layout: encapsulation, frame_id length, names, the three counts."""
+        """The bytes that fix the layout: encapsulation, frame_id length, names, the three
+        counts."""
         return (len(data), data[:2], data[_ENCAPSULATION + 8:_ENCAPSULATION + 12],
                 data[layout.names_start:layout.names_end],
                 *(data[offset:offset + 4] for offset in layout.count_offsets))
 
     def _layout_of(self, data: bytes) -> JointStateLayout:
         layout = self._layout
-        if layout is not None and len(data) == self._cached[0] and self._key(data, layout) == self._cached:
+        if (layout is not None and len(data) == self._cached[0]
+                and self._key(data, layout) == self._cached):
             return layout
         layout = JointStateLayout(data)
-        self._layout, self._names, self._cached = layout, layout.names(data), self._key(data, layout)
+        self._layout, self._names, self._cached = (layout, layout.names(data),
+                                                   self._key(data, layout))
         return layout
 
     def read(self, data: bytes, fields: Sequence[int] = (0, 1, 2)):
-        """(stamp (sec, nanosec), names, [position, velocity, effort] as tuples; None where not in fields)."""
+        """(stamp (sec, nanosec), names, [position, velocity, effort] as tuples; None where not
+        in fields)."""
         layout = self._layout_of(data)
-        arrays = [struct.unpack_from(f"{layout.endian}{count}d", data, offset) if index in fields else None
+        arrays = [struct.unpack_from(f"{layout.endian}{count}d", data, offset)
+                  if index in fields else None
                   for index, (offset, count) in enumerate(layout.arrays)]
         return read_stamp(data), self._names, arrays
 
@@ -133,9 +139,10 @@ def _pad(buffer: bytearray, size: int) -> None:
     buffer += bytes(-(len(buffer) - _ENCAPSULATION) % size)
 
 
-def serialized_template(names: Sequence[str], sizes: Tuple[int, int, int], frame_id: str = "") -> bytes:
-    """A little-endian serialized JointState with zero stamp and zero arrays, padding zeroed (FastCDR
-    leaves padding as it was in memory, so its bytes vary; these do not)."""
+def serialized_template(names: Sequence[str], sizes: Tuple[int, int, int],
+                        frame_id: str = "") -> bytes:
+    """A little-endian serialized JointState with zero stamp and zero arrays, padding zeroed
+    (FastCDR leaves padding as it was in memory, so its bytes vary; these do not)."""
     buffer = bytearray(_LITTLE_ENDIAN + b"\x00\x00")
     buffer += struct.pack("<iI", 0, 0)
     encoded = frame_id.encode() + b"\x00"
@@ -156,7 +163,8 @@ def serialized_template(names: Sequence[str], sizes: Tuple[int, int, int], frame
 
 
 class JointStateWriter:
-    """Serialized JointStates with fixed names: set the stamp and the arrays, get bytes to publish."""
+    """Serialized JointStates with fixed names: set the stamp and the arrays, get bytes to
+    publish."""
 
     def __init__(self, names: Sequence[str], sizes: Tuple[int, int, int] = None):
         self.sizes = tuple(sizes or (len(names),) * 3)
@@ -166,7 +174,8 @@ class JointStateWriter:
         self._stamp = struct.Struct("<iI")
 
     def write(self, sec: int, nanosec: int, *arrays: np.ndarray) -> bytes:
-        """Bytes of the JointState with this stamp and (position, velocity, effort), in that order."""
+        """Bytes of the JointState with this stamp and (position, velocity, effort), in that
+        order."""
         buffer = self._buffer
         self._stamp.pack_into(buffer, _ENCAPSULATION, sec, nanosec)
         for (where, size), values in zip(self._slices, arrays):
@@ -188,13 +197,16 @@ def serialize_joint_states(names: Sequence[str], stamps_ns, position=None, veloc
     """
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     n = stamps.size
-    arrays = [np.zeros((n, 0)) if values is None else np.asarray(values, dtype="<f8").reshape(n, -1)
+    arrays = [np.zeros((n, 0)) if values is None
+              else np.asarray(values, dtype="<f8").reshape(n, -1)
               for values in (position, velocity, effort)]
     template = serialized_template(names, tuple(values.shape[1] for values in arrays))
     table = np.tile(np.frombuffer(template, dtype=np.uint8), (n, 1))
     sec, nanosec = np.divmod(stamps, 1_000_000_000)
     table[:, _ENCAPSULATION:_ENCAPSULATION + 4] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
-    table[:, _ENCAPSULATION + 4:_ENCAPSULATION + 8] = nanosec.astype("<u4").view(np.uint8).reshape(n, 4)
+    table[:, _ENCAPSULATION + 4:_ENCAPSULATION + 8] = (
+        nanosec.astype("<u4").view(np.uint8).reshape(n, 4))
     for (offset, count), values in zip(JointStateLayout(template).arrays, arrays):
-        table[:, offset:offset + 8 * count] = np.ascontiguousarray(values).view(np.uint8).reshape(n, -1)
+        table[:, offset:offset + 8 * count] = (
+            np.ascontiguousarray(values).view(np.uint8).reshape(n, -1))
     return [row.tobytes() for row in table]

@@ -59,17 +59,20 @@ def _check_value(key: str, value: Any, source: str) -> Any:
     if isinstance(value, list):
         if not value:
             return value
-        kinds = {bool if isinstance(item, bool) else float if isinstance(item, (int, float)) else type(item)
+        kinds = {bool if isinstance(item, bool)
+                 else float if isinstance(item, (int, float)) else type(item)
                  for item in value}
         if len(kinds) != 1 or not kinds <= {bool, float, str}:
             raise ParameterError(
                 f"{source}: parameter {key!r} is a list of mixed or unsupported types "
-                f"({sorted(kind.__name__ for kind in kinds)}); ROS 2 parameters hold homogeneous lists only")
+                f"({sorted(kind.__name__ for kind in kinds)}); "
+                "ROS 2 parameters hold homogeneous lists only")
         if kinds == {float} and any(isinstance(item, float) for item in value):
             return [float(item) for item in value]
         return value
     raise ParameterError(
-        f"{source}: parameter {key!r} has type {type(value).__name__}, which a ROS 2 parameter cannot hold")
+        f"{source}: parameter {key!r} has type {type(value).__name__}, "
+        "which a ROS 2 parameter cannot hold")
 
 
 def flatten(parameters: Mapping[str, Any], source: str = "parameters", prefix: str = "") -> dict:
@@ -129,7 +132,8 @@ def load_parameter_file(path, node_name: Optional[str] = None) -> dict:
         if node_name is not None and not section_applies(str(section_name), node_name):
             continue
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParameterError(f"{source}: section {section_name!r} has no 'ros__parameters' mapping")
+            raise ParameterError(
+                f"{source}: section {section_name!r} has no 'ros__parameters' mapping")
         parameters = section["ros__parameters"]
         if not isinstance(parameters, Mapping):
             raise ParameterError(f"{source}: {section_name}.ros__parameters is not a mapping")
@@ -180,61 +184,77 @@ class Parameters:
             raise self._missing(name)
         return default
 
-    def string(self, name: str, default: Any = ..., choices: Optional[Iterable[str]] = None) -> str:
+    def string(self, name: str, default: Any = ...,
+               choices: Optional[Iterable[str]] = None) -> str:
         value = self.raw(name, default)
         if not isinstance(value, str):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be a string, got {value!r}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be a string, got {value!r}")
         if choices is not None and value not in tuple(choices):
             raise ParameterError(
-                f"{self.source}: parameter {self._key(name)!r} is {value!r}; expected one of {sorted(choices)}")
+                f"{self.source}: parameter {self._key(name)!r} is {value!r}; "
+                f"expected one of {sorted(choices)}")
         return value
 
     def number(self, name: str, default: Any = ..., minimum: Optional[float] = None,
                maximum: Optional[float] = None, strictly_positive: bool = False) -> float:
         value = self.raw(name, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be a finite number, got {value!r}")
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value)):
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be a finite number, got {value!r}")
         value = float(value)
         if strictly_positive and value <= 0:
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be positive, got {value}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be positive, got {value}")
         if minimum is not None and value < minimum:
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be >= {minimum}, got {value}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be >= {minimum}, got {value}")
         if maximum is not None and value > maximum:
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be <= {maximum}, got {value}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be <= {maximum}, got {value}")
         return value
 
     def integer(self, name: str, default: Any = ..., minimum: Optional[int] = None) -> int:
         value = self.raw(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be an integer, got {value!r}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be an integer, got {value!r}")
         if minimum is not None and value < minimum:
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be >= {minimum}, got {value}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be >= {minimum}, got {value}")
         return value
 
     def boolean(self, name: str, default: Any = ...) -> bool:
         value = self.raw(name, default)
         if not isinstance(value, bool):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be true or false, got {value!r}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be true or false, got {value!r}")
         return value
 
     def numbers(self, name: str, default: Any = ..., length: Optional[int] = None) -> list:
         value = self.raw(name, default)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = [float(value)]
-        if not isinstance(value, list) or any(isinstance(item, bool) or not isinstance(item, (int, float))
+        if not isinstance(value, list) or any(isinstance(item, bool)
+                                              or not isinstance(item, (int, float))
                                               for item in value):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be a list of numbers, got {value!r}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be a list of numbers, got {value!r}")
         if not all(math.isfinite(item) for item in value):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} has a non-finite value: {value}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"has a non-finite value: {value}")
         if length is not None and len(value) != length:
             raise ParameterError(
-                f"{self.source}: parameter {self._key(name)!r} needs {length} values (one per joint), got {len(value)}")
+                f"{self.source}: parameter {self._key(name)!r} needs {length} values "
+                f"(one per joint), got {len(value)}")
         return [float(item) for item in value]
 
     def strings(self, name: str, default: Any = ...) -> list:
         value = self.raw(name, default)
         if not isinstance(value, list) or not all(isinstance(item, str) for item in value):
-            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} must be a list of strings, got {value!r}")
+            raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
+                                 f"must be a list of strings, got {value!r}")
         return list(value)
 
     def per_joint(self, name: str, n_joints: int, default: Any = ...) -> list:
@@ -249,4 +269,5 @@ class Parameters:
         start = self.prefix + "." if self.prefix else ""
         prefixes = tuple(start + prefix for prefix in used_prefixes)
         return sorted(key for key in self._flat if key.startswith(start)
-                      and not any(key == prefix or key.startswith(prefix + ".") for prefix in prefixes))
+                      and not any(key == prefix or key.startswith(prefix + ".")
+                                  for prefix in prefixes))

@@ -58,19 +58,25 @@ _SCALAR_CHECKS = {
     ParameterType.DOUBLE: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
     ParameterType.STRING: lambda v: isinstance(v, str),
 }
-_ELEMENT_TYPES = {ParameterType.BOOL_ARRAY: ParameterType.BOOL, ParameterType.INTEGER_ARRAY: ParameterType.INTEGER,
-                  ParameterType.DOUBLE_ARRAY: ParameterType.DOUBLE, ParameterType.STRING_ARRAY: ParameterType.STRING,
+_ELEMENT_TYPES = {ParameterType.BOOL_ARRAY: ParameterType.BOOL,
+                  ParameterType.INTEGER_ARRAY: ParameterType.INTEGER,
+                  ParameterType.DOUBLE_ARRAY: ParameterType.DOUBLE,
+                  ParameterType.STRING_ARRAY: ParameterType.STRING,
                   ParameterType.NUMBER_OR_LIST: ParameterType.DOUBLE}
 
 
 def infer_type(value: Any) -> ParameterType:
-    """The parameter type of a default value (a float list is DOUBLE_ARRAY, an empty list must be typed)."""
-    for kind in (ParameterType.BOOL, ParameterType.INTEGER, ParameterType.DOUBLE, ParameterType.STRING):
-        if _SCALAR_CHECKS[kind](value) and not (kind is ParameterType.DOUBLE and isinstance(value, int)):
+    """The parameter type of a default value (a float list is DOUBLE_ARRAY, an empty list must
+    be typed)."""
+    for kind in (ParameterType.BOOL, ParameterType.INTEGER, ParameterType.DOUBLE,
+                 ParameterType.STRING):
+        if _SCALAR_CHECKS[kind](value) and not (kind is ParameterType.DOUBLE
+                                                and isinstance(value, int)):
             return kind
     if isinstance(value, (list, tuple)) and value:
         element = infer_type(value[0])
-        return {ParameterType.BOOL: ParameterType.BOOL_ARRAY, ParameterType.INTEGER: ParameterType.INTEGER_ARRAY,
+        return {ParameterType.BOOL: ParameterType.BOOL_ARRAY,
+                ParameterType.INTEGER: ParameterType.INTEGER_ARRAY,
                 ParameterType.DOUBLE: ParameterType.DOUBLE_ARRAY,
                 ParameterType.STRING: ParameterType.STRING_ARRAY}[element]
     raise ValueError(f"cannot infer a parameter type from {value!r}: give type=")
@@ -123,11 +129,13 @@ class ParameterSpec:
         return "; ".join(parts)
 
     def check(self, value: Any, source: str = "parameters") -> Any:
-        """``value`` in its canonical Python form (lists, floats for doubles), or ParameterError."""
+        """``value`` in its canonical Python form (lists, floats for doubles), or
+        ParameterError."""
         where = f"{source}: parameter {self.name!r}"
         kind = self.type
         if kind.is_array or kind is ParameterType.NUMBER_OR_LIST:
-            if kind is ParameterType.NUMBER_OR_LIST and _SCALAR_CHECKS[ParameterType.DOUBLE](value):
+            if (kind is ParameterType.NUMBER_OR_LIST
+                    and _SCALAR_CHECKS[ParameterType.DOUBLE](value)):
                 items, scalar = [value], True
             elif isinstance(value, (list, tuple)) or hasattr(value, "typecode"):
                 items, scalar = list(value), False
@@ -149,8 +157,10 @@ class ParameterSpec:
         return value
 
     def _check_one(self, value: Any, where: str) -> None:
-        if isinstance(value, float) and not math.isfinite(value) and not (self.unbounded and value == math.inf):
-            raise ParameterError(f"{where} must be finite{' or .inf (no limit)' if self.unbounded else ''}, "
+        if (isinstance(value, float) and not math.isfinite(value)
+                and not (self.unbounded and value == math.inf)):
+            raise ParameterError(f"{where} must be finite"
+                                 f"{' or .inf (no limit)' if self.unbounded else ''}, "
                                  f"got {value!r}")
         if self.choices and value not in self.choices:
             raise ParameterError(f"{where} is {value!r}; expected one of {list(self.choices)}")
@@ -197,7 +207,8 @@ class ParameterTable:
     def unknown(self, names: Iterable[str]) -> list:
         """Names that are no parameter of this table (typos, keys meant for another node),
         leaving out what every rclpy node knows without declaring it."""
-        return sorted(name for name in names if name not in self._by_name and name not in ROS_NODE_PARAMETERS
+        return sorted(name for name in names
+                      if name not in self._by_name and name not in ROS_NODE_PARAMETERS
                       and not name.startswith("qos_overrides."))
 
     def values(self, given: Mapping[str, Any], source: str = "parameters") -> Dict[str, Any]:
@@ -209,7 +220,8 @@ class ParameterTable:
             if spec.name in given:
                 values[spec.name] = spec.check(given[spec.name], source)
             elif spec.default is REQUIRED:
-                raise ParameterError(f"{source}: parameter {spec.name!r} is required ({spec.description})")
+                raise ParameterError(f"{source}: parameter {spec.name!r} is required "
+                                     f"({spec.description})")
             elif spec.has_default:
                 values[spec.name] = spec.check(spec.default, source)
         return values
@@ -218,7 +230,8 @@ class ParameterTable:
         """The table for a node's --help: name, type, default, description, constraints."""
         lines = []
         for spec in self.specs:
-            default = ("(required)" if spec.default is REQUIRED else "(from the node)" if spec.default is FROM_NODE
+            default = ("(required)" if spec.default is REQUIRED
+                       else "(from the node)" if spec.default is FROM_NODE
                        else repr(spec.default))
             mutable = "" if spec.read_only else ", settable at run time"
             constraints = spec.constraints()

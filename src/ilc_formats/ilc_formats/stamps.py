@@ -11,7 +11,8 @@ from typing import Tuple
 
 NANOSECONDS = 1_000_000_000
 
-_CLOCK = struct.Struct("<4siI")  # encapsulation, then rosgraph_msgs/Clock = builtin_interfaces/Time
+# encapsulation, then rosgraph_msgs/Clock = builtin_interfaces/Time
+_CLOCK = struct.Struct("<4siI")
 _LITTLE_ENDIAN_CDR = b"\x00\x01\x00\x00"
 
 
@@ -32,7 +33,8 @@ def to_nanoseconds(sec: int, nanosec: int) -> int:
 
 
 def stamp_to_seconds(stamp) -> float:
-    """Seconds of a builtin_interfaces/Time or Duration (any library's), or of a (sec, nanosec) pair."""
+    """Seconds of a builtin_interfaces/Time or Duration (any library's), or of a (sec, nanosec)
+    pair."""
     if isinstance(stamp, tuple):
         return stamp[0] + stamp[1] * 1e-9
     return stamp.sec + stamp.nanosec * 1e-9

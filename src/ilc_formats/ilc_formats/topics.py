@@ -48,7 +48,8 @@ ANNOUNCEMENTS = TopicQoS(depth=10, transient_local=True)
 CLOCK_QOS = TopicQoS(depth=1)
 
 JOINT_STATES = Topic("joint_states", JOINT_STATE, STREAM,
-                     "the robot's state, header.stamp = its time (the simulation time in simulation)")
+                     "the robot's state, header.stamp = its time "
+                     "(the simulation time in simulation)")
 EFFORT_COMMANDS = Topic("effort_commands", JOINT_STATE, STREAM,
                         "name + effort per actuated joint, stamped with the state it answers")
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS, "the simulation time")
@@ -56,14 +57,17 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Topic
                     "node health, once a wall second")
 FEEDFORWARD = Topic("feedforward_memory", FEEDFORWARD_MEMORY, LATCHED,
                     "the memory for the next trial, for controllers that take it from a topic")
-MEMORY_PLAYED = Topic("~/memory_played", FEEDFORWARD_MEMORY, LATCHED, "the memory each trial played")
+MEMORY_PLAYED = Topic("~/memory_played", FEEDFORWARD_MEMORY, LATCHED,
+                      "the memory each trial played")
 TRIAL_FINISHED_TOPIC = Topic("trial_finished", TRIAL_FINISHED, ANNOUNCEMENTS,
                              "a trial's bag path and outcome, once the bag is closed")
 TRIAL_REPORTS = Topic("~/trial_report", TRIAL_REPORT, ANNOUNCEMENTS,
                       "what the learner did with each trial")
-CONTROLLER_SIGNALS = {name: Topic(f"~/{name}", JOINT_STATE, SIGNAL_STREAM, description) for name, description in (
+CONTROLLER_SIGNALS = {name: Topic(f"~/{name}", JOINT_STATE, SIGNAL_STREAM, description)
+                      for name, description in (
     ("reference", "q_d (position), qdot_d (velocity)"),
     ("feedback_effort", "u', the feedback law's effort"),
-    ("applied_feedforward", "v_k as applied (effort, or position for a position-reference memory)"),
+    ("applied_feedforward",
+     "v_k as applied (effort, or position for a position-reference memory)"),
     ("tracking_error", "q_d - q (position), qdot_d - qdot (velocity)"),
 )}

@@ -35,14 +35,15 @@ def _lifted_cases(joints) -> str:
     for entry in joints:
         methods = entry.get("lifted_methods")
         if methods:
-            case = (f"{entry['lifted_structure'].replace('_', ' ')} map: rho by {methods['spectral_radius']}, "
-                    f"sigma_max by {methods['max_singular_value']}")
+            case = (f"{entry['lifted_structure'].replace('_', ' ')} map: rho by "
+                    f"{methods['spectral_radius']}, sigma_max by {methods['max_singular_value']}")
             cases.setdefault(case, []).append(methods.get("lanczos_steps"))
     described = []
     for case, steps in cases.items():
         steps = [count for count in steps if count]
         if steps:
-            case += f" ({min(steps)} steps)" if min(steps) == max(steps) else f" ({min(steps)}-{max(steps)} steps)"
+            case += (f" ({min(steps)} steps)" if min(steps) == max(steps)
+                     else f" ({min(steps)}-{max(steps)} steps)")
         described.append(case)
     return "; ".join(described)
 
@@ -61,21 +62,25 @@ def run(args) -> int:
         return 0
     print(f"{scenario.name}: {scenario.law.name} on {len(scenario.plant.joint_names)} joint(s), "
           f"{scenario.plant.reference.n_samples} samples at {scenario.plant.sample_period:g} s")
-    header = ("joint", "model", "max |b-aw|", "at Hz", "above 1 (Hz)", f"above {scenario.margin:.3g} (Hz)",
-              "lifted rho", "lifted sigma", "verdict")
+    header = ("joint", "model", "max |b-aw|", "at Hz", "above 1 (Hz)",
+              f"above {scenario.margin:.3g} (Hz)", "lifted rho", "lifted sigma", "verdict")
     rows = [(entry["name"], entry["model"], fmt(entry["max_contraction"], 6),
-             format_frequency(entry["max_contraction_hz"], entry.get("max_contraction_tolerance_hz")),
+             format_frequency(entry["max_contraction_hz"],
+                              entry.get("max_contraction_tolerance_hz")),
              _bands(entry["bands_above_1"]), _bands(entry["bands_above_margin"]),
-             fmt(entry["lifted_spectral_radius"]), fmt(entry["lifted_max_singular_value"]), entry["verdict"])
+             fmt(entry["lifted_spectral_radius"]), fmt(entry["lifted_max_singular_value"]),
+             entry["verdict"])
             for entry in data["joints"]]
-    widths = [max(len(str(row[column])) for row in rows + [header]) for column in range(len(header))]
+    widths = [max(len(str(row[column])) for row in rows + [header])
+              for column in range(len(header))]
     for row in [header] + rows:
         print("  ".join(str(cell).ljust(width) for cell, width in zip(row, widths)))
     grid = data.get("grid")
     if grid:
-        kinds = ", ".join(f"{count} {kind.replace('_', '-')}" for kind, count in grid["kinds"].items() if count)
-        print(f"grid: {grid['n_points']} frequencies ({kinds}), {grid['resonances']} poles/zeros resolved; "
-              f"every local maximum refined")
+        kinds = ", ".join(f"{count} {kind.replace('_', '-')}"
+                          for kind, count in grid["kinds"].items() if count)
+        print(f"grid: {grid['n_points']} frequencies ({kinds}), {grid['resonances']} poles/zeros "
+              "resolved; every local maximum refined")
     cases = _lifted_cases(data["joints"])
     if cases:
         print(f"lifted: {cases}")

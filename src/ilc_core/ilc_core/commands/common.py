@@ -14,8 +14,10 @@ from ilc_core.trial import ILCInputError
 
 def add_scenario_arguments(parser) -> None:
     parser.add_argument("params", nargs="+", metavar="PARAMS",
-                        help="ROS 2 parameter file(s) of the scenario, merged in order (later ones override)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                        help="ROS 2 parameter file(s) of the scenario, merged in order (later "
+                             "ones override)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="NAME=VALUE",
                         help="override one parameter, e.g. --set law.alpha.value=0.5 (repeatable)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--plot", metavar="FILE.png", help="write the plot to this file")
@@ -26,7 +28,8 @@ def trial_count(text: str) -> int:
     try:
         count = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number of trials, got {text!r}") from None
+        raise argparse.ArgumentTypeError("must be a whole number of trials, got "
+                                         f"{text!r}") from None
     if count < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {count}")
     return count
@@ -61,9 +64,11 @@ def print_json(data) -> None:
     except OSError as error:
         # What is left in the buffer would fail again at exit, with a warning: to /dev/null instead
         # (the Python documentation's idiom for a broken pipe).
-        with contextlib.suppress(OSError, ValueError):  # ValueError: no descriptor (a captured stdout)
+        # ValueError: no descriptor (a captured stdout)
+        with contextlib.suppress(OSError, ValueError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        raise ILCInputError(f"cannot write the JSON result to stdout: {error.strerror or error}") from None
+        raise ILCInputError("cannot write the JSON result to stdout: "
+                            f"{error.strerror or error}") from None
 
 
 def fmt(value, digits: int = 4) -> str:

@@ -1,4 +1,5 @@
-"""`ilc identify BAG... --params PARAMS`: the loop the scenario's law learns through, from trial bags.
+"""`ilc identify BAG... --params PARAMS`: the loop the scenario's law learns through, from trial
+bags.
 
 The bags are trials of the scenario's reference that played different memories (consecutive
 learning trials, or trials with an excitation added); their differences give, per joint, the H1
@@ -24,28 +25,35 @@ from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import read_trial_bag
 from ilc_formats.parameter_files import flatten, parameter_file_text
 
+
 def add_arguments(parser) -> None:
-    parser.add_argument("bags", nargs="+", metavar="BAG", help="trial bag directories, or directories holding them")
+    parser.add_argument("bags", nargs="+", metavar="BAG",
+                        help="trial bag directories, or directories holding them")
     parser.add_argument("--params", action="append", required=True, metavar="PARAMS",
                         help="scenario parameter file(s), merged in order (repeatable)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
-                        help="override one parameter (repeatable)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="NAME=VALUE", help="override one parameter (repeatable)")
     parser.add_argument("--segment", type=float, default=2.0, metavar="SECONDS",
-                        help="Welch segment length: the frequency resolution is 1 / SECONDS (default 2 s)")
+                        help="Welch segment length: the frequency resolution is 1 / SECONDS "
+                             "(default 2 s)")
     parser.add_argument("--min-coherence", type=float, default=0.9, metavar="GAMMA2",
                         help="the coherence from which the data inform the loop (default 0.9)")
     parser.add_argument("--out", metavar="ID.yaml",
-                        help="write the identified loop with its uncertainty as the plant.identified parameter "
-                             "section (for ilc design, or ilc analyze PARAMS ID.yaml)")
-    parser.add_argument("--unknown-gain", type=float, default=UNKNOWN_GAIN_FACTOR, metavar="FACTOR",
-                        help="where the data do not inform the loop, assume any phase and a gain up to FACTOR "
-                             f"times the model's (default {UNKNOWN_GAIN_FACTOR:g})")
+                        help="write the identified loop with its uncertainty as the "
+                             "plant.identified parameter section (for ilc design, or ilc analyze "
+                             "PARAMS ID.yaml)")
+    parser.add_argument("--unknown-gain", type=float, default=UNKNOWN_GAIN_FACTOR,
+                        metavar="FACTOR",
+                        help="where the data do not inform the loop, assume any phase and a gain "
+                             f"up to FACTOR times the model's (default {UNKNOWN_GAIN_FACTOR:g})")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--plot", metavar="FILE.png", help="write the estimate, its error band and the fit here")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="write the estimate, its error band and the fit here")
 
 
 def read_trials(bags, scenario) -> list:
-    """Each bag's trial in the scenario's joint order, refused with the bag's name if it is not the scenario's."""
+    """Each bag's trial in the scenario's joint order, refused with the bag's name if it is not the
+    scenario's."""
     identity, reference = identity_of(scenario), scenario.plant.reference.position
     trials = []
     for bag in expand_bags(bags):
@@ -61,12 +69,13 @@ def read_trials(bags, scenario) -> list:
 
 def write_identified(loop, path, scenario_name: str) -> pathlib.Path:
     flat = flatten({"plant": {"identified": loop.to_parameters()}})
-    bands = "; ".join(f"{joint} {', '.join(f'{low:g}-{high:g} Hz' for low, high in each.informed_bands())}"
+    bands = "; ".join(f"{joint} "
+                      f"{', '.join(f'{low:g}-{high:g} Hz' for low, high in each.informed_bands())}"
                       for joint, each in loop.joints.items())
     header = (f"The loop of {scenario_name} identified by ilc identify from {loop.source}.\n"
-              f"Informed: {bands}; elsewhere unknown (any phase, gain up to {loop.unknown_gain_factor:g}x the "
-              "model).\nGive it after the scenario's file: ilc design --params PARAMS --identified THIS, or "
-              "ilc analyze PARAMS THIS.")
+              f"Informed: {bands}; elsewhere unknown (any phase, gain up to "
+              f"{loop.unknown_gain_factor:g}x the model).\nGive it after the scenario's file: ilc "
+              "design --params PARAMS --identified THIS, or ilc analyze PARAMS THIS.")
     target = pathlib.Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(parameter_file_text(flat, header))
@@ -78,7 +87,8 @@ def run(args) -> int:
     if not args.unknown_gain >= 1.0:
         raise ILCInputError(f"--unknown-gain must be at least 1, got {args.unknown_gain}")
     if not 0.0 < args.min_coherence < 1.0:
-        raise ILCInputError(f"--min-coherence must lie strictly between 0 and 1, got {args.min_coherence}")
+        raise ILCInputError("--min-coherence must lie strictly between 0 and 1, got "
+                            f"{args.min_coherence}")
     scenario = load_scenario(args.params, args.overrides)
     period = scenario.plant.sample_period
     segment = int(round(args.segment / period))
@@ -86,30 +96,40 @@ def run(args) -> int:
     trials = read_trials(args.bags, scenario)
     shortest = min(trial.n_samples for trial in trials)
     if segment > shortest:
-        raise ILCInputError(f"the trials are {shortest * period:g} s long, shorter than --segment {args.segment:g} s: "
-                            "give a shorter --segment (the frequency resolution is 1 / segment)")
+        raise ILCInputError(f"the trials are {shortest * period:g} s long, shorter than --segment "
+                            f"{args.segment:g} s: give a shorter --segment (the frequency "
+                            "resolution is 1 / segment)")
     result = identify_trials(trials, signal, segment, args.min_coherence)
     out = sys.stderr if args.json else sys.stdout
-    what = "-u' (feedback effort) per effort memory" if signal is LearnedSignal.FEEDBACK_EFFORT else "q per memory"
+    what = ("-u' (feedback effort) per effort memory" if signal is LearnedSignal.FEEDBACK_EFFORT
+            else "q per memory")
     print(f"{scenario.name}: {what}, from {len(result.pairs)} trial pair(s) {result.pairs}; "
-          f"{fmt(1.0 / (segment * period))} Hz resolution, informed where coherence >= {args.min_coherence:g}",
+          f"{fmt(1.0 / (segment * period))} Hz resolution, informed where coherence >= "
+          f"{args.min_coherence:g}",
           file=out)
     for joint, found in result.joints.items():
-        informed = ", ".join(f"{fmt(low)}-{fmt(high)} Hz" for low, high in found.informed_bands) or "nowhere"
-        model = (f"ARX{found.model.orders[:2]} (AIC), {fmt(100 * found.model_median_deviation, 2)} % from H1 "
-                 f"there (median; at most {fmt(100 * found.model_deviation, 2)} %)"
+        informed = ", ".join(f"{fmt(low)}-{fmt(high)} Hz"
+                             for low, high in found.informed_bands) or "nowhere"
+        model = (f"ARX{found.model.orders[:2]} (AIC), "
+                 f"{fmt(100 * found.model_median_deviation, 2)} % from H1 there (median; at most "
+                 f"{fmt(100 * found.model_deviation, 2)} %)"
                  if found.model is not None else "no ARX model (the data determine none)")
         print(f"  {joint}: informed {informed}; {model}", file=out, flush=True)
     if args.out:
-        loop = identified_loop(result, args.unknown_gain, source=" ".join(str(bag) for bag in args.bags))
-        print(f"identified loop written to {write_identified(loop, args.out, scenario.name)}", file=sys.stderr)
+        loop = identified_loop(result, args.unknown_gain,
+                               source=" ".join(str(bag) for bag in args.bags))
+        print(f"identified loop written to {write_identified(loop, args.out, scenario.name)}",
+              file=sys.stderr)
     if args.plot:
         from ilc_core.identification.plots import plot_identification
-        print(f"plot written to {plot_identification(result, scenario.name, args.plot)}", file=sys.stderr)
+        print(f"plot written to {plot_identification(result, scenario.name, args.plot)}",
+              file=sys.stderr)
     if args.json:
         print_json({"scenario": scenario.name, "law": scenario.law.name, "signal": signal.value,
-                    "pairs": [list(pair) for pair in result.pairs], "minimum_coherence": args.min_coherence,
-                    "joints": {joint: _joint_json(found) for joint, found in result.joints.items()}})
+                    "pairs": [list(pair) for pair in result.pairs],
+                    "minimum_coherence": args.min_coherence,
+                    "joints": {joint: _joint_json(found)
+                               for joint, found in result.joints.items()}})
     return 0
 
 
@@ -123,7 +143,7 @@ def _joint_json(found) -> dict:
             "coherence": estimate.coherence.tolist(),
             "relative_error": estimate.relative_error().tolist(),
             "arx": None if found.model is None else {
-                "a": found.model.a.tolist(), "b": found.model.b.tolist(), "delay": found.model.delay,
-                "sample_period": found.model.sample_period, "aic": found.model.aic,
-                "max_relative_deviation_from_h1": found.model_deviation,
+                "a": found.model.a.tolist(), "b": found.model.b.tolist(),
+                "delay": found.model.delay, "sample_period": found.model.sample_period,
+                "aic": found.model.aic, "max_relative_deviation_from_h1": found.model_deviation,
                 "median_relative_deviation_from_h1": found.model_median_deviation}}

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ilc_core.commands.common import add_scenario_arguments, check_plot_argument, fmt, print_json, trial_count
+from ilc_core.commands.common import (add_scenario_arguments, check_plot_argument, fmt, print_json,
+                                      trial_count)
 from ilc_core.scenario import load_scenario
 from ilc_core.scenario.learning_run import run_learning
 
@@ -14,8 +15,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--trials", type=trial_count, metavar="K",
                         help="number of trials, at least 1 (default: scenario.trials)")
     parser.add_argument("--record", metavar="DIR",
-                        help="write each trial's bag into DIR (trial_0001, ...), as the controller records it, "
-                             "for ilc identify / ilc learn")
+                        help="write each trial's bag into DIR (trial_0001, ...), as the "
+                             "controller records it, for ilc identify / ilc learn")
 
 
 def run(args) -> int:
@@ -30,13 +31,17 @@ def run(args) -> int:
     if schedule is not None:
         excitation = schedule.excitation
         print(f"excitation: {excitation.kind.value}, peak {list(excitation.amplitude)}, "
-              f"{excitation.band_hz[0]:g}-{excitation.band_hz[1]:g} Hz every {1 / excitation.period:g} Hz, seed "
-              f"{excitation.seed}, on trial(s) {list(schedule.trials) or 'all'}", file=out)
-    print("trial  " + "  ".join(f"{name + ' rms':>14} {name + ' max':>14}" for name in names), file=out)
+              f"{excitation.band_hz[0]:g}-{excitation.band_hz[1]:g} Hz every "
+              f"{1 / excitation.period:g} Hz, seed {excitation.seed}, on trial(s) "
+              f"{list(schedule.trials) or 'all'}", file=out)
+    print("trial  " + "  ".join(f"{name + ' rms':>14} {name + ' max':>14}" for name in names),
+          file=out)
 
     def progress(summary):
-        cells = "  ".join(f"{fmt(summary.rms[name]):>14} {fmt(summary.max_abs[name]):>14}" for name in names)
-        flag = "" if summary.within_tolerance is None else ("  within tolerance" if summary.within_tolerance else "")
+        cells = "  ".join(f"{fmt(summary.rms[name]):>14} {fmt(summary.max_abs[name]):>14}"
+                          for name in names)
+        flag = ("" if summary.within_tolerance is None
+                else ("  within tolerance" if summary.within_tolerance else ""))
         print(f"{summary.trial:5d}  {cells}{flag}", file=out, flush=True)
 
     result = run_learning(scenario, args.trials, on_trial=progress, record=args.record)

@@ -37,7 +37,8 @@ from ilc_core.identification.identified_loop import IdentifiedJointLoop, Identif
 from ilc_core.inverse_filter import StableInverse
 from ilc_core.trial import ILCInputError
 
-CONVERGED_ERROR = 0.01       # the bandwidth is where the error left after LEARNING_TRIALS stays below 1 %
+# the bandwidth is where the error left after LEARNING_TRIALS stays below 1 %
+CONVERGED_ERROR = 0.01
 LEARNING_TRIALS = 5
 MAX_LEAD = 0.2               # s: the leads tried, 0 .. MAX_LEAD
 MAX_INVERSE_GAIN = 1.2
@@ -56,7 +57,8 @@ class FilterPairDesign:
     lead: float                   # T, s (a whole number of samples; 0 for INVERSE)
     cutoff_hz: float              # f_c of B (its -6 dB point: B = 1/2)
     order: int                    # Butterworth order n of the forward pass
-    bandwidth_hz: float           # error left after LEARNING_TRIALS below 1 % up to here (on the model)
+    # error left after LEARNING_TRIALS below 1 % up to here (on the model)
+    bandwidth_hz: float
     predicted_ratio: float        # predicted RMS tracking error after LEARNING_TRIALS / trial 1
     worst_contraction: float      # over the window and all frequencies (<= margin)
     inverse: Optional[tuple] = None   # (a, b, delay) of the model P^-1 inverts (INVERSE)
@@ -65,7 +67,8 @@ class FilterPairDesign:
         """The analog Butterworth denominator of the forward pass, powers of s descending."""
         # |H|^2 = 1 / (1 + (f / f_c)^2n): H's -3 dB point is B's -6 dB point
         omega = 2.0 * math.pi * self.cutoff_hz
-        poles = omega * np.exp(1j * np.pi * (2 * np.arange(1, self.order + 1) + self.order - 1) / (2 * self.order))
+        poles = omega * np.exp(1j * np.pi * (2 * np.arange(1, self.order + 1) + self.order - 1)
+                               / (2 * self.order))
         den = np.real(np.poly(poles)) / omega ** self.order
         return [float(value) for value in den]
 
@@ -79,13 +82,15 @@ class DesignCurves:
     contraction: np.ndarray       # complex B (1 - c), on the model
     worst: np.ndarray             # over the window
     memory: np.ndarray            # B
-    left: np.ndarray              # (LEARNING_TRIALS, n): the error left after k trials, on the model
+    # (LEARNING_TRIALS, n): the error left after k trials, on the model
+    left: np.ndarray
     converged: np.ndarray
     weight: np.ndarray
     known: np.ndarray             # where the data inform the loop
 
 
-def memory_filter_response(freqs_hz: np.ndarray, cutoff_hz, order: int, sample_period: float) -> np.ndarray:
+def memory_filter_response(freqs_hz: np.ndarray, cutoff_hz, order: int,
+                           sample_period: float) -> np.ndarray:
     """B on the unit circle: the bilinear Butterworth's |H|^2 (frequencies pre-warped as it is)."""
     warped = np.tan(np.pi * freqs_hz * sample_period) / (np.pi * sample_period)
     return 1.0 / (1.0 + (warped / cutoff_hz) ** (2 * order))
@@ -103,7 +108,8 @@ class _Loop:
     def __init__(self, loop: IdentifiedJointLoop, unknown_gain_factor: float):
         nyquist = 0.5 / loop.sample_period
         self.loop = loop
-        self.freqs = np.unique(np.r_[np.logspace(-2, np.log10(nyquist * 0.999), 600), loop.frequencies_hz])
+        self.freqs = np.unique(np.r_[np.logspace(-2, np.log10(nyquist * 0.999), 600),
+                                     loop.frequencies_hz])
         self.model = loop.model().frequency_response(self.freqs)
         radius = loop.radius_at(self.freqs)
         self.known = np.isfinite(radius)
@@ -134,11 +140,13 @@ def _weight(loop: IdentifiedJointLoop, freqs: np.ndarray) -> np.ndarray:
     spacing = np.gradient(freqs)
     if not loop.error_psd.size:
         return spacing
-    return np.interp(freqs, loop.error_frequencies_hz, loop.error_psd, left=loop.error_psd[0], right=0.0) * spacing
+    return np.interp(freqs, loop.error_frequencies_hz, loop.error_psd, left=loop.error_psd[0],
+                     right=0.0) * spacing
 
 
 def _band_from_zero(freqs: np.ndarray, holds: np.ndarray) -> float:
-    """The highest frequency up to which ``holds`` is true from the lowest one (0 if it is not there)."""
+    """The highest frequency up to which ``holds`` is true from the lowest one (0 if it is not
+    there)."""
     if not holds[0]:
         return 0.0
     failing = np.flatnonzero(~holds)
@@ -153,19 +161,23 @@ def _invertible(loop: IdentifiedJointLoop) -> bool:
     return True
 
 
-def design_joint(loop: IdentifiedJointLoop, margin: float, unknown_gain_factor: float, order: int = 2,
-                 forms: Sequence[LearningForm] = tuple(LearningForm),
+def design_joint(loop: IdentifiedJointLoop, margin: float, unknown_gain_factor: float,
+                 order: int = 2, forms: Sequence[LearningForm] = tuple(LearningForm),
                  max_inverse_gain: float = MAX_INVERSE_GAIN) -> FilterPairDesign:
     grid = _Loop(loop, unknown_gain_factor)
     dc = abs(grid.model[0])
     if not np.isfinite(dc) or dc <= 0:
-        raise ILCInputError(f"design: the identified loop of {loop.joint} has no gain at low frequencies")
+        raise ILCInputError(f"design: the identified loop of {loop.joint} has no gain at low "
+                            "frequencies")
     cutoffs = np.logspace(-1, np.log10(0.4 / loop.sample_period), 120)
-    memory = memory_filter_response(grid.freqs[None, :], cutoffs[:, None], order, loop.sample_period)
+    memory = memory_filter_response(grid.freqs[None, :], cutoffs[:, None], order,
+                                    loop.sample_period)
     candidates = []
     if LearningForm.LEAD in forms:
-        leads = np.unique(np.round(np.linspace(0.0, MAX_LEAD, 26) / loop.sample_period)) * loop.sample_period
-        candidates += [(LearningForm.LEAD, gain / dc, lead) for lead in leads for gain in np.linspace(0.1, 1.5, 29)]
+        leads = (np.unique(np.round(np.linspace(0.0, MAX_LEAD, 26) / loop.sample_period))
+                 * loop.sample_period)
+        candidates += [(LearningForm.LEAD, gain / dc, lead) for lead in leads
+                       for gain in np.linspace(0.1, 1.5, 29)]
     if LearningForm.INVERSE in forms and _invertible(loop):
         candidates += [(LearningForm.INVERSE, gain, 0.0) for gain in np.linspace(0.1, 1.2, 23)
                        if gain <= max_inverse_gain + 1e-12]
@@ -183,29 +195,34 @@ def design_joint(loop: IdentifiedJointLoop, margin: float, unknown_gain_factor: 
         index = int(np.argmin(predicted))
         if predicted[index] < best_ratio:
             best_ratio = predicted[index]
-            best = FilterPairDesign(loop.joint, form, float(gain), float(lead), float(cutoffs[index]), order,
+            best = FilterPairDesign(loop.joint, form, float(gain), float(lead),
+                                    float(cutoffs[index]), order,
                                     _band_from_zero(grid.freqs, left[index] < CONVERGED_ERROR),
                                     float(predicted[index]), float(worst[index].max()),
-                                    (loop.a, loop.b, loop.delay) if form is LearningForm.INVERSE else None)
+                                    (loop.a, loop.b, loop.delay)
+                                    if form is LearningForm.INVERSE else None)
     if best is None:
-        raise ILCInputError(f"design: no gain, lead and cut-off keep |B - L w| <= {margin:g} over the identified "
-                            f"window of {loop.joint}: the loop is too uncertain (identify with more or longer trials)")
+        raise ILCInputError(f"design: no gain, lead and cut-off keep |B - L w| <= {margin:g} over "
+                            f"the identified window of {loop.joint}: the loop is too uncertain "
+                            "(identify with more or longer trials)")
     return best
 
 
-def design_curves(loop: IdentifiedJointLoop, design: FilterPairDesign, unknown_gain_factor: float) -> DesignCurves:
+def design_curves(loop: IdentifiedJointLoop, design: FilterPairDesign,
+                  unknown_gain_factor: float) -> DesignCurves:
     grid = _Loop(loop, unknown_gain_factor)
     c = grid.learning_terms(design.form, design.gain, design.lead)
     memory = memory_filter_response(grid.freqs, design.cutoff_hz, design.order, loop.sample_period)
     nominal, converged = grid.curves(c, memory)
     left = np.array([np.abs(nominal) ** k + converged for k in range(1, LEARNING_TRIALS + 1)])
-    return DesignCurves(grid.freqs, nominal, memory * grid.worst_inner(c), memory, left, converged, grid.weight,
-                        grid.known)
+    return DesignCurves(grid.freqs, nominal, memory * grid.worst_inner(c), memory, left, converged,
+                        grid.weight, grid.known)
 
 
 def design_filter_pairs(identified: IdentifiedLoop, margin: float, order: int = 2,
                         forms: Sequence[LearningForm] = tuple(LearningForm),
-                        max_inverse_gain: Optional[Dict[str, float]] = None) -> Dict[str, FilterPairDesign]:
+                        max_inverse_gain: Optional[Dict[str, float]] = None
+                        ) -> Dict[str, FilterPairDesign]:
     """One design per joint; ``max_inverse_gain`` caps the inverse form's gain per joint (a retry
     after the lifted test found the trial's edges growing at a higher one)."""
     if not 0.0 < margin <= 1.0:

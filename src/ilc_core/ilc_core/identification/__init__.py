@@ -14,6 +14,7 @@ from .frequency_response import FrequencyResponseEstimate, estimate_frequency_re
 from .from_trials import JointIdentification, LearnedSignal, TrialsIdentification, identify_trials
 from .identified_loop import IdentifiedJointLoop, IdentifiedLoop, identified_loop
 
-__all__ = ["ARXModel", "FrequencyResponseEstimate", "IdentifiedJointLoop", "IdentifiedLoop", "JointIdentification",
-           "LearnedSignal", "TrialsIdentification", "estimate_frequency_response", "fit_arx", "identified_loop",
-           "identify_trials", "select_arx_order"]
+__all__ = ["ARXModel", "FrequencyResponseEstimate", "IdentifiedJointLoop", "IdentifiedLoop",
+           "JointIdentification", "LearnedSignal", "TrialsIdentification",
+           "estimate_frequency_response", "fit_arx", "identified_loop", "identify_trials",
+           "select_arx_order"]

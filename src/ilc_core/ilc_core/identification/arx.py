@@ -29,7 +29,8 @@ class NotExcited(ILCInputError):
 
 @dataclasses.dataclass(frozen=True)
 class ARXModel:
-    """A fitted ARX model: ``a`` = [1, a1, ..., a_na], ``b`` = [b0, ..., b_(nb-1)] from lag ``delay``."""
+    """A fitted ARX model: ``a`` = [1, a1, ..., a_na], ``b`` = [b0, ..., b_(nb-1)] from lag
+    ``delay``."""
 
     a: np.ndarray
     b: np.ndarray
@@ -46,10 +47,12 @@ class ARXModel:
     def aic(self) -> float:
         """Akaike's information criterion, N log(V) + 2 d (smaller is better)."""
         parameters = self.a.size - 1 + self.b.size
-        return float(self.n_fitted * np.log(max(self.residual_variance, np.finfo(float).tiny)) + 2 * parameters)
+        return float(self.n_fitted * np.log(max(self.residual_variance, np.finfo(float).tiny))
+                     + 2 * parameters)
 
     def transfer_function(self) -> systems.DiscreteTransferFunction:
-        return systems.DiscreteTransferFunction(np.r_[np.zeros(self.delay), self.b], self.a, self.sample_period)
+        return systems.DiscreteTransferFunction(np.r_[np.zeros(self.delay), self.b], self.a,
+                                                self.sample_period)
 
     def frequency_response(self, frequencies_hz) -> np.ndarray:
         return self.transfer_function().frequency_response(frequencies_hz)
@@ -59,13 +62,14 @@ def paired_records(inputs, outputs) -> list:
     if isinstance(inputs, np.ndarray) and inputs.ndim == 1:
         inputs, outputs = [inputs], [outputs]
     if len(inputs) != len(outputs) or not len(inputs):
-        raise ILCInputError(f"identification: {len(inputs)} input records for {len(outputs)} output records")
+        raise ILCInputError(f"identification: {len(inputs)} input records for {len(outputs)} "
+                            "output records")
     records = []
     for index, (u, y) in enumerate(zip(inputs, outputs)):
         u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
         if u.ndim != 1 or u.shape != y.shape:
-            raise ILCInputError(f"identification: record {index}: input {u.shape} and output {y.shape} must be "
-                                "equally long 1-D series")
+            raise ILCInputError(f"identification: record {index}: input {u.shape} and output "
+                                f"{y.shape} must be equally long 1-D series")
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(y))):
             raise ILCInputError(f"identification: record {index} contains NaN or infinite values")
         records.append((u, y))
@@ -73,10 +77,12 @@ def paired_records(inputs, outputs) -> list:
 
 
 def fit_arx(inputs, outputs, sample_period: float, na: int, nb: int, delay: int = 1) -> ARXModel:
-    """Least-squares ARX(na, nb, delay) fit of ``outputs`` to ``inputs`` (one series or a list of them)."""
+    """Least-squares ARX(na, nb, delay) fit of ``outputs`` to ``inputs`` (one series or a list of
+    them)."""
     period = systems.check_sample_period(sample_period)
     if na < 0 or nb < 1 or delay < 0:
-        raise ILCInputError(f"ARX orders: need na >= 0, nb >= 1, delay >= 0, got na={na}, nb={nb}, delay={delay}")
+        raise ILCInputError(f"ARX orders: need na >= 0, nb >= 1, delay >= 0, got na={na}, "
+                            f"nb={nb}, delay={delay}")
     lag = max(na, delay + nb - 1)
     rows, targets = [], []
     for u, y in paired_records(inputs, outputs):
@@ -90,16 +96,17 @@ def fit_arx(inputs, outputs, sample_period: float, na: int, nb: int, delay: int 
     parameters = na + nb
     fitted = sum(t.size for t in targets)
     if fitted < SAMPLES_PER_PARAMETER * parameters:
-        raise ILCInputError(f"identification: {fitted} usable samples for {parameters} ARX coefficients; "
-                            f"need at least {SAMPLES_PER_PARAMETER * parameters} (a longer or another trial)")
+        raise ILCInputError(f"identification: {fitted} usable samples for {parameters} ARX "
+                            f"coefficients; need at least {SAMPLES_PER_PARAMETER * parameters} (a "
+                            "longer or another trial)")
     regressors, target = np.vstack(rows), np.concatenate(targets)
     if not np.any(regressors[:, na:]):
-        raise ILCInputError("identification: the input never changes (no memory change between the trials?): "
-                            "nothing to identify")
+        raise ILCInputError("identification: the input never changes (no memory change between "
+                            "the trials?): nothing to identify")
     theta, _, rank, _ = scipy.linalg.lstsq(regressors, target, lapack_driver="gelsy")
     if rank < parameters:
-        raise NotExcited(f"identification: the input does not excite {parameters} coefficients (rank {rank}); "
-                            "use a richer excitation or lower orders")
+        raise NotExcited(f"identification: the input does not excite {parameters} coefficients "
+                         f"(rank {rank}); use a richer excitation or lower orders")
     residual = target - regressors @ theta
     return ARXModel(np.r_[1.0, theta[:na]], theta[na:], int(delay), period,
                     float(residual @ residual / fitted), int(fitted))
@@ -116,8 +123,8 @@ def select_arx_order(inputs, outputs, sample_period: float, na_range: Sequence[i
     for na, nb in itertools.product(na_range, nb_range):
         shift = lag - max(na, delay + nb - 1)
         try:
-            model = fit_arx([u[shift:] for u, _ in records], [y[shift:] for _, y in records], sample_period,
-                            na, nb, delay)
+            model = fit_arx([u[shift:] for u, _ in records], [y[shift:] for _, y in records],
+                            sample_period, na, nb, delay)
         except NotExcited as error:  # a lower order holds the data exactly: no criterion needed
             refused = error
             continue

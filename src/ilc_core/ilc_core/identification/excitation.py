@@ -37,7 +37,8 @@ class Excitation:
     multiple of 1 / ``period``; joint j draws its phases from seed ``seed + j``."""
 
     kind: ExcitationKind
-    amplitude: Tuple[float, ...]      # peak per joint, N m (effort memory) or rad (reference memory)
+    # peak per joint, N m (effort memory) or rad (reference memory)
+    amplitude: Tuple[float, ...]
     band_hz: Tuple[float, float] = (0.5, 20.0)
     period: float = 2.0               # s: the frequency resolution is 1 / period
     seed: int = 1
@@ -48,12 +49,15 @@ class Excitation:
             object.__setattr__(self, "kind", ExcitationKind(self.kind))
         amplitude = tuple(float(value) for value in self.amplitude)
         if not all(np.isfinite(amplitude)) or any(value < 0.0 for value in amplitude):
-            raise ILCInputError(f"excitation amplitude must be finite and >= 0 per joint, got {list(amplitude)}")
+            raise ILCInputError("excitation amplitude must be finite and >= 0 per joint, got "
+                                f"{list(amplitude)}")
         low, high = (float(value) for value in self.band_hz)
         if not 0.0 <= low < high:
-            raise ILCInputError(f"excitation band must be 0 <= low < high Hz, got [{low:g}, {high:g}]")
+            raise ILCInputError(f"excitation band must be 0 <= low < high Hz, got [{low:g}, "
+                                f"{high:g}]")
         if not self.period > 0.0 or self.ramp < 0.0:
-            raise ILCInputError(f"excitation period must be > 0 s and ramp >= 0 s, got {self.period!r}, {self.ramp!r}")
+            raise ILCInputError("excitation period must be > 0 s and ramp >= 0 s, got "
+                                f"{self.period!r}, {self.ramp!r}")
         if int(self.seed) < 0:
             raise ILCInputError(f"excitation seed must be >= 0, got {self.seed}")
         object.__setattr__(self, "amplitude", amplitude)
@@ -62,13 +66,15 @@ class Excitation:
 
     @property
     def enabled(self) -> bool:
-        return self.kind is not ExcitationKind.NONE and any(value > 0.0 for value in self.amplitude)
+        return (self.kind is not ExcitationKind.NONE
+                and any(value > 0.0 for value in self.amplitude))
 
     def lines_hz(self, sample_period: float) -> np.ndarray:
         """The excited frequencies: multiples of 1 / period in the band, below Nyquist."""
         low, high = self.band_hz
         nyquist = 0.5 / sample_period
-        first, last = int(np.ceil(low * self.period - 1e-9)), int(np.floor(min(high, nyquist) * self.period + 1e-9))
+        first, last = (int(np.ceil(low * self.period - 1e-9)),
+                       int(np.floor(min(high, nyquist) * self.period + 1e-9)))
         lines = np.arange(max(first, 1), last + 1) / self.period
         return lines[lines < nyquist]
 
@@ -77,21 +83,24 @@ class Excitation:
         low, high = self.band_hz
         nyquist = 0.5 / sample_period
         if high > nyquist:
-            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz reaches above the Nyquist "
-                                f"frequency {nyquist:g} Hz of the {sample_period:g} s control period")
+            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz reaches "
+                                f"above the Nyquist frequency {nyquist:g} Hz of the "
+                                f"{sample_period:g} s control period")
         samples = self.period / sample_period
         if abs(samples - round(samples)) > 1e-9 * samples or round(samples) < 4:
-            raise ILCInputError(f"parameter 'excitation.period' {self.period:g} s is not a whole number (>= 4) of "
-                                f"{sample_period:g} s control periods")
+            raise ILCInputError(f"parameter 'excitation.period' {self.period:g} s is not a whole "
+                                f"number (>= 4) of {sample_period:g} s control periods")
         if not self.lines_hz(sample_period).size:
-            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz holds no multiple of 1 / "
-                                f"excitation.period = {1.0 / self.period:g} Hz")
+            raise ILCInputError(f"parameter 'excitation.band_hz' [{low:g}, {high:g}] Hz holds no "
+                                f"multiple of 1 / excitation.period = {1.0 / self.period:g} Hz")
 
-    def signal(self, n_samples: int, sample_period: float, n_joints: Optional[int] = None) -> np.ndarray:
+    def signal(self, n_samples: int, sample_period: float,
+               n_joints: Optional[int] = None) -> np.ndarray:
         """The excitation, shape (n_samples, n_joints); zeros when it is disabled."""
         n_joints = len(self.amplitude) if n_joints is None else int(n_joints)
         if n_joints != len(self.amplitude):
-            raise ILCInputError(f"excitation has {len(self.amplitude)} amplitudes for {n_joints} joints")
+            raise ILCInputError(f"excitation has {len(self.amplitude)} amplitudes for {n_joints} "
+                                "joints")
         values = np.zeros((int(n_samples), n_joints))
         if not self.enabled:
             return values
@@ -108,15 +117,17 @@ class Excitation:
         return values
 
     def to_json(self) -> str:
-        return json.dumps({"kind": self.kind.value, "amplitude": list(self.amplitude), "band_hz": list(self.band_hz),
-                           "period": self.period, "seed": self.seed, "ramp": self.ramp})
+        return json.dumps({"kind": self.kind.value, "amplitude": list(self.amplitude),
+                           "band_hz": list(self.band_hz), "period": self.period, "seed": self.seed,
+                           "ramp": self.ramp})
 
     @classmethod
     def from_json(cls, text: str) -> "Excitation":
         try:
             data = json.loads(text)
-            return cls(ExcitationKind(data["kind"]), tuple(data["amplitude"]), tuple(data["band_hz"]),
-                       float(data["period"]), int(data["seed"]), float(data.get("ramp", 0.25)))
+            return cls(ExcitationKind(data["kind"]), tuple(data["amplitude"]),
+                       tuple(data["band_hz"]), float(data["period"]), int(data["seed"]),
+                       float(data.get("ramp", 0.25)))
         except (ValueError, KeyError, TypeError) as error:
             raise ILCInputError(f"excitation record {text!r} cannot be read: {error}") from None
 
@@ -161,8 +172,9 @@ def _fade(n_samples: int, sample_period: float, ramp: float) -> np.ndarray:
     return envelope
 
 
-def safe_amplitude(injection: str, effort_limit: Optional[Sequence[float]], kp: Optional[Sequence[float]],
-                   n_joints: int, fraction: float = EFFORT_FRACTION) -> Tuple[float, ...]:
+def safe_amplitude(injection: str, effort_limit: Optional[Sequence[float]],
+                   kp: Optional[Sequence[float]], n_joints: int,
+                   fraction: float = EFFORT_FRACTION) -> Tuple[float, ...]:
     """The default peak per joint when ``excitation.amplitude`` is not given: ``fraction`` of the
     effort limit, as an effort (effort memories) or as the reference offset whose P action it is
     (position-reference memories: over kp). Refused, asking for excitation.amplitude, when there is
@@ -170,17 +182,19 @@ def safe_amplitude(injection: str, effort_limit: Optional[Sequence[float]], kp: 
     unit = "N m" if injection == INJECTION_EFFORT else "rad"
     limits = None if effort_limit is None else tuple(float(value) for value in effort_limit)
     if limits is None or len(limits) != n_joints or any(math.isinf(limit) for limit in limits):
-        raise ILCInputError(f"parameter 'excitation.amplitude' is not given (0.0) and controller.effort_limit does "
-                            "not bound every joint, so no safe default can be derived from it: give "
-                            f"excitation.amplitude (the peak per joint, {unit})")
+        raise ILCInputError("parameter 'excitation.amplitude' is not given (0.0) and "
+                            "controller.effort_limit does not bound every joint, so no safe "
+                            "default can be derived from it: give excitation.amplitude (the peak "
+                            f"per joint, {unit})")
     effort = tuple(fraction * limit for limit in limits)
     if injection == INJECTION_EFFORT:
         return effort
     gains = () if kp is None else tuple(float(gain) for gain in kp)
     if len(gains) != n_joints or any(not gain > 0.0 for gain in gains):
-        raise ILCInputError(f"parameter 'excitation.amplitude' is not given (0.0) and controller.kp {list(gains)} "
-                            "holds no positive gain per joint to turn the effort limit into a reference offset: "
-                            "give excitation.amplitude (rad per joint)")
+        raise ILCInputError("parameter 'excitation.amplitude' is not given (0.0) and "
+                            f"controller.kp {list(gains)} holds no positive gain per joint to "
+                            "turn the effort limit into a reference offset: give "
+                            "excitation.amplitude (rad per joint)")
     return tuple(peak / gain for peak, gain in zip(effort, gains))
 
 

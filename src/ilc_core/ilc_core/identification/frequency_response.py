@@ -30,7 +30,8 @@ class FrequencyResponseEstimate:
     coherence: np.ndarray        # 0 .. 1
     n_averages: int              # Welch segments over all records
     sample_period: float
-    input_power: Optional[np.ndarray] = None   # the input's spectral density S_uu (summed over records)
+    # the input's spectral density S_uu (summed over records)
+    input_power: Optional[np.ndarray] = None
 
     def relative_error(self) -> np.ndarray:
         """The standard random error of |H1| relative to |H1| (inf where the coherence is 0)."""
@@ -38,20 +39,24 @@ class FrequencyResponseEstimate:
         with np.errstate(divide="ignore"):
             return np.sqrt((1.0 - coherence) / (2.0 * self.n_averages * coherence))
 
-    def informed(self, minimum_coherence: float = 0.9, input_floor_db: float = INPUT_FLOOR_DB) -> np.ndarray:
-        """Where the data inform the response: the coherence at least ``minimum_coherence``, and the
-        input within ``input_floor_db`` of its strongest line. The second matters on quiet data
-        (a simulation without noise is coherent everywhere): a frequency the excitation reaches only
-        by leakage is not one the design should rely on."""
+    def informed(self, minimum_coherence: float = 0.9,
+                 input_floor_db: float = INPUT_FLOOR_DB) -> np.ndarray:
+        """Where the data inform the response: the coherence at least ``minimum_coherence``, and
+        the input within ``input_floor_db`` of its strongest line. The second matters on quiet data
+        (a simulation without noise is coherent everywhere): a frequency the excitation reaches
+        only by leakage is not one the design should rely on."""
         informed = self.coherence >= minimum_coherence
         if self.input_power is not None and np.any(self.input_power > 0):
-            informed &= self.input_power >= np.max(self.input_power) * 10.0 ** (input_floor_db / 10.0)
+            informed &= (self.input_power
+                         >= np.max(self.input_power) * 10.0 ** (input_floor_db / 10.0))
         return informed
 
 
-def estimate_frequency_response(inputs, outputs, sample_period: float, segment_length: Optional[int] = None,
+def estimate_frequency_response(inputs, outputs, sample_period: float,
+                                segment_length: Optional[int] = None,
                                 window: str = "hann") -> FrequencyResponseEstimate:
-    """H1 and coherence of ``outputs`` against ``inputs`` (one series or a list, e.g. trial differences).
+    """H1 and coherence of ``outputs`` against ``inputs`` (one series or a list, e.g. trial
+    differences).
 
     ``segment_length`` (default: the shortest record) sets the frequency resolution, 1 / (segment
     length x sample period); shorter segments average more and resolve less. ``window`` is
@@ -64,13 +69,14 @@ def estimate_frequency_response(inputs, outputs, sample_period: float, segment_l
     if length < 8 or length > shortest:
         raise ILCInputError(f"identification: segment length {length} must lie in 8 .. {shortest} "
                             "(the shortest record)")
-    options = dict(fs=1.0 / period, nperseg=length, noverlap=length // 2, window=window, detrend=False)
+    options = dict(fs=1.0 / period, nperseg=length, noverlap=length // 2, window=window,
+                   detrend=False)
     cross = auto_u = auto_y = 0.0
     averages = 0
     for u, y in records:
         if not np.any(u != u[0]):
-            raise ILCInputError("identification: an input record never changes (no memory change between the "
-                                "trials?): nothing to identify")
+            raise ILCInputError("identification: an input record never changes (no memory change "
+                                "between the trials?): nothing to identify")
         frequencies, s_uy = scipy.signal.csd(u, y, **options)
         cross = cross + s_uy
         auto_u = auto_u + scipy.signal.welch(u, **options)[1]
@@ -78,6 +84,7 @@ def estimate_frequency_response(inputs, outputs, sample_period: float, segment_l
         averages += 1 + max(0, (u.size - length) // (length - length // 2))
     with np.errstate(divide="ignore", invalid="ignore"):
         response = np.where(auto_u > 0, cross / auto_u, np.nan)
-        coherence = np.where((auto_u > 0) & (auto_y > 0), np.abs(cross) ** 2 / (auto_u * auto_y), 0.0)
-    return FrequencyResponseEstimate(frequencies, response, np.clip(coherence, 0.0, 1.0), averages, period,
-                                     np.asarray(auto_u))
+        coherence = np.where((auto_u > 0) & (auto_y > 0), np.abs(cross) ** 2 / (auto_u * auto_y),
+                             0.0)
+    return FrequencyResponseEstimate(frequencies, response, np.clip(coherence, 0.0, 1.0), averages,
+                                     period, np.asarray(auto_u))

@@ -37,7 +37,8 @@ class LearnedSignal(enum.Enum):
         if self is LearnedSignal.POSITION:
             return trial.position
         if trial.feedback_effort is None:
-            raise ILCInputError(f"trial {trial.trial_index}: no feedback effort recorded (the law learns from it)")
+            raise ILCInputError(f"trial {trial.trial_index}: no feedback effort recorded (the law "
+                                "learns from it)")
         return -trial.feedback_effort
 
 
@@ -45,13 +46,17 @@ class LearnedSignal(enum.Enum):
 class JointIdentification:
     joint: str
     estimate: FrequencyResponseEstimate
-    informed_bands: List[tuple]           # (low Hz, high Hz) where the coherence reaches the threshold
+    # (low Hz, high Hz) where the coherence reaches the threshold
+    informed_bands: List[tuple]
     model: Optional[ARXModel]             # None when the data determine no ARX model
     model_deviation: Optional[float]      # max |ARX - H1| / |H1| over the informed bands
-    model_median_deviation: Optional[float] = None   # its median (the max sits where H1 is least sure)
-    model_miss: Optional[np.ndarray] = None      # |G - G_model| / |G_model| per frequency, estimated
+    # its median (the max sits where H1 is least sure)
+    model_median_deviation: Optional[float] = None
+    # |G - G_model| / |G_model| per frequency, estimated
+    model_miss: Optional[np.ndarray] = None
     model_miss_error: Optional[np.ndarray] = None   # its standard error (the noise's share)
-    first_error_psd: Optional[np.ndarray] = None   # spectral density of the earliest trial's tracking error
+    # spectral density of the earliest trial's tracking error
+    first_error_psd: Optional[np.ndarray] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,19 +70,21 @@ class TrialsIdentification:
 def bands(mask: np.ndarray, frequencies: np.ndarray) -> List[tuple]:
     """The runs of True in ``mask`` as (first, last) frequencies."""
     edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
-    return [(float(frequencies[start]), float(frequencies[stop - 1])) for start, stop in zip(edges[::2], edges[1::2])]
+    return [(float(frequencies[start]), float(frequencies[stop - 1]))
+            for start, stop in zip(edges[::2], edges[1::2])]
 
 
 def memory_pairs(trials: Sequence[TrialData]) -> List[tuple]:
     """Consecutive trials (by index) whose memories differ: (earlier, later)."""
     if len(trials) < 2:
-        raise ILCInputError(f"identification needs at least two trials that played different memories, "
-                            f"got {len(trials)}")
+        raise ILCInputError("identification needs at least two trials that played different "
+                            f"memories, got {len(trials)}")
     ordered = sorted(trials, key=lambda trial: trial.trial_index)
-    pairs = [(a, b) for a, b in zip(ordered, ordered[1:]) if np.any(a.feedforward != b.feedforward)]
+    pairs = [(a, b) for a, b in zip(ordered, ordered[1:])
+             if np.any(a.feedforward != b.feedforward)]
     if not pairs:
-        raise ILCInputError("identification: no memory change between the trials given (every trial played the "
-                            "same memory), so nothing but noise tells them apart")
+        raise ILCInputError("identification: no memory change between the trials given (every "
+                            "trial played the same memory), so nothing but noise tells them apart")
     return pairs
 
 
@@ -89,8 +96,8 @@ def model_error(model: ARXModel, inputs, outputs, segment_length: int) -> tuple:
     S_ue / S_uu estimates G - G_model, with a leakage bias only as large as that difference
     (H1 of y itself is biased at the lowest lines by a memory change that does not repeat in the
     segment). Its standard error, sqrt(S_ee / (2 n S_uu)), is the noise's share."""
-    options = dict(fs=1.0 / model.sample_period, nperseg=segment_length, noverlap=segment_length // 2,
-                   window="hann", detrend=False)
+    options = dict(fs=1.0 / model.sample_period, nperseg=segment_length,
+                   noverlap=segment_length // 2, window="hann", detrend=False)
     cross = input_power = error_power = 0.0
     averages = 0
     for u, y in zip(inputs, outputs):
@@ -103,7 +110,9 @@ def model_error(model: ARXModel, inputs, outputs, segment_length: int) -> tuple:
     magnitude = np.abs(model.frequency_response(frequencies))
     with np.errstate(divide="ignore", invalid="ignore"):
         miss = np.where(input_power > 0, np.abs(cross) / input_power / magnitude, np.inf)
-        standard = np.where(input_power > 0, np.sqrt(error_power / (2.0 * averages * input_power)) / magnitude, np.inf)
+        standard = np.where(input_power > 0,
+                            np.sqrt(error_power / (2.0 * averages * input_power)) / magnitude,
+                            np.inf)
     return miss, standard
 
 
@@ -118,15 +127,19 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
     result = {}
     first = pairs[0][0]
     period = first.sample_period
-    # what there is to learn: the earliest trial's tracking error, per frequency (the design's weight)
+    # what there is to learn: the earliest trial's tracking error, per frequency (the design's
+    # weight)
     first_psd = scipy.signal.welch(first.error, fs=1.0 / period, nperseg=segment_length,
                                    noverlap=segment_length // 2, axis=0, detrend=False)[1]
     for column, joint in enumerate(first.joint_names):
-        moved = [(dv[:, column], dy[:, column]) for dv, dy in differences if np.any(dv[:, column] != dv[0, column])]
+        moved = [(dv[:, column], dy[:, column]) for dv, dy in differences
+                 if np.any(dv[:, column] != dv[0, column])]
         if not moved:
-            raise ILCInputError(f"identification: the memory of {joint} never changes between the trials given")
+            raise ILCInputError(f"identification: the memory of {joint} never changes between the "
+                                "trials given")
         inputs, outputs = [u for u, _ in moved], [y for _, y in moved]
-        estimate = estimate_frequency_response(inputs, outputs, pairs[0][0].sample_period, segment_length)
+        estimate = estimate_frequency_response(inputs, outputs, pairs[0][0].sample_period,
+                                               segment_length)
         informed = estimate.informed(minimum_coherence) & (estimate.frequencies > 0)
         model, deviation, median, miss, miss_error = None, None, None, None, None
         if informed.any():
@@ -140,7 +153,8 @@ def identify_trials(trials: Sequence[TrialData], signal: LearnedSignal, segment_
                 relative = np.abs(fitted - measured) / np.abs(measured)
                 deviation, median = float(np.max(relative)), float(np.median(relative))
                 miss, miss_error = model_error(model, inputs, outputs, segment_length)
-        result[joint] = JointIdentification(joint, estimate, bands(informed, estimate.frequencies), model, deviation,
-                                            median, miss, miss_error, first_psd[:, column])
-    return TrialsIdentification(signal, [(a.trial_index, b.trial_index) for a, b in pairs], minimum_coherence,
-                                result)
+        result[joint] = JointIdentification(joint, estimate, bands(informed, estimate.frequencies),
+                                            model, deviation, median, miss, miss_error,
+                                            first_psd[:, column])
+    return TrialsIdentification(signal, [(a.trial_index, b.trial_index) for a, b in pairs],
+                                minimum_coherence, result)

@@ -76,7 +76,8 @@ class Arm1989Parameters:
     position_resolution: Optional[float] = None  # rad per level, e.g. POSITION_LSB
     velocity_resolution: Optional[float] = None  # rad/s per level, e.g. VELOCITY_LSB
     effort_limit: Optional[tuple] = None       # N m per joint on the total command
-    transmission: TransmissionChain = TransmissionChain()  # modes between commanded and acting torque
+    # modes between commanded and acting torque
+    transmission: TransmissionChain = TransmissionChain()
 
     @property
     def kp(self) -> np.ndarray:
@@ -90,7 +91,8 @@ class Arm1989Parameters:
 
     @property
     def is_linear(self) -> bool:
-        """True when the closed loop with a PD law is LTI (no gravity, friction, quantisation, limits)."""
+        """True when the closed loop with a PD law is LTI (no gravity, friction, quantisation,
+        limits)."""
         return (not np.any(self.residual_gravity) and not np.any(self.coulomb_friction)
                 and not np.any(self.static_friction) and self.position_resolution is None
                 and self.velocity_resolution is None and self.effort_limit is None)
@@ -103,7 +105,8 @@ class Arm1989:
         self.parameters = parameters
         n = len(parameters.joint_names)
         if n != 2 and np.any(parameters.residual_gravity):
-            raise ILCInputError("residual_gravity is defined for the two-joint (joint2, joint3) arm only")
+            raise ILCInputError("residual_gravity is defined for the two-joint (joint2, joint3) "
+                                "arm only")
         self.joint_names = tuple(parameters.joint_names)
         self.inertia = _vector("inertia", parameters.inertia, n)
         self.damping = _vector("damping", parameters.damping, n)
@@ -161,12 +164,14 @@ class Arm1989:
             net = net - self.friction(velocity, drive)
         acceleration = net / self.inertia
         if self._has_static:
-            stuck = (np.abs(velocity) < self.parameters.stick_velocity) & (np.abs(drive) <= self.static)
+            stuck = ((np.abs(velocity) < self.parameters.stick_velocity)
+                     & (np.abs(drive) <= self.static))
             acceleration = np.where(stuck, 0.0, acceleration)
         return acceleration
 
     def inverse_dynamics(self, acceleration, velocity, position=None) -> np.ndarray:
-        """u = J qddot + D qdot [+ g(q)] for arrays (n_samples, n_joints); friction not included."""
+        """u = J qddot + D qdot [+ g(q)] for arrays (n_samples, n_joints); friction not
+        included."""
         torque = self.inertia * np.asarray(acceleration) + self.damping * np.asarray(velocity)
         if position is not None and self._has_gravity:
             torque = torque + np.apply_along_axis(self.gravity, 1, np.asarray(position, float))
@@ -201,8 +206,9 @@ class Arm1989:
         key = ("coefficients", sample_period)
         if key not in self._discrete_cache:
             phi, gamma = self.discretize(sample_period)
-            self._discrete_cache[key] = (phi[:, 0, 0].copy(), phi[:, 0, 1].copy(), phi[:, 1, 1].copy(),
-                                         gamma[:, 0].copy(), gamma[:, 1].copy())
+            self._discrete_cache[key] = (phi[:, 0, 0].copy(), phi[:, 0, 1].copy(),
+                                         phi[:, 1, 1].copy(), gamma[:, 0].copy(),
+                                         gamma[:, 1].copy())
         return self._discrete_cache[key]
 
     def step(self, state, effort, sample_period: Optional[float] = None) -> np.ndarray:
@@ -225,7 +231,8 @@ class Arm1989:
         q_next = p00 * position + p01 * velocity + g0 * net
         qdot_next = p11 * velocity + g1 * net
         if self._has_static:
-            stuck = (np.abs(velocity) < self.parameters.stick_velocity) & (np.abs(drive) <= self.static)
+            stuck = ((np.abs(velocity) < self.parameters.stick_velocity)
+                     & (np.abs(drive) <= self.static))
             if stuck.any():
                 q_next = np.where(stuck, position, q_next)
                 qdot_next = np.where(stuck, 0.0, qdot_next)
@@ -245,9 +252,11 @@ class Arm1989:
     def measure_split(self, q, qdot):
         """:meth:`measure` on (position, velocity) arrays."""
         if self.parameters.position_resolution is not None:
-            q = np.round(q / self.parameters.position_resolution) * self.parameters.position_resolution
+            q = (np.round(q / self.parameters.position_resolution)
+                 * self.parameters.position_resolution)
         if self.parameters.velocity_resolution is not None:
-            qdot = np.round(qdot / self.parameters.velocity_resolution) * self.parameters.velocity_resolution
+            qdot = (np.round(qdot / self.parameters.velocity_resolution)
+                    * self.parameters.velocity_resolution)
         return q, qdot
 
     # --- transfer functions (for the learning-filter certificates) ---------------
@@ -255,7 +264,8 @@ class Arm1989:
         """p(s) = 1 / (J s^2 + D s) as (num, den), highest power first."""
         return np.array([1.0]), np.array([self.inertia[joint], self.damping[joint], 0.0])
 
-    def closed_loop_transfer(self, joint: int, kp=None, kd=None, transmission: Optional[TransmissionChain] = None):
+    def closed_loop_transfer(self, joint: int, kp=None, kd=None,
+                             transmission: Optional[TransmissionChain] = None):
         """w_i(s) = (K_D s + K_P) / (J s^2 + (D + K_D) s + K_P), eq. (16); torque gains.
 
         ``transmission``: the loop with those modes between the PD's torque and the joint
@@ -264,7 +274,8 @@ class Arm1989:
         kp = self.parameters.kp[joint] if kp is None else float(kp)
         kd = self.parameters.kd[joint] if kd is None else float(kd)
         if transmission:
-            return closed_loop_with_transmission(self.inertia[joint], self.damping[joint], kp, kd, transmission)
+            return closed_loop_with_transmission(self.inertia[joint], self.damping[joint], kp, kd,
+                                                 transmission)
         return (np.array([kd, kp]),
                 np.array([self.inertia[joint], self.damping[joint] + kd, kp]))
 
@@ -273,7 +284,8 @@ class Arm1989:
         (phi, gamma) of shapes (n_joints, 2 + 2m, 2 + 2m) and (n_joints, 2 + 2m) for the state
         [q, qdot, tau_1, tau_1', ...] with the commanded torque held over the period."""
         if not self.parameters.transmission:
-            raise ILCInputError("compliant_discretize: this arm has no transmission modes (use discretize)")
+            raise ILCInputError("compliant_discretize: this arm has no transmission modes (use "
+                                "discretize)")
         period = float(self.parameters.sample_period if sample_period is None else sample_period)
         key = ("compliant", period)
         if key not in self._discrete_cache:
@@ -284,16 +296,19 @@ class Arm1989:
                 augmented = np.zeros((size + 1, size + 1))
                 augmented[0, 1] = 1.0
                 augmented[1, 1] = -self.damping[i] / self.inertia[i]
-                augmented[1, 2:size] = chain_c / self.inertia[i]   # the acting torque drives the joint
+                # the acting torque drives the joint
+                augmented[1, 2:size] = chain_c / self.inertia[i]
                 augmented[2:size, 2:size] = chain_a
-                augmented[2:size, size] = chain_b                  # the commanded torque drives the chain
+                # the commanded torque drives the chain
+                augmented[2:size, size] = chain_b
                 exponential = expm(augmented * period)
                 phi[i], gamma[i] = exponential[:size, :size], exponential[:size, size]
             self._discrete_cache[key] = (phi, gamma)
         return self._discrete_cache[key]
 
     def feedforward_transfer(self, joint: int, kp=None, kd=None):
-        """p / (1 + p c) = 1 / (J s^2 + (D + K_D) s + K_P): from the effort memory v to q (eq. 3)."""
+        """p / (1 + p c) = 1 / (J s^2 + (D + K_D) s + K_P): from the effort memory v to q
+        (eq. 3)."""
         kp = self.parameters.kp[joint] if kp is None else float(kp)
         kd = self.parameters.kd[joint] if kd is None else float(kd)
         return np.array([1.0]), np.array([self.inertia[joint], self.damping[joint] + kd, kp])

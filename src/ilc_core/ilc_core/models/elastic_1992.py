@@ -110,7 +110,8 @@ class _Taylor:
     __rmul__ = __mul__
 
     def sin_cos(self):
-        """(sin f, cos f) by the recurrences s_k = (1/k) sum j f_j c_{k-j}, c_k = -(1/k) sum j f_j s_{k-j}."""
+        """(sin f, cos f) by the recurrences s_k = (1/k) sum j f_j c_{k-j}, c_k = -(1/k) sum j f_j
+        s_{k-j}."""
         n = self.order
         s = np.zeros_like(self.c)
         c = np.zeros_like(self.c)
@@ -133,7 +134,8 @@ class ElasticArm1992:
         self.a1, self.a2, self.a3, self.a4, self.a5, self.a6, self.a7, self.a8 = a
         self.stiffness = np.asarray(parameters.stiffness, dtype=float)
         if self.stiffness.shape != (2,) or np.any(self.stiffness <= 0):
-            raise ILCInputError(f"stiffness: need two positive values, got {parameters.stiffness!r}")
+            raise ILCInputError("stiffness: need two positive values, got "
+                                f"{parameters.stiffness!r}")
         self.gravity_scale = float(parameters.gravity_scale)
         self.joint_names = tuple(parameters.joint_names)
         self._inertia = np.zeros((4, 4))
@@ -165,7 +167,8 @@ class ElasticArm1992:
     def coriolis(self, q, qdot) -> np.ndarray:
         """H_B1(q, qdot) qdot."""
         s2 = np.sin(q[1])
-        return np.array([-self.a2 * s2 * (qdot[1] ** 2 + 2 * qdot[0] * qdot[1]), self.a2 * s2 * qdot[0] ** 2])
+        return np.array([-self.a2 * s2 * (qdot[1] ** 2 + 2 * qdot[0] * qdot[1]),
+                         self.a2 * s2 * qdot[0] ** 2])
 
     def static_motor_position(self, q) -> np.ndarray:
         """theta = q + K_E^-1 e1(q): the motor angles holding the links at rest at q (eq. 3)."""
@@ -196,7 +199,8 @@ class ElasticArm1992:
         e1 = k1 * (q1 - th1)
         e2 = k2 * (q2 - th2)
         outer = self.gravity_scale * self.a8 * c12
-        r1 = a2 * s2 * (w2 * w2 + 2.0 * w1 * w2) - e1 - (self.gravity_scale * self.a7 * math.cos(q1) + outer)
+        r1 = (a2 * s2 * (w2 * w2 + 2.0 * w1 * w2) - e1
+              - (self.gravity_scale * self.a7 * math.cos(q1) + outer))
         r2 = -a2 * s2 * w1 * w1 - e2 - outer
         r3, r4 = u1 + e1, u2 + e2
         m11 = self.a1 + 2.0 * a2 * c2 - a6 * a6 / self.a5
@@ -241,7 +245,8 @@ class ElasticArm1992:
         impulses, which no sampled torque reproduces.
         """
         if reference.n_joints != 2:
-            raise ILCInputError(f"reference has {reference.n_joints} joints, the elastic arm has 2")
+            raise ILCInputError(f"reference has {reference.n_joints} joints, the elastic arm "
+                                "has 2")
         derivatives = np.stack([reference.derivative(k) for k in range(7)])  # (7, n, 2)
         q1 = _Taylor.from_derivatives(derivatives[:, :, 0])
         q2 = _Taylor.from_derivatives(derivatives[:, :, 1])
@@ -265,7 +270,8 @@ class ElasticArm1992:
         position, acceleration = derivatives[0], derivatives[2]
         effort = np.empty_like(position)
         effort[:, 0] = self.a4 * theta_ddot[:, 0] + k1 * (theta[:, 0] - position[:, 0])
-        effort[:, 1] = self.a6 * acceleration[:, 0] + self.a5 * theta_ddot[:, 1] + k2 * (theta[:, 1] - position[:, 1])
+        effort[:, 1] = (self.a6 * acceleration[:, 0] + self.a5 * theta_ddot[:, 1]
+                        + k2 * (theta[:, 1] - position[:, 1]))
         return NominalMotion(theta, theta_dot, theta_ddot, effort)
 
     # --- linearisation (eq. 14) -------------------------------------------------
@@ -301,9 +307,11 @@ class ElasticArm1992:
         reference_gain = kp @ (np.eye(2) + np.diag(1.0 / self.stiffness) @ g0) + g0
         a_closed = a_open - b_open @ feedback
         b_closed = b_open @ reference_gain
-        effective = inertia[:2, :2] + inertia[2:, 2:] + inertia[:2, 2:] + inertia[2:, :2]  # eq. (18)
+        # eq. (18)
+        effective = inertia[:2, :2] + inertia[2:, 2:] + inertia[:2, 2:] + inertia[2:, :2]
         return ElasticLinearisation(a_closed, b_closed, c_link, np.zeros((2, 2)), a_open, b_open,
-                                    effective_inertia=effective, kp=np.diag(kp).copy(), kd=np.diag(kd).copy())
+                                    effective_inertia=effective, kp=np.diag(kp).copy(),
+                                    kd=np.diag(kd).copy())
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -328,8 +336,10 @@ class ElasticLinearisation:
     def transfer(self, output: int, input_: int, closed_loop: bool = True):
         """(num, den), highest power of s first, of one element of W(s) (or of the open loop)."""
         a, b = (self.a, self.b) if closed_loop else (self.a_open, self.b_open)
-        num, den = signal.ss2tf(a, b, self.c[output:output + 1], np.zeros((1, b.shape[1])), input=input_)
-        num = np.trim_zeros(np.where(np.abs(num[0]) < 1e-12 * np.max(np.abs(num[0])), 0.0, num[0]), "f")
+        num, den = signal.ss2tf(a, b, self.c[output:output + 1], np.zeros((1, b.shape[1])),
+                                input=input_)
+        num = np.trim_zeros(np.where(np.abs(num[0]) < 1e-12 * np.max(np.abs(num[0])), 0.0, num[0]),
+                            "f")
         return num, den
 
     def diagonal_transfers(self):

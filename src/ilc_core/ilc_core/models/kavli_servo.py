@@ -34,17 +34,20 @@ KAVLI_AR4 = {
 class KavliServo:
     """One AR(4) closed-loop servo model; ``arm_position`` picks a Table 1 row."""
 
-    def __init__(self, arm_position: str = "centred", coefficients=None, sample_period: float = 0.01,
-                 joint_name: str = "axis1"):
+    def __init__(self, arm_position: str = "centred", coefficients=None,
+                 sample_period: float = 0.01, joint_name: str = "axis1"):
         if coefficients is None:
             if arm_position not in KAVLI_AR4:
-                raise ILCInputError(f"arm_position must be one of {sorted(KAVLI_AR4)}, got {arm_position!r}")
+                raise ILCInputError(f"arm_position must be one of {sorted(KAVLI_AR4)}, got "
+                                    f"{arm_position!r}")
             coefficients = KAVLI_AR4[arm_position]
         a = np.asarray(coefficients, dtype=float)
         if a.ndim != 1 or a.shape[0] < 1 or not np.all(np.isfinite(a)) or a[0] == 0.0:
-            raise ILCInputError(f"coefficients: need finite a0..an with a0 != 0, got {coefficients!r}")
+            raise ILCInputError("coefficients: need finite a0..an with a0 != 0, got "
+                                f"{coefficients!r}")
         if abs(a.sum()) < 1e-12:
-            raise ILCInputError("coefficients: sum(a) = 0 means an integrating servo; no rest state exists")
+            raise ILCInputError("coefficients: sum(a) = 0 means an integrating servo; no rest "
+                                "state exists")
         self.arm_position = arm_position
         self.denominator = a
         self.numerator = np.array([0.0, 1.0])
@@ -88,10 +91,12 @@ class KavliServo:
         Works on (n_samples,) or (n_samples, n_channels) arrays.
         """
         r = np.asarray(servo_reference, dtype=float)
-        rest_input = r[0] if rest_position is None else np.asarray(rest_position, float) / self.dc_gain
+        rest_input = (r[0] if rest_position is None
+                      else np.asarray(rest_position, float) / self.dc_gain)
         unit_rest = signal.lfilter_zi(self.numerator, self.denominator)
         if r.ndim == 1:
-            return signal.lfilter(self.numerator, self.denominator, r, zi=unit_rest * rest_input)[0]
+            return signal.lfilter(self.numerator, self.denominator, r,
+                                  zi=unit_rest * rest_input)[0]
         zi = unit_rest[:, None] * np.broadcast_to(rest_input, r.shape[1:])[None, :]
         return signal.lfilter(self.numerator, self.denominator, r, axis=0, zi=zi)[0]
 
@@ -118,7 +123,8 @@ class KavliServo:
     def noise(self, n_samples: int, standard_deviation: float, rng: Optional[np.random.Generator]):
         """White Gaussian measurement noise (resolver units), from ``rng``."""
         if standard_deviation < 0 or not np.isfinite(standard_deviation):
-            raise ILCInputError(f"noise standard deviation must be >= 0, got {standard_deviation!r}")
+            raise ILCInputError("noise standard deviation must be >= 0, got "
+                                f"{standard_deviation!r}")
         if standard_deviation == 0:
             return np.zeros(n_samples)
         generator = rng if rng is not None else np.random.default_rng()

@@ -35,8 +35,8 @@ class TransmissionMode:
         if not (math.isfinite(self.frequency_hz) and self.frequency_hz > 0.0):
             raise ILCInputError(f"frequency_hz must be positive, got {self.frequency_hz!r}")
         if not (math.isfinite(self.damping) and self.damping > 0.0):
-            raise ILCInputError(f"damping must be positive, got {self.damping!r} (an undamped mode has "
-                                f"infinite gain at its frequency)")
+            raise ILCInputError(f"damping must be positive, got {self.damping!r} (an undamped "
+                                "mode has infinite gain at its frequency)")
 
     @property
     def omega(self) -> float:
@@ -58,13 +58,15 @@ class TransmissionChain:
     modes: Tuple[TransmissionMode, ...] = ()
 
     @classmethod
-    def from_lists(cls, frequencies_hz: Sequence[float], dampings: Sequence[float]) -> "TransmissionChain":
+    def from_lists(cls, frequencies_hz: Sequence[float],
+                   dampings: Sequence[float]) -> "TransmissionChain":
         """From the two flat lists a parameter file holds (ROS parameters hold no nested lists)."""
         frequencies, dampings = list(frequencies_hz), list(dampings)
         if len(frequencies) != len(dampings):
-            raise ILCInputError(f"frequency_hz has {len(frequencies)} values, damping {len(dampings)}: "
-                                f"they pair up, one damping per mode")
-        return cls(tuple(TransmissionMode(float(f), float(z)) for f, z in zip(frequencies, dampings)))
+            raise ILCInputError(f"frequency_hz has {len(frequencies)} values, damping "
+                                f"{len(dampings)}: they pair up, one damping per mode")
+        return cls(tuple(TransmissionMode(float(f), float(z))
+                         for f, z in zip(frequencies, dampings)))
 
     def __bool__(self) -> bool:
         return bool(self.modes)

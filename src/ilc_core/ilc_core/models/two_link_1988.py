@@ -52,20 +52,23 @@ class TwoLinkArm1988:
     n_joints = 2
     joint_names = ("joint1", "joint2")
 
-    def __init__(self, parameters: TwoLink1988Parameters = TRUE_PARAMETERS, coriolis: str = "derived"):
-        values = np.array([parameters.mass1, parameters.mass2, parameters.length, parameters.gravity])
+    def __init__(self, parameters: TwoLink1988Parameters = TRUE_PARAMETERS,
+                 coriolis: str = "derived"):
+        values = np.array([parameters.mass1, parameters.mass2, parameters.length,
+                           parameters.gravity])
         if not np.all(np.isfinite(values)) or np.any(values[:3] <= 0) or parameters.gravity < 0:
-            raise ILCInputError(f"masses and length must be positive, gravity >= 0, got {parameters!r}")
+            raise ILCInputError("masses and length must be positive, gravity >= 0, got "
+                                f"{parameters!r}")
         if coriolis not in CORIOLIS_FORMS:
             raise ILCInputError(f"coriolis must be one of {CORIOLIS_FORMS}, got {coriolis!r}")
         self.parameters = parameters
         self.coriolis_form = coriolis
-        m1, m2, l = parameters.mass1, parameters.mass2, parameters.length
-        self._d11 = m1 * l * l / 3 + 4 * m2 * l * l / 3
-        self._d22 = m2 * l * l / 3
-        self._h = m2 * l * l                              # m2 l^2
-        self._g1 = (0.5 * m1 + m2) * parameters.gravity * l
-        self._g2 = 0.5 * m2 * parameters.gravity * l
+        m1, m2, length = parameters.mass1, parameters.mass2, parameters.length
+        self._d11 = m1 * length * length / 3 + 4 * m2 * length * length / 3
+        self._d22 = m2 * length * length / 3
+        self._h = m2 * length * length                    # m2 l^2
+        self._g1 = (0.5 * m1 + m2) * parameters.gravity * length
+        self._g2 = 0.5 * m2 * parameters.gravity * length
         self._velocity_sign = -1.0 if coriolis == "derived" else 1.0
 
     def inertia(self, theta) -> np.ndarray:
@@ -79,7 +82,8 @@ class TwoLinkArm1988:
         return matrix
 
     def input_matrix(self, theta) -> np.ndarray:
-        """D(theta)^-1: the B-tilde_0(t) = D-tilde^-1(theta^D(t)) of eq. (30) for the modeled arm."""
+        """D(theta)^-1: the B-tilde_0(t) = D-tilde^-1(theta^D(t)) of eq. (30) for the modeled
+        arm."""
         return np.linalg.inv(self.inertia(theta))
 
     def coriolis(self, theta, theta_dot) -> np.ndarray:
@@ -102,7 +106,8 @@ class TwoLinkArm1988:
 
     def energy(self, state) -> float:
         theta, theta_dot = state[:2], state[2:]
-        return float(0.5 * theta_dot @ self.inertia(theta) @ theta_dot + self.potential_energy(theta))
+        return float(0.5 * theta_dot @ self.inertia(theta) @ theta_dot
+                     + self.potential_energy(theta))
 
     def inverse_dynamics(self, theta, theta_dot, theta_ddot) -> np.ndarray:
         """tau = D thetaddot + H + G; arrays (2,) or (n, 2) (the Newton-Euler torque)."""
@@ -121,13 +126,16 @@ class TwoLinkArm1988:
                          (d11 * rhs[..., 1] - d12 * rhs[..., 0]) / determinant], axis=-1)
 
     def derivatives(self, state, effort, time: float = 0.0) -> np.ndarray:
-        """d/dt [theta, thetadot] for one state; plain floats (the integrator calls this 4x a step)."""
+        """d/dt [theta, thetadot] for one state; plain floats (the integrator calls this 4x a
+        step)."""
         th1, th2, w1, w2 = (float(v) for v in state)
         tau1, tau2 = (float(v) for v in effort)
         s2, c2 = math.sin(th2), math.cos(th2)
         c1, c12 = math.cos(th1), math.cos(th1 + th2)
-        r1 = tau1 - self._h * s2 * (self._velocity_sign * 0.5 * w2 * w2 - w1 * w2) + self._g1 * c1 + self._g2 * c12
+        r1 = (tau1 - self._h * s2 * (self._velocity_sign * 0.5 * w2 * w2 - w1 * w2)
+              + self._g1 * c1 + self._g2 * c12)
         r2 = tau2 - 0.5 * self._h * s2 * w1 * w1 + self._g2 * c12
         d11, d12, d22 = self._d11 + self._h * c2, self._d22 + 0.5 * self._h * c2, self._d22
         determinant = d11 * d22 - d12 * d12
-        return np.array([w1, w2, (d22 * r1 - d12 * r2) / determinant, (d11 * r2 - d12 * r1) / determinant])
+        return np.array([w1, w2, (d22 * r1 - d12 * r2) / determinant,
+                         (d11 * r2 - d12 * r1) / determinant])

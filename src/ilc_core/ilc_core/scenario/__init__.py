@@ -36,7 +36,8 @@ class Scenario:
     margin: float
     seed: int
     sources: tuple
-    robot: str = ""             # the simulated robot of `ilc run` (params/sim_<robot>.yaml); "" when none
+    # the simulated robot of `ilc run` (params/sim_<robot>.yaml); "" when none
+    robot: str = ""
     excitation: Optional[ExcitationSchedule] = None   # identification trials (excitation.*)
 
 
@@ -60,9 +61,11 @@ def _read_parameter_file(path) -> dict:
     try:
         return load_parameter_file(path)
     except OSError as error:
-        raise ParameterError(f"parameter file {path} cannot be read: {error.strerror or error}") from None
+        raise ParameterError(f"parameter file {path} cannot be read: "
+                             f"{error.strerror or error}") from None
     except UnicodeDecodeError as error:
-        raise ParameterError(f"parameter file {path} is not UTF-8 text ({error.reason} at byte {error.start})"
+        raise ParameterError(f"parameter file {path} is not UTF-8 text ({error.reason} at byte "
+                             f"{error.start})"
                              ) from None
 
 
@@ -91,7 +94,8 @@ def scenario_from_parameters(flat: Mapping[str, Any], source: str, default_name:
     plant = build_plant(parameters)
     law = build_law(parameters, plant)
     section = parameters.section("scenario")
-    excitation = excitation_schedule(parameters, plant.joint_names, plant.loop.injection, plant.sample_period)
+    excitation = excitation_schedule(parameters, plant.joint_names, plant.loop.injection,
+                                     plant.sample_period)
     return Scenario(
         name=section.string("name", default_name),
         description=section.string("description", ""),

@@ -44,8 +44,8 @@ class TimeVaryingEntry:
                 "max_contraction_hz": None, "max_contraction_time_s": float(self.time[index]),
                 "max_contraction_tolerance_hz": None, "refined_peaks": [],
                 "bands_above_1": [], "bands_above_margin": [], "lifted_spectral_radius": None,
-                "lifted_max_singular_value": None, "lifted_structure": None, "lifted_methods": None,
-                "verdict": self.verdict, "summary": self.summary}
+                "lifted_max_singular_value": None, "lifted_structure": None,
+                "lifted_methods": None, "verdict": self.verdict, "summary": self.summary}
         if include_curves:
             data["time_s"] = self.time.tolist()
             data["contraction"] = self.rho.tolist()
@@ -69,8 +69,9 @@ class Analysis:
             data = entry.to_dict(include_curves)
             data.update(residual_bands(entry, self.freqs_hz))
             joints.append(data)
-        return {"scenario": scenario.name, "description": scenario.description, "sources": list(scenario.sources),
-                "law": scenario.law.name, "sample_period": scenario.plant.sample_period,
+        return {"scenario": scenario.name, "description": scenario.description,
+                "sources": list(scenario.sources), "law": scenario.law.name,
+                "sample_period": scenario.plant.sample_period,
                 "n_samples": scenario.plant.reference.n_samples, "margin": scenario.margin,
                 "verdict": self.verdict, "summary": self.summary, "lifted_note": self.lifted_note,
                 "grid": None if self.grid is None else self.grid.to_dict(), "joints": joints}
@@ -88,21 +89,23 @@ def residual_bands(entry, freqs_hz) -> dict:
         freqs_hz[above_small[0] - 1] if above_small.size else freqs_hz[-1])
     above_half = np.flatnonzero(ratio > 0.5)
     return {"residual_below_1pct_up_to_hz": below_up_to,
-            "residual_above_half_from_hz": float(freqs_hz[above_half[0]]) if above_half.size else None}
+            "residual_above_half_from_hz": (float(freqs_hz[above_half[0]]) if above_half.size
+                                            else None)}
 
 
 def _window(scenario, freqs) -> Optional[dict]:
     identified = scenario.plant.identified
     if identified is not None:  # what the trials left uncertain is part of what they say
-        return {joint: loop.window(freqs, identified.unknown_gain_factor) for joint, loop in identified.joints.items()}
+        return {joint: loop.window(freqs, identified.unknown_gain_factor)
+                for joint, loop in identified.joints.items()}
     section = scenario.parameters.section("certificate")
     kind = section.string("window", "none", choices=WINDOWS)
     if kind == "none":
         return None
     gain_factor = section.number("window_gain_factor", 1.0, minimum=1.0)
     phase_deg = section.number("window_phase_deg", 0.0, minimum=0.0)
-    return {joint: AmplitudePhaseWindow.envelope(models, freqs, scenario.plant.sample_period).widened(gain_factor,
-                                                                                                      phase_deg)
+    return {joint: AmplitudePhaseWindow.envelope(models, freqs, scenario.plant.sample_period)
+            .widened(gain_factor, phase_deg)
             for joint, models in scenario.plant.certificate_models.items()}
 
 
@@ -114,15 +117,17 @@ def scenario_grid(scenario) -> frequency_grid.FrequencyGrid:
     for joint, models in plant.certificate_models.items():
         terms = scenario.law.contraction_terms(joint)
         objects += [terms.memory_filter, terms.learning_filter] + list(models.values())
-    log_points = scenario.parameters.integer("certificate.frequency_points", frequency_grid.DEFAULT_LOG_POINTS,
-                                             minimum=2)
-    return frequency_grid.resolving_grid(plant.sample_period, objects, plant.reference.n_samples, log_points)
+    log_points = scenario.parameters.integer("certificate.frequency_points",
+                                             frequency_grid.DEFAULT_LOG_POINTS, minimum=2)
+    return frequency_grid.resolving_grid(plant.sample_period, objects, plant.reference.n_samples,
+                                         log_points)
 
 
 def lifted_trial_length(scenario, lifted: bool = True):
     """(samples the lifted test runs for, or None; why not, or "")."""
     n_samples = scenario.plant.reference.n_samples
-    limit = scenario.parameters.integer("certificate.max_lifted_samples", DEFAULT_MAX_LIFTED_SAMPLES, minimum=0)
+    limit = scenario.parameters.integer("certificate.max_lifted_samples",
+                                        DEFAULT_MAX_LIFTED_SAMPLES, minimum=0)
     if not lifted:
         return None, "lifted test not asked for (analyze(..., lifted=False))"
     if limit == 0:
@@ -138,11 +143,11 @@ def _linear(scenario, lifted: bool) -> Analysis:
     grid = scenario_grid(scenario)
     lifted_samples, note = lifted_trial_length(scenario, lifted)
     result: Certificate = certificate.certify(
-        scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=grid.freqs_hz, n_samples=lifted_samples,
-        margin=scenario.margin, windows=_window(scenario, grid.freqs_hz),
+        scenario.law, plant.certificate_models, plant.sample_period, freqs_hz=grid.freqs_hz,
+        n_samples=lifted_samples, margin=scenario.margin, windows=_window(scenario, grid.freqs_hz),
         window_interior=plant.identified is not None)
-    notes = [note] + sorted({f"{entry.name} [{entry.model}]: {entry.lifted_note}" for entry in result.entries
-                             if getattr(entry, "lifted_note", "")})
+    notes = [note] + sorted({f"{entry.name} [{entry.model}]: {entry.lifted_note}"
+                             for entry in result.entries if getattr(entry, "lifted_note", "")})
     return Analysis(scenario, result.entries, result.verdict, result.summary, grid.freqs_hz,
                     "; ".join(text for text in notes if text), grid.composition)
 
@@ -150,12 +155,15 @@ def _linear(scenario, lifted: bool) -> Analysis:
 def _time_varying(scenario) -> Analysis:
     plant, law = scenario.plant, scenario.law
     if plant.input_matrix is None:
-        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} on this plant has no certificate")
+        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} on this plant has "
+                             "no certificate")
     m = len(plant.joint_names)
     true_b = plant.input_matrix("true")
     if isinstance(law, laws.OhBienSuh):
-        initial_b = np.broadcast_to(law.initial_B, true_b.shape) if law.initial_B.ndim == 2 else law.initial_B
-        gain, output, model = time_varying.pseudo_inverse(initial_b), np.eye(2 * m), "initial estimate B~_0"
+        initial_b = (np.broadcast_to(law.initial_B, true_b.shape) if law.initial_B.ndim == 2
+                     else law.initial_B)
+        gain, output, model = (time_varying.pseudo_inverse(initial_b), np.eye(2 * m),
+                               "initial estimate B~_0")
     elif isinstance(law, laws.Arimoto):
         gains = [law.d_gain.for_joint(joint) for joint in plant.joint_names]
         gain = np.diag(gains)
@@ -163,21 +171,23 @@ def _time_varying(scenario) -> Analysis:
         output = np.eye(2 * m)[selected]
         model = "true B(t)"
     else:
-        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} needs a linear time-invariant plant "
-                             f"model for its certificate; this plant is time-varying")
+        raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} needs a linear "
+                             "time-invariant plant model for its certificate; this plant is "
+                             "time-varying")
     rho = time_varying.input_space_contraction(gain, output, true_b)
     peak = float(rho.max())
     time = plant.reference.time
     name = "+".join(plant.joint_names)
     if peak < 1.0 - 1e-12:
         verdict = "converges"
-        summary = (f"{name} [{model}]: converges: ||I - Gamma C B(t)|| <= {peak:.4g} < 1 along the trial "
-                   f"(lambda-norm contraction; not necessarily monotone)")
+        summary = (f"{name} [{model}]: converges: ||I - Gamma C B(t)|| <= {peak:.4g} < 1 along "
+                   "the trial (lambda-norm contraction; not necessarily monotone)")
     else:
         verdict = "may_diverge"
-        summary = (f"{name} [{model}]: may diverge: ||I - Gamma C B(t)|| reaches {peak:.4g} >= 1 at "
-                   f"t = {time[int(np.argmax(rho))]:.3g} s: the update is not a contraction"
-                   + (" (the estimator refines B~ from each trial)" if isinstance(law, laws.OhBienSuh) else ""))
+        summary = (f"{name} [{model}]: may diverge: ||I - Gamma C B(t)|| reaches {peak:.4g} >= 1 "
+                   f"at t = {time[int(np.argmax(rho))]:.3g} s: the update is not a contraction"
+                   + (" (the estimator refines B~ from each trial)"
+                      if isinstance(law, laws.OhBienSuh) else ""))
     entry = TimeVaryingEntry(name, model, rho, time, verdict, summary)
     return Analysis(scenario, [entry], verdict, summary,
                     lifted_note="time-varying plant: lifted test not computed")

@@ -36,8 +36,8 @@ from ilc_core.trial import ILCInputError
 from ilc_core.laws import inverse_ar_model
 from ilc_formats.parameter_files import ParameterError, Parameters
 
-FILTER_TYPES = ("gain", "transfer_function", "discrete_transfer_function", "fir", "windowed_sinc", "wcam",
-                "time_lead", "inverse_ar", "arx_inverse", "cascade")
+FILTER_TYPES = ("gain", "transfer_function", "discrete_transfer_function", "fir", "windowed_sinc",
+                "wcam", "time_lead", "inverse_ar", "arx_inverse", "cascade")
 
 ArModelLookup = Callable[[str], list]
 
@@ -59,24 +59,28 @@ def build_filter(section: Parameters, sample_period: float,
         rational = (filters.CausalIIR(model, method=method) if application == "causal"
                     else filters.ZeroPhaseIIR(model, padding=_padding(section), method=method))
         lead = section.number("lead", 0.0)
-        return rational if lead == 0.0 else filters.Cascade(rational, filters.time_lead(lead, _padding(section)))
+        return (rational if lead == 0.0
+                else filters.Cascade(rational, filters.time_lead(lead, _padding(section))))
     if kind == "discrete_transfer_function":
-        model = systems.DiscreteTransferFunction(section.numbers("num"), section.numbers("den"), sample_period,
-                                                 shift=section.integer("shift", 0))
+        model = systems.DiscreteTransferFunction(section.numbers("num"), section.numbers("den"),
+                                                 sample_period, shift=section.integer("shift", 0))
         return filters.as_filter(model)
     if kind == "fir":
         taps = section.numbers("taps")
         origin = section.integer("origin", (len(taps) - 1) // 2, minimum=0)
-        return filters.FIR(systems.FIRFilter(taps, sample_period, origin=origin), padding=_padding(section),
+        return filters.FIR(systems.FIRFilter(taps, sample_period, origin=origin),
+                           padding=_padding(section),
                            end=section.string("end", "pad", choices=filters.END_POLICIES))
     if kind == "windowed_sinc":
         return filters.windowed_sinc_lowpass(
-            section.number("cutoff_hz", strictly_positive=True), section.integer("taps", minimum=1), sample_period,
+            section.number("cutoff_hz", strictly_positive=True),
+            section.integer("taps", minimum=1), sample_period,
             window=section.string("window", "hann"),
-            definition=section.string("window_definition", "oppenheim_schafer"), padding=_padding(section))
+            definition=section.string("window_definition", "oppenheim_schafer"),
+            padding=_padding(section))
     if kind == "wcam":
-        return filters.wcam(section.integer("order", 1, minimum=1), section.integer("repeats", 1, minimum=1),
-                            padding=_padding(section))
+        return filters.wcam(section.integer("order", 1, minimum=1),
+                            section.integer("repeats", 1, minimum=1), padding=_padding(section))
     if kind == "time_lead":
         return filters.time_lead(section.number("seconds"), _padding(section))
     if kind == "inverse_ar":
@@ -84,25 +88,29 @@ def build_filter(section: Parameters, sample_period: float,
             coefficients = section.numbers("coefficients")
         else:
             if ar_models is None:
-                raise ParameterError(f"{section.source}: {section.prefix}.model names a plant AR model, "
-                                     "but this plant has none")
+                raise ParameterError(f"{section.source}: {section.prefix}.model names a plant AR "
+                                     "model, but this plant has none")
             coefficients = ar_models(section.string("model"))
-        return filters.FIR(inverse_ar_model(coefficients, sample_period), padding=_padding(section),
+        return filters.FIR(inverse_ar_model(coefficients, sample_period),
+                           padding=_padding(section),
                            end=section.string("end", "hold", choices=filters.END_POLICIES))
     if kind == "arx_inverse":
         try:
-            return StableInverse(section.numbers("a"), section.numbers("b"), section.integer("delay", 0, minimum=0))
+            return StableInverse(section.numbers("a"), section.numbers("b"),
+                                 section.integer("delay", 0, minimum=0))
         except ILCInputError as error:
             raise ParameterError(f"{section.source}: {section.prefix}: {error}") from None
     stages = section.strings("stages")
     if not stages:
         raise ParameterError(f"{section.source}: {section.prefix}.stages is empty")
-    return filters.Cascade(*(build_filter(section.section(stage), sample_period, ar_models) for stage in stages))
+    return filters.Cascade(*(build_filter(section.section(stage), sample_period, ar_models)
+                             for stage in stages))
 
 
 def build_filters(section: Parameters, joint_names, sample_period: float,
                   ar_models: Optional[ArModelLookup] = None):
-    """A filter for all joints, or {joint: filter} when the section has one sub-section per joint."""
+    """A filter for all joints, or {joint: filter} when the section has one sub-section per
+    joint."""
     if section.has("type"):
         return build_filter(section, sample_period, ar_models)
     children = section.names()
@@ -112,6 +120,8 @@ def build_filters(section: Parameters, joint_names, sample_period: float,
     missing = [joint for joint in joint_names if joint not in children]
     if unknown or missing:
         raise ParameterError(
-            f"{section.source}: filter {section.prefix!r} has neither a 'type' nor one sub-section per joint "
-            f"(joints {list(joint_names)}; unknown {unknown}, missing {missing})")
-    return {joint: build_filter(section.section(joint), sample_period, ar_models) for joint in joint_names}
+            f"{section.source}: filter {section.prefix!r} has neither a 'type' nor one "
+            f"sub-section per joint (joints {list(joint_names)}; unknown {unknown}, missing "
+            f"{missing})")
+    return {joint: build_filter(section.section(joint), sample_period, ar_models)
+            for joint in joint_names}

@@ -25,9 +25,11 @@ LAW_TYPES = tuple(sorted(laws.LAWS))
 def _filters(section: Parameters, name: str, plant: PlantSetup, default=None):
     if not section.has(name):
         if default is None:
-            raise ParameterError(f"{section.source}: parameter group {section.prefix}.{name} is required")
+            raise ParameterError(f"{section.source}: parameter group {section.prefix}.{name} is "
+                                 "required")
         return default
-    return build_filters(section.section(name), plant.joint_names, plant.sample_period, plant.ar_models)
+    return build_filters(section.section(name), plant.joint_names, plant.sample_period,
+                         plant.ar_models)
 
 
 def _gains(section: Parameters, name: str, plant: PlantSetup):
@@ -37,13 +39,14 @@ def _gains(section: Parameters, name: str, plant: PlantSetup):
 
 def _certificate_model(section: Parameters, plant: PlantSetup) -> dict:
     if plant.certificate_models is None:
-        raise ParameterError(f"{section.source}: law {section.string('type')!r} needs a linear plant model, "
-                             f"which this plant.model does not provide")
+        raise ParameterError(f"{section.source}: law {section.string('type')!r} needs a linear "
+                             "plant model, which this plant.model does not provide")
     joint_models = {}
     for joint, models in plant.certificate_models.items():
         name = section.string("model", next(iter(models)))
         if name not in models:
-            raise ParameterError(f"{section.source}: {section.prefix}.model {name!r} is not one of {sorted(models)}")
+            raise ParameterError(f"{section.source}: {section.prefix}.model {name!r} is not one "
+                                 f"of {sorted(models)}")
         joint_models[joint] = models[name]
     return joint_models
 
@@ -51,8 +54,9 @@ def _certificate_model(section: Parameters, plant: PlantSetup) -> dict:
 def _matrix(section: Parameters, name: str, shape) -> np.ndarray:
     values = section.numbers(name)
     if len(values) != int(np.prod(shape)):
-        raise ParameterError(f"{section.source}: {section.prefix}.{name} needs {int(np.prod(shape))} values "
-                             f"(a {shape[0]} x {shape[1]} matrix, row by row), got {len(values)}")
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} needs "
+                             f"{int(np.prod(shape))} values (a {shape[0]} x {shape[1]} matrix, "
+                             f"row by row), got {len(values)}")
     return np.asarray(values).reshape(shape)
 
 
@@ -65,7 +69,8 @@ def _oh_bien_suh(parameters: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
     else:
         which = section.string("initial_B_model", choices=("modeled_inverse_inertia",))
         if plant.input_matrix is None:
-            raise ParameterError(f"{section.source}: {section.prefix}.initial_B_model needs a plant with an inertia model")
+            raise ParameterError(f"{section.source}: {section.prefix}.initial_B_model needs a "
+                                 "plant with an inertia model")
         initial_b = plant.input_matrix({"modeled_inverse_inertia": "modeled"}[which])
     if section.has("initial_A"):
         initial_a = _matrix(section, "initial_A", (n, n))
@@ -73,18 +78,21 @@ def _oh_bien_suh(parameters: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
         model = section.string("initial_A_model", choices=("double_integrator", "pd_closed_loop"))
         initial_a = np.block([[np.zeros((m, m)), np.eye(m)], [np.zeros((m, m)), np.zeros((m, m))]])
         if model == "pd_closed_loop":
-            # The double integrator closed by the controller's joint PD (controller.kp, kd; none, as
-            # in the paper's tau = tau^N + u: the double integrator): q'' = D^-1 (u - Kp q - Kd q'),
-            # D^-1 from the initial B along the reference, so that the first update inverts the loop
-            # the robot really has, not the bare arm (on a PD loop that would contract only by |w|).
+            # The double integrator closed by the controller's joint PD (controller.kp, kd; none,
+            # as in the paper's tau = tau^N + u: the double integrator):
+            # q'' = D^-1 (u - Kp q - Kd q'), D^-1 from the initial B along the reference, so that
+            # the first update inverts the loop the robot really has, not the bare arm (on a PD
+            # loop that would contract only by |w|).
             controller = parameters.section("controller")
             kp = np.diag(controller.per_joint("kp", m, 0.0))
             kd = np.diag(controller.per_joint("kd", m, 0.0))
-            inverse_inertia = np.broadcast_to(initial_b, (plant.reference.n_samples, n, m))[:, m:, :]
+            inverse_inertia = np.broadcast_to(initial_b,
+                                              (plant.reference.n_samples, n, m))[:, m:, :]
             initial_a = np.broadcast_to(initial_a, (plant.reference.n_samples, n, n)).copy()
             initial_a[:, m:, :m] = -inverse_inertia @ kp
             initial_a[:, m:, m:] = -inverse_inertia @ kd
-    return laws.OhBienSuh(initial_a, initial_b, section.number("initial_covariance", 1e4, strictly_positive=True),
+    return laws.OhBienSuh(initial_a, initial_b,
+                          section.number("initial_covariance", 1e4, strictly_positive=True),
                           section.per_joint("forgetting", n, 1.0),
                           regression=section.string("regression", "absolute"),
                           forgetting_form=section.string("forgetting_form", "paper"))
@@ -102,21 +110,26 @@ def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
                                                     _filters(section, "beta", plant, 1.0))
     elif kind == "kavli":
         law = laws.FilterPairLaw.kavli(_filters(section, "learning_filter", plant),
-                                       _filters(section, "memory_filter", plant, 1.0), injection=injection)
+                                       _filters(section, "memory_filter", plant, 1.0),
+                                       injection=injection)
     elif kind == "arimoto":
         law = laws.Arimoto(_gains(section, "p_gain", plant), _gains(section, "d_gain", plant),
                            _gains(section, "i_gain", plant),
-                           output=section.string("output", "position", choices=("position", "velocity")),
+                           output=section.string("output", "position",
+                                                 choices=("position", "velocity")),
                            injection=injection)
     elif kind == "oh_bien_suh":
         law = _oh_bien_suh(parameters, plant)
     elif kind == "norm_optimal":
-        law = laws.NormOptimal(_certificate_model(section, plant), section.number("q_weight", 1.0, strictly_positive=True),
+        law = laws.NormOptimal(_certificate_model(section, plant),
+                               section.number("q_weight", 1.0, strictly_positive=True),
                                section.number("r_weight", 1e-3, minimum=0.0), injection=injection)
     else:
-        law = laws.ModelInverse(_certificate_model(section, plant), _filters(section, "beta", plant, 1.0),
+        law = laws.ModelInverse(_certificate_model(section, plant),
+                                _filters(section, "beta", plant, 1.0),
                                 learning=section.string("learning", "inverse"))
     if law.injection != injection:
-        raise ParameterError(f"{parameters.source}: law {kind!r} injects its memory as {law.injection!r}, but the "
-                             f"plant's loop takes it as {injection!r} (see controller.injection)")
+        raise ParameterError(f"{parameters.source}: law {kind!r} injects its memory as "
+                             f"{law.injection!r}, but the plant's loop takes it as {injection!r} "
+                             "(see controller.injection)")
     return law

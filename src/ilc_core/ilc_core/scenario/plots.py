@@ -26,7 +26,8 @@ def check_plot_file(path, what: str = "plot file") -> pathlib.Path:
     formats = sorted(FigureCanvasBase.get_supported_filetypes())
     suffix = path.suffix[1:].lower()
     if suffix not in formats:
-        problem = f"format {suffix!r} is not supported" if suffix else "no file suffix to tell the format"
+        problem = (f"format {suffix!r} is not supported" if suffix
+                   else "no file suffix to tell the format")
         raise ILCInputError(f"{what} {path}: {problem} (one of {', '.join(formats)})")
     if path.is_dir():
         raise ILCInputError(f"{what} {path}: is a directory")
@@ -43,7 +44,8 @@ def _save(figure, path) -> pathlib.Path:
         figure.tight_layout()
         figure.savefig(path, dpi=110)
     except OSError as error:  # e.g. no permission: the user's path, not a bug
-        raise ILCInputError(f"plot file {path}: cannot write it: {error.strerror or error}") from None
+        raise ILCInputError(f"plot file {path}: cannot write it: "
+                            f"{error.strerror or error}") from None
     finally:
         _pyplot().close(figure)
     return path
@@ -52,16 +54,18 @@ def _save(figure, path) -> pathlib.Path:
 def _circles(axes, margin):
     angle = np.linspace(0.0, 2.0 * np.pi, 361)
     axes.plot(np.cos(angle), np.sin(angle), color="black", linewidth=1.0, label="unit circle")
-    axes.plot(margin * np.cos(angle), margin * np.sin(angle), color="grey", linestyle="--", linewidth=1.0,
-              label=f"margin {margin:.3g}")
+    axes.plot(margin * np.cos(angle), margin * np.sin(angle), color="grey", linestyle="--",
+              linewidth=1.0, label=f"margin {margin:.3g}")
 
 
 def _entry(analysis, joint, model_name):
-    return next((entry for entry in analysis.entries if entry.name == joint and entry.model == model_name), None)
+    return next((entry for entry in analysis.entries
+                 if entry.name == joint and entry.model == model_name), None)
 
 
 def _band_edges(entry) -> list:
-    """Band edges strictly inside the grid's range (a band reaching 0 Hz or Nyquist has no edge there)."""
+    """Band edges strictly inside the grid's range (a band reaching 0 Hz or Nyquist has no edge
+    there)."""
     low, high = entry.freqs_hz[0], entry.freqs_hz[-1]
     return sorted({edge for band in entry.bands_above_1 + entry.bands_above_margin for edge in band
                    if low < edge < high})
@@ -69,9 +73,10 @@ def _band_edges(entry) -> list:
 
 def _mark_on_magnitude(axes, entry, color) -> None:
     # a contraction of 1e-13 (an exact model) still has a "maximum": rounding, not worth a mark
-    peaks = [peak for peak in entry.refined_peaks if peak.frequency_hz > 0.0 and peak.value >= PEAK_FLOOR]
-    axes.plot([peak.frequency_hz for peak in peaks], [peak.value for peak in peaks], "o", color=color,
-              markersize=4, markerfacecolor="none")
+    peaks = [peak for peak in entry.refined_peaks
+             if peak.frequency_hz > 0.0 and peak.value >= PEAK_FLOOR]
+    axes.plot([peak.frequency_hz for peak in peaks], [peak.value for peak in peaks], "o",
+              color=color, markersize=4, markerfacecolor="none")
     for low, high in entry.bands_above_1:
         axes.axvspan(max(low, entry.freqs_hz[1]), high, color=color, alpha=0.15, linewidth=0)
     for edge in _band_edges(entry):
@@ -80,13 +85,16 @@ def _mark_on_magnitude(axes, entry, color) -> None:
 
 def _mark_on_nyquist(axes, entry, terms, model, period, color) -> None:
     from ilc_core import certificate
-    peaks = np.array([peak.frequency_hz for peak in entry.refined_peaks if peak.value >= PEAK_FLOOR])
+    peaks = np.array([peak.frequency_hz for peak in entry.refined_peaks
+                      if peak.value >= PEAK_FLOOR])
     if peaks.size:
-        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, peaks, period)
+        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter,
+                                                  model, peaks, period)
         axes.plot(values.real, values.imag, "o", color=color, markersize=4, markerfacecolor="none")
     edges = np.array(_band_edges(entry))
     if edges.size:
-        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, edges, period)
+        values = certificate.contraction_response(terms.memory_filter, terms.learning_filter,
+                                                  model, edges, period)
         axes.plot(values.real, values.imag, "x", color=color, markersize=5)
 
 
@@ -102,7 +110,8 @@ def plot_analysis(analysis, path) -> pathlib.Path:
             axes.plot(entry.time, entry.rho, label=f"{entry.name} [{entry.model}]")
         axes.axhline(1.0, color="black", linewidth=1.0)
         axes.set(xlabel="time in the trial (s)", ylabel="||I - Gamma C B(t)||",
-                 title=f"{scenario.name}: contraction along the trial ({analysis.verdict.replace('_', ' ')})")
+                 title=f"{scenario.name}: contraction along the trial "
+                       f"({analysis.verdict.replace('_', ' ')})")
         axes.legend()
         return _save(figure, path)
 
@@ -113,36 +122,44 @@ def plot_analysis(analysis, path) -> pathlib.Path:
     for joint, models in plant.certificate_models.items():
         terms = law.contraction_terms(joint)
         for model_name, model in models.items():
-            curve = certificate.contraction_response(terms.memory_filter, terms.learning_filter, model, freqs, period)
+            curve = certificate.contraction_response(terms.memory_filter, terms.learning_filter,
+                                                     model, freqs, period)
             line, = nyquist.plot(curve.real, curve.imag, label=f"{joint} [{model_name}]")
             entry = _entry(analysis, joint, model_name)
             if entry is not None:
                 _mark_on_nyquist(nyquist, entry, terms, model, period, line.get_color())
-    nyquist.set(xlabel="Re", ylabel="Im", title="Nyquist of beta - alpha w: refined peaks (o), band edges (x)")
+    nyquist.set(xlabel="Re", ylabel="Im",
+                title="Nyquist of beta - alpha w: refined peaks (o), band edges (x)")
     nyquist.set_aspect("equal", adjustable="datalim")
     nyquist.legend(fontsize=7)
 
     for entry in analysis.entries:
-        line, = magnitude.plot(freqs[1:], entry.contraction[1:], label=f"{entry.name} [{entry.model}]")
+        line, = magnitude.plot(freqs[1:], entry.contraction[1:],
+                               label=f"{entry.name} [{entry.model}]")
         _mark_on_magnitude(magnitude, entry, line.get_color())
     magnitude.axhline(1.0, color="black", linewidth=1.0)
     magnitude.axhline(scenario.margin, color="grey", linestyle="--", linewidth=1.0)
     worst = max(analysis.entries, key=lambda entry: entry.max_contraction)
     magnitude.annotate(f"{worst.max_contraction:.4g} at {worst.max_contraction_hz:.5g} Hz",
-                       (worst.max_contraction_hz, worst.max_contraction), textcoords="offset points",
-                       xytext=(8, 8), fontsize=7)
+                       (worst.max_contraction_hz, worst.max_contraction),
+                       textcoords="offset points", xytext=(8, 8), fontsize=7)
     magnitude.set(xscale="log", xlabel="frequency (Hz)", ylabel="|beta - alpha w|",
-                  title=f"contraction: {analysis.verdict.replace('_', ' ')} (bands above 1 shaded)")
+                  title=f"contraction: {analysis.verdict.replace('_', ' ')} "
+                        "(bands above 1 shaded)")
     magnitude.legend(fontsize=7)
 
     for joint in plant.joint_names:
         terms = law.contraction_terms(joint)
-        for label, item in (("memory (beta, B)", terms.memory_filter), ("learning (alpha, L)", terms.learning_filter)):
+        for label, item in (("memory (beta, B)", terms.memory_filter),
+                            ("learning (alpha, L)", terms.learning_filter)):
             response = filters.as_filter(item).frequency_response(freqs[1:], period)
-            bode.plot(freqs[1:], 20.0 * np.log10(np.maximum(np.abs(response), 1e-12)), label=f"{joint}: {label}")
+            bode.plot(freqs[1:], 20.0 * np.log10(np.maximum(np.abs(response), 1e-12)),
+                      label=f"{joint}: {label}")
     low, high = bode.get_ylim()
-    bode.set_ylim(max(low, -80.0), max(high, 5.0))  # a filter's -250 dB at Nyquist would flatten the rest
-    bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)", title="Bode magnitude of the filters")
+    # a filter's -250 dB at Nyquist would flatten the rest
+    bode.set_ylim(max(low, -80.0), max(high, 5.0))
+    bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)",
+             title="Bode magnitude of the filters")
     bode.legend(fontsize=7)
 
     for entry in analysis.entries:
@@ -166,15 +183,18 @@ def plot_learning(run, path) -> pathlib.Path:
     trials = [summary.trial for summary in run.summaries]
     last = run.kept_trials[max(run.kept_trials)]
     has_effort = last.feedback_effort is not None
-    figure, axes = pyplot.subplots(1, 3 if has_effort else 2, figsize=(16 if has_effort else 11, 4.5))
+    figure, axes = pyplot.subplots(1, 3 if has_effort else 2,
+                                   figsize=(16 if has_effort else 11, 4.5))
     norms = axes[0]
     for joint in names:
-        norms.semilogy(trials, [summary.rms[joint] for summary in run.summaries], marker="o", label=f"{joint} RMS")
-        norms.semilogy(trials, [summary.max_abs[joint] for summary in run.summaries], marker=".", linestyle="--",
-                       label=f"{joint} max |e|")
+        norms.semilogy(trials, [summary.rms[joint] for summary in run.summaries], marker="o",
+                       label=f"{joint} RMS")
+        norms.semilogy(trials, [summary.max_abs[joint] for summary in run.summaries], marker=".",
+                       linestyle="--", label=f"{joint} max |e|")
     if scenario.tolerance:
         norms.axhline(scenario.tolerance, color="black", linewidth=1.0, label="tolerance")
-    norms.set(xlabel="trial", ylabel=f"tracking error ({scenario.plant.unit})", title="error per trial")
+    norms.set(xlabel="trial", ylabel=f"tracking error ({scenario.plant.unit})",
+              title="error per trial")
     norms.legend(fontsize=7)
 
     errors = axes[1]
@@ -189,7 +209,8 @@ def plot_learning(run, path) -> pathlib.Path:
         effort = axes[2]
         effort.plot(time, last.feedforward[:, 0], label=f"memory v (trial {last.trial_index})")
         effort.plot(time, last.feedback_effort[:, 0], label="feedback u'")
-        effort.set(xlabel="time (s)", ylabel="effort", title=f"{names[0]}: feedback handed to the memory")
+        effort.set(xlabel="time (s)", ylabel="effort",
+                   title=f"{names[0]}: feedback handed to the memory")
         effort.legend(fontsize=7)
     figure.suptitle(f"{scenario.name}: {scenario.description}", fontsize=8)
     return _save(figure, path)

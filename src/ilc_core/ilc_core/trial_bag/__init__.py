@@ -6,18 +6,23 @@ topics is read the same way: everything is found from the topics, by time stamp 
 
 Bag layout (rosbag2 metadata version 9, MCAP by default or sqlite3; serialization cdr)
 
-  topic (role)                          type                         per trial   content
-  /joint_states                         sensor_msgs/msg/JointState   N           measured state, as received
-  /effort_commands                      sensor_msgs/msg/JointState   N           total command sent (name + effort,
-                                                                                  actuated joints)
-  /ilc_controller/reference             sensor_msgs/msg/JointState   N           q_d (position), qdot_d (velocity)
-  /ilc_controller/feedback_effort       sensor_msgs/msg/JointState   N           u', the feedback law's effort
-  /ilc_controller/applied_feedforward   sensor_msgs/msg/JointState   N           v_k as applied: in ``effort`` for
-                                                                                  effort injection, in ``position``
-                                                                                  for a position-reference memory
-  /ilc_controller/tracking_error        sensor_msgs/msg/JointState   N           q_d - q (position), qdot_d - qdot
-  /ilc_controller/memory_played         ilc_msgs/msg/FeedforwardMemory  1        the memory played, trial index and
-                                                                                  provenance (zeros when none)
+  topic (role)                          type                             per trial
+      content
+  /joint_states                         sensor_msgs/msg/JointState       N
+      measured state, as received
+  /effort_commands                      sensor_msgs/msg/JointState       N
+      total command sent (name + effort, actuated joints)
+  /ilc_controller/reference             sensor_msgs/msg/JointState       N
+      q_d (position), qdot_d (velocity)
+  /ilc_controller/feedback_effort       sensor_msgs/msg/JointState       N
+      u', the feedback law's effort
+  /ilc_controller/applied_feedforward   sensor_msgs/msg/JointState       N
+      v_k as applied: in ``effort`` for effort injection, in ``position`` for a
+      position-reference memory
+  /ilc_controller/tracking_error        sensor_msgs/msg/JointState       N
+      q_d - q (position), qdot_d - qdot
+  /ilc_controller/memory_played         ilc_msgs/msg/FeedforwardMemory   1
+      the memory played, trial index and provenance (zeros when none)
 
 N is the number of reference samples (sample n at n * sample_period); every per-step message of
 sample n carries the stamp of the joint state it answers (the robot's time, simulation time on
@@ -58,17 +63,20 @@ Record with wall-clock log times (``ros2 bag record``'s default), not --use-sim-
 simulation clock restarts at every reset.
 """
 
-from ilc_core.trial_bag.reader import TrialRecord, read_trial_bag, read_trial_bags, reference_from_bag, trial_index_of
-from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY, LATCHED_QOS,
-                                       OUTCOME_ABORTED, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, SIGNAL_QOS, STORAGES,
-                                       STREAM_QOS, TOPIC_QOS, TOPICS, TRIAL_FINISHED, TrialBagError, bag_name,
-                                       typestore)
+from ilc_core.trial_bag.reader import (TrialRecord, read_trial_bag, read_trial_bags,
+                                       reference_from_bag, trial_index_of)
+from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY,
+                                       LATCHED_QOS, OUTCOME_ABORTED, OUTCOME_COMPLETE, ROS_DISTRO,
+                                       SCHEMA, SIGNAL_QOS, STORAGES, STREAM_QOS, TOPIC_QOS, TOPICS,
+                                       TRIAL_FINISHED, TrialBagError, bag_name, typestore)
 from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, seal_bag, verify_bag
-from ilc_core.trial_bag.writer import (COMPRESSIONS, TrialRecording, custom_data, memory_message, set_ros_distro,
-                                       write_trial_bag)
+from ilc_core.trial_bag.writer import (COMPRESSIONS, TrialRecording, custom_data, memory_message,
+                                       set_ros_distro, write_trial_bag)
 
-__all__ = ["BagIntegrity", "COMPRESSIONS", "Integrity", "seal_bag", "verify_bag", "FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS", "OUTCOME_ABORTED",
-           "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES", "STREAM_QOS", "TOPIC_QOS",
-           "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord", "TrialRecording", "bag_name", "custom_data",
-           "memory_message", "read_trial_bag", "read_trial_bags", "reference_from_bag", "set_ros_distro",
-           "trial_index_of", "typestore", "write_trial_bag"]
+__all__ = ["BagIntegrity", "COMPRESSIONS", "Integrity", "seal_bag", "verify_bag",
+           "FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS",
+           "OUTCOME_ABORTED", "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES",
+           "STREAM_QOS", "TOPIC_QOS", "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord",
+           "TrialRecording", "bag_name", "custom_data", "memory_message", "read_trial_bag",
+           "read_trial_bags", "reference_from_bag", "set_ros_distro", "trial_index_of",
+           "typestore", "write_trial_bag"]

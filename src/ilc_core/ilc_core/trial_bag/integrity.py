@@ -89,7 +89,8 @@ def load_metadata(path) -> dict:
                                 Loader=_SAFE_LOADER)["rosbag2_bagfile_information"]
     except (OSError, UnicodeDecodeError, yaml.YAMLError, TypeError, KeyError) as error:
         reason = " ".join(str(error).split())  # the YAML scanner's message spans lines
-        raise TrialBagError(f"{bag}: metadata.yaml cannot be read ({type(error).__name__}: {reason})") from None
+        raise TrialBagError(f"{bag}: metadata.yaml cannot be read ({type(error).__name__}: "
+                            f"{reason})") from None
     if not isinstance(information, dict):
         raise TrialBagError(f"{bag}: metadata.yaml has no rosbag2_bagfile_information mapping")
     return information
@@ -99,13 +100,14 @@ def data_files(bag: pathlib.Path, information: Mapping) -> Dict[str, pathlib.Pat
     """name -> path of the data files metadata.yaml lists; a listed name that is not a plain file
     name inside the bag directory (``../x``, ``/etc/passwd``) is refused, never opened."""
     names = information.get("relative_file_paths")
-    if not isinstance(names, list) or not names or not all(isinstance(name, str) for name in names):
+    if (not isinstance(names, list) or not names
+            or not all(isinstance(name, str) for name in names)):
         raise TrialBagError(f"{bag}: metadata.yaml lists no data files (relative_file_paths)")
     files = {}
     for name in names:
         if name in ("", ".", "..") or pathlib.PurePath(name).name != name or "\\" in name:
-            raise TrialBagError(f"{bag}: metadata.yaml names the data file {name!r}, which is not a file inside "
-                                "the bag directory: refused")
+            raise TrialBagError(f"{bag}: metadata.yaml names the data file {name!r}, which is not "
+                                "a file inside the bag directory: refused")
         files[name] = bag / name
     return files
 
@@ -129,8 +131,8 @@ def seal_bag(path) -> str:
     bag = pathlib.Path(path)
     information = load_metadata(bag)
     files = {name: _file_digest(file) for name, file in data_files(bag, information).items()}
-    seal = json.dumps({"algorithm": ALGORITHM, "metadata": _metadata_digest(information), "files": files},
-                      sort_keys=True)
+    seal = json.dumps({"algorithm": ALGORITHM, "metadata": _metadata_digest(information),
+                       "files": files}, sort_keys=True)
     information["custom_data"] = dict(information.get("custom_data") or {}, **{DIGEST_KEY: seal})
     write_metadata(bag, information)
     return seal
@@ -141,24 +143,28 @@ def _verify_seal(bag: pathlib.Path, information: Mapping, seal_text: str) -> Bag
         seal = json.loads(seal_text)
         algorithm, metadata, files = seal["algorithm"], seal["metadata"], dict(seal["files"])
     except (ValueError, KeyError, TypeError) as error:
-        raise TrialBagError(f"{bag}: metadata.yaml's {DIGEST_KEY} is damaged ({type(error).__name__}: {error}): "
-                            "refused") from None
+        raise TrialBagError(f"{bag}: metadata.yaml's {DIGEST_KEY} is damaged "
+                            f"({type(error).__name__}: {error}): refused") from None
     if algorithm != ALGORITHM:
-        raise TrialBagError(f"{bag}: {DIGEST_KEY} uses {algorithm!r}, this reader checks {ALGORITHM}: refused")
+        raise TrialBagError(f"{bag}: {DIGEST_KEY} uses {algorithm!r}, this reader checks "
+                            f"{ALGORITHM}: refused")
     if _metadata_digest(information) != metadata:
-        raise TrialBagError(f"{bag}: metadata.yaml does not match its {ALGORITHM} digest ({DIGEST_KEY}): the "
-                            "metadata changed after the bag was written: refused")
+        raise TrialBagError(f"{bag}: metadata.yaml does not match its {ALGORITHM} digest "
+                            f"({DIGEST_KEY}): the metadata changed after the bag was written: "
+                            "refused")
     listed = data_files(bag, information)
     if set(listed) != set(files):
-        raise TrialBagError(f"{bag}: metadata.yaml lists the data files {sorted(listed)}, its digest "
-                            f"{sorted(files)}: refused")
+        raise TrialBagError(f"{bag}: metadata.yaml lists the data files {sorted(listed)}, its "
+                            f"digest {sorted(files)}: refused")
     for name, file in listed.items():
         if not file.is_file():
             raise TrialBagError(f"{bag}: the data file {name} is missing: refused")
         if _file_digest(file) != files[name]:
-            raise TrialBagError(f"{bag}: {name} does not match its {ALGORITHM} digest ({DIGEST_KEY} in "
-                                "metadata.yaml): the file changed after the bag was written: refused")
-    return BagIntegrity(Integrity.SEALED, f"{ALGORITHM} of {', '.join(sorted(listed))} and metadata.yaml match")
+            raise TrialBagError(f"{bag}: {name} does not match its {ALGORITHM} digest "
+                                f"({DIGEST_KEY} in metadata.yaml): the file changed after the bag "
+                                "was written: refused")
+    return BagIntegrity(Integrity.SEALED,
+                        f"{ALGORITHM} of {', '.join(sorted(listed))} and metadata.yaml match")
 
 
 def _verify_mcap_crcs(file: pathlib.Path) -> int:
@@ -176,12 +182,13 @@ def _verify_mcap_crcs(file: pathlib.Path) -> int:
                 elif isinstance(record, DataEnd) and record.data_section_crc:
                     checked += 1  # StreamReader compared it with the bytes it read
     except Exception as error:  # mcap, zstandard and lz4 raise several kinds for a damaged file
-        raise TrialBagError(f"{file.parent}: {file.name} fails its MCAP check ({type(error).__name__}: {error}): "
-                            "refused") from None
+        raise TrialBagError(f"{file.parent}: {file.name} fails its MCAP check "
+                            f"({type(error).__name__}: {error}): refused") from None
     return checked
 
 
-def verify_bag(path, require_digest: bool = False, information: Optional[Mapping] = None) -> BagIntegrity:
+def verify_bag(path, require_digest: bool = False,
+               information: Optional[Mapping] = None) -> BagIntegrity:
     """Check a bag before it is read (see the module's docstring); raises TrialBagError naming the
     file and the check that failed, or, with ``require_digest``, for a bag without a seal.
     ``information``: the bag's metadata as :func:`load_metadata` read it, if the caller has it."""
@@ -192,10 +199,13 @@ def verify_bag(path, require_digest: bool = False, information: Optional[Mapping
     if seal is not None:
         return _verify_seal(bag, information, str(seal))
     if require_digest:
-        raise TrialBagError(f"{bag}: the bag carries no {DIGEST_KEY} (it was not written by the ILC controller or "
-                            "ilc simulate --record), and trial.require_digest is set: refused")
-    mcaps = [file for file in data_files(bag, information).values() if file.suffix == ".mcap" and file.is_file()]
+        raise TrialBagError(f"{bag}: the bag carries no {DIGEST_KEY} (it was not written by the "
+                            "ILC controller or ilc simulate --record), and trial.require_digest "
+                            "is set: refused")
+    mcaps = [file for file in data_files(bag, information).values()
+             if file.suffix == ".mcap" and file.is_file()]
     checked = sum(_verify_mcap_crcs(file) for file in mcaps)
     if checked:
         return BagIntegrity(Integrity.MCAP_CRC, f"{checked} MCAP CRC(s) match")
-    return BagIntegrity(Integrity.UNVERIFIED, "the bag carries no digest and no CRC: its content cannot be checked")
+    return BagIntegrity(Integrity.UNVERIFIED,
+                        "the bag carries no digest and no CRC: its content cannot be checked")

@@ -34,7 +34,8 @@ from ilc_core.trial_bag.schema import JOINT_STATE
 
 @dataclasses.dataclass(frozen=True)
 class Mutation:
-    """One mutation applied to a bag: its kind (a key of :data:`MUTATIONS`) and what exactly it did."""
+    """One mutation applied to a bag: its kind (a key of :data:`MUTATIONS`) and what exactly it
+    did."""
 
     kind: str
     description: str
@@ -140,8 +141,9 @@ def _lie_count(information, rng):
     return f"{entry['topic_metadata']['name']} message_count {delta:+d}"
 
 
-_OTHER_TYPES = ("std_msgs/msg/Float64MultiArray", "sensor_msgs/msg/Imu", "ilc_msgs/msg/FeedforwardMemory",
-                "sensor_msgs/msg/JointState", "geometry_msgs/msg/Twist")
+_OTHER_TYPES = ("std_msgs/msg/Float64MultiArray", "sensor_msgs/msg/Imu",
+                "ilc_msgs/msg/FeedforwardMemory", "sensor_msgs/msg/JointState",
+                "geometry_msgs/msg/Twist")
 
 
 def _lie_type(information, rng):
@@ -171,7 +173,8 @@ def _lie_duration(information, rng):
 _CUSTOM_LIES = {
     "ilc.trial_index": lambda rng: str(rng.choice([0, 2, 7, 999])),
     "ilc.sample_period": lambda rng: repr(rng.choice([0.0002, 0.0008, 0.001, 0.0])),
-    "ilc.joint_names": lambda rng: rng.choice(['["joint3", "joint2"]', '["joint2"]', '["a", "b"]', "not json"]),
+    "ilc.joint_names": lambda rng: rng.choice(['["joint3", "joint2"]', '["joint2"]', '["a", "b"]',
+                                               "not json"]),
     "ilc.n_samples": lambda rng: str(rng.choice([1, 100000, 0])),
     "ilc.injection": lambda rng: rng.choice(["position_reference", "torque", ""]),
     "ilc.outcome": lambda rng: rng.choice(["aborted", "done"]),
@@ -186,8 +189,8 @@ def _lie_custom(information, rng):
 
 
 def _lie_files(information, rng):
-    information["relative_file_paths"] = [rng.choice(["../../../etc/passwd", "/etc/passwd", "missing.mcap",
-                                                      "sub/dir.mcap", ".."])]
+    information["relative_file_paths"] = [rng.choice(["../../../etc/passwd", "/etc/passwd",
+                                                      "missing.mcap", "sub/dir.mcap", ".."])]
     return f"relative_file_paths {information['relative_file_paths']}"
 
 
@@ -201,7 +204,8 @@ def _read_all(bag: pathlib.Path):
     return connections, messages, storage
 
 
-def _rewrite(bag: pathlib.Path, connections, messages, storage, types: Optional[Dict[int, str]] = None) -> None:
+def _rewrite(bag: pathlib.Path, connections, messages, storage,
+             types: Optional[Dict[int, str]] = None) -> None:
     """Write ``messages`` [(connection id, log ns, raw)] as the bag at ``bag``, with the original's
     connections (``types`` overrides a connection's type) and custom data (the seal included)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -302,10 +306,12 @@ def _non_monotonic_stamps(bag, rng):
     positions = [i for i, (cid, _, _) in enumerate(messages) if cid == target]
     a, b = sorted(rng.sample(positions, 2))
     (ca, la, ra), (cb, lb, rb) = messages[a], messages[b]
-    messages[a], messages[b] = (ca, la, _set_stamp(ra, _stamp(rb))), (cb, lb, _set_stamp(rb, _stamp(ra)))
+    messages[a], messages[b] = ((ca, la, _set_stamp(ra, _stamp(rb))),
+                                (cb, lb, _set_stamp(rb, _stamp(ra))))
     _rewrite(bag, connections, messages, storage)
     topic = next(c.topic for c in connections if c.id == target)
-    return f"{topic}: header stamps of messages {positions.index(a)} and {positions.index(b)} swapped"
+    return (f"{topic}: header stamps of messages {positions.index(a)} and {positions.index(b)} "
+            "swapped")
 
 
 def _nan_inf(bag, rng):
@@ -372,11 +378,11 @@ REWRITES: Tuple[str, ...] = ("wrong_type", "missing_topic", "duplicate_stamps", 
                              "non_monotonic_stamps", "nan_inf")
 
 
-# ------------------------------------------------------------------------------ rosbag2's MCAP layout
+# --------------------------------------------------------------------------- rosbag2's MCAP layout
 def rewrite_as_rosbag2_mcap(bag, chunk_size: int = 64 * 1024) -> pathlib.Path:
     """Rewrite an MCAP bag's data file as rosbag2's writer lays it out: chunked, zstd-compressed,
-    with a CRC per chunk and over the data section (the mcap library's writer); the seal is removed,
-    since the bytes changed. Messages, channels, schemas and metadata records are kept."""
+    with a CRC per chunk and over the data section (the mcap library's writer); the seal is
+    removed, since the bytes changed. Messages, channels, schemas and metadata records are kept."""
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
     bag = pathlib.Path(bag)
@@ -385,14 +391,17 @@ def rewrite_as_rosbag2_mcap(bag, chunk_size: int = 64 * 1024) -> pathlib.Path:
     with open(file, "rb") as stream, open(temporary, "wb") as out:
         reader = make_reader(stream)
         summary = reader.get_summary()
-        writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_crcs=True)
+        writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD,
+                        enable_crcs=True)
         writer.start(profile="ros2", library="rosbag2 layout (ilc_core.trial_bag.mutations)")
-        schemas = {key: writer.register_schema(s.name, s.encoding, s.data) for key, s in summary.schemas.items()}
-        channels = {key: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id], c.metadata)
+        schemas = {key: writer.register_schema(s.name, s.encoding, s.data)
+                   for key, s in summary.schemas.items()}
+        channels = {key: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id],
+                                                 c.metadata)
                     for key, c in summary.channels.items()}
         for _, channel, message in reader.iter_messages(log_time_order=False):
-            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time,
-                               message.sequence)
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
         for record in reader.iter_metadata():
             writer.add_metadata(record.name, record.metadata)
         writer.finish()
@@ -400,5 +409,5 @@ def rewrite_as_rosbag2_mcap(bag, chunk_size: int = 64 * 1024) -> pathlib.Path:
     return unseal_bag(bag)
 
 
-__all__ = ["KINDS", "MUTATIONS", "REWRITES", "Mutation", "data_file", "mutate", "rewrite_as_rosbag2_mcap",
-           "second_bag", "unseal_bag"]
+__all__ = ["KINDS", "MUTATIONS", "REWRITES", "Mutation", "data_file", "mutate",
+           "rewrite_as_rosbag2_mcap", "second_bag", "unseal_bag"]

@@ -15,11 +15,12 @@ from rosbags.rosbag2 import Reader
 
 from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout
 from ilc_core.memory_message import memory_from_message
-from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory, TrialData
+from ilc_core.trial import (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory,
+                            TrialData)
 from ilc_core import trajectories
 from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, load_metadata, verify_bag
 from ilc_core.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
-                                          OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
+                                       OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
 
 
 @dataclasses.dataclass
@@ -47,7 +48,8 @@ class _JointStateBlock:
     """JointStates of one topic that share names and array sizes: stamps and values as arrays."""
 
     def __init__(self, names, log_ns, stamp_ns, arrays):
-        self.names, self.log_ns, self.stamp_ns = list(names), np.asarray(log_ns), np.asarray(stamp_ns)
+        self.names, self.log_ns, self.stamp_ns = (list(names), np.asarray(log_ns),
+                                                  np.asarray(stamp_ns))
         self.arrays = arrays  # field -> (rows, count)
 
 
@@ -67,7 +69,8 @@ _FIELDS = ("position", "velocity", "effort")
 
 
 def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
-    """Decode many JointStates fast: messages of equal length and equal names are sliced as one table."""
+    """Decode many JointStates fast: messages of equal length and equal names are sliced as one
+    table."""
     lengths = {len(raw) for _, raw in connection_raws}
     if len(lengths) == 1:  # the usual case, one topic of one robot: no regrouping
         by_length: Dict[int, list] = {lengths.pop(): connection_raws}
@@ -78,7 +81,8 @@ def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
     blocks = []
     for length, items in by_length.items():
         layout = _joint_state_layout(items[0][1])
-        table = np.frombuffer(b"".join(raw for _, raw in items), dtype=np.uint8).reshape(len(items), length)
+        table = np.frombuffer(b"".join(raw for _, raw in items),
+                              dtype=np.uint8).reshape(len(items), length)
         logs = np.array([log for log, _ in items], dtype=np.int64)
         same = np.zeros(len(items), dtype=bool)
         if layout is not None:
@@ -87,38 +91,44 @@ def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
             rows = table[same]
             stamps = (rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64) * 1_000_000_000
                       + rows[:, 8:12].copy().view("<u4")[:, 0])
-            values = {field: rows[:, offset:offset + 8 * count].copy().view("<f8").reshape(len(rows), count)
+            values = {field: rows[:, offset:offset + 8 * count].copy().view("<f8")
+                      .reshape(len(rows), count)
                       for field, (offset, count) in zip(_FIELDS, arrays)}
             blocks.append(_JointStateBlock(names, logs[same], stamps, values))
         for index in np.flatnonzero(~same):  # odd ones out: decoded one by one
             message = reader.deserialize(items[index][1], JOINT_STATE)
             stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
             blocks.append(_JointStateBlock(message.name, [logs[index]], [stamp], {
-                field: np.asarray(getattr(message, field), dtype=float).reshape(1, -1) for field in _FIELDS}))
+                field: np.asarray(getattr(message, field), dtype=float).reshape(1, -1)
+                for field in _FIELDS}))
     return blocks
 
 
 def _find_topics(reader, bag: pathlib.Path, overrides: Mapping[str, str]) -> Dict[str, list]:
-    """role -> connections. A role is matched by its topic's last name component, or by ``overrides``."""
+    """role -> connections. A role is matched by its topic's last name component, or by
+    ``overrides``."""
     found: Dict[str, list] = {}
     for role, (_, kind) in TOPICS.items():
         if role in overrides:
             candidates = [c for c in reader.connections if c.topic == overrides[role]]
         else:
-            candidates = [c for c in reader.connections if c.topic.rstrip("/").rsplit("/", 1)[-1] == role]
+            candidates = [c for c in reader.connections
+                          if c.topic.rstrip("/").rsplit("/", 1)[-1] == role]
         wrong_type = [c for c in candidates if c.msgtype != kind]
         if wrong_type:
-            raise TrialBagError(f"{bag}: topic {wrong_type[0].topic} is {wrong_type[0].msgtype}, expected {kind}")
+            raise TrialBagError(f"{bag}: topic {wrong_type[0].topic} is {wrong_type[0].msgtype}, "
+                                f"expected {kind}")
         if len({c.topic for c in candidates}) > 1:
-            raise TrialBagError(f"{bag}: several topics could be the {role} ({sorted({c.topic for c in candidates})}); "
-                                f"name one with topics={{'{role}': ...}}")
+            raise TrialBagError(f"{bag}: several topics could be the {role} "
+                                f"({sorted({c.topic for c in candidates})}); name one with "
+                                f"topics={{'{role}': ...}}")
         if candidates:
             found[role] = candidates
     for role in ("reference", "joint_states", "applied_feedforward"):
         if role not in found:
             wanted = overrides.get(role, f"a topic named .../{role}")
-            raise TrialBagError(f"{bag}: no {role} topic ({wanted}, {TOPICS[role][1]}); topics are "
-                                f"{sorted({c.topic for c in reader.connections})}")
+            raise TrialBagError(f"{bag}: no {role} topic ({wanted}, {TOPICS[role][1]}); topics "
+                                f"are {sorted({c.topic for c in reader.connections})}")
     return found
 
 
@@ -181,15 +191,16 @@ def _sample_grid(bag, stamps: np.ndarray, given: Optional[float]):
         given = round(float(np.median(np.diff(stamps)))) * 1e-9
     if not (math.isfinite(given) and given > 0.0):
         raise TrialBagError(f"{bag}: the sample period is {given!r} s (from "
-                            f"{'ilc.sample_period' if from_metadata else 'the reference stamps'}): not a trial")
+                            f"{'ilc.sample_period' if from_metadata else 'the reference stamps'}"
+                            "): not a trial")
     period_ns = given * 1e9
     start = int(stamps[0])
     index = np.rint((stamps - start) / period_ns)
     off_grid = np.abs(stamps - start - index * period_ns) > max(2.0, 1e-6 * period_ns)
     if np.any(off_grid):
         bad = int(np.argmax(off_grid))
-        raise TrialBagError(f"{bag}: reference stamp {stamps[bad] * 1e-9:.9f} s is not on the {given:g} s "
-                            f"sample grid starting at {start * 1e-9:.9f} s")
+        raise TrialBagError(f"{bag}: reference stamp {stamps[bad] * 1e-9:.9f} s is not on the "
+                            f"{given:g} s sample grid starting at {start * 1e-9:.9f} s")
     return given, start, int(index[-1]) + 1
 
 
@@ -200,13 +211,15 @@ def _check_in_order(bag, role: str, chosen_logs: np.ndarray) -> None:
     back = np.flatnonzero(np.diff(chosen_logs) < 0)
     if back.size:
         sample = int(back[0])
-        raise TrialBagError(f"{bag}: {role} stamps go back in the recording (the message of sample {sample + 1} "
-                            f"was logged before that of sample {sample}): the recording is out of order or damaged")
+        raise TrialBagError(f"{bag}: {role} stamps go back in the recording (the message of "
+                            f"sample {sample + 1} was logged before that of sample {sample}): the "
+                            "recording is out of order or damaged")
 
 
 def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, window, reference_logs,
             required: bool = True) -> Optional[np.ndarray]:
-    """(n, joints) array of ``field`` by joint name; None when the role is optional and has no values.
+    """(n, joints) array of ``field`` by joint name; None when the role is optional and has no
+    values.
 
     A message counts for sample n when its stamp is on the trial's grid and it was logged inside
     the trial's ``window``; of several (the state republished by the simulator, the next trial's
@@ -218,17 +231,21 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
     for block in blocks:
         data = block.arrays[field]
         index = np.rint((block.stamp_ns - start) / period_ns)
-        keep = ((block.log_ns > window[0]) & (block.log_ns < window[1]) & (index >= 0) & (index < n)
-                & (np.abs(block.stamp_ns - start - index * period_ns) <= max(2.0, 1e-6 * period_ns)))
+        keep = ((block.log_ns > window[0]) & (block.log_ns < window[1])
+                & (index >= 0) & (index < n)
+                & (np.abs(block.stamp_ns - start - index * period_ns)
+                   <= max(2.0, 1e-6 * period_ns)))
         if not keep.any() or data.shape[1] == 0:
             continue  # states of another trial, or a field this topic leaves empty
         if data.shape[1] != len(block.names):
-            raise TrialBagError(f"{bag}: {role} has {len(block.names)} names but {data.shape[1]} {field} values")
+            raise TrialBagError(f"{bag}: {role} has {len(block.names)} names but {data.shape[1]} "
+                                f"{field} values")
         missing = [name for name in names if name not in block.names]
         if missing:
             if not required:
                 return None
-            raise TrialBagError(f"{bag}: {role} has no joint(s) {missing} (it names {block.names})")
+            raise TrialBagError(f"{bag}: {role} has no joint(s) {missing} (it names "
+                                f"{block.names})")
         index = index[keep].astype(np.int64)
         rows.append(data[keep][:, [block.names.index(name) for name in names]])
         samples.append(index)
@@ -239,8 +256,10 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
     values = np.full((n, len(names)), np.nan)
     filled = np.zeros(n, dtype=bool)
     if rows:
-        rows, samples, distances = np.concatenate(rows), np.concatenate(samples), np.concatenate(distances)
-        order = np.argsort(-distances, kind="stable")  # assigned farthest first: the closest is written last
+        rows, samples, distances = (np.concatenate(rows), np.concatenate(samples),
+                                    np.concatenate(distances))
+        # assigned farthest first: the closest is written last
+        order = np.argsort(-distances, kind="stable")
         values[samples[order]] = rows[order]
         filled[samples] = True
         chosen_logs = np.zeros(n, dtype=np.int64)
@@ -248,11 +267,13 @@ def _series(bag, role: str, blocks, field: str, names: Sequence[str], grid, wind
         _check_in_order(bag, role, chosen_logs[filled])
     if not filled.all():
         gaps = np.flatnonzero(~filled)
-        raise TrialBagError(f"{bag}: {role} {field} is missing {gaps.size} of {n} samples (first: sample "
-                            f"{gaps[0]}, t = {gaps[0] * period:.6f} s after the trial start)")
+        raise TrialBagError(f"{bag}: {role} {field} is missing {gaps.size} of {n} samples (first: "
+                            f"sample {gaps[0]}, t = {gaps[0] * period:.6f} s after the trial "
+                            "start)")
     if not np.all(np.isfinite(values)):
         bad = np.argwhere(~np.isfinite(values))[0]
-        raise TrialBagError(f"{bag}: {role} {field} has a non-finite value at sample {bad[0]}, joint {names[bad[1]]}")
+        raise TrialBagError(f"{bag}: {role} {field} has a non-finite value at sample {bad[0]}, "
+                            f"joint {names[bad[1]]}")
     return values
 
 
@@ -264,8 +285,9 @@ def _memory_from_message(message) -> Memory:
 
 
 def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
-                    actuated_joint_names: Optional[Sequence[str]] = None, topics: Mapping[str, str] = None,
-                    allow_aborted: bool = False, require_digest: bool = False) -> List[TrialRecord]:
+                    actuated_joint_names: Optional[Sequence[str]] = None,
+                    topics: Mapping[str, str] = None, allow_aborted: bool = False,
+                    require_digest: bool = False) -> List[TrialRecord]:
     """Every trial in a bag (a controller's trial bag holds one), oldest first.
 
     ``joint_names`` orders (and selects) the joints by name; by default the reference's order.
@@ -291,7 +313,8 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
     except TrialBagError:
         raise
     except Exception as error:  # rosbags and yaml raise several kinds for damaged files
-        raise TrialBagError(f"{bag}: cannot read the bag ({type(error).__name__}: {error})") from error
+        raise TrialBagError(f"{bag}: cannot read the bag ({type(error).__name__}: "
+                            f"{error})") from error
     if not any(block.log_ns.size for block in messages["reference"]):
         raise TrialBagError(f"{bag}: the reference topic has no messages")
     segments = _segments(messages["reference"], messages.get("memory_played", []))
@@ -302,10 +325,11 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
         high = int(segments[k + 1][1][0]) if k + 1 < len(segments) else math.inf
         memories = [m for m in messages.get("memory_played", []) if low < m.log_ns <= logs[-1]]
         finished = [m for m in messages.get("trial_finished", []) if logs[-1] < m.log_ns < high]
-        record = _record(bag, custom, stamps, logs, (low, high), messages, memories, finished, joint_names,
-                         actuated_joint_names, allow_aborted)
+        record = _record(bag, custom, stamps, logs, (low, high), messages, memories, finished,
+                         joint_names, actuated_joint_names, allow_aborted)
         if not integrity.verified:
-            record.notes.append(f"unverified bag: {integrity.detail} (trial.require_digest refuses such bags)")
+            record.notes.append(f"unverified bag: {integrity.detail} (trial.require_digest "
+                                "refuses such bags)")
         records.append(dataclasses.replace(record, integrity=integrity))
     return records
 
@@ -315,12 +339,14 @@ def trial_index_of(path) -> int:
     be read: for saying which trial a damaged bag was, not for learning from it."""
     try:
         information = yaml.safe_load((pathlib.Path(path) / "metadata.yaml").read_text())
-        return int((information["rosbag2_bagfile_information"].get("custom_data") or {}).get("ilc.trial_index", 0))
+        return int((information["rosbag2_bagfile_information"].get("custom_data")
+                    or {}).get("ilc.trial_index", 0))
     except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError):
         return 0
 
 
-def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool = False, **options) -> TrialRecord:
+def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool = False,
+                   **options) -> TrialRecord:
     """The one trial of a bag (or the one with ``trial_index``); see :func:`read_trial_bags`."""
     records = read_trial_bags(path, allow_aborted=True, **options)
     if trial_index is not None:
@@ -328,12 +354,13 @@ def read_trial_bag(path, trial_index: Optional[int] = None, allow_aborted: bool 
         if not records:
             raise TrialBagError(f"{path}: no trial {trial_index} in the bag")
     if len(records) > 1:
-        raise TrialBagError(f"{path}: holds {len(records)} trials ({[r.trial.trial_index for r in records]}); "
-                            "pass trial_index or use read_trial_bags")
+        raise TrialBagError(f"{path}: holds {len(records)} trials "
+                            f"({[r.trial.trial_index for r in records]}); pass trial_index or use "
+                            "read_trial_bags")
     record = records[0]
     if record.outcome == OUTCOME_ABORTED and not allow_aborted:
-        raise TrialBagError(f"{path}: trial {record.trial.trial_index} was aborted ({record.abort_reason}): "
-                            "not to be learned from")
+        raise TrialBagError(f"{path}: trial {record.trial.trial_index} was aborted "
+                            f"({record.abort_reason}): not to be learned from")
     return record
 
 
@@ -345,18 +372,19 @@ def _names(text: str) -> List[str]:
 
 
 def _custom(bag, custom: Mapping[str, str], key: str, parse):
-    """``custom[key]`` parsed (None when the bag has no such key); TrialBagError when it does not parse."""
+    """``custom[key]`` parsed (None when the bag has no such key); TrialBagError when it does not
+    parse."""
     if key not in custom:
         return None
     try:
         return parse(custom[key])
     except (ValueError, TypeError) as error:
-        raise TrialBagError(f"{bag}: metadata.yaml's custom_data {key} = {custom[key]!r} is not valid "
-                            f"({error})") from None
+        raise TrialBagError(f"{bag}: metadata.yaml's custom_data {key} = {custom[key]!r} is not "
+                            f"valid ({error})") from None
 
 
-def _record(bag, custom, stamps, logs, window, messages, memories, finished, joint_names, actuated_joint_names,
-            allow_aborted) -> TrialRecord:
+def _record(bag, custom, stamps, logs, window, messages, memories, finished, joint_names,
+            actuated_joint_names, allow_aborted) -> TrialRecord:
     notes: List[str] = []
     reference_names = next(block.names for block in messages["reference"] if block.log_ns.size)
     names = list(joint_names) if joint_names else reference_names
@@ -368,28 +396,33 @@ def _record(bag, custom, stamps, logs, window, messages, memories, finished, joi
     reference_logs[np.rint((stamps - grid[1]) / (grid[0] * 1e9)).astype(np.int64)] = logs
 
     def series(role, field, required=True, names=names):
-        return _series(bag, role, messages.get(role, []), field, names, grid, window, reference_logs, required)
+        return _series(bag, role, messages.get(role, []), field, names, grid, window,
+                       reference_logs, required)
 
     injection = custom.get("ilc.injection") or (memory.injection if memory is not None else None)
     if injection is None:  # a user's recording without memory_played: the filled field tells
-        filled = [block for block in messages["applied_feedforward"] if block.arrays["position"].shape[1]]
+        filled = [block for block in messages["applied_feedforward"]
+                  if block.arrays["position"].shape[1]]
         injection = INJECTION_POSITION_REFERENCE if filled else INJECTION_EFFORT
-    feedforward = series("applied_feedforward", "position" if injection == INJECTION_POSITION_REFERENCE else "effort")
+    feedforward = series("applied_feedforward",
+                         "position" if injection == INJECTION_POSITION_REFERENCE else "effort")
     actuated = (list(actuated_joint_names) if actuated_joint_names else
                 _custom(bag, custom, "ilc.actuated_joint_names", _names))
     reference = series("reference", "position")
     command = None
-    if injection == INJECTION_POSITION_REFERENCE:  # TrialData.command: the reference actually played, y_d + mu
+    # TrialData.command: the reference actually played, y_d + mu
+    if injection == INJECTION_POSITION_REFERENCE:
         command = reference + feedforward
     elif "effort_commands" in messages:
-        command = series("effort_commands", "effort", required=bool(actuated), names=actuated or names)
+        command = series("effort_commands", "effort", required=bool(actuated),
+                         names=actuated or names)
         if command is None:
-            notes.append("effort_commands do not name the trial joints and no actuated_joint_names were given: "
-                         "command not read")
+            notes.append("effort_commands do not name the trial joints and no "
+                         "actuated_joint_names were given: command not read")
     outcome = custom.get("ilc.outcome", OUTCOME_COMPLETE)
     reason = custom.get("ilc.abort_reason", "")
-    trial_index = _custom(bag, custom, "ilc.trial_index", int) if "ilc.trial_index" in custom else (
-        memory.trial_index if memory is not None else 0)
+    trial_index = (_custom(bag, custom, "ilc.trial_index", int) if "ilc.trial_index" in custom
+                   else (memory.trial_index if memory is not None else 0))
     if finished:
         announcement = finished[0].message
         trial_index = trial_index or int(announcement.trial_index)
@@ -400,7 +433,8 @@ def _record(bag, custom, stamps, logs, window, messages, memories, finished, joi
     if planned is not None and n < planned and outcome != OUTCOME_ABORTED:
         outcome, reason = OUTCOME_ABORTED, f"recording ends after {n} of {planned} samples"
     if outcome == OUTCOME_ABORTED and not allow_aborted:
-        raise TrialBagError(f"{bag}: trial {trial_index} was aborted ({reason}): not to be learned from")
+        raise TrialBagError(f"{bag}: trial {trial_index} was aborted ({reason}): not to be "
+                            "learned from")
     try:
         trial = TrialData(
             joint_names=tuple(names), sample_period=grid[0], reference=reference,
@@ -418,20 +452,23 @@ def _record(bag, custom, stamps, logs, window, messages, memories, finished, joi
 
 def reference_from_bag(path, sample_period: float, joint_names: Optional[Sequence[str]] = None,
                        topic: Optional[str] = None) -> trajectories.Reference:
-    """A user's trajectory: the first trajectory_msgs/JointTrajectory in a bag, resampled on the grid."""
+    """A user's trajectory: the first trajectory_msgs/JointTrajectory in a bag, resampled on the
+    grid."""
     bag = pathlib.Path(path)
     try:
         with AnyReader([bag], default_typestore=typestore()) as reader:
             connections = [c for c in reader.connections if c.msgtype == JOINT_TRAJECTORY
                            and (topic is None or c.topic == topic)]
             if not connections:
-                raise TrialBagError(f"{bag}: no {JOINT_TRAJECTORY} topic{f' {topic}' if topic else ''}")
+                raise TrialBagError(f"{bag}: no {JOINT_TRAJECTORY} "
+                                    f"topic{f' {topic}' if topic else ''}")
             connection, _, raw = next(iter(reader.messages(connections=connections[:1])))
             message = reader.deserialize(raw, connection.msgtype)
     except TrialBagError:
         raise
     except Exception as error:
-        raise TrialBagError(f"{bag}: cannot read a trajectory ({type(error).__name__}: {error})") from error
+        raise TrialBagError(f"{bag}: cannot read a trajectory ({type(error).__name__}: "
+                            f"{error})") from error
     names = list(message.joint_names)
     wanted = list(joint_names) if joint_names else names
     missing = [name for name in wanted if name not in names]
@@ -442,8 +479,10 @@ def reference_from_bag(path, sample_period: float, joint_names: Optional[Sequenc
     times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points]
     bad = [i for i, p in enumerate(message.points) if len(p.positions) != len(names)]
     if bad:
-        raise TrialBagError(f"{bag}: trajectory point {bad[0]} has {len(message.points[bad[0]].positions)} "
-                            f"positions for {len(names)} joints")
-    positions = np.array([[p.positions[names.index(name)] for name in wanted] for p in message.points])
+        raise TrialBagError(f"{bag}: trajectory point {bad[0]} has "
+                            f"{len(message.points[bad[0]].positions)} positions for {len(names)} "
+                            "joints")
+    positions = np.array([[p.positions[names.index(name)] for name in wanted]
+                          for p in message.points])
     return trajectories.reference_from_samples(times, positions, wanted, sample_period,
                                                description=f"from {bag} ({connection.topic})")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pathlib
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -19,7 +20,8 @@ FEEDFORWARD_MEMORY = "ilc_msgs/msg/FeedforwardMemory"
 TRIAL_FINISHED = "ilc_msgs/msg/TrialFinished"
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
-# role -> (default topic in a controller bag, type); the reader matches a user's topics by role name.
+# role -> (default topic in a controller bag, type); the reader matches a user's topics by
+# role name.
 TOPICS = {
     "joint_states": ("/joint_states", JOINT_STATE),
     "effort_commands": ("/effort_commands", JOINT_STATE),
@@ -28,16 +30,20 @@ TOPICS = {
     "applied_feedforward": ("/ilc_controller/applied_feedforward", JOINT_STATE),
     "tracking_error": ("/ilc_controller/tracking_error", JOINT_STATE),
     "memory_played": ("/ilc_controller/memory_played", FEEDFORWARD_MEMORY),
-    "trial_finished": ("/trial_finished", TRIAL_FINISHED),  # live only: announced after the bag is closed
+    # live only: announced after the bag is closed
+    "trial_finished": ("/trial_finished", TRIAL_FINISHED),
 }
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 OUTCOME_COMPLETE, OUTCOME_ABORTED = "complete", "aborted"
 
 
 def bag_name(trial_index: int, outcome: str = OUTCOME_COMPLETE) -> str:
-    """The directory name of trial k's bag: ``trial_<k>``, ``trial_<k>_aborted`` for an aborted trial
-    (the controller writes it, ``ilc simulate --record`` too, and the run's plots read it)."""
+    """The directory name of trial k's bag: ``trial_<k>``, ``trial_<k>_aborted`` for an aborted
+    trial (the controller writes it, ``ilc simulate --record`` too, and the run's plots read
+    it)."""
     return f"trial_{int(trial_index):04d}" + ("_aborted" if outcome == OUTCOME_ABORTED else "")
+
+
 # What rosbag2 of the distribution whose type store the bags use writes as ros_distro.
 ROS_DISTRO = "jazzy"
 

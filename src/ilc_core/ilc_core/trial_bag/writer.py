@@ -25,8 +25,8 @@ from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.memory_message import NANOSECONDS, build_memory_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
 from ilc_core.trial_bag.integrity import load_metadata, seal_bag, write_metadata
-from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA, STORAGES,
-                                       TOPIC_QOS, TOPICS, TrialBagError, typestore)
+from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA,
+                                       STORAGES, TOPIC_QOS, TOPICS, TrialBagError, typestore)
 
 
 @dataclasses.dataclass
@@ -42,7 +42,8 @@ class TrialRecording:
     actuated_joint_names: Sequence[str]
     sample_period: float
     n_samples: int                       # planned: the reference's length
-    stamps_ns: np.ndarray                # (n_samples,) header stamps: the robot's time (simulation time)
+    # (n_samples,) header stamps: the robot's time (simulation time)
+    stamps_ns: np.ndarray
     reference_position: np.ndarray
     reference_velocity: np.ndarray
     position: np.ndarray
@@ -75,44 +76,55 @@ def custom_data(recording: TrialRecording) -> Dict[str, str]:
             "ilc.joint_names": json.dumps(list(recording.joint_names)),
             "ilc.actuated_joint_names": json.dumps(list(recording.actuated_joint_names)),
             "ilc.sample_period": repr(float(recording.sample_period)),
-            "ilc.n_samples": str(int(recording.n_samples)), "ilc.n_recorded": str(int(recording.n_recorded)),
+            "ilc.n_samples": str(int(recording.n_samples)),
+            "ilc.n_recorded": str(int(recording.n_recorded)),
             "ilc.injection": recording.injection, "ilc.memory_status": recording.memory_status,
-            "ilc.memory_trial_index": str(int(recording.memory.trial_index) if recording.memory_status == "played"
-                                          else 0),
+            "ilc.memory_trial_index": str(int(recording.memory.trial_index)
+                                          if recording.memory_status == "played" else 0),
             "ilc.memory_reason": recording.memory_reason, "ilc.time_source": "simulation"}
     data.update({str(key): str(value) for key, value in recording.extra_custom_data.items()})
     return data
 
 
-def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap", topics: Mapping[str, str] = None,
-                    store=None, compression: str = "none") -> pathlib.Path:
-    """Write ``recording`` as a new rosbag2 directory at ``path``; returns the path. ``compression``
-    ``zstd``: the data file compressed as rosbag2's file compression does (``<name>.mcap.zstd``)."""
+def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
+                    topics: Mapping[str, str] = None, store=None,
+                    compression: str = "none") -> pathlib.Path:
+    """Write ``recording`` as a new rosbag2 directory at ``path``; returns the path.
+    ``compression`` ``zstd``: the data file compressed as rosbag2's file compression does
+    (``<name>.mcap.zstd``)."""
     if storage not in STORAGES:
         raise TrialBagError(f"bag storage must be one of {sorted(STORAGES)}, got {storage!r}")
     if compression not in COMPRESSIONS:
-        raise TrialBagError(f"bag compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
+        raise TrialBagError(f"bag compression must be one of {list(COMPRESSIONS)}, got "
+                            f"{compression!r}")
     store = store or typestore()
     names = dict({role: topic for role, (topic, _) in TOPICS.items()}, **dict(topics or {}))
     path = pathlib.Path(path)
     n = int(recording.n_recorded)
     stamps = np.asarray(recording.stamps_ns, dtype=np.int64)[:n]
     rows = lambda values: np.asarray(values, dtype=float)[:n]  # noqa: E731
-    reference, reference_velocity = rows(recording.reference_position), rows(recording.reference_velocity)
-    position, velocity, feedforward = rows(recording.position), rows(recording.velocity), rows(recording.feedforward)
+    reference, reference_velocity = (rows(recording.reference_position),
+                                     rows(recording.reference_velocity))
+    position, velocity, feedforward = (rows(recording.position), rows(recording.velocity),
+                                       rows(recording.feedforward))
     joints = recording.joint_names
     position_injection = recording.injection == INJECTION_POSITION_REFERENCE
     # A trial aborted before its first sample (a reset or a learner that did not answer) has none.
-    streams = {role: [] for role in ("joint_states", "reference", "feedback_effort", "applied_feedforward",
-                                     "tracking_error", "effort_commands")} if n == 0 else {
+    streams = {role: [] for role in ("joint_states", "reference", "feedback_effort",
+                                     "applied_feedforward", "tracking_error",
+                                     "effort_commands")} if n == 0 else {
         "joint_states": (recording.joint_states_raw[:n] if recording.joint_states_raw is not None
                          else serialize_joint_states(joints, stamps, position, velocity)),
         "reference": serialize_joint_states(joints, stamps, reference, reference_velocity),
-        "feedback_effort": serialize_joint_states(joints, stamps, effort=rows(recording.feedback_effort)),
-        "applied_feedforward": serialize_joint_states(joints, stamps, position=feedforward if position_injection else None,
-                                                effort=None if position_injection else feedforward),
-        "tracking_error": serialize_joint_states(joints, stamps, reference - position, reference_velocity - velocity),
-        "effort_commands": serialize_joint_states(recording.actuated_joint_names, stamps, effort=rows(recording.command)),
+        "feedback_effort": serialize_joint_states(joints, stamps,
+                                                  effort=rows(recording.feedback_effort)),
+        "applied_feedforward": serialize_joint_states(
+            joints, stamps, position=feedforward if position_injection else None,
+            effort=None if position_injection else feedforward),
+        "tracking_error": serialize_joint_states(joints, stamps, reference - position,
+                                                 reference_velocity - velocity),
+        "effort_commands": serialize_joint_states(recording.actuated_joint_names, stamps,
+                                                  effort=rows(recording.command)),
     }
     with Writer(path, version=9, storage_plugin=STORAGES[storage]) as writer:
         for key, value in custom_data(recording).items():
@@ -121,7 +133,8 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap", topi
                                                   offered_qos_profiles=[TOPIC_QOS[role]])
                       for role, (_, kind) in TOPICS.items() if role != "trial_finished"}
         start = int(stamps[0]) if n else 0
-        memory_stamp = start if recording.memory_stamp_ns is None else int(recording.memory_stamp_ns)
+        memory_stamp = (start if recording.memory_stamp_ns is None
+                        else int(recording.memory_stamp_ns))
         writer.write(connection["memory_played"], start, bytes(store.serialize_cdr(
             memory_message(store, recording.memory, memory_stamp), FEEDFORWARD_MEMORY)))
         order = [(connection[role], messages) for role, messages in streams.items()]
@@ -140,10 +153,10 @@ COMPRESSIONS = ("none", "zstd")
 
 def compress_data_files(path) -> None:
     """rosbag2's file compression of a closed bag: each data file replaced by ``<file>.zstd`` (one
-    zstd frame of it), and metadata.yaml saying so (compression_mode file, compression_format zstd),
-    which rosbag2 and rosbags decompress on reading. Done after ``set_ros_distro``, which edits the
-    uncompressed file; the serialized copy of the metadata inside the file keeps saying uncompressed,
-    as rosbag2's own file compression leaves it."""
+    zstd frame of it), and metadata.yaml saying so (compression_mode file, compression_format
+    zstd), which rosbag2 and rosbags decompress on reading. Done after ``set_ros_distro``, which
+    edits the uncompressed file; the serialized copy of the metadata inside the file keeps saying
+    uncompressed, as rosbag2's own file compression leaves it."""
     import zstandard
     bag = pathlib.Path(path)
     information = load_metadata(bag)
@@ -174,12 +187,14 @@ def set_ros_distro(path, storage: str, distro: str = ROS_DISTRO) -> None:
     """Write ``distro`` where rosbags wrote ``rosbags`` in the closed bag at ``path``."""
     path = pathlib.Path(path)
     metadata = path / "metadata.yaml"
-    metadata.write_text(_distro_text(metadata.read_text(encoding="utf-8"), distro), encoding="utf-8")
+    metadata.write_text(_distro_text(metadata.read_text(encoding="utf-8"), distro),
+                        encoding="utf-8")
     if storage == "sqlite3":
         with sqlite3.connect(path / f"{path.name}.db3") as database:
             database.execute("UPDATE schema SET ros_distro = ?", (distro,))
             for row_id, text in database.execute("SELECT id, metadata FROM metadata").fetchall():
-                database.execute("UPDATE metadata SET metadata = ? WHERE id = ?", (_distro_text(text, distro), row_id))
+                database.execute("UPDATE metadata SET metadata = ? WHERE id = ?",
+                                 (_distro_text(text, distro), row_id))
         return
     _set_mcap_distro(path / f"{path.name}.mcap", distro)
 
@@ -254,11 +269,12 @@ def _set_mcap_distro(file: pathlib.Path, distro: str) -> None:
                 body = _U64.pack(start) + _U64.pack(len(new)) + body[16:]
             elif opcode == _SUMMARY_OFFSET:
                 group_start = _U64.unpack_from(body, 1)[0]
-                body = body[:1] + _U64.pack(group_start + shift if group_start > start else group_start) + body[9:]
+                body = body[:1] + _U64.pack(group_start + shift if group_start > start
+                                            else group_start) + body[9:]
             elif opcode == _FOOTER:
                 first, offsets = _U64.unpack_from(body, 0)[0], _U64.unpack_from(body, 8)[0]
-                body = (_U64.pack(first + shift if first else 0) + _U64.pack(offsets + shift if offsets else 0)
-                        + body[16:])
+                body = (_U64.pack(first + shift if first else 0)
+                        + _U64.pack(offsets + shift if offsets else 0) + body[16:])
             rest.append(_record(opcode, body))
         stream.seek(start)
         stream.write(new + b"".join(rest) + _MAGIC)
