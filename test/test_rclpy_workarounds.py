@@ -159,3 +159,14 @@ def test_the_events_executor_still_does_not_await_async_service_callbacks(graph)
     spinner.quietly()
     assert not call.done(), ("the EventsExecutor answers async service callbacks now: "
                              "DeferredService may use the public route")
+
+
+def test_an_apt_installed_jazzy_rclpy_is_taken_as_the_pinned_series_and_another_series_warned(
+        monkeypatch):
+    # /opt/ros/jazzy has no ros-rclpy wheel: its version is the one in rclpy's package.xml
+    monkeypatch.setattr(rclpy_workarounds, "installed_rclpy_version", lambda: None)
+    monkeypatch.setattr(rclpy_workarounds, "ament_rclpy_version", lambda: "7.1.9")
+    assert rclpy_workarounds.check_rclpy_version()
+    monkeypatch.setattr(rclpy_workarounds, "ament_rclpy_version", lambda: "9.0.1")
+    with pytest.warns(rclpy_workarounds.RclpyVersionWarning, match="9.0.1"):
+        assert not rclpy_workarounds.check_rclpy_version()

@@ -18,20 +18,25 @@ right after the callback returns. :func:`route_service_responses` replaces that 
 service instance. Nothing else in the workspace replaces an rclpy method or reads a private
 rclpy attribute.
 
-``RCLPY_VERSION`` is the rclpy this was measured on (``requirements.txt`` installs it). Another
-version gives an ``RclpyVersionWarning`` at import, and ``test/test_rclpy_workarounds.py``
-fails: re-measure both executors (the test does), then move the pin.
+``RCLPY_VERSION`` is the rclpy this was measured on (``requirements.txt`` installs it), and
+``test/test_rclpy_workarounds.py`` fails on any other: re-measure both executors (the test
+does), then move the pin. At run time a patch release of the same series (Jazzy's 7.1, as an
+apt-installed /opt/ros/jazzy has it) is taken as the same; another series, or an rclpy whose
+version cannot be found, gives an ``RclpyVersionWarning`` at import.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+import pathlib
 import warnings
+from xml.etree import ElementTree
 from typing import Any, Callable, Optional
 
 from rclpy.service import Service
 
 RCLPY_VERSION = "7.1.6"
+RCLPY_SERIES = "7.1"  # ROS 2 Jazzy's rclpy
 # The PyPI wheel holding the rclpy package (its egg-info inside says another version).
 RCLPY_DISTRIBUTION = "ros-rclpy"
 
@@ -53,10 +58,22 @@ def installed_rclpy_version() -> Optional[str]:
         return None
 
 
+def ament_rclpy_version() -> Optional[str]:
+    """The version in rclpy's package.xml (an apt or source install of ROS 2), or None."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        manifest = pathlib.Path(get_package_share_directory("rclpy")) / "package.xml"
+        return ElementTree.parse(manifest).getroot().findtext("version")
+    except (ImportError, LookupError, OSError, ElementTree.ParseError):
+        return None
+
+
 def check_rclpy_version() -> bool:
-    """Whether the installed rclpy is ``RCLPY_VERSION``; warns naming both versions if not."""
-    installed = installed_rclpy_version()
-    if installed == RCLPY_VERSION:
+    """Whether the installed rclpy is ``RCLPY_VERSION`` or of its series; warns naming both
+    versions if not."""
+    installed = installed_rclpy_version() or ament_rclpy_version()
+    if installed is not None and (installed == RCLPY_VERSION
+                                  or installed.startswith(RCLPY_SERIES + ".")):
         return True
     warnings.warn(f"ilc_ros.rclpy_workarounds was measured on rclpy {RCLPY_VERSION}, installed: "
                   f"{installed or 'unknown'}; run test/test_rclpy_workarounds.py before relying "
