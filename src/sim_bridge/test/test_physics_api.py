@@ -1,6 +1,7 @@
 """The simulator's contract with the ROS node: names, commands, timeouts, limits, resets, files."""
 
 import math
+import os
 import pathlib
 import subprocess
 import sys
@@ -189,10 +190,12 @@ def test_context_manager_disconnects_the_client_and_clients_are_separate():
 
 
 def test_import_prints_nothing():
-    code = ("import sys; sys.path.insert(0, %r); import sim_bridge.physics as m; "
-            "s = m.ArmSimulator('kuka_iiwa'); s.step(); s.close()" % str(PACKAGE_ROOT))
+    code = ("import sim_bridge.physics as m; "
+            "s = m.ArmSimulator('kuka_iiwa'); s.step(); s.close()")
+    # the package from this source tree, as pytest.ini's pythonpath gives it to the tests
+    path = os.pathsep.join(filter(None, [str(PACKAGE_ROOT), os.environ.get("PYTHONPATH")]))
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=60)
+                            timeout=60, env=dict(os.environ, PYTHONPATH=path))
     assert result.returncode == 0, result.stderr
     assert result.stdout == ""
     assert "pybullet build time" not in result.stderr
