@@ -47,9 +47,12 @@ class SpinningExecutor:
 
     POLL_SEC = 0.05
 
-    def __init__(self, context, *nodes):
+    def __init__(self, context, *nodes, executor=None, destroy_nodes=False):
+        """``executor``: another executor of ``context`` to spin (default: a single-threaded one);
+        ``destroy_nodes``: ``close`` destroys the nodes too (a node name used again after)."""
         import rclpy.executors
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor = executor or rclpy.executors.SingleThreadedExecutor(context=context)
+        self.nodes, self._destroy_nodes = nodes, destroy_nodes
         for node in nodes:
             self.executor.add_node(node)
         self._stop = threading.Event()
@@ -63,10 +66,15 @@ class SpinningExecutor:
                 self.executor.spin_once(timeout_sec=self.POLL_SEC)
 
     def close(self):
+        if self._stop.is_set():
+            return
         self._stop.set()
-        self.thread.join(timeout=10)
+        self.thread.join(timeout=20)
         assert not self.thread.is_alive(), "executor thread did not stop"
         self.executor.shutdown()
+        if self._destroy_nodes:
+            for node in self.nodes:
+                node.destroy_node()
 
 
 class RosProcesses:

@@ -24,12 +24,8 @@ from typing import Callable, Dict, Optional, Sequence
 import numpy as np
 
 from ilc_core.control import JointPD, MotorPD
-from ilc_core.trial import (
-    INJECTION_EFFORT,
-    INJECTION_POSITION_REFERENCE,
-    INJECTIONS,
-    ILCInputError,
-)
+from ilc_core.trial import (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, INJECTIONS,
+                            ILCInputError)
 
 
 class ControllerType(enum.StrEnum):
@@ -48,23 +44,16 @@ class LawSpec:
     needs_stiffness: bool  # the model must give the joint stiffness K_E (an elastic-joint arm)
 
 
-LAWS: Dict[str, LawSpec] = {
-    law.name.value: law
-    for law in (
-        LawSpec(
-            ControllerType.JOINT_PD,
+LAWS: Dict[str, LawSpec] = {law.name.value: law for law in (
+    LawSpec(ControllerType.JOINT_PD,
             "eq. (14) of De Luca et al. 1989: the joint PD, plus the model's g(q) "
             "when controller.gravity_compensation names one",
-            needs_stiffness=False,
-        ),
-        LawSpec(
-            ControllerType.MOTOR_PD,
+            needs_stiffness=False),
+    LawSpec(ControllerType.MOTOR_PD,
             "eq. (2)/(15) of De Luca & Ulivi 1992: the motor-side PD, feeding back the "
             "motors (fed_back_joints) only, with the model's link gravity and joint stiffness",
-            needs_stiffness=True,
-        ),
-    )
-}
+            needs_stiffness=True),
+)}
 CONTROLLER_TYPES = tuple(LAWS)
 
 
@@ -77,62 +66,37 @@ class FeedbackLaw:
     ``gravity`` (q -> g(q)) and ``stiffness`` (K_E) come from the configured model term.
     """
 
-    def __init__(
-        self,
-        controller_type: str,
-        tracked: Sequence[str],
-        actuated: Sequence[str],
-        fed_back: Sequence[str],
-        kp,
-        kd,
-        injection: str = INJECTION_EFFORT,
-        effort_limit=None,
-        gravity: Optional[Callable] = None,
-        stiffness=None,
-    ):
+    def __init__(self, controller_type: str, tracked: Sequence[str], actuated: Sequence[str],
+                 fed_back: Sequence[str], kp, kd, injection: str = INJECTION_EFFORT,
+                 effort_limit=None, gravity: Optional[Callable] = None, stiffness=None):
         if controller_type not in LAWS:
-            raise ILCInputError(
-                f"controller.type must be one of {CONTROLLER_TYPES}, got {controller_type!r}"
-            )
+            raise ILCInputError(f"controller.type must be one of {CONTROLLER_TYPES}, "
+                                f"got {controller_type!r}")
         if injection not in INJECTIONS:
-            raise ILCInputError(
-                f"controller.injection must be one of {INJECTIONS}, got {injection!r}"
-            )
-        self.tracked, self.actuated, self.fed_back = (
-            tuple(tracked),
-            tuple(actuated),
-            tuple(fed_back),
-        )
+            raise ILCInputError(f"controller.injection must be one of {INJECTIONS}, "
+                                f"got {injection!r}")
+        self.tracked, self.actuated = tuple(tracked), tuple(actuated)
+        self.fed_back = tuple(fed_back)
         n = len(self.tracked)
-        for label, names in (
-            ("actuated joints", self.actuated),
-            ("fed-back joints", self.fed_back),
-        ):
+        for label, names in (("actuated joints", self.actuated),
+                             ("fed-back joints", self.fed_back)):
             if len(names) != n:
-                raise ILCInputError(
-                    f"{label} {list(names)} must pair one-to-one with the joints "
-                    f"{list(self.tracked)}"
-                )
+                raise ILCInputError(f"{label} {list(names)} must pair one-to-one with the joints "
+                                    f"{list(self.tracked)}")
         self.controller_type, self.injection = ControllerType(controller_type), injection
-        self.effort_limit = (
-            None
-            if effort_limit is None
-            else np.broadcast_to(np.asarray(effort_limit, dtype=float), (n,)).copy()
-        )
+        self.effort_limit = (None if effort_limit is None else
+                             np.broadcast_to(np.asarray(effort_limit, dtype=float), (n,)).copy())
         if LAWS[controller_type].needs_stiffness:
             if gravity is None or stiffness is None:
-                raise ILCInputError(
-                    f"{controller_type} needs the link gravity e1(q) and the joint stiffness K_E"
-                )
-            self._pd = MotorPD(
-                kp, kd, stiffness, gravity, effort_limit=None, joint_names=self.tracked
-            )
+                raise ILCInputError(f"{controller_type} needs the link gravity e1(q) and the "
+                                    "joint stiffness K_E")
+            self._pd = MotorPD(kp, kd, stiffness, gravity, effort_limit=None,
+                               joint_names=self.tracked)
             self._step = self._motor_pd
         else:
             # JointPD clips u' + v itself (JointPD.command); gravity g(q) is part of u'.
-            self._pd = JointPD(
-                kp, kd, gravity=gravity, effort_limit=self.effort_limit, joint_names=self.tracked
-            )
+            self._pd = JointPD(kp, kd, gravity=gravity, effort_limit=self.effort_limit,
+                               joint_names=self.tracked)
             self._step = self._joint_pd
         if self._pd.n_joints != n:
             raise ILCInputError(f"controller gains have {self._pd.n_joints} values for {n} joints")
@@ -143,66 +107,25 @@ class FeedbackLaw:
     def n_joints(self) -> int:
         return len(self.tracked)
 
-    def compute(
-        self,
-        reference_position,
-        reference_velocity,
-        position,
-        velocity,
-        fed_back_position,
-        fed_back_velocity,
-        feedforward,
-        feedback_out,
-        command_out,
-    ) -> None:
+    def compute(self, reference_position, reference_velocity, position, velocity,
+                fed_back_position, fed_back_velocity, feedforward, feedback_out,
+                command_out) -> None:
         """Fill ``feedback_out`` with u' and ``command_out`` with the command actually sent."""
         target = reference_position
         if self.injection == INJECTION_POSITION_REFERENCE:
             target = np.add(reference_position, feedforward, out=self._shifted)
-        self._step(
-            target,
-            reference_velocity,
-            position,
-            velocity,
-            fed_back_position,
-            fed_back_velocity,
-            feedforward,
-            feedback_out,
-            command_out,
-        )
+        self._step(target, reference_velocity, position, velocity, fed_back_position,
+                   fed_back_velocity, feedforward, feedback_out, command_out)
 
-    def _joint_pd(
-        self,
-        target,
-        reference_velocity,
-        position,
-        velocity,
-        fed_back_position,
-        fed_back_velocity,
-        feedforward,
-        feedback_out,
-        command_out,
-    ) -> None:
+    def _joint_pd(self, target, reference_velocity, position, velocity, fed_back_position,
+                  fed_back_velocity, feedforward, feedback_out, command_out) -> None:
         self._pd.feedback(target, reference_velocity, position, velocity, out=feedback_out)
-        self._pd.command(
-            feedback_out,
-            feedforward if self.injection == INJECTION_EFFORT else None,
-            out=command_out,
-        )
+        self._pd.command(feedback_out, feedforward if self.injection == INJECTION_EFFORT else None,
+                         out=command_out)
         self.saturated = self._pd.saturated
 
-    def _motor_pd(
-        self,
-        target,
-        reference_velocity,
-        position,
-        velocity,
-        fed_back_position,
-        fed_back_velocity,
-        feedforward,
-        feedback_out,
-        command_out,
-    ) -> None:
+    def _motor_pd(self, target, reference_velocity, position, velocity, fed_back_position,
+                  fed_back_velocity, feedforward, feedback_out, command_out) -> None:
         self._pd.feedback(target, fed_back_position, fed_back_velocity, out=feedback_out)
         command_out[...] = feedback_out
         if self.injection == INJECTION_EFFORT:

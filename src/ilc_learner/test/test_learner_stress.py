@@ -10,7 +10,6 @@ for trial k + 2 are sent before the one that learns trial k + 1, so that they mu
 Timeouts are generous; nothing here measures pace.
 """
 
-import contextlib
 import copy
 import random
 import threading
@@ -30,7 +29,7 @@ from ilc_core.memory_message import memory_from_message
 from ilc_core.scenario import parse_override
 from ilc_formats.parameter_files import load_parameter_file
 from ilc_learner.learner_node import LearnerNode
-from ilc_test_support import call_idempotent_service, wait_until
+from ilc_test_support import SpinningExecutor, call_idempotent_service, wait_until
 
 TRIALS = 5
 READERS = 3
@@ -41,33 +40,6 @@ BURST = 2
 JOINTS = ["joint2", "joint3"]
 ANSWER_TIMEOUT_SEC = 120.0
 EXECUTORS = {"single": rclpy.executors.SingleThreadedExecutor, "events": EventsExecutor}
-
-
-class Spinning:
-    """Nodes spun by one executor in a thread; ``close`` joins it, shuts it down, destroys them."""
-
-    def __init__(self, executor, *nodes):
-        self.executor, self.nodes = executor, nodes
-        for node in nodes:
-            executor.add_node(node)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        with contextlib.suppress(rclpy.executors.ExternalShutdownException):
-            while not self._stop.is_set():
-                self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self):
-        if self._stop.is_set():
-            return
-        self._stop.set()
-        self.thread.join(timeout=20)
-        assert not self.thread.is_alive(), "executor thread did not stop"
-        self.executor.shutdown()
-        for node in self.nodes:
-            node.destroy_node()
 
 
 def memory_request(k):
@@ -115,7 +87,8 @@ def learner_on(ros_context, tmp_path):
                      "executor": kind})
         learner = LearnerNode(context=ros_context, parameter_overrides=[
             Parameter(name, value=value) for name, value in flat.items()])
-        started.append(Spinning(EXECUTORS[kind](context=ros_context), learner))
+        started.append(SpinningExecutor(ros_context, learner, destroy_nodes=True,
+                                        executor=EXECUTORS[kind](context=ros_context)))
         return started[-1]
 
     yield start

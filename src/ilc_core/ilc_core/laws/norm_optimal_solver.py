@@ -51,6 +51,9 @@ MAX_BANDED_ORDER = 64
 PEAK_GAIN_POINTS = 4096
 # The default r, relative to q ||G||_inf^2 (see default_r_weight).
 DEFAULT_RELATIVE_R = 0.01
+# Iterative refinement of the banded solution on the normal equations (see solve).
+MAX_REFINEMENTS = 6
+REFINEMENT_TOLERANCE = 1e-14
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,7 +176,7 @@ class BandedNormOptimal:
         r_diagonal = np.asarray(r_diagonal, dtype=float)
         if np.any(q_diagonal < 0) or not np.all(r_diagonal > 0):
             raise ILCInputError("norm-optimal (banded): needs q >= 0 and r > 0 on every sample")
-        self.plant, self.q_diagonal = plant, q_diagonal
+        self.plant, self.q_diagonal, self.r_diagonal = plant, q_diagonal, r_diagonal
         self.n_samples = q_diagonal.size
         gain = plant.peak_gain()
         self.input_scale = 1.0 / gain if np.isfinite(gain) and gain > 0.0 else 1.0
@@ -207,20 +210,52 @@ class BandedNormOptimal:
                                 f"info {info})")
         return lu, pivots
 
-    def solve(self, target: Optional[np.ndarray], linear: Optional[np.ndarray]) -> np.ndarray:
-        """x = (G^T Q G + R)^{-1} (G^T Q target + linear) for (N,) or (N, k) arrays (None: 0)."""
-        given = target if target is not None else linear
-        columns = given.reshape(self.n_samples, -1)
-        rhs = np.zeros((3 * self.n_samples, columns.shape[1]))
+    def _banded_solve(self, target, linear, shape) -> np.ndarray:
+        rhs = np.zeros((3 * self.n_samples, shape[1]))
         if target is not None:
-            rhs[1::3] = self.q_diagonal[:, None] * target.reshape(columns.shape)
+            rhs[1::3] = self.q_diagonal[:, None] * target
         if linear is not None:
-            rhs[0::3] = self.input_scale * linear.reshape(columns.shape)
+            rhs[0::3] = self.input_scale * linear
         solution, info = scipy.linalg.lapack.dgbtrs(self._lu, self.band, self.band, rhs,
                                                     self._pivots)
         if info != 0:
             raise ILCInputError(f"norm-optimal: dgbtrs failed (info {info})")
-        return (self.input_scale * solution[0::3]).reshape(given.shape)
+        return self.input_scale * solution[0::3]
+
+    def normal_operator(self, series: np.ndarray) -> np.ndarray:
+        """(G^T Q G + R) x, matrix-free (two lfilter passes), on (N, k) arrays."""
+        forward = self.q_diagonal[:, None] * self.plant.apply(series)
+        return self.plant.apply(forward[::-1])[::-1] + self.r_diagonal[:, None] * series
+
+    def solve(self, target: Optional[np.ndarray], linear: Optional[np.ndarray]) -> np.ndarray:
+        """x = (G^T Q G + R)^{-1} (G^T Q target + linear) for (N,) or (N, k) arrays (None: 0).
+
+        The banded LU's x is refined on the normal equations (``normal_operator``): the
+        difference equation's A is as ill-conditioned as the plant's poles are close to z = 1
+        (~1e6 for the 1989 loop at 400 us), which the well-conditioned G^T Q G + R is not; each
+        step gains what the LU's relative error (~1e-7 there) says, until the correction stops
+        shrinking or falls below ``REFINEMENT_TOLERANCE``.
+        """
+        given = target if target is not None else linear
+        shape = (self.n_samples, int(np.prod(given.shape[1:], dtype=int)))
+        target = None if target is None else np.asarray(target, dtype=float).reshape(shape)
+        linear = None if linear is None else np.asarray(linear, dtype=float).reshape(shape)
+        rhs = np.zeros(shape)
+        if target is not None:
+            rhs += self.plant.apply((self.q_diagonal[:, None] * target)[::-1])[::-1]
+        if linear is not None:
+            rhs += linear
+        solution = self._banded_solve(target, linear, shape)
+        previous = np.inf
+        for _ in range(MAX_REFINEMENTS):
+            correction = self._banded_solve(None, rhs - self.normal_operator(solution), shape)
+            solution += correction
+            size = np.linalg.norm(correction) / max(np.linalg.norm(solution),
+                                                    np.finfo(float).tiny)
+            if size < REFINEMENT_TOLERANCE or size > 0.5 * previous:
+                break
+            previous = size
+        return solution.reshape(given.shape)
 
     def gain(self, error: np.ndarray) -> np.ndarray:
         """K e = (G^T Q G + R)^{-1} G^T Q e: the update's change of the memory."""
