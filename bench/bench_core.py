@@ -12,8 +12,12 @@ Run (workspace sourced): python bench/bench_core.py   (a few minutes on two core
   against the dense path the engine used before (lifted.trial_map, spectral_radius,
   max_singular_value) at 2,000 samples, then matrix-free alone at the 1989 trial's 22,501
   samples (the dense matrix would be 4 GB), and the 7-joint 10^4-sample scenario's whole analysis.
+* one norm-optimal update (banded solver, the 1989 effort loops of joints 2 and 3, default r) at
+  the 1989 trial's 22,501 samples beside the alpha/beta update of the same trial and the dense
+  solution (lifted G, Cholesky) at 2,000 samples.
 Goals checked at the end: one update for 7 joints x 10^4 samples under 20 ms; the lifted test of
-22,501 samples on one joint under 10 s.
+22,501 samples on one joint under 10 s; the 22,501-sample norm-optimal update under 100 x the
+alpha/beta update.
 """
 
 from __future__ import annotations
@@ -25,12 +29,13 @@ import numpy as np
 import scipy.signal
 
 from ilc_core import certificate, filters, lifted, lifted_operator, systems
-from ilc_core.laws import FilterPairLaw, ar_model, inverse_model_lowpass
+from ilc_core.laws import FilterPairLaw, NormOptimal, ar_model, inverse_model_lowpass
 from ilc_core.trial import Memory, TrialData
 
 PERIOD = 0.001
 CENTRED = [333.3, -1173.4, 1596.2, -991.8, 236.7]
 GOAL_SECONDS = 0.020
+NORM_OPTIMAL_GOAL_RATIO = 100.0
 LIFTED_GOAL_SECONDS = 10.0
 PARAMS = pathlib.Path(__file__).resolve().parents[1] / "params"
 
@@ -177,6 +182,7 @@ def main():
               f"{old_seconds * 1e3:>14.1f}{baseline * 1e3:>15.1f}{old_seconds / engine:>8.1f}")
 
     lifted_seconds = lifted_1989_benchmarks()
+    norm_optimal_ratio = norm_optimal_benchmark()
     for law, seconds in goal.items():
         verdict = "met" if seconds < GOAL_SECONDS else "NOT met"
         print(f"goal: {law} update for 7 joints x 10^4 samples in {seconds * 1e3:.2f} ms "
@@ -184,6 +190,9 @@ def main():
     verdict = "met" if lifted_seconds < LIFTED_GOAL_SECONDS else "NOT met"
     print(f"goal: lifted test of the 1989 law, 22,501 samples, one joint, "
           f"in {lifted_seconds:.2f} s < {LIFTED_GOAL_SECONDS:g} s: {verdict}")
+    verdict = "met" if norm_optimal_ratio < NORM_OPTIMAL_GOAL_RATIO else "NOT met"
+    print(f"goal: norm-optimal update at 22,501 samples {norm_optimal_ratio:.1f} x the alpha/beta "
+          f"update < {NORM_OPTIMAL_GOAL_RATIO:g} x: {verdict}")
 
 
 def dense_lifted(memory_filter, learning_filter, plant, n_samples, period):
@@ -248,6 +257,51 @@ def lifted_1989_benchmarks() -> float:
           f"{max(e.lifted_max_singular_value for e in analysis.entries):>12.6f}"
           f"{time.perf_counter() - start:>10.2f}")
     return goal_seconds
+
+
+def norm_optimal_benchmark(repeats: int = 5) -> float:
+    """One norm-optimal update of the 1989 trial (two joints, their effort loops, banded),
+    the alpha/beta update of the same trial, and the dense solution at 2,000 samples; returns the
+    22,501-sample update's time over the alpha/beta update's."""
+    period, names = 400e-6, ("joint2", "joint3")
+    loops = {"joint2": systems.TransferFunction([1.0], [82.5, 130.0 + 20.4 * 45.7, 22.7 * 45.7]),
+             "joint3": systems.TransferFunction([1.0], [26.0, 100.0 + 12.3 * 27.5, 47.2 * 27.5])}
+    beta = filters.CausalIIR(systems.TransferFunction([1.0], [0.008, 1.0]))
+    alpha_beta = FilterPairLaw.de_luca_paesano_ulivi(0.25, beta)
+    rng = np.random.default_rng(1)
+
+    def case(n_samples):
+        error = np.cumsum(rng.standard_normal((n_samples, 2)), axis=0) * 1e-4
+        trial = TrialData(names, period, np.zeros_like(error), -error, np.zeros_like(error),
+                          feedback_effort=rng.standard_normal((n_samples, 2)))
+        return trial, Memory.zeros(names, period, n_samples)
+
+    trial, memory = case(22501)
+    reference = best_time(lambda: alpha_beta.update(trial, memory), repeats)
+    banded = NormOptimal(loops)
+    start = time.perf_counter()
+    banded.update(trial, memory)        # the first update factors the banded system
+    first = time.perf_counter() - start
+    full = best_time(lambda: banded.update(trial, memory), repeats)
+    short_trial, short_memory = case(2000)
+    dense = NormOptimal(loops, solver="dense")
+    start = time.perf_counter()
+    dense_values = dense.update(short_trial, short_memory).memory.values
+    dense_first = time.perf_counter() - start
+    dense_warm = best_time(lambda: dense.update(short_trial, short_memory), repeats)
+    banded_values = NormOptimal(loops).update(short_trial, short_memory).memory.values
+    agreement = np.linalg.norm(banded_values - dense_values) / np.linalg.norm(dense_values)
+    assert agreement < 1e-9
+    print(f"{'1989 update, 2 joints':<34}{'N':>7}{'first ms':>10}{'update ms':>11}"
+          f"{'x alpha/beta':>14}")
+    rows = (("alpha/beta (causal beta)", 22501, reference, reference),
+            ("norm-optimal, banded", 22501, first, full),
+            ("norm-optimal, dense", 2000, dense_first, dense_warm))
+    for label, n_samples, cold, warm in rows:
+        print(f"{label:<34}{n_samples:>7}{cold * 1e3:>10.2f}{warm * 1e3:>11.2f}"
+              f"{warm / reference:>14.1f}")
+    print(f"{'banded vs dense at 2,000':<34}{'relative difference':>28} {agreement:.1e}")
+    return full / reference
 
 
 if __name__ == "__main__":

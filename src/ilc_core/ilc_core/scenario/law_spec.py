@@ -6,7 +6,8 @@
     arimoto                p_gain, d_gain, i_gain, output       u+ = u + Gp e + Gd e'
     oh_bien_suh            initial_A | initial_A_model, initial_B | initial_B_model,
                            initial_covariance, forgetting, regression, forgetting_form
-    norm_optimal           model (a certificate model name), q_weight, r_weight
+    norm_optimal           model (a certificate model name), q_weight, r_weight (per joint;
+                           default relative_r q ||G||_inf^2), relative_r, solver
     model_inverse          model (a certificate model name), beta, learning
 """
 
@@ -34,6 +35,19 @@ def _filters(section: Parameters, name: str, plant: PlantSetup, default=None):
 
 def _gains(section: Parameters, name: str, plant: PlantSetup):
     values = section.per_joint(name, len(plant.joint_names), 0.0)
+    return dict(zip(plant.joint_names, values))
+
+
+def _weights(section: Parameters, name: str, plant: PlantSetup, default):
+    """A norm-optimal weight: one number, or one per joint (a mapping by joint name); absent:
+    ``default`` (None: the law's default rule)."""
+    if not section.has(name):
+        return default
+    values = section.per_joint(name, len(plant.joint_names))
+    if any(value < 0 for value in values):
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} must be >= 0")
+    if len(set(values)) == 1:
+        return values[0]
     return dict(zip(plant.joint_names, values))
 
 
@@ -122,8 +136,12 @@ def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
         law = _oh_bien_suh(parameters, plant)
     elif kind == "norm_optimal":
         law = laws.NormOptimal(_certificate_model(section, plant),
-                               section.number("q_weight", 1.0, strictly_positive=True),
-                               section.number("r_weight", 1e-3, minimum=0.0), injection=injection)
+                               _weights(section, "q_weight", plant, 1.0),
+                               _weights(section, "r_weight", plant, None), injection=injection,
+                               solver=section.string("solver", "auto",
+                                                     choices=("auto", "banded", "dense")),
+                               relative_r=section.number("relative_r", 0.01,
+                                                         strictly_positive=True))
     else:
         law = laws.ModelInverse(_certificate_model(section, plant),
                                 _filters(section, "beta", plant, 1.0),

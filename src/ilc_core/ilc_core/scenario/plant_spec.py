@@ -135,13 +135,14 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
     modes = transmission_modes(p.section("certificate"))
     # The certificate's P is the loop the learned signal responds to. De Luca-Paesano-Ulivi learn
     # from the feedback effort u', which responds to an effort memory v as -w v (w: eq. 16);
-    # Kavli's law learns from the position error, which responds to an effort memory through the
-    # loop from a feedforward effort to the position, 1 / (J s^2 + (D + K_D) s + K_P).
-    effort_input = p.string("law.type", "") == "kavli"
+    # Kavli's law and norm-optimal learn from the position error, which responds to an effort
+    # memory through the loop from a feedforward effort to the position,
+    # 1 / (J s^2 + (D + K_D) s + K_P).
+    effort_input = p.string("law.type", "") in ("kavli", "norm_optimal")
     if effort_input and modes.modes:
         raise ParameterError(f"{p.source}: certificate.unmodelled_modes are defined for the loop "
                              "from the position reference (law.type de_luca_paesano_ulivi), not "
-                             "for Kavli's law on effort")
+                             "for a law on the position error (kavli, norm_optimal)")
     models = {}
     for index, joint in enumerate(names):
         num, den = arm.closed_loop_transfer(index)
