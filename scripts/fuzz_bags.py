@@ -44,6 +44,7 @@ from typing import Dict, List
 import numpy as np
 
 from ilc_core import cli
+from ilc_core.commands.learn import LearnStatus
 from ilc_core.learning import LearningSession
 from ilc_core.learning.store import MemoryStore
 from ilc_core.learning.admission import identity_of
@@ -204,7 +205,10 @@ def feed_learn(case: Case, expected: Expected, work: pathlib.Path, scenario) -> 
         case.outcomes["learn"], case.details["learn"] = (Outcome.CRASH,
                                                          f"{type(error).__name__}: {error}")
         return
-    if status != 0 or "Traceback" in err.getvalue():
+    # a verdict on the bags (every one, some or none learned from) is not a crash; bad input (2)
+    # or anything else is
+    if status not in (LearnStatus.ALL_LEARNED, LearnStatus.SOME_REJECTED,
+                      LearnStatus.NONE_LEARNED) or "Traceback" in err.getvalue():
         case.outcomes["learn"], case.details["learn"] = (Outcome.CRASH,
                                                          f"exit {status}: {err.getvalue()[-400:]}")
         return

@@ -1,6 +1,6 @@
 """The soak, shortened for CI: bench/soak.py runs 32 trials of the two-link arm over ROS with the
-retention policy on, and nothing grows per trial that should not; the 300-trial figures are the
-README's (python bench/soak.py)."""
+retention policy on, and nothing grows per trial that should not; the 300-trial figures are
+docs/reliability.md's (python bench/soak.py)."""
 
 import os
 

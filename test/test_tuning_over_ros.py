@@ -18,7 +18,7 @@ from test_ilc_run import ilc
 
 SCENARIO = PARAMS / "deluca_paesano_ulivi_1989.yaml"
 TRUE_ARM = PARAMS / "sim_deluca_1989_perturbed.yaml"
-PAPER_RATIO = 0.0528      # the paper's alpha = 0.25 after 12 trials on the Table 1 arm (README)
+PAPER_RATIO = 0.0528      # the paper's alpha = 0.25, 12 trials, the Table 1 arm (docs/tuning.md)
 
 
 def ratios(summary):

@@ -26,13 +26,16 @@ EXECUTABLES = {
     "ilc_ros": {},
     "ilc_learner": {"learner": "ilc_learner"},
     "sim_bridge": {"simulator": "sim_bridge"},
-    "ilc_controller": {"controller": "ilc_controller"},
+    "ilc_controller": {"controller": "ilc_controller",
+                       "trajectory_trials": "ilc_trajectory_trials"},
     "ilc_bringup": {"sim_and_controller": "ilc_controller"},
 }
 # What a node needs to start (the controller has no robot of its own: a robot's parameter file;
 # the learner learns a scenario).
 NODE_ARGUMENTS = {
     "controller": ["--params-file", str(ROOT / "params" / "controller_oh_1988.yaml")],
+    "trajectory_trials": ["--params-file",
+                          str(ROOT / "params" / "trajectory_trials_oh_1988.yaml")],
     "learner": ["--params-file", str(ROOT / "params" / "oh_bien_suh_1988_two_link.yaml"),
                 "-p", f"store.directory:={tempfile.mkdtemp(prefix='ilc_learner_store_')}"],
     "sim_and_controller": ["--params-file", str(ROOT / "params" / "sim_oh_1988.yaml"),

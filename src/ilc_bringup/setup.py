@@ -12,6 +12,10 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        # the shipped parameter files (the workspace's params/ links here): scenarios, robots and
+        # the scenarios' variants, found by the launch files and `ilc run` in an install too
+        ("share/" + package_name + "/params", glob("params/*.yaml")),
+        ("share/" + package_name + "/params/variants", glob("params/variants/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -18,5 +18,7 @@ setup(
                  " that records trial bags."),
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
-    entry_points={"console_scripts": ["controller = ilc_controller.controller_node:main"]},
+    entry_points={"console_scripts": [
+        "controller = ilc_controller.controller_node:main",
+        "trajectory_trials = ilc_controller.trajectory_trials_node:main"]},
 )

@@ -33,26 +33,46 @@ def executable(package: str, name: str) -> pathlib.Path:
     return path
 
 
+PARAMS_FILE = "--params-file"
+
+
 @dataclasses.dataclass(frozen=True)
 class ProcessSpec:
-    """One process of the graph: a name for the logs, the executable, its --ros-args."""
+    """One process of the graph: a name for the logs, the executable, its --ros-args, and the
+    namespace of its nodes ("": the root; relative, so that a launch file's pushed namespace
+    still applies above it)."""
 
     name: str
     package: str
     executable: str
     ros_arguments: Sequence[str]
     restartable: bool = False   # may be started again when it dies (Children's ``restarts``)
+    namespace: str = ""
 
     def command(self) -> List[str]:
-        return [str(executable(self.package, self.executable)), "--ros-args", *self.ros_arguments]
+        remap = ["-r", f"__ns:=/{self.namespace}"] if self.namespace else []
+        return [str(executable(self.package, self.executable)), "--ros-args",
+                *self.ros_arguments, *remap]
 
     def in_namespace(self, namespace: str) -> "ProcessSpec":
         """The same process with every node of it in ``namespace`` (one robot of several: its
         topics, services and parameter files, keyed /**/<node>, all apply there); named after the
         namespace."""
         name = namespace.strip("/")
-        return dataclasses.replace(self, name=f"{name}_{self.name}",
-                                   ros_arguments=[*self.ros_arguments, "-r", f"__ns:=/{name}"])
+        return dataclasses.replace(self, name=f"{name.replace('/', '_')}_{self.name}",
+                                   namespace=name)
+
+    def parameter_files(self) -> List[str]:
+        """The --params-file arguments in order: all a launch file needs to give a Node the same
+        parameters (ValueError for any other ROS argument, which a Node would not get)."""
+        arguments, files = list(self.ros_arguments), []
+        while arguments:
+            flag = arguments.pop(0)
+            if flag != PARAMS_FILE or not arguments:
+                raise ValueError(f"process {self.name}: {flag!r} in its ROS arguments "
+                                 f"{list(self.ros_arguments)} is not a {PARAMS_FILE} FILE")
+            files.append(arguments.pop(0))
+        return files
 
 
 class ChildDied(RuntimeError):

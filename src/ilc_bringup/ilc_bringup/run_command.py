@@ -16,34 +16,21 @@ default a multisine at 2 % of the effort limit) to the memory they play, and rec
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import pathlib
 import signal
 import sys
 
 from ilc_core.commands.common import print_json, trial_count
-from ilc_core.scenario import load_scenario
-from ilc_core.trial import ILCInputError
 
+from .config_files import params_search_path
 from .processes import ChildDied, Children
 from .run_monitor import RunMonitor, RunStopped
-from .run_plan import LAYOUTS, LEARNER_RESTARTS, RunPlan, plan_run
+from .run_plan import LAYOUTS, LEARNER_RESTARTS, RunPlan, plan_new_run, plan_run
 
 HELP = ("run the learning over ROS: simulator, controller and learner nodes, K trials, table and "
         "plots")
 DEFAULT_SCENARIO = "deluca_paesano_ulivi_1989.yaml"
-
-
-def _params_directories():
-    """Where scenario and robot files are looked for: ./params, then the installed share/."""
-    directories = [pathlib.Path.cwd() / "params"]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        directories.append(pathlib.Path(get_package_share_directory("ilc_bringup")) / "params")
-    except Exception:  # not installed: the working directory's params/ only
-        pass
-    return [directory for directory in directories if directory.is_dir()]
 
 
 def trial_list(text: str) -> tuple:
@@ -106,7 +93,8 @@ def add_arguments(parser) -> None:
                         help="print the result as JSON on stdout (progress on stderr)")
 
 
-def _plan(args) -> tuple:
+def plan_from_arguments(args) -> tuple:
+    """(RunPlan, scenario) of `ilc run ARGS`: a new run, or the run --resume goes on with."""
     if args.resume:
         directory = pathlib.Path(args.resume).absolute()
         recorded = RunPlan.read(directory)
@@ -118,23 +106,17 @@ def _plan(args) -> tuple:
                         excite=(*recorded.get("excite", ()), *args.excite),
                         simulator_extra=[params / name
                                          for name in recorded.get("simulator_extra", [])])
+    # the working directory's params/ (a user's own files), the checkout's, the installed share's
     paths = [pathlib.Path(p) for p in args.params] or [
-        next((d / DEFAULT_SCENARIO for d in _params_directories()
+        next((d / DEFAULT_SCENARIO for d in params_search_path()
               if (d / DEFAULT_SCENARIO).is_file()),
              pathlib.Path("params") / DEFAULT_SCENARIO)]
-    name = load_scenario(paths, args.overrides).name
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    directory = pathlib.Path(args.out or pathlib.Path("runs") / f"{name}-{stamp}").absolute()
-    if (directory / "store").exists():
-        raise ILCInputError(f"--out {directory} already holds a run: give another directory, or "
-                            f"--resume it")
-    return plan_run(directory, paths, args.overrides, args.trials, args.processes,
-                    _params_directories(),
-                    excite=args.excite, simulator_extra=args.sim_params)
+    return plan_new_run(paths, args.overrides, args.trials, args.processes, directory=args.out,
+                        excite=args.excite, simulator_extra=args.sim_params)
 
 
 def run(args) -> int:
-    plan, scenario = _plan(args)
+    plan, scenario = plan_from_arguments(args)
     out = sys.stderr if args.json else sys.stdout
     stop = {"signal": None}
 

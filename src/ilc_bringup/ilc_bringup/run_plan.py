@@ -274,6 +274,37 @@ def plan_run(directory, scenario_files, overrides, trials, layout, search, resum
                                           default_name=files[0].stem)
 
 
+def default_run_directory(scenario_name: str) -> pathlib.Path:
+    """A new run's directory unless one is given: runs/<scenario>-<time>/ under the working
+    directory (``ilc run``, learning_run.launch.py)."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return (pathlib.Path("runs") / f"{scenario_name}-{stamp}").absolute()
+
+
+def plan_new_run(scenario_files, overrides, trials, layout, directory=None, search=None,
+                 excite=(), simulator_extra=()):
+    """(RunPlan, scenario) of a new run, as ``ilc run`` and learning_run.launch.py both plan it:
+    ``directory`` (default: ``default_run_directory``) must hold no run yet; the robot's files
+    are looked for beside the scenario, then in ``search`` (default: ``params_search_path()``,
+    the working directory's params/, the checkout's, the installed share's)."""
+    from ilc_core.scenario import load_scenario
+
+    from .config_files import params_search_path
+    paths = [pathlib.Path(path) for path in scenario_files]
+    for path in paths:
+        if not path.is_file():
+            raise ILCInputError(f"scenario file {path}: no such file")
+    if directory in (None, ""):
+        directory = default_run_directory(load_scenario(paths, list(overrides)).name)
+    directory = pathlib.Path(directory).absolute()
+    if (directory / "store").exists():
+        raise ILCInputError(f"run directory {directory} already holds a run: give another "
+                            f"directory, or resume it (ilc run --resume)")
+    return plan_run(directory, paths, overrides, trials, layout,
+                    params_search_path() if search is None else search,
+                    excite=excite, simulator_extra=simulator_extra)
+
+
 def _simulator_files(paths) -> tuple:
     files = tuple(pathlib.Path(path).absolute() for path in paths)
     for path in files:

@@ -10,7 +10,8 @@ from typing import List
 
 from ilc_core.learning.plots import plot_reports
 from ilc_core.scenario.analysis import analyze
-from ilc_core.scenario.plots import _pyplot, _save, plot_analysis
+from ilc_core.scenario.plots import (_pyplot, _save, plot_analysis, plot_memory_and_feedback,
+                                     set_suptitle)
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import bag_name, read_trial_bag
 
@@ -43,10 +44,10 @@ def plot_error_profiles(bags: _Trials, scenario, last: int, path) -> pathlib.Pat
                 axes[row, 0].plot(trial.time, trial.error[:, row], label=f"trial {k}",
                                   linewidth=1.0)
         axes[row, 0].set_ylabel(f"{joint} error ({scenario.plant.unit})")
+        axes[row, 0].set_xlabel("time in the trial (s)")
         axes[row, 0].grid(True, alpha=0.3)
         axes[row, 0].legend(fontsize=8)
-    axes[-1, 0].set_xlabel("time in the trial (s)")
-    figure.suptitle(f"{scenario.name}: tracking error along the trial")
+    set_suptitle(figure, f"{scenario.name}: tracking error along the trial")
     return _save(figure, path)
 
 
@@ -54,23 +55,29 @@ def plot_memory_against_feedback(bags: _Trials, scenario, last: int, path) -> pa
     trials = {k: bags[k] for k in (1, last)}
     joints = scenario.plant.joint_names
     pyplot = _pyplot()
-    figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.6 * len(joints)), squeeze=False)
+    figure, axes = pyplot.subplots(len(joints), 1, figsize=(10, 2.8 * len(joints)), squeeze=False)
+    played = trials[last] if trials[last] is not None else trials[1]
+    injection = played.injection if played is not None else scenario.plant.loop.injection
     for row, joint in enumerate(joints):
+        # the feedback of trial 1 (no memory yet) and of the last, and the memory the last played
         for k, trial in trials.items():
-            if trial is None:
-                continue
-            if trial.feedback_effort is not None:
+            if k != last and trial is not None and trial.feedback_effort is not None:
                 axes[row, 0].plot(trial.time, trial.feedback_effort[:, row], linewidth=1.0,
-                                  label=f"feedback u', trial {k}")
-            if k == last:
-                axes[row, 0].plot(trial.time, trial.feedforward[:, row], linewidth=1.4,
-                                  label=f"memory v played on trial {k} "
-                                        f"({trial.injection.replace('_', ' ')})")
-        axes[row, 0].set_ylabel(joint)
+                                  color="0.55", label=f"feedback u', trial {k}")
+        final = trials[last]
+        memory_axes = plot_memory_and_feedback(
+            axes[row, 0], scenario.plant.reference.time if final is None else final.time,
+            None if final is None else final.feedforward[:, row],
+            None if final is None or final.feedback_effort is None
+            else final.feedback_effort[:, row],
+            injection, scenario.plant.unit,
+            memory_label=f"memory v played on trial {last} ({injection.replace('_', ' ')})",
+            feedback_label=f"feedback u', trial {last}")
+        axes[row, 0].set_ylabel(f"{joint} " + axes[row, 0].get_ylabel())
+        if memory_axes is not axes[row, 0]:
+            memory_axes.set_ylabel(f"{joint} " + memory_axes.get_ylabel())
         axes[row, 0].grid(True, alpha=0.3)
-        axes[row, 0].legend(fontsize=8)
-    axes[-1, 0].set_xlabel("time in the trial (s)")
-    figure.suptitle(f"{scenario.name}: the memory takes over from the feedback")
+    set_suptitle(figure, f"{scenario.name}: the memory takes over from the feedback")
     return _save(figure, path)
 
 

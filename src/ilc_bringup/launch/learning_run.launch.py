@@ -1,80 +1,89 @@
 r"""A learning run on a full ROS 2 install: the simulator, the controller and the learner.
 
-    ros2 launch ilc_bringup learning_run.launch.py scenario:=deluca_paesano_ulivi_1989 \
-        robot:=deluca_1989
-    ros2 launch ilc_bringup learning_run.launch.py layout:=separate trials:=12
+    ros2 launch ilc_bringup learning_run.launch.py scenario:=deluca_paesano_ulivi_1989
+    ros2 launch ilc_bringup learning_run.launch.py layout:=separate trials:=12 namespace:=arm1 \
+        run_directory:=/tmp/run1 overrides:="law.gain=0.5"
 
-scenario names a file params/<scenario>.yaml (the learner's), robot the pair
-params/sim_<robot>.yaml and params/controller_<robot>.yaml, both looked up in params_dir.
-``ilc run`` does the same from a shell, and prints the table and the plots. A learner that dies
-is started again after learner_respawn_delay s, at most learner_respawns times (as ``ilc run``
-does): it goes on from its crash-safe store, and the controller (learner.fallback wait) asks it
-again meanwhile.
+The run ``ilc run`` makes of the same arguments, planned by the same code
+(ilc_bringup.launch_plans.learning_run: run_plan.plan_new_run, RunPlan.write, RunPlan.processes):
+scenario names params_dir/<scenario>.yaml (or is a .yaml path), its scenario.robot the robot's
+sim_<robot>.yaml and controller_<robot>.yaml (beside it, else in the shipped params); the run's
+parameter files are written into run_directory/params/ (default: a new runs/<scenario>-<time>/
+under the working directory), its bags go to run_directory/trials/, the store to
+run_directory/store/. ``ilc run`` does the same from a shell, and prints the table and the
+plots. A learner that dies is started again after learner_respawn_delay s, at most
+learner_respawns times (as ``ilc run`` does): it goes on from its crash-safe store, and the
+controller (learner.fallback wait) asks it again meanwhile. A simulator or controller that exits
+shuts the launch down (as it stops ``ilc run``); ``ilc run --resume <run_directory>`` goes on.
 """
 
-import os
+import pathlib
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from ilc_bringup.run_plan import LEARNER_RESTARTS, WAIT_FOR_LEARNER_SEC
+from ilc_bringup.config_files import installed_params_directory, shipped_params_directory
+from ilc_bringup.launch_plans import (LearningRunRequest, learning_run, override_list,
+                                      trial_count_of)
+from ilc_bringup.run_plan import LEARNER_RESTARTS
+
+
+def _argument(context, name):
+    return LaunchConfiguration(name).perform(context)
 
 
 def _nodes(context):
-    params = LaunchConfiguration("params_dir").perform(context)
-    scenario = os.path.join(params, LaunchConfiguration("scenario").perform(context) + ".yaml")
-    robot = LaunchConfiguration("robot").perform(context)
-    simulator = os.path.join(params, f"sim_{robot}.yaml")
-    controller = os.path.join(params, f"controller_{robot}.yaml")
-    trials = int(LaunchConfiguration("trials").perform(context))
-    trial_directory = os.path.abspath(LaunchConfiguration("trial_directory").perform(context))
-    # wait, for as long as ilc run waits: a respawned learner answers the request sent again
-    run = {"trial.count": trials, "trial.directory": trial_directory, "learner.fallback": "wait",
-           "learner.timeout": WAIT_FOR_LEARNER_SEC}
-    learner = Node(package="ilc_learner", executable="learner", output="screen",
-                   respawn=True, respawn_delay=float(
-                       LaunchConfiguration("learner_respawn_delay").perform(context)),
-                   respawn_max_retries=int(
-                       LaunchConfiguration("learner_respawns").perform(context)),
-                   parameters=[scenario, {
-                       "trial.directory": trial_directory,
-                       "service.wait_timeout": WAIT_FOR_LEARNER_SEC,
-                       "store.directory": os.path.abspath(
-                           LaunchConfiguration("store_directory").perform(context))}])
-    if LaunchConfiguration("layout").perform(context) == "composed":
-        return [learner, Node(package="ilc_bringup", executable="sim_and_controller",
-                              output="screen",
-                              parameters=[simulator, controller, run])]
-    # Across processes every lockstep step wakes the other process twice: the EventsExecutor costs
-    # a fraction of the SingleThreadedExecutor's CPU per wake-up (as ilc run --processes separate).
-    events = {"executor": "events"}
-    return [learner,
-            Node(package="sim_bridge", executable="simulator", output="screen",
-                 parameters=[simulator, events]),
-            Node(package="ilc_controller", executable="controller", output="screen",
-                 parameters=[controller, run, events])]
+    request = LearningRunRequest(
+        scenario=_argument(context, "scenario"),
+        params_directory=pathlib.Path(_argument(context, "params_dir")),
+        layout=_argument(context, "layout"), trials=trial_count_of(_argument(context, "trials")),
+        run_directory=_argument(context, "run_directory"), robot=_argument(context, "robot"),
+        overrides=tuple(override_list(_argument(context, "overrides"))),
+        namespace=_argument(context, "namespace"))
+    plan, processes = learning_run(request)
+    respawn = {"respawn": True,
+               "respawn_delay": float(_argument(context, "learner_respawn_delay")),
+               "respawn_max_retries": int(_argument(context, "learner_respawns"))}
+
+    def required(spec):
+        # as ilc run: a simulator or controller that dies stops the run (--resume goes on)
+        return {"on_exit": Shutdown(reason=f"{spec.name} exited; the run cannot go on without "
+                                           f"it (ilc run --resume {plan.directory} goes on)")}
+    # each process as ilc run starts it: the same executable, the same files in the same order
+    return [Node(package=spec.package, executable=spec.executable, namespace=spec.namespace,
+                 parameters=spec.parameter_files(), output="screen",
+                 **(respawn if spec.restartable else required(spec)))
+            for spec in processes]
 
 
 def generate_launch_description():
+    shipped = installed_params_directory() or shipped_params_directory()
     return LaunchDescription([
         DeclareLaunchArgument("scenario", default_value="deluca_paesano_ulivi_1989",
-                              description="params/<scenario>.yaml: the learner's scenario"),
-        DeclareLaunchArgument("robot", default_value="deluca_1989",
-                              description="params/sim_<robot>.yaml and "
-                                          "params/controller_<robot>.yaml"),
-        DeclareLaunchArgument("params_dir", default_value=os.path.join(os.getcwd(), "params"),
-                              description="where the parameter files are"),
+                              description="params_dir/<scenario>.yaml, or a .yaml file: the "
+                                          "learner's scenario"),
+        DeclareLaunchArgument("robot", default_value="",
+                              description="sim_<robot>.yaml and controller_<robot>.yaml; "
+                                          "default: the scenario's scenario.robot"),
+        DeclareLaunchArgument("params_dir", default_value=str(shipped),
+                              description="where scenario names are looked up (default: the "
+                                          "installed share/ilc_bringup/params)"),
         DeclareLaunchArgument("layout", default_value="composed",
                               description="composed: simulator + controller in one process | "
                                           "separate"),
-        DeclareLaunchArgument("trials", default_value="12",
-                              description="trials the controller runs"),
-        DeclareLaunchArgument("trial_directory", default_value="ilc_trials",
-                              description="where the bags go"),
-        DeclareLaunchArgument("store_directory", default_value="ilc_learner_store",
-                              description="the learner's memory store"),
+        DeclareLaunchArgument("trials", default_value="",
+                              description="trials the controller runs (default: "
+                                          "scenario.trials)"),
+        DeclareLaunchArgument("run_directory", default_value="",
+                              description="the run's directory: params/, trials/, store/ "
+                                          "(default: a new runs/<scenario>-<time>/ here)"),
+        DeclareLaunchArgument("overrides", default_value="",
+                              description="scenario parameters NAME=VALUE separated by ';' "
+                                          "(ilc run --set)"),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="the robot's namespace (every node of the run in it)"),
         DeclareLaunchArgument("learner_respawn_delay", default_value="2.0",
                               description="s before a learner that died is started again"),
         DeclareLaunchArgument("learner_respawns", default_value=str(LEARNER_RESTARTS),

@@ -2,6 +2,9 @@
 |memory| is the controller's effort limit unless the scenario sets its own."""
 
 import pathlib
+import shutil
+
+import pytest
 
 from ilc_bringup.run_plan import learned_scenario, plan_run
 from ilc_core.learning import GuardSettings, LearningSession
@@ -36,3 +39,33 @@ def test_a_scenarios_own_largest_memory_wins_and_a_reference_memory_gets_none(tm
                                  [PARAMS])
     assert scenario.plant.loop.injection == "position_reference" \
         and "guard.max_abs" not in elastic.learner
+
+
+def test_a_scenario_of_the_users_own_finds_the_shipped_robot_files_from_any_directory(
+        tmp_path, monkeypatch):
+    """``ilc run my.yaml`` outside the workspace: the robot's files come from the checkout's (or
+    the installed) params/, as the launch files find them."""
+    from ilc_bringup.config_files import source_params_directory
+    from ilc_bringup.run_plan import plan_new_run
+    monkeypatch.chdir(tmp_path)
+    mine = tmp_path / "elsewhere" / "my_scenario.yaml"
+    mine.parent.mkdir()
+    shutil.copyfile(PARAMS / "oh_bien_suh_1988_two_link.yaml", mine)
+    plan, _ = plan_new_run([mine], [], 2, "separate")
+    assert plan.directory.parent == tmp_path / "runs"
+    assert plan.robot.controller.parent == source_params_directory()
+    assert plan.robot.controller.name == "controller_oh_1988.yaml"
+
+
+def test_a_process_in_a_namespace_gives_its_files_to_a_launch_file_and_its_remap_to_a_shell():
+    from ilc_bringup.processes import ProcessSpec
+    spec = ProcessSpec("learner", "ilc_learner", "learner",
+                       ["--params-file", "a.yaml", "--params-file", "b.yaml"],
+                       restartable=True).in_namespace("/cell/arm2/")
+    assert (spec.name, spec.namespace) == ("cell_arm2_learner", "cell/arm2")
+    assert spec.parameter_files() == ["a.yaml", "b.yaml"]
+    assert spec.command()[1:] == ["--ros-args", "--params-file", "a.yaml", "--params-file",
+                                  "b.yaml", "-r", "__ns:=/cell/arm2"]
+    other = ProcessSpec("learner", "ilc_learner", "learner", ["-p", "x:=1"])
+    with pytest.raises(ValueError, match="'-p'.*is not a --params-file FILE"):
+        other.parameter_files()

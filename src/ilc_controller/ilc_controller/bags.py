@@ -3,10 +3,13 @@ here."""
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 import shutil
+from typing import List, Optional
 
 from ilc_core.trial_bag import OUTCOME_COMPLETE, TrialRecording, bag_name, write_trial_bag
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout
 
 from .feedforward import PLAYED
 
@@ -39,12 +42,42 @@ class BagNotWritten(Exception):
         return not isinstance(self.cause, OSError)
 
 
+def exact_states(raws: Optional[List[bytes]]) -> Optional[List[bytes]]:
+    """The serialized JointStates ``raws`` without bytes past each message's end. rclpy's
+    ``serialize_message`` of a JointState with an empty array (a joint_state_broadcaster's
+    without velocities; the controller serializes the reset's state so) leaves 8 bytes of
+    padding after it, which rosbags, reading the bag, refuses as a size mismatch. The layout is
+    found again whenever the length, the frame_id, the names or the counts differ from the
+    message before (a trial's states share one); bytes that are no JointState are left as they
+    are (the reader says what is wrong with them)."""
+    if raws is None:
+        return None
+    exact: List[bytes] = []
+    length, end, key, slices = -1, 0, None, ()
+    for raw in raws:
+        if len(raw) != length or [raw[cut] for cut in slices] != key:
+            try:
+                layout = JointStateLayout(raw)
+            except CdrFormatError:
+                length = -1
+                exact.append(raw)
+                continue
+            # frame_id, the names and the position count; the velocity and effort counts
+            slices = (slice(12, layout.arrays[0][0]),
+                      *(slice(offset, offset + 4) for offset in layout.count_offsets[1:]))
+            length, end, key = len(raw), layout.end, [raw[cut] for cut in slices]
+        exact.append(raw if end >= length else raw[:end])
+    return exact
+
+
 def write_bag(directory, recording: TrialRecording, storage: str,
               compression: str = "none") -> pathlib.Path:
     """Write ``recording`` as its trial's new bag in ``directory`` (created if missing) at
     ``bag_path``; returns the path. A write that fails raises BagNotWritten, after removing what it
     wrote (best effort): no half bag is left for a reader, and the space it took is free again."""
     path = bag_path(directory, recording.trial_index, recording.outcome)
+    recording = dataclasses.replace(recording,
+                                    joint_states_raw=exact_states(recording.joint_states_raw))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         write_trial_bag(path, recording, storage, compression=compression)

@@ -31,7 +31,9 @@ Two rules keep the trials exactly what they were:
   than that command), for at most ``answer_timeout`` s: no command is left in flight to step a
   lockstep simulator after its exact reset, and the trial's first state is one nobody answered.
 
-No rclpy here.
+The joint states may be a joint_state_broadcaster's: any order, joints of no interest (only the
+law's own must be there and finite), no velocities (derived as in a trial, joint_state_input.py,
+from the first state after the hold began: that one at 0 rad/s). No rclpy here.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .feedback_law import FeedbackLaw
+from .joint_state_input import BackwardDifference
 from .trial_loop import TrialAborted, joint_indices
 
 PACE = 0.5  # of the control period: the shortest wall time between two commands between trials
@@ -77,6 +80,8 @@ class BetweenTrials:
         self._newest_state_ns: Optional[int] = None     # of the states received since that command
         self._handing_over_since: Optional[float] = None
         self.commands_sent = 0                           # by the hold (or zero) since start-up
+        # velocities of states without any (joint_state_input.py), restarted by each hold
+        self._derivation = BackwardDifference(sample_period)
 
     # ------------------------------------------------------------------ the trial sequence's side
     def commanded(self, stamp_ns: int) -> None:
@@ -89,6 +94,7 @@ class BetweenTrials:
         """Command from the next state on, holding ``position`` (tracked joints; None: where the
         arm is at the next state) with ``law``; nothing in mode none."""
         self._law, self._names_seen = law, None
+        self._derivation.restart()
         if position is not None:
             self.target, self._target_from_next_state = np.array(position, dtype=float), False
         else:
@@ -101,6 +107,7 @@ class BetweenTrials:
         if self._law is not None and (self.target is not None or self._target_from_next_state):
             self.commanding = self.mode is not BetweenTrialsMode.NONE
         self._handing_over_since = None
+        self._derivation.restart()  # the states while stopped were not differenced
 
     def release(self) -> None:
         """Nothing more until the next trial has ended: the feedback cannot be trusted."""
@@ -133,6 +140,14 @@ class BetweenTrials:
             self._newest_state_ns = stamp_ns
         if not self.commanding:
             return None
+        positions, velocities = (np.asarray(positions, dtype=float),
+                                 np.asarray(velocities, dtype=float))
+        if positions.size != len(names):
+            return None
+        if velocities.size == 0:  # every state of the hold is differenced, answered or not
+            velocities = self._derivation.velocities(stamp_ns, names, positions)
+        elif velocities.size != len(names):
+            return None
         now = self._clock()
         if now - self._last_command_at < self._min_interval:
             return None
@@ -143,23 +158,21 @@ class BetweenTrials:
             except TrialAborted:
                 return None
             self._names_seen = names
-        positions, velocities = (np.asarray(positions, dtype=float),
-                                 np.asarray(velocities, dtype=float))
-        if positions.size != len(names) or velocities.size != len(names) or not (
-                np.all(np.isfinite(positions)) and np.all(np.isfinite(velocities))):
-            return None
+        tracked, fed_back = self._tracked_index, self._fed_back_index
+        used = (positions[tracked], velocities[tracked], positions[fed_back],
+                velocities[fed_back])
+        if not all(np.all(np.isfinite(values)) for values in used):
+            return None  # the law's joints only: another joint's NaN is none of its business
         n = law.n_joints
         if self.mode is BetweenTrialsMode.ZERO:
             command = np.zeros(n)
         else:
-            q = positions[self._tracked_index]
+            q = used[0]
             if self._target_from_next_state:
                 self.target, self._target_from_next_state = q.copy(), False
             rest = np.zeros(n)
             feedback, command = np.empty(n), np.empty(n)
-            law.compute(self.target, rest, q, velocities[self._tracked_index],
-                        positions[self._fed_back_index],
-                        velocities[self._fed_back_index], rest, feedback, command)
+            law.compute(self.target, rest, q, used[1], used[2], used[3], rest, feedback, command)
         self.commanded(stamp_ns)
         self.commands_sent += 1
         return command

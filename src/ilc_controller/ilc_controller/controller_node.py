@@ -3,7 +3,11 @@
 Topics (names and QoS from ilc_formats.topics)
   joint_states (sub, sensor_msgs/JointState, raw): the robot's state; header.stamp = the robot's
       time.
-  effort_commands (pub, sensor_msgs/JointState): name + effort for the actuated joints.
+  effort_commands (pub, sensor_msgs/JointState): name + effort for the actuated joints; or, with
+      command.interface forward_command_controller, <command.controller>/commands (pub,
+      std_msgs/Float64MultiArray): the efforts in command.joints order, as ros2_control's
+      forward_command_controller takes them (command_output.py). joint_states may then be a
+      joint_state_broadcaster's: any order, extra joints, no velocities (joint_state_input.py).
   feedforward_memory (sub, ilc_msgs/FeedforwardMemory, latched): a memory pushed by the learner;
       played on the trial it names (or on the next one, trial_index 0) when the learner's service
       gives none.
@@ -69,12 +73,13 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
 from ilc_formats import topics
 from ilc_formats.stamps import split_nanoseconds, to_nanoseconds
-from ilc_ros.joint_states import EffortCommandEncoder
+from ilc_ros.joint_states import EffortCommandEncoder, Float64ArrayWriter
 from ilc_ros.messages import MESSAGE_CLASSES, duration_message
 from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
@@ -82,6 +87,7 @@ from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
 from .bag_writer import BagWriter
 from .bags import finished_message, write_bag
+from .command_output import CommandInterface, command_order, commands_topic, forward_command_data
 from .node_parameters import (NODE_NAME, PARAMETERS, configuration_table, configuration_tables,
                               ignored_message)
 from .runtime_parameters import RuntimeParameters
@@ -121,9 +127,7 @@ class ControllerNode(Node):
         show_values_in_force(self, table, self._built.in_force, replace_overrides=True)
         self._runtime = RuntimeParameters(self, self._source)
         s = self.settings
-        self._command_encoder = EffortCommandEncoder(s.actuated_joints)
-        self._command_publisher = self.create_publisher(JointState, topics.EFFORT_COMMANDS.name,
-                                                        COMMAND_QOS)
+        self._make_command_publisher(s)
         self._memory_publisher = self.create_publisher(
             FeedforwardMemory, topics.MEMORY_PLAYED.name, topic_qos(topics.MEMORY_PLAYED))
         self._finished_publisher = self.create_publisher(
@@ -150,7 +154,8 @@ class ControllerNode(Node):
         self.create_timer(TICK_SEC, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._ready = True
         self.get_logger().info(
-            f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)}, "
+            f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)} "
+            f"on {self._command_publisher.topic_name} ({self._command_description}), "
             f"feedforward added to the {s.injection.replace('_', ' ')}; kp {list(s.kp)} N m/rad, "
             f"kd {list(s.kd)} N m s/rad; reference: "
             f"{self.reference.description or values['reference.type']} "
@@ -159,6 +164,24 @@ class ControllerNode(Node):
             f"{s.learner_service} (timeout {s.learner_timeout:g} s, fallback "
             f"{s.learner_fallback}); bags in "
             f"{s.directory} ({s.storage}); {s.trial_count} trial(s) from start-up")
+
+    def _make_command_publisher(self, s) -> None:
+        """The publisher of command.interface, and how a command row becomes its bytes."""
+        if s.command_interface is CommandInterface.FORWARD_COMMAND_CONTROLLER:
+            order, writer = (command_order(s.actuated_joints, s.command_joints, self._source),
+                             Float64ArrayWriter(len(s.command_joints)))
+            self._encode_command = lambda stamp, command: writer.write(
+                forward_command_data(command, order))
+            self._command_publisher = self.create_publisher(
+                Float64MultiArray, commands_topic(s.command_controller), COMMAND_QOS)
+            self._command_description = (f"std_msgs/Float64MultiArray of {list(s.command_joints)}"
+                                         ", unstamped")
+            return
+        encoder = EffortCommandEncoder(s.actuated_joints)
+        self._encode_command = encoder.encode
+        self._command_publisher = self.create_publisher(JointState, topics.EFFORT_COMMANDS.name,
+                                                        COMMAND_QOS)
+        self._command_description = "sensor_msgs/JointState, stamped"
 
     @property
     def settings(self):
@@ -259,7 +282,7 @@ class ControllerNode(Node):
         self._pending = None  # a late answer is ignored (_on_service_answer)
 
     def publish_command(self, stamp: Tuple[int, int], command: np.ndarray) -> None:
-        self._command_publisher.publish(self._command_encoder.encode(stamp, command))
+        self._command_publisher.publish(self._encode_command(stamp, command))
 
     def publish_signals(self, loop: TrialLoop, n: int, stamp: Tuple[int, int]) -> None:
         if self._signals is not None:

@@ -13,10 +13,10 @@ live in params/controller_*.yaml). Every entry always holds a concrete value, so
 starts the same node:
 
 * FROM_NODE entries are shown with the value in force once the node has built its law and
-  reference: ``actuated_joints`` and ``controller.fed_back_joints`` resolved, ``controller.kp``
-  / ``kd`` in N m/rad (computed from kp_amp x torque_constant when those are given), the
-  absolute ``trial.directory``, and the ``reference.*`` numbers the reference type uses (their
-  defaults resolved);
+  reference: ``actuated_joints``, ``controller.fed_back_joints`` and ``command.joints``
+  resolved, ``controller.kp`` / ``kd`` in N m/rad (computed from kp_amp x torque_constant
+  when those are given), the absolute ``trial.directory``, and the ``reference.*`` numbers the
+  reference type uses (their defaults resolved);
 * ``.inf`` means "no limit" (``controller.effort_limit``, ``watchdog.max_position_error``), 0.0
   is the placeholder of kp_amp, kd_amp, torque_constant when kp/kd are given.
 
@@ -54,6 +54,7 @@ from ilc_formats.parameter_table import (FROM_NODE, REQUIRED, ParameterSpec, Par
 from ilc_ros.node_main import executor_parameters
 
 from .between_trials import BETWEEN_TRIALS_MODES
+from .command_output import COMMAND_INTERFACES, DEFAULT_CONTROLLER
 from .feedback_law import CONTROLLER_TYPES, LAWS
 
 
@@ -145,6 +146,18 @@ PARAMETERS = ParameterTable(NODE_NAME, [
     P("trial.compression", "none", "none | zstd: the bag's data file compressed as rosbag2's file "
       "compression does (<name>.mcap.zstd, about 5x smaller; rosbag2, rosbags and the learner "
       "read it)", choices=COMPRESSIONS),
+    P("command.interface", "effort_commands", "effort_commands: sensor_msgs/JointState (name + "
+      "effort of the actuated joints) on effort_commands, stamped with the joint state it "
+      "answers | forward_command_controller: std_msgs/Float64MultiArray on "
+      "<command.controller>/commands, one effort per joint of command.joints in that order "
+      "(ros2_control's effort_controllers/JointGroupEffortController; no stamp: a command "
+      "answers the latest state)", choices=COMMAND_INTERFACES),
+    P("command.controller", DEFAULT_CONTROLLER, "forward_command_controller: the ros2_control "
+      "controller's name; commands go to <command.controller>/commands (relative: it follows "
+      "the namespace)"),
+    P("command.joints", FROM_NODE, "forward_command_controller: that controller's joints "
+      "parameter, the order of its data; each actuated joint once (= actuated_joints unless "
+      "given)", type=_T.STRING_ARRAY),
     P("trial.publish_signals", True, "publish reference, feedback_effort, applied_feedforward and "
       "tracking_error live every step (for ros2 bag record, plots); the bag has them either way"),
     P("reset.mode", "service", "service: call reset.service | move: a quintic repositioning move "

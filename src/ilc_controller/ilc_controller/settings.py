@@ -30,6 +30,7 @@ from ilc_formats.parameter_files import ParameterError, Parameters
 from ilc_formats.parameter_table import ParameterTable, ParameterType
 
 from .between_trials import BetweenTrialsMode
+from .command_output import CommandInterface, command_order
 from .excitation_settings import excitation_schedule, trial_indices, trials_in_force
 from .feedback_law import LAWS, ControllerType, FeedbackLaw
 from .node_parameters import (DEFAULT_TRIAL_DIRECTORY, PARAMETERS, LearnerFallback, ResetMode,
@@ -69,6 +70,11 @@ class ControllerSettings:
     # the identification trials; None: excitation.kind none
     excitation: Optional[ExcitationSchedule] = None
     between_trials: BetweenTrialsMode = BetweenTrialsMode.HOLD  # between_trials.mode
+    # command.*: where the commands go (command_output.py); command_joints: the forward
+    # controller's joints, a permutation of actuated_joints
+    command_interface: CommandInterface = CommandInterface.EFFORT_COMMANDS
+    command_controller: str = "effort_controller"
+    command_joints: Tuple[str, ...] = ()
 
     @property
     def effort_limit_or_none(self) -> Optional[Tuple[float, ...]]:
@@ -140,6 +146,17 @@ def bound(value, n: int, key: str, source: str) -> Optional[np.ndarray]:
     return None if all(math.isinf(limit) for limit in limits) else np.asarray(limits, dtype=float)
 
 
+def _controller_name(name: str, source: str) -> str:
+    """``command.controller``: a ros2_control controller's name (a topic name's part)."""
+    stripped = name.strip("/")
+    if not stripped or any(not (c.isalnum() or c in "_/") for c in stripped) \
+            or stripped[0].isdigit() or "//" in stripped:
+        raise ParameterError(f"{source}: parameter 'command.controller' {name!r} is not a "
+                             "controller name (letters, digits, _ and /, not starting with a "
+                             "digit)")
+    return stripped
+
+
 def settings_from_parameters(values: Mapping[str, Any],
                              source: str = "parameters") -> ControllerSettings:
     """The settings from checked values (``PARAMETERS.values(...)``: defaults filled in)."""
@@ -151,6 +168,8 @@ def settings_from_parameters(values: Mapping[str, Any],
         if len(names) != len(joints):
             raise ParameterError(f"{source}: parameter {key!r} has {len(names)} names for "
                                  f"{len(joints)} joints")
+    command_joints = _names(p, "command.joints", actuated)
+    command_order(actuated, command_joints, source)  # each actuated joint once, or refused
     n = len(joints)
     kp, kd = gains(values, n, source)
     directory = pathlib.Path(values.get("trial.directory")
@@ -176,6 +195,9 @@ def settings_from_parameters(values: Mapping[str, Any],
         learner_fallback=LearnerFallback(p.string("learner.fallback")),
         state_timeout=p.number("watchdog.state_timeout", strictly_positive=True),
         between_trials=BetweenTrialsMode(p.string("between_trials.mode")),
+        command_interface=CommandInterface(p.string("command.interface")),
+        command_controller=_controller_name(p.string("command.controller"), source),
+        command_joints=command_joints,
         max_position_error=bound(values["watchdog.max_position_error"], n,
                                  "watchdog.max_position_error", source))
     return with_excitation(settings, values, source)
@@ -267,6 +289,7 @@ def values_in_force(
     in_force: Dict[str, Any] = {
         "actuated_joints": list(settings.actuated_joints),
         "controller.fed_back_joints": list(settings.fed_back_joints),
+        "command.joints": list(settings.command_joints),
         "controller.kp": list(settings.kp),
         "controller.kd": list(settings.kd),
         "trial.directory": settings.directory,

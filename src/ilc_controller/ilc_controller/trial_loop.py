@@ -8,7 +8,9 @@ from it. The loop ends after the reference's last sample; an error above the bou
 missing from the states or a skipped sample raises TrialAborted. On an identification trial the
 feedforward applied is the memory plus the excitation; the bag records the memory alone as
 memory_played and the excitation's numbers as custom data ``ilc.excitation``, which regenerate it
-exactly. No rclpy here.
+exactly. A state without velocities (a joint_state_broadcaster of joints without a velocity
+interface) has them derived from the positions (joint_state_input.py), and the bag's custom data
+``ilc.velocity_source`` says which the PD used. No rclpy here.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
 
 from .feedback_law import FeedbackLaw
 from .feedforward import MemoryChoice, zero_memory
+from .joint_state_input import (DERIVATION, DERIVATION_KEY, VELOCITY_SOURCE_KEY,
+                                BackwardDifference, VelocitySource, velocity_source)
 
 
 class Phase(enum.Enum):
@@ -111,6 +115,13 @@ class TrialLoop:
         self._period_ns = reference.sample_period * 1e9
         self._names_seen = None
         self._tracked_index = self._fed_back_index = None
+        # the velocities of states that have none (joint_state_input.py), and how many were
+        self._derivation = BackwardDifference(reference.sample_period)
+        self.derived_count = 0
+
+    @property
+    def velocity_source(self) -> VelocitySource:
+        return velocity_source(self.count, self.derived_count)
 
     @property
     def finished(self) -> bool:
@@ -145,7 +156,10 @@ class TrialLoop:
             self._index_joints(list(names))
         positions, velocities = (np.asarray(positions, dtype=float),
                                  np.asarray(velocities, dtype=float))
-        if positions.size != len(names) or velocities.size != len(names):
+        if velocities.size == 0 and positions.size == len(names):
+            velocities = self._derivation.velocities(stamp_ns, names, positions)
+            self.derived_count += 1
+        elif positions.size != len(names) or velocities.size != len(names):
             raise TrialAborted(f"joint_states at {stamp_ns * 1e-9:.6f} s has {len(names)} names, "
                                f"{positions.size} "
                                f"positions and {velocities.size} velocities", release=True)
@@ -193,6 +207,10 @@ class TrialLoop:
         raw = (self.raw_states if self.raw_states is not None
                and len(self.raw_states) == self.count else None)
         custom = dict(extra_custom_data or {})
+        source = self.velocity_source
+        custom[VELOCITY_SOURCE_KEY] = source.value
+        if source is not VelocitySource.MEASURED:
+            custom[DERIVATION_KEY] = DERIVATION
         if self.excitation is not None:
             custom[CUSTOM_DATA_KEY] = self.excitation.to_json()
         return TrialRecording(

@@ -269,7 +269,7 @@ def test_a_trial_runs_to_its_end_and_is_announced_with_each_reset_mode(reset_mod
     assert recording.memory_stamp_ns == stamp_ns and memory.trial_index == 1
     assert recording.extra_custom_data == {
         "ilc.controller": "joint_pd", "ilc.node": NODE, "ilc.reference": "quintic",
-        "ilc.learner_fallback": "none"}
+        "ilc.learner_fallback": "none", "ilc.velocity_source": "measured"}
     steps = np.diff(recording.stamps_ns)
     assert np.all(steps == PERIOD_NS) and len(recording.joint_states_raw) == N
     if reset_mode == "service":

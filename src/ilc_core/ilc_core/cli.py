@@ -36,6 +36,10 @@ SUBCOMMANDS = (
 
 
 PLUGIN_GROUP = "ilc.commands"
+# The status of every refused input (an argument argparse refuses, an ILCInputError). 1 stays
+# Python's own (an uncaught exception), so a script tells a bug from bad input; a subcommand's own
+# statuses (ilc learn's LearnStatus) take 3 and up.
+INPUT_ERROR_STATUS = 2
 
 
 def plugin_commands() -> tuple:
@@ -87,12 +91,12 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except CommandLineError as error:
         print(_one_line(error), file=sys.stderr)
-        return 2
+        return INPUT_ERROR_STATUS
     try:
         return int(args.handler(args) or 0)
     except ILCInputError as error:  # bad parameters or data: say what, no traceback
         print(f"ilc {args.command}: error: {_one_line(error)}", file=sys.stderr)
-        return 2
+        return INPUT_ERROR_STATUS
 
 
 if __name__ == "__main__":

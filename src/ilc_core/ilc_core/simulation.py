@@ -311,14 +311,19 @@ class ElasticArmLoop:
     period. The trial starts at rest at q_d(0) with no joint deformation
     (theta = q, the paper's statement), unless ``initial_deformation`` puts
     the motors at the static deflection theta = q + K_E^-1 e1(q) or
-    ``initial_state`` gives the state outright.
+    ``initial_state`` gives the state outright. ``velocity_feedforward``: the PD's damping acts
+    on the error to the reference's velocity, K_D (vdot - thetadot), vdot = qdot_d + mu' (mu' by
+    finite differences), as a position servo fed a trajectory's velocities does, instead of the
+    paper's -K_D thetadot.
     """
 
     def __init__(self, arm: Optional[ElasticArm1992] = None, pd=None,
                  injection: str = INJECTION_POSITION_REFERENCE, integrator: str = "rk2",
-                 substeps: int = 1, initial_deformation: bool = False, initial_state=None):
+                 substeps: int = 1, initial_deformation: bool = False, initial_state=None,
+                 velocity_feedforward: bool = False):
         self.arm = arm if arm is not None else ElasticArm1992()
         self.pd = pd if pd is not None else self.arm.motor_pd()
+        self.velocity_feedforward = bool(velocity_feedforward)
         if injection not in (INJECTION_POSITION_REFERENCE, INJECTION_EFFORT):
             raise ILCInputError("injection must be 'position_reference' or 'effort', got "
                                 f"{injection!r}")
@@ -347,8 +352,17 @@ class ElasticArmLoop:
         link_reference = reference.position + feedforward if on_reference else reference.position
         feedback = np.empty((n_samples, 2))
         limit = self.pd.effort_limit
+        damped = None
+        if self.velocity_feedforward:
+            damped = self.pd.kd * (reference.velocity + (
+                np.gradient(feedforward, period, axis=0) if on_reference and n_samples > 1
+                else 0.0))
         for k in range(n_samples):
             u_pd = self.pd.feedback(link_reference[k], state[2:4], state[6:8], out=feedback[k])
+            if damped is not None:
+                u_pd += damped[k]
+                if limit is not None:
+                    np.clip(u_pd, -limit, limit, out=u_pd)
             saturated[k] = self.pd.saturated
             u = u_pd
             if not on_reference:
@@ -380,15 +394,25 @@ class TorqueLoop:
     always sampled and held. The trial starts at x(0) = x^D(0), the
     reference's first position and velocity (the paper's repositioning).
     ``feedback_effort`` is the PD output, zeros when there is no PD.
-    """
 
-    injection = INJECTION_EFFORT
+    ``injection`` 'position_reference' (needs the PD): the memory mu is an offset on the PD's
+    reference, which tracks q_d + mu with the velocity qdot_d + mu' (mu' by finite differences),
+    as a position-controlled arm's servo follows a trajectory q_d + mu sent to its
+    joint_trajectory_controller; the nominal torque, if any, stays that of q_d.
+    """
 
     def __init__(self, plant, nominal: Optional[Callable[[Reference], np.ndarray]] = None,
                  pd: Optional[JointPD] = None, input_hold: str = "foh", integrator: str = "rk4",
-                 substeps: int = 1, sample_period: float = 0.001):
+                 substeps: int = 1, sample_period: float = 0.001,
+                 injection: str = INJECTION_EFFORT):
         if input_hold not in ("foh", "zoh"):
             raise ILCInputError(f"input_hold must be 'foh' or 'zoh', got {input_hold!r}")
+        if injection not in (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE):
+            raise ILCInputError("injection must be 'effort' or 'position_reference', got "
+                                f"{injection!r}")
+        if injection == INJECTION_POSITION_REFERENCE and pd is None:
+            raise ILCInputError("a position_reference memory needs the PD that tracks it")
+        self.injection = injection
         # validates
         integrate_step(lambda x, u, t: x, np.zeros(1), None, 0.0, 1.0, integrator, substeps)
         self.plant, self.nominal, self.pd = plant, nominal, pd
@@ -404,15 +428,21 @@ class TorqueLoop:
         if nominal.shape != feedforward.shape:
             raise ILCInputError(f"nominal torque has shape {nominal.shape}, expected "
                                 f"{feedforward.shape}")
-        open_loop = _extend(nominal + feedforward)
+        on_reference = self.injection == INJECTION_POSITION_REFERENCE
+        open_loop = _extend(nominal if on_reference else nominal + feedforward)
+        target, target_velocity = reference.position, reference.velocity
+        if on_reference:
+            target = reference.position + feedforward
+            target_velocity = reference.velocity + (
+                np.gradient(feedforward, period, axis=0) if n_samples > 1
+                else np.zeros_like(feedforward))
         state = np.concatenate([reference.position[0], reference.velocity[0]])
         states = np.empty((n_samples + 1, 2 * n))
         feedback = np.zeros((n_samples, n))
         command = np.empty((n_samples, n))
         acceleration = np.empty((n_samples, n))
         for k in range(n_samples):
-            u_fb = (self.pd.feedback(reference.position[k], reference.velocity[k],
-                                     state[:n], state[n:])
+            u_fb = (self.pd.feedback(target[k], target_velocity[k], state[:n], state[n:])
                     if self.pd is not None else np.zeros(n))
             u = u_fb + open_loop[k]
             states[k], feedback[k], command[k] = state, u_fb, u
@@ -427,6 +457,8 @@ class TorqueLoop:
                                    self.integrator, self.substeps)
         states[n_samples] = state
         recorded = states[:-1]
+        if on_reference:
+            command = target  # the reference played, as the elastic arm's loop records it
         return _Run(recorded[:, :n], states, feedforward.copy(), command, feedback,
                     recorded[:, n:], acceleration, None)
 

@@ -1,4 +1,5 @@
-"""The `ilc` command: its JSON is what the README documents, its errors name the problem."""
+"""The `ilc` command: its JSON is what docs/ilc_command.md documents, its errors name the
+problem."""
 
 import json
 import pathlib

@@ -21,7 +21,7 @@ PERTURBED = ["plant.perturbation.inertia_scale=[1.3, 0.75]",
 TRUE_ARM = PERTURBED + ["plant.quantisation.position=9.587379924285257e-05",
                         "plant.quantisation.velocity=0.00048828125"]
 EXCITE = ["excitation.kind=multisine", "excitation.trials=[2]"]
-# RMS trial 12 / trial 1, alpha = 0.25, the unperturbed arm (ilc simulate, the README)
+# RMS trial 12 / trial 1, alpha = 0.25, the unperturbed arm (ilc simulate, docs/tuning.md)
 PAPER_RATIO = 0.0528
 HIDDEN_MODE = ["plant.unmodelled_modes.frequency_hz=[40.0]",
                "plant.unmodelled_modes.damping=[0.05]"]
@@ -86,7 +86,7 @@ def test_the_design_learns_faster_than_the_paper_and_is_within_the_margin_on_the
     reached = 1 + int(np.argmax(np.all(ratios <= PAPER_RATIO, axis=1)))
     assert np.all(ratios[reached - 1] <= PAPER_RATIO) and reached + 1 < 12
     # the speed goal: 100x within 8 trials counting the excitation trial (trial 1 is the
-    # plain trial; the README gives the trial it is reached on)
+    # plain trial; docs/tuning.md gives the trial it is reached on)
     hundredfold = 1 + int(np.argmax(np.all(ratios <= 0.01, axis=1)))
     assert np.all(ratios[hundredfold - 1] <= 0.01) and hundredfold + 1 <= 8
     verdict = certificate.certify(scenario.law,

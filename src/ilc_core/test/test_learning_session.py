@@ -257,7 +257,7 @@ def test_the_guard_rolls_back_a_growing_error_and_never_serves_a_grown_memory(tm
     assert session.certificate(0).verdict == "may_diverge"
     forced = run_learning(load_scenario([PARAMS / "kavli_1992.yaml", *KAVLI_WIDE_ON_DELAY]), 20)
     norms = [math.sqrt(np.mean(np.square(list(s.rms.values())))) for s in forced.summaries]
-    # without the guard the error grows again (README: after cycle 4)
+    # without the guard the error grows again (docs/papers.md: after the 4th cycle)
     assert max(norms[4:]) > 1.5 * min(norms)
     reports = run_trials(session, scenario, 20)
     actions = [r.action for r in reports]

@@ -2,7 +2,7 @@
 
 Every number asserted here is computed by the engine from the papers' own tables and
 equations; where a paper prints a result the text cannot produce, the test asserts what
-can be derived and the README says where and why the paper differs.
+can be derived and docs/papers.md says where and why the paper differs.
 """
 
 import pathlib

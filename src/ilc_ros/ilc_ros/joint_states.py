@@ -2,37 +2,65 @@
 
 In lockstep both publish every step, up to several kHz, so states and commands are
 serialized into buffers laid out once (``ilc_formats.joint_state_cdr``) and published as
-bytes; the other side reads the bytes of a raw subscription.
+bytes; the other side reads the bytes of a raw subscription. The same holds for the
+std_msgs/Float64MultiArray of a ros2_control forward_command_controller (``Float64ArrayWriter``,
+``read_float64_array``): XCDR1, a 4-byte encapsulation header, then the layout (uint32 count of
+dimensions, each a string label, uint32 size and stride; uint32 data_offset), then the data
+(uint32 count, aligned to 8, the doubles).
 """
 
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+import struct
+from typing import Optional, Sequence, Tuple
 
+import numpy as np
 from sensor_msgs.msg import JointState
 
-from ilc_formats.joint_state_cdr import JointStateWriter
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateWriter
 from ilc_formats.stamps import split_seconds
 from ilc_ros.messages import time_message
 
+_ENCAPSULATION = 4
+
 
 class JointStateEncoder:
-    """Serialized joint states for the joints in ``names`` order."""
+    """Serialized joint states of the joints ``names`` (the order of the samples' arrays),
+    published in ``order`` (default ``names``; any permutation of them), with or without the
+    velocities (``publish_velocity``: a joint_state_broadcaster of joints without a velocity
+    interface leaves the array empty)."""
 
-    def __init__(self, names: Sequence[str]):
-        self.names = list(names)
-        self._writer = JointStateWriter(self.names)
+    def __init__(self, names: Sequence[str], order: Optional[Sequence[str]] = None,
+                 publish_velocity: bool = True):
+        given = list(names)
+        self.names = list(order) if order is not None else given
+        if sorted(self.names) != sorted(given) or len(set(self.names)) != len(self.names):
+            raise ValueError(f"joint_states order {self.names} is not a permutation of the "
+                             f"joints {given}")
+        self.publish_velocity = bool(publish_velocity)
+        # None: the samples' own order, no indexing on the hot path
+        self._index = (None if self.names == given
+                       else np.array([given.index(name) for name in self.names]))
+        n = len(self.names)
+        self._writer = JointStateWriter(self.names, (n, n if publish_velocity else 0, n))
+
+    def _arrays(self, sample):
+        index = self._index
+        arrays = ((sample.positions, sample.velocities, sample.efforts) if index is None else
+                  (sample.positions[index], sample.velocities[index], sample.efforts[index]))
+        return arrays if self.publish_velocity else (arrays[0], (), arrays[2])
 
     def encode(self, seconds: float, sample) -> bytes:
         """The state as bytes for ``Publisher.publish``."""
         sec, nanosec = split_seconds(seconds)
-        return self._writer.write(sec, nanosec, sample.positions, sample.velocities,
-                                  sample.efforts)
+        return self._writer.write(sec, nanosec, *self._arrays(sample))
 
     def message(self, seconds: float, sample) -> JointState:
-        """The state as a message object (for a service response)."""
-        message = JointState(name=list(self.names), position=sample.positions.tolist(),
-                             velocity=sample.velocities.tolist(), effort=sample.efforts.tolist())
+        """The state as a message object (for a service response), as published."""
+        positions, velocities, efforts = self._arrays(sample)
+        message = JointState(name=list(self.names), position=np.asarray(positions).tolist(),
+                             velocity=np.asarray(velocities, dtype=float).tolist(),
+                             effort=np.asarray(efforts).tolist())
         message.header.stamp = time_message(seconds)
         return message
 
@@ -45,3 +73,61 @@ class EffortCommandEncoder:
 
     def encode(self, stamp: Tuple[int, int], efforts: Sequence[float]) -> bytes:
         return self._writer.write(stamp[0], stamp[1], (), (), efforts)
+
+
+class Float64ArrayWriter:
+    """Serialized std_msgs/Float64MultiArray of ``size`` values and an empty layout (what
+    ros2_control's forward_command_controller takes: it reads ``data`` alone)."""
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        # header, no dimensions, data_offset 0, the count, padding to 8, the doubles
+        self._buffer = bytearray(b"\x00\x01\x00\x00" + struct.pack("<III", 0, 0, self.size)
+                                 + bytes(4 + 8 * self.size))
+        self._data = slice(_ENCAPSULATION + 16, _ENCAPSULATION + 16 + 8 * self.size)
+
+    def write(self, values: Sequence[float]) -> bytes:
+        packed = np.asarray(values, dtype="<f8").tobytes()
+        if len(packed) != 8 * self.size:  # a slice assignment would silently resize the message
+            raise ValueError(f"expected {self.size} values, got {len(packed) // 8}")
+        self._buffer[self._data] = packed
+        return bytes(self._buffer)
+
+
+def read_float64_array(data: bytes) -> Tuple[float, ...]:
+    """The ``data`` of a serialized std_msgs/Float64MultiArray (its layout skipped, as
+    ros2_control's forward_command_controller ignores it); CdrFormatError for other bytes."""
+    if len(data) < _ENCAPSULATION + 12:
+        raise CdrFormatError(f"{len(data)} bytes is too short for a Float64MultiArray")
+    kind = bytes(data[:2])
+    if kind == b"\x00\x01":
+        endian = "<"
+    elif kind == b"\x00\x00":
+        endian = ">"
+    else:
+        raise CdrFormatError(f"unknown CDR encapsulation {kind.hex()}")
+    unsigned = struct.Struct(endian + "I").unpack_from
+
+    def aligned(offset: int, size: int) -> int:
+        return offset + (-(offset - _ENCAPSULATION) % size)
+
+    try:
+        offset = _ENCAPSULATION
+        dimensions = unsigned(data, offset)[0]
+        offset += 4
+        for _ in range(dimensions):
+            offset = aligned(offset, 4)
+            offset += 4 + unsigned(data, offset)[0]  # label
+            offset = aligned(offset, 4) + 8          # size, stride
+        offset = aligned(offset, 4) + 4              # data_offset
+        offset = aligned(offset, 4)
+        count = unsigned(data, offset)[0]
+        offset += 4
+        if count:
+            offset = aligned(offset, 8)
+        if offset + 8 * count > len(data):
+            raise CdrFormatError(f"{len(data)} bytes end inside a Float64MultiArray of {count} "
+                                 "values")
+        return struct.unpack_from(f"{endian}{count}d", data, offset)
+    except struct.error:
+        raise CdrFormatError(f"{len(data)} bytes end inside a Float64MultiArray") from None

@@ -6,6 +6,7 @@ its stamp), then drops to zero; what acts is then saturated at the effort limit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -117,3 +118,44 @@ class EffortCommands:
         self._stamps[indices] = stamp
         self._ever[indices] = True
         return True
+
+
+def forward_command_efforts(data: Sequence[float], joints: Sequence[str]) -> Sequence[float]:
+    """The ``data`` of a forward_command_controller's Float64MultiArray, one effort per joint of
+    ``joints`` (its ``joints`` parameter, in that order): SimulatorInputError, applying nothing,
+    when it holds another number of values (as ros2_control's controller refuses it). Values that
+    are not finite are refused by ``EffortCommands.set_by_name``."""
+    if len(data) != len(joints):
+        raise SimulatorInputError(f"forward command has {len(data)} values for the "
+                                  f"{len(joints)} joints {list(joints)} (command.joints); "
+                                  "nothing applied")
+    return data
+
+
+FUTURE_STAMP_TOLERANCE = 1e-6  # s: header stamps are rounded to ns
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandTime:
+    """When a command counts as sent: ``sent`` in simulation time, None = on arrival; and, for a
+    stamp ahead of simulation time, the warning to log (the command is then taken as sent now)."""
+
+    sent: Optional[float]
+    future_warning: str = ""
+
+
+def command_time(header_stamp_seconds: float, *, lockstep: bool, clock_offset: float,
+                 simulation_time: float) -> CommandTime:
+    """Simulation time an effort command counts as sent at.
+
+    Lockstep: the header stamp, so a command computed from an old state goes stale as it would
+    on a real bus; unstamped (0) or future stamps (a controller not on /clock) count as arrival.
+    Realtime: always arrival, so the timeout is a watchdog on commands that stop coming."""
+    if not lockstep or header_stamp_seconds == 0.0:
+        return CommandTime(None)
+    stamp = header_stamp_seconds - clock_offset
+    if stamp > simulation_time + FUTURE_STAMP_TOLERANCE:
+        return CommandTime(None, f"effort command stamped {header_stamp_seconds:.6f} s, ahead of "
+                                 f"simulation time {clock_offset + simulation_time:.6f} s (is the "
+                                 "controller on /clock, use_sim_time?): taken as sent now")
+    return CommandTime(stamp)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from ilc_formats.parameter_table import FROM_NODE, ParameterSpec, ParameterTable, ParameterType
 from ilc_ros.node_main import executor_parameters
 
+from .command_interface import COMMAND_INTERFACES, DEFAULT_CONTROLLER
 from .disturbances import FRICTION_MODELS, JointFriction, MeasurementNoise, Quantisation, per_joint
 from .parameters import STEPPING_MODES
 from .perturbation import DAMPING_SCALE, INERTIA_SCALE
@@ -118,6 +119,33 @@ NODE_SETTINGS = ParameterTable(NODE_NAME, [
     P("overrun_warning_period", 1.0,
       "s of wall time between throttled overrun warnings (realtime mode)",
       minimum=0.0, maximum=3600.0),
+    # The interfaces of an arm that runs ros2_control (docs/ros2_control.md).
+    P("command.interface", "effort_commands", "effort_commands: sensor_msgs/JointState name + "
+      "effort on effort_commands, stamped | forward_command_controller: std_msgs/"
+      "Float64MultiArray on <command.controller>/commands, one effort per joint of "
+      "command.joints in that order, unstamped (a ros2_control effort_controllers/"
+      "JointGroupEffortController's); in lockstep every message steps once | "
+      "joint_trajectory_controller: trajectory_msgs/JointTrajectory on <command.controller>/"
+      "joint_trajectory for command.joints, followed by the arm's own position servo (servo.*); "
+      "realtime stepping only", choices=COMMAND_INTERFACES),
+    P("command.controller", DEFAULT_CONTROLLER, "the ros2_control controller's name: its topic "
+      "is <command.controller>/commands (relative: it follows the namespace)"),
+    P("command.joints", FROM_NODE, "the forward controller's joints parameter: the order of its "
+      "data; actuated joints, each once (= actuated_joint_names unless given)",
+      type=_T.STRING_ARRAY),
+    P("joint_states.order", FROM_NODE, "joint order of joint_states, as a joint_state_broadcaster "
+      "names them (every joint once; = joint_names unless given)", type=_T.STRING_ARRAY),
+    P("joint_states.publish_velocity", True, "false: joint_states' velocity array is left empty, "
+      "as a joint_state_broadcaster of joints without a velocity state interface publishes it"),
+    # command.interface joint_trajectory_controller: the arm's own position servo
+    # (position_servo.py), a PD per joint of command.joints from the sampled setpoint.
+    _per_joint("servo.kp", "N m/rad, the position servo's stiffness (needed, > 0, with "
+               "command.interface joint_trajectory_controller)", minimum=0.0),
+    _per_joint("servo.kd", "N m s/rad, the position servo's damping on the velocity error",
+               minimum=0.0),
+    P("servo.fed_back_joints", FROM_NODE, "the measured joint the servo feeds back for each joint "
+      "of command.joints, pairwise (an elastic arm: the motors; = command.joints unless given)",
+      type=_T.STRING_ARRAY),
 ])
 
 PARAMETERS = SIMULATOR_PARAMETERS + NODE_SETTINGS

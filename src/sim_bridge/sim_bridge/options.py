@@ -54,3 +54,15 @@ class JointStateSample:
 
     def value(self, field: str, name: str) -> float:
         return float(getattr(self, field)[self.names.index(name)])
+
+
+@dataclasses.dataclass(frozen=True)
+class InterfaceOptions:
+    """How the node is commanded and how it publishes joint_states (``command.*``,
+    ``joint_states.*``; ``parameters.interface_options``)."""
+
+    command_interface: str = "effort_commands"   # command_interface.CommandInterface
+    command_controller: str = "effort_controller"
+    command_joints: Tuple[str, ...] = ()         # the forward controller's joints, its data order
+    state_order: Tuple[str, ...] = ()            # joint_states' joint order
+    publish_velocity: bool = True                # false: joint_states' velocity left empty

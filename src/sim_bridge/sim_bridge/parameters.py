@@ -12,9 +12,11 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, Mapping, Tuple
 
+from .command_interface import CommandInterface
 from .disturbances import (Disturbances, ExternalTorque, JointFriction, MeasurementNoise,
                            Quantisation)
 from .errors import SimulatorInputError
+from .options import InterfaceOptions
 from .perturbation import DAMPING_SCALE, INERTIA_SCALE, Perturbation
 from .physics import ArmSimulator, SimulatorOptions
 
@@ -137,3 +139,43 @@ def simulator_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = 
         simulator.close()
         raise
     return simulator, node
+
+
+def _distinct_names(values: Mapping[str, Any], key: str, default) -> Tuple[str, ...]:
+    given = values.get(key)
+    names = tuple(str(name) for name in given) if given not in (None, [], ()) else tuple(default)
+    if len(set(names)) != len(names):
+        raise SimulatorInputError(f"parameter {key} = {list(names)} names a joint twice")
+    return names
+
+
+def interface_options(values: Mapping[str, Any], simulator: ArmSimulator) -> InterfaceOptions:
+    """``command.*`` and ``joint_states.*`` (flat names, checked by the node's table) for the
+    built ``simulator``: ``command.joints`` (default: the actuated joints) must be actuated
+    joints, ``joint_states.order`` (default: the fixed order) every joint once."""
+    interface = CommandInterface(values.get("command.interface",
+                                            CommandInterface.EFFORT_COMMANDS))
+    actuated, joints = tuple(simulator.actuated_joint_names), tuple(simulator.joint_names)
+    command_joints = _distinct_names(values, "command.joints", actuated)
+    if interface is CommandInterface.FORWARD_COMMAND_CONTROLLER:
+        unknown = [name for name in command_joints if name not in actuated]
+        if unknown:
+            raise SimulatorInputError(f"parameter command.joints = {list(command_joints)}: "
+                                      f"{unknown} take no effort; actuated joints are "
+                                      f"{list(actuated)}")
+    controller = str(values.get("command.controller", "effort_controller")).strip("/")
+    if not controller:
+        raise SimulatorInputError("parameter command.controller is empty: give the "
+                                  "ros2_control controller's name")
+    order = _distinct_names(values, "joint_states.order", joints)
+    if sorted(order) != sorted(joints):
+        raise SimulatorInputError(f"parameter joint_states.order = {list(order)} must name "
+                                  f"every joint of the robot once: {list(joints)}")
+    return InterfaceOptions(str(interface), controller, command_joints, order,
+                            bool(values.get("joint_states.publish_velocity", True)))
+
+
+def interface_values_in_force(options: InterfaceOptions) -> Dict[str, Any]:
+    """The FROM_NODE values of ``command.*`` and ``joint_states.*``."""
+    return {"command.joints": list(options.command_joints),
+            "joint_states.order": list(options.state_order)}

@@ -4,10 +4,21 @@ Topics
   effort_commands (sub, sensor_msgs/JointState): name + effort, any order, any subset of the
       actuated joints; position/velocity are ignored. A bad command (unknown joint, NaN/inf,
       lengths that differ, a joint twice) is rejected whole with a throttled warning; the held
-      command stays.
+      command stays. Subscribed only with command.interface effort_commands (the default).
+  <command.controller>/commands (sub, std_msgs/Float64MultiArray; command.interface
+      forward_command_controller): what a ros2_control forward_command_controller takes, one
+      effort per joint of command.joints in that order, layout ignored. Unstamped: it counts as
+      sent on arrival (in lockstep it answers the latest state). A wrong number of values or a
+      NaN/inf is rejected whole with a throttled warning, as on effort_commands.
+  <command.controller>/joint_trajectory (sub, trajectory_msgs/JointTrajectory; command.interface
+      joint_trajectory_controller, realtime only): sampled every step as joint_trajectory_
+      controller does and followed by the arm's own position servo (servo.*); ~/reset holds
+      the reset position (trajectory_servo.py).
   joint_states (pub, sensor_msgs/JointState): every joint of the robot in a fixed order (an
-      elastic arm: links joint1, joint2, then motors motor1, motor2), measured position and
-      velocity, the effort that really acted; header.stamp = simulation time.
+      elastic arm: links joint1, joint2, then motors motor1, motor2; joint_states.order another),
+      measured position and velocity (none with joint_states.publish_velocity false, as a
+      joint_state_broadcaster of joints without a velocity interface), the effort that really
+      acted; header.stamp = simulation time. ~/reset answers with the state in the same form.
   /clock (pub, rosgraph_msgs/Clock): simulation time, every step or every ``clock_publish_period``
       (not serialized at all while nobody subscribes).
   /diagnostics (pub, diagnostic_msgs/DiagnosticArray): once a wall second: steps, steps per
@@ -53,25 +64,29 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from ilc_formats import topics
 from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader
 from ilc_formats.stamps import serialized_clock, stamp_to_seconds
-from ilc_ros.joint_states import JointStateEncoder
+from ilc_ros.joint_states import JointStateEncoder, read_float64_array
 from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
 from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS, topic_qos
 
+from .command_interface import CommandInterface, commands_topic
+from .commands import command_time, forward_command_efforts
 from .errors import SimulatorInputError
 from .node_parameters import (DEFAULT_ROBOT, NODE_NAME, PARAMETERS, SIMULATOR_KEYS,
                               values_in_force)
-from .parameters import simulator_from_parameters
+from .parameters import interface_options, interface_values_in_force, simulator_from_parameters
 from .perturbation import describe as describe_perturbation
+from .stepping_report import SteppingWindow, reset_targets, stepping_values
+from .trajectory_servo import trajectory_servo_port
 
 WARNING_THROTTLE_SEC = 1.0
 DIAGNOSTICS_PERIOD_SEC = 1.0
-FUTURE_STAMP_TOLERANCE = 1e-6  # s: header stamps are rounded to ns
 
 
 class SimulatorNode(Node):
@@ -102,7 +117,9 @@ class SimulatorNode(Node):
                                                                 values["realtime_factor"])
         self._simulator, _ = simulator_from_parameters(physics)
         simulator = self._simulator
-        show_values_in_force(self, PARAMETERS, values_in_force(simulator))
+        self.interface = interface_options(values, simulator)
+        show_values_in_force(self, PARAMETERS, {**values_in_force(simulator),
+                                                **interface_values_in_force(self.interface)})
         self.stepping_mode: str = values["stepping_mode"]
         self.executor_kind: str = values["executor"]
         self.busy_wait: bool = values["busy_wait"]
@@ -129,7 +146,8 @@ class SimulatorNode(Node):
         self._next_tick: Optional[float] = None
         self._state_subscribers = 0
 
-        self._encoder = JointStateEncoder(simulator.joint_names)
+        self._encoder = JointStateEncoder(simulator.joint_names, self.interface.state_order,
+                                          self.interface.publish_velocity)
         self._command_reader = JointStateReader()
         self._state_publisher = self.create_publisher(
             JointState, topics.JOINT_STATES.name, STATE_QOS,
@@ -138,16 +156,16 @@ class SimulatorNode(Node):
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray,
                                                             topics.DIAGNOSTICS.name,
                                                             topic_qos(topics.DIAGNOSTICS))
-        # raw: the bytes, read by _command_reader, instead of a JointState object per command
-        self._command_subscription = self.create_subscription(
-            JointState, topics.EFFORT_COMMANDS.name, self._on_effort_command, COMMAND_QOS,
-            raw=True)
+        # command.interface joint_trajectory_controller: trajectories and the arm's own servo
+        self.trajectory_servo = trajectory_servo_port(self, simulator, self.interface, values,
+                                                      lambda: self._clock_offset)
+        self._command_subscription = self._subscribe_commands()
         self._reset_service = self.create_service(ResetJoints, "~/reset", self._on_reset)
         self._pause_service = self.create_service(SetBool, "~/pause", self._on_pause)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diagnostics_timer = self.create_timer(DIAGNOSTICS_PERIOD_SEC,
                                                     self._publish_diagnostics, clock=steady)
-        self._diagnostics_window = (time.monotonic(), 0.0, 0, 0.0)
+        self._diagnostics_window = SteppingWindow(time.monotonic(), 0, 0.0)
         self._callback_seconds = 0.0  # in the stepping callbacks, for /diagnostics
         self._tick_period = simulator.time_step / self._realtime_factor
         self._step_timer = (None if self._lockstep else
@@ -193,42 +211,60 @@ class SimulatorNode(Node):
         return self._clock_offset + self._simulator.time
 
     # ---------------------------------------------------------------- commands
+    def _subscribe_commands(self):
+        """The subscription of command.interface, raw: the bytes are read here instead of a
+        message object made per command."""
+        if self.trajectory_servo is not None:
+            return self.trajectory_servo.subscription
+        interface = CommandInterface(self.interface.command_interface)
+        if interface is CommandInterface.FORWARD_COMMAND_CONTROLLER:
+            self._forward_joints = tuple(self.interface.command_joints)
+            return self.create_subscription(
+                Float64MultiArray, commands_topic(self.interface.command_controller),
+                self._on_forward_command, COMMAND_QOS, raw=True)
+        return self.create_subscription(JointState, topics.EFFORT_COMMANDS.name,
+                                        self._on_effort_command, COMMAND_QOS, raw=True)
+
+    def _apply_effort_command(self, data: bytes) -> None:
+        stamp, names, (_, _, efforts) = self._command_reader.read(data, fields=(2,))
+        self._simulator.set_efforts_by_name(names, efforts, self._command_stamp(stamp))
+
+    def _apply_forward_command(self, data: bytes) -> None:
+        # unstamped: sent on arrival (None), in lockstep as in realtime
+        joints = self._forward_joints
+        efforts = forward_command_efforts(read_float64_array(data), joints)
+        self._simulator.set_efforts_by_name(joints, efforts, None)
+
     def _on_effort_command(self, data: bytes) -> None:
+        self._on_command(data, self._apply_effort_command, "effort command")
+
+    def _on_forward_command(self, data: bytes) -> None:
+        self._on_command(data, self._apply_forward_command, "forward command")
+
+    def _on_command(self, data: bytes, apply, what: str) -> None:
+        """A command of any interface: applied (or rejected whole, the held command staying),
+        then, in lockstep, one step."""
         begin = time.perf_counter()
         try:
-            stamp, names, (_, _, efforts) = self._command_reader.read(data, fields=(2,))
-            self._simulator.set_efforts_by_name(names, efforts, self._command_stamp(stamp))
+            apply(data)
         except (SimulatorInputError, CdrFormatError) as error:
             self.rejected_command_count += 1
-            self.get_logger().warning(f"effort command rejected: {error}",
+            self.get_logger().warning(f"{what} rejected: {error}",
                                       throttle_duration_sec=WARNING_THROTTLE_SEC)
         if self._lockstep and not self._paused:
             self._step_and_publish()
             self._callback_seconds += time.perf_counter() - begin
 
     def _command_stamp(self, header_stamp) -> Optional[float]:
-        """Simulation time a command counts as sent at; None = on arrival.
-
-        Lockstep: the header stamp, so a command computed from an old state goes stale as it would
-        on a real bus; unstamped (0) or future stamps (a controller not on /clock) count as
-        arrival. Realtime: always arrival, so the timeout is a watchdog on commands that stop
-        coming.
-        """
-        if not self._lockstep:
-            return None
-        stamp = stamp_to_seconds(header_stamp)
-        if stamp == 0.0:
-            return None
-        stamp -= self._clock_offset
-        if stamp > self._simulator.time + FUTURE_STAMP_TOLERANCE:
+        """Simulation time a command counts as sent at; None = on arrival (command_time)."""
+        when = command_time(stamp_to_seconds(header_stamp), lockstep=self._lockstep,
+                            clock_offset=self._clock_offset,
+                            simulation_time=self._simulator.time)
+        if when.future_warning:
             self.future_stamp_count += 1
-            self.get_logger().warning(
-                f"effort command stamped {stamp + self._clock_offset:.6f} s, "
-                f"ahead of simulation time {self.published_time:.6f} s "
-                "(is the controller on /clock, use_sim_time?): taken as sent now",
-                throttle_duration_sec=WARNING_THROTTLE_SEC)
-            return None
-        return stamp
+            self.get_logger().warning(when.future_warning,
+                                      throttle_duration_sec=WARNING_THROTTLE_SEC)
+        return when.sent
 
     # ---------------------------------------------------------------- stepping
     def _on_tick(self) -> None:
@@ -257,6 +293,8 @@ class SimulatorNode(Node):
         self._callback_seconds += time.perf_counter() - begin
 
     def _step_and_publish(self) -> None:
+        if self.trajectory_servo is not None:
+            self.trajectory_servo.before_step()  # the servo's efforts for this step
         self._simulator.step()
         self.step_count += 1
         self._stepped_since_reset = True
@@ -294,19 +332,9 @@ class SimulatorNode(Node):
     # ---------------------------------------------------------------- services
     def _on_reset(self, request: ResetJoints.Request,
                   response: ResetJoints.Response) -> ResetJoints.Response:
-        names = list(request.joint_names)
         try:
-            if len(request.positions) != len(names):
-                raise SimulatorInputError(f"reset: {len(names)} joint_names "
-                                          f"but {len(request.positions)} positions")
-            if len(request.velocities) not in (0, len(names)):
-                raise SimulatorInputError(f"reset: {len(names)} joint_names "
-                                          f"but {len(request.velocities)} "
-                                          "velocities (give none for zero)")
-            positions = dict(zip(names, request.positions))
-            velocities = dict(zip(names, request.velocities)) if len(request.velocities) else None
-            if len(set(names)) != len(names):
-                raise SimulatorInputError(f"reset: a joint is named twice in {names}")
+            positions, velocities = reset_targets(request.joint_names, request.positions,
+                                                  request.velocities)
             elapsed = self._simulator.time
             self._simulator.reset(positions or None, velocities)
         except SimulatorInputError as error:
@@ -321,6 +349,8 @@ class SimulatorNode(Node):
             self._clock_offset += elapsed + self._simulator.time_step
         self._last_clock = -math.inf
         self._stepped_since_reset = False
+        if self.trajectory_servo is not None:
+            self.trajectory_servo.hold_current()  # as the controller on activation
         state = self._simulator.state()
         response.success = True
         response.message = f"reset to {dict(zip(state.names, state.positions.tolist()))} at t = " \
@@ -346,25 +376,19 @@ class SimulatorNode(Node):
     def _publish_diagnostics(self) -> None:
         if not self.context.ok():
             return
-        wall, sim_time, steps, busy = (time.monotonic(), self.published_time, self.step_count,
-                                       self._callback_seconds)
-        last_wall, _, last_steps, last_busy = self._diagnostics_window
-        self._diagnostics_window = (wall, sim_time, steps, busy)
-        rate = (steps - last_steps) / max(wall - last_wall, 1e-9)
-        # Wall time per step in the stepping callback (command read, step, publish): with the rate,
-        # what share of a lockstep loop the simulator itself takes.
-        callback_micros = ((busy - last_busy) / (steps - last_steps) * 1e6 if steps > last_steps
-                           else 0.0)
+        rejected = self.rejected_command_count + (
+            self.trajectory_servo.rejected_count if self.trajectory_servo is not None else 0)
+        values, self._diagnostics_window = stepping_values(
+            self._diagnostics_window, steps=self.step_count,
+            callback_seconds=self._callback_seconds, overruns=self.overrun_count,
+            missed_ticks=self.missed_tick_count, rejected_commands=rejected,
+            stepping_mode=self.stepping_mode, paused=self._paused,
+            sim_time=self.published_time, time_step=self._simulator.time_step)
         status = DiagnosticStatus(name=f"{self.get_name()}: stepping",
                                   hardware_id=self._simulator.spec.name)
         status.level = DiagnosticStatus.WARN if self.overrun_count else DiagnosticStatus.OK
-        status.message = "paused" if self._paused else f"{self.stepping_mode}, {rate:.0f} steps/s"
-        values = {"stepping_mode": self.stepping_mode, "paused": self._paused,
-                  "sim_time": sim_time, "steps": steps, "steps_per_wall_second": round(rate, 1),
-                  "real_time_factor": round(rate * self._simulator.time_step, 4),
-                  "callback_us_per_step": round(callback_micros, 1),
-                  "overruns": self.overrun_count, "missed_ticks": self.missed_tick_count,
-                  "rejected_commands": self.rejected_command_count}
+        status.message = ("paused" if self._paused else
+                          f"{self.stepping_mode}, {values['steps_per_wall_second']:.0f} steps/s")
         status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
         message = DiagnosticArray(status=[status])
         message.header.stamp = self.get_clock().now().to_msg()

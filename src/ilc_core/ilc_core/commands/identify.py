@@ -122,8 +122,9 @@ def run(args) -> int:
               file=sys.stderr)
     if args.plot:
         from ilc_core.identification.plots import plot_identification
-        print(f"plot written to {plot_identification(result, scenario.name, args.plot)}",
-              file=sys.stderr)
+        path = plot_identification(result, scenario.name, args.plot, trials[0].injection,
+                                   scenario.plant.unit)
+        print(f"plot written to {path}", file=sys.stderr)
     if args.json:
         print_json({"scenario": scenario.name, "law": scenario.law.name, "signal": signal.value,
                     "pairs": [list(pair) for pair in result.pairs],

@@ -6,23 +6,111 @@ controller, or a directory of them) is learned from in trial order, exactly as t
 learns from announced bags, into the same store: the next memory it writes is the one the node
 serves, unchanged (``--store`` may be the node's own store directory).
 
+The exit status says whether every bag was learned from, some were, or none were
+(:class:`LearnStatus`), and the last line says how many, so that a script can tell a run that
+learned nothing from one that learned everything.
+
+A user's ros2_control recording (``ros2 bag record /joint_states /<jtc>/controller_state``) is
+learned as the trial the store expects next, against the memory in force
+(``learn_controller_state``; ``--controller-state TOPIC`` when the bag has several).
+
 A store that cannot be written (a full disk) stops the command with one line and status 2; every
 trial learned before it stays committed, and learning the remaining bags later goes on from there.
 """
 
 from __future__ import annotations
 
+import argparse
+import collections
+import dataclasses
+import enum
 import pathlib
 import sys
+from typing import Dict, Sequence
 
+from ilc_core.cli import INPUT_ERROR_STATUS
 from ilc_core.commands.common import check_plot_argument, fmt, print_json
-from ilc_core.learning import GuardSettings, LearningSession, RetentionPolicy, StoreError
+from ilc_core.commands import learn_controller_state
+from ilc_core.learning import (Action, GuardSettings, LearningSession, RetentionPolicy,
+                               StoreError)
 from ilc_core.scenario import load_scenario
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import trial_index_of
 
 
+class LearnStatus(enum.IntEnum):
+    """``ilc learn``'s exit status. A bag is learned from when the learner took it into its history
+    (updated, held or rolled back: its trial counts for the guard); it is rejected when it could
+    not be used at all (damaged, aborted, another scenario's, a trial learned already). 1 is left
+    to Python (an uncaught exception: a bug), 2 is every refused input of the ``ilc`` command."""
+
+    ALL_LEARNED = 0                       # every bag given was learned from
+    INPUT_ERROR = INPUT_ERROR_STATUS      # bad arguments, parameters, bag paths; a full store
+    SOME_REJECTED = 3                     # some bags learned from, the others rejected
+    NONE_LEARNED = 4                      # every bag given was rejected: nothing learned
+
+
+EPILOG = f"""\
+exit status:
+  {LearnStatus.ALL_LEARNED:d}  every bag was learned from (updated, held or rolled back)
+  {LearnStatus.INPUT_ERROR:d}  bad input: an argument, a parameter, a bag path, the store (a full
+     disk stops at the bag that did not fit; the bags before it stay learned)
+  {LearnStatus.SOME_REJECTED:d}  some bags were learned from, the others rejected (damaged,
+     aborted, another scenario's, or a trial learned already)
+  {LearnStatus.NONE_LEARNED:d}  every bag was rejected: nothing was learned
+The last line says how many bags were learned from and how many rejected;
+--json carries the same verdict as "outcome". --dry-run writes nothing to the
+store; its status says whether each bag would be learned from, each judged
+against the store as it stands."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnOutcome:
+    """What became of the bags of one ``ilc learn``: the counts behind its exit status."""
+
+    learned: int                          # bags learned from (any action but rejected)
+    rejected: int
+    by_action: Dict[str, int]             # {Action value: how many bags}, in Action's order
+    dry_run: bool
+
+    @classmethod
+    def of(cls, reports: Sequence, dry_run: bool) -> "LearnOutcome":
+        counts = collections.Counter(report.action for report in reports)
+        rejected = counts[Action.REJECTED]
+        return cls(learned=len(reports) - rejected, rejected=rejected,
+                   by_action={action.value: counts[action] for action in Action
+                              if counts[action]},
+                   dry_run=dry_run)
+
+    @property
+    def status(self) -> LearnStatus:
+        if not self.rejected:
+            return LearnStatus.ALL_LEARNED
+        return LearnStatus.SOME_REJECTED if self.learned else LearnStatus.NONE_LEARNED
+
+    def summary(self) -> str:
+        """One line: how many bags were (or, dry, would be) learned from and rejected."""
+        total = self.learned + self.rejected
+        actions = ", ".join(f"{count} {action.replace('_', ' ')}"
+                            for action, count in self.by_action.items()
+                            if action != Action.REJECTED.value)
+        verb = "would be learned from" if self.dry_run else "learned from"
+        return (("dry run, nothing written: " if self.dry_run else "")
+                + f"{self.learned} of {total} bag(s) {verb}"
+                + (f" ({actions})" if actions else "")
+                + f", {self.rejected} rejected: exit status {self.status:d} "
+                  f"({self.status.name.lower().replace('_', ' ')})")
+
+    def to_dict(self) -> dict:
+        return {"status": self.status.name.lower(), "exit_status": int(self.status),
+                "learned": self.learned, "rejected": self.rejected,
+                "by_action": dict(self.by_action), "dry_run": self.dry_run}
+
+
 def add_arguments(parser) -> None:
+    # the status table keeps its lines (argparse would run the epilog into one paragraph)
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = EPILOG
     parser.add_argument("bags", nargs="+", metavar="BAG",
                         help="trial bag directories, or directories holding them (learned in "
                              "trial order)")
@@ -35,8 +123,10 @@ def add_arguments(parser) -> None:
                         metavar="NAME=VALUE",
                         help="override one parameter, e.g. --set guard.growth_tolerance=1.5 "
                              "(repeatable)")
+    learn_controller_state.add_argument(parser)
     parser.add_argument("--dry-run", action="store_true",
-                        help="report what would be learned, change nothing")
+                        help="report what would be learned, change nothing (the exit status says "
+                             "whether each bag would be learned from)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--plot", metavar="FILE.png",
                         help="write the error per trial to this file")
@@ -80,7 +170,8 @@ def run(args) -> int:
     reports = []
     for bag in expand_bags(args.bags):
         try:
-            report = session.learn_bag(bag, dry_run=args.dry_run)
+            report = learn_controller_state.learn_one(session, bag, args.controller_state,
+                                                      args.dry_run)
         except StoreError as error:  # a full disk: the trials above are committed, this one is not
             raise StoreError(f"{bag}: not learned: {error}") from None
         reports.append(report)
@@ -97,6 +188,8 @@ def run(args) -> int:
     print(f"next: trial {session.store.state.next_trial_index} plays "
           f"{session.describe_memory(served.memory_id)}"
           + (f" ({served.message})" if served.message else ""), file=out)
+    outcome = LearnOutcome.of(reports, bool(args.dry_run))
+    print(outcome.summary(), file=out, flush=True)
     if args.plot:
         from ilc_core.learning.plots import plot_reports
         print(f"plot written to {plot_reports(reports, names, args.plot, scenario.plant.unit)}",
@@ -110,8 +203,9 @@ def run(args) -> int:
                     "store": str(session.store.directory), "dry_run": bool(args.dry_run),
                     "next_trial_index": session.store.state.next_trial_index,
                     "memory_in_force": served.memory_id,
+                    "outcome": outcome.to_dict(),
                     "trials": [_trial_json(report) for report in reports]})
-    return 0
+    return outcome.status
 
 
 def _trial_json(report) -> dict:

@@ -9,13 +9,13 @@ import pathlib
 
 import numpy as np
 
-from ilc_core.scenario.plots import _pyplot, _save
+from ilc_core.scenario.plots import DIMENSIONLESS, _pyplot, _save, set_suptitle, set_title
 
 
 def plot_design(curves: dict, designs: dict, margin: float, title: str, path) -> pathlib.Path:
     pyplot = _pyplot()
     joints = list(curves)
-    figure, axes = pyplot.subplots(3, len(joints), figsize=(5.5 * len(joints), 12), squeeze=False)
+    figure, axes = pyplot.subplots(3, len(joints), figsize=(5.5 * len(joints), 13), squeeze=False)
     circle = np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 361))
     for column, joint in enumerate(joints):
         found, design = curves[joint], designs[joint]
@@ -34,9 +34,11 @@ def plot_design(curves: dict, designs: dict, margin: float, title: str, path) ->
                        color="C1", linewidth=0.6, alpha=0.7)
         polar.plot([], [], color="C1", linewidth=0.6, label="reach of the identified window")
         polar.set_aspect("equal")
-        polar.set_title(f"{joint}: {design.form.value}, gain {design.gain:.3g}"
-                        + (f", lead {design.lead * 1e3:.3g} ms" if design.lead else "")
-                        + f", B at {design.cutoff_hz:.3g} Hz")
+        polar.set(xlabel=f"Re(B - L w) ({DIMENSIONLESS})",
+                  ylabel=f"Im(B - L w) ({DIMENSIONLESS})")
+        set_title(polar, f"{joint}: {design.form.value}, gain {design.gain:.3g}"
+                  + (f", lead {design.lead * 1e3:.3g} ms" if design.lead else "")
+                  + f", B at {design.cutoff_hz:.3g} Hz")
         polar.legend(fontsize=8, loc="lower left")
         frequency.semilogx(found.freqs_hz, np.abs(found.contraction), label="|B - L w|, the model")
         frequency.semilogx(found.freqs_hz, found.worst, "--",
@@ -46,7 +48,8 @@ def plot_design(curves: dict, designs: dict, margin: float, title: str, path) ->
         frequency.fill_between(found.freqs_hz, 0, 1.05, where=~found.known, color="r", alpha=0.08,
                                label="not informed by the data")
         frequency.set_ylim(0, 1.05)
-        frequency.set_ylabel("contraction per trial")
+        frequency.set_xlabel("frequency (Hz)")
+        frequency.set_ylabel(f"contraction per trial ({DIMENSIONLESS})")
         frequency.legend(fontsize=8)
         for k, left in enumerate(found.left, start=1):
             error.loglog(found.freqs_hz, np.maximum(left, 1e-6), linewidth=0.9,
@@ -59,9 +62,9 @@ def plot_design(curves: dict, designs: dict, margin: float, title: str, path) ->
         error.axhline(0.01, color="k", linewidth=0.8, linestyle=":")
         error.set_ylim(1e-5, 2)
         error.set_xlabel("frequency (Hz)")
-        error.set_ylabel("error left / trial 1 (predicted)")
+        error.set_ylabel(f"predicted error / trial 1's ({DIMENSIONLESS})")
         error.legend(fontsize=7)
         for axis in (frequency, error):
             axis.grid(True, which="both", alpha=0.3)
-    figure.suptitle(f"{title}: the design, within the margin over the identified window")
+    set_suptitle(figure, f"{title}: the design, within the margin over the identified window")
     return _save(figure, path)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ilc_core.learning.records import ScenarioIdentity
 from ilc_core.trial import ILCInputError, Memory, TrialData
+from ilc_core.trial_bag.controller_state import PlayedTrajectory
 from ilc_formats.parameter_files import Parameters
 
 
@@ -54,6 +55,19 @@ def mismatch(trial: TrialData, identity: ScenarioIdentity, reference: np.ndarray
     if deviation > REFERENCE_TOLERANCE:
         return f"another reference: it differs from the scenario's by up to {deviation:.3g}"
     return ""
+
+
+def played_trajectory(scenario, store, trial_index: int = 0) -> PlayedTrajectory:
+    """What trial ``trial_index`` (0: the next the store expects) asked the arm to play: the
+    scenario's reference plus the memory served for it (for a ros2_control recording, which holds
+    only the sum)."""
+    state = store.state
+    k = state.next_trial_index if not trial_index else int(trial_index)
+    plant = scenario.plant
+    return PlayedTrajectory(tuple(plant.joint_names), float(plant.sample_period),
+                            plant.reference.position,
+                            store.memory(state.memory_for.get(k, state.memory_in_force)), k,
+                            reference_velocity=plant.reference.velocity)
 
 
 def reordered(trial: TrialData, joints) -> TrialData:

@@ -9,7 +9,7 @@ from typing import Sequence
 from matplotlib.ticker import MaxNLocator
 
 from ilc_core.learning.records import Action, LearningReport
-from ilc_core.scenario.plots import _pyplot, _save
+from ilc_core.scenario.plots import TRIAL_AXIS, _pyplot, _save, set_suptitle, set_title
 
 _MARKERS = {Action.HELD: ("s", "held"), Action.ROLLED_BACK: ("X", "rolled back")}
 
@@ -35,12 +35,21 @@ def plot_reports(reports: Sequence[LearningReport], joints, path,
         for report in reports:
             if report.action == Action.REJECTED:
                 axes.axvline(report.trial_index, color="red", alpha=0.3, linewidth=6)
-        axes.set_xlabel("trial")
-        axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+        axes.set_xlabel(TRIAL_AXIS)
+        axes.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+        if reports:  # half a trial either side: whole trial numbers even for one or two trials
+            trials = [report.trial_index for report in reports]
+            axes.set_xlim(min(trials) - 0.5, max(trials) + 0.5)
         axes.set_ylabel(f"{title} ({unit})")
-        axes.set_title(title)
+        set_title(axes, title)
         axes.grid(True, which="both", alpha=0.3)
-        axes.legend(fontsize=8)
+        if learned:
+            axes.legend(fontsize=8)
+        else:  # an empty log scale's made-up decades would say nothing: say why it is empty
+            axes.tick_params(axis="y", which="both", left=False, labelleft=False)
+            axes.grid(False, axis="y", which="both")
+            axes.text(0.5, 0.5, "no trial learned from", transform=axes.transAxes,
+                      ha="center", va="center", color="red")
     if any(report.action == Action.REJECTED for report in reports):
-        figure.suptitle("red: trials rejected (not learned from)", fontsize=9)
+        set_suptitle(figure, "red: trials rejected (not learned from)", points=9)
     return _save(figure, path)

@@ -44,8 +44,8 @@ from ilc_core.certificate import Verdict
 from ilc_core.learning import bandwidth
 from ilc_core.identification.excitation import Excitation, excitation_of_recording
 from ilc_core.learning.admission import (BagRefused, confine, identity_of, mismatch,
-                                         parameters_digest, played_memory, reordered,
-                                         with_applied_values)
+                                         parameters_digest, played_memory, played_trajectory,
+                                         reordered, with_applied_values)
 from ilc_core.learning.envelope import EnvelopeOutcome, EnvelopeResult, SafetyEnvelope
 from ilc_core.learning.guard import GuardSettings, default_max_abs
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
@@ -194,8 +194,11 @@ class LearningSession:
         except BagRefused as error:  # not a byte is read from outside the trial directory
             return self._reject(int(trial_index), str(bag_path), str(error), began, dry_run)
         try:
+            # played: what a ros2_control recording (controller_state) is checked against
             record = read_trial_bag(path, trial_index=trial_index or None, allow_aborted=True,
-                                    require_digest=self.require_digest)
+                                    require_digest=self.require_digest,
+                                    played=played_trajectory(self.scenario, self.store,
+                                                             int(trial_index)))
         except ILCInputError as error:
             # the trial still ended: the announcement (or what the bag's metadata says) names it
             return self._reject(int(trial_index) or trial_index_of(path), str(path), str(error),
@@ -217,7 +220,8 @@ class LearningSession:
         try:
             path = (confine(bag_path, self.trial_directory) if self.trial_directory
                     else pathlib.Path(bag_path))
-            records = read_trial_bags(path, allow_aborted=True, require_digest=self.require_digest)
+            records = read_trial_bags(path, allow_aborted=True, require_digest=self.require_digest,
+                                      played=played_trajectory(self.scenario, self.store))
         except ILCInputError as error:
             k = 0 if isinstance(error, BagRefused) else trial_index_of(bag_path)
             return [self._reject(k, str(bag_path), str(error), began, dry_run)]

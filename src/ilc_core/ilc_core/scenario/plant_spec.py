@@ -16,7 +16,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 
 from ilc_core import systems, trajectories
-from ilc_core.control import JointPD
+from ilc_core.control import JointPD, MotorPD
 from ilc_core.laws import ar_model
 from ilc_core.models.arm_1989 import Arm1989, Arm1989Parameters
 from ilc_core.models.elastic_1992 import ElasticArm1992, ElasticArm1992Parameters
@@ -228,15 +228,31 @@ def _elastic_arm_1992(p: Parameters) -> PlantSetup:
         kp=tuple(controller.numbers("kp", length=2)), kd=tuple(controller.numbers("kd", length=2)),
         sample_period=period, gravity_scale=plant.number("gravity_scale", 1.0, minimum=0.0),
         joint_names=names))
-    loop = ElasticArmLoop(arm, injection=controller.string("injection", "position_reference"),
+    # controller.servo: paper, the motor PD (2)-(3) (gravity terms, -K_D thetadot); or
+    # position_servo, a plain position servo on the motors as a joint_trajectory_controller's arm
+    # runs it (the simulator's stand-in): u = K_P (v - theta) + K_D (vdot - thetadot), no model
+    servo = controller.string("servo", "paper", choices=("paper", "position_servo"))
+    plain = servo == "position_servo"
+    point = tuple(plant.numbers("linearisation_point", [0.0, 0.0], length=2))
+    if plain and any(point):
+        raise ParameterError(f"{p.source}: controller.servo position_servo is linearised at "
+                             "q = 0 only (where the paper's gravity terms vanish), got "
+                             f"plant.linearisation_point {list(point)}")
+    pd = (MotorPD(arm.parameters.kp, arm.parameters.kd, arm.stiffness,
+                  lambda q: np.zeros(2), joint_names=names) if plain else None)
+    loop = ElasticArmLoop(arm, pd=pd,
+                          injection=controller.string("injection", "position_reference"),
                           integrator=simulation.string("integrator", "rk2",
                                                        choices=("rk2", "rk4")),
                           substeps=simulation.integer("substeps", 1, minimum=1),
-                          initial_deformation=plant.boolean("initial_deformation", False))
-    linearisation = arm.linearise(tuple(plant.numbers("linearisation_point", [0.0, 0.0],
-                                                      length=2)))
-    models = {joint: {"linearised": systems.TransferFunction(*transfer)}
-              for joint, transfer in zip(names, linearisation.diagonal_transfers())}
+                          initial_deformation=plant.boolean("initial_deformation", False),
+                          velocity_feedforward=plain)
+    linearisation = arm.linearise(point)
+    models = {}
+    for j, (joint, (num, den)) in enumerate(zip(names, linearisation.diagonal_transfers())):
+        if plain:  # the reference also drives the damping: (K_D s + K_P) / K_P times w_jj
+            num = np.polymul(num, [arm.parameters.kd[j] / arm.parameters.kp[j], 1.0])
+        models[joint] = {"linearised": systems.TransferFunction(num, den)}
     return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period),
                       models)
 
@@ -278,17 +294,35 @@ def _two_link_1988(p: Parameters) -> PlantSetup:
     if controller.has("kp"):
         pd = JointPD(controller.per_joint("kp", 2), controller.per_joint("kd", 2),
                      joint_names=names)
-    loop = TorqueLoop(true_arm, nominal=nominal, pd=pd,
-                      input_hold=simulation.string("input_hold", "foh"),
-                      integrator=simulation.string("integrator", "rk4"),
-                      substeps=simulation.integer("substeps", 1, minimum=1), sample_period=period)
+    injection = controller.string("injection", "effort",
+                                  choices=("effort", "position_reference"))
+    try:
+        loop = TorqueLoop(true_arm, nominal=nominal, pd=pd,
+                          input_hold=simulation.string("input_hold", "foh"),
+                          integrator=simulation.string("integrator", "rk4"),
+                          substeps=simulation.integer("substeps", 1, minimum=1),
+                          sample_period=period, injection=injection)
+    except ILCInputError as error:
+        raise ParameterError(f"{p.source}: controller.injection {injection}: {error} "
+                             "(controller.kp, controller.kd)") from None
     reference = build_reference(p.section("reference"), names, period)
     arms = {"true": true_arm, "modeled": modeled_arm}
 
     def input_matrix(which: str) -> np.ndarray:
         return _state_input_matrix(arms[which].input_matrix(reference.position))
 
-    return PlantSetup(names, period, loop, reference, input_matrix=input_matrix)
+    models = None
+    if injection == "position_reference":
+        # The loop a reference memory acts through: the arm closed by the PD (a position servo),
+        # mu -> q, per joint with the modelled arm's diagonal inertia at the reference's start
+        # (the coupling and gravity left out): (kd s + kp) / (D_jj s^2 + kd s + kp), the PD
+        # also fed mu's velocity.
+        inertia = modeled_arm.inertia(reference.position[0])
+        models = {joint: {"servo_loop": systems.TransferFunction(
+            [pd.kd[j], pd.kp[j]], [inertia[j, j], pd.kd[j], pd.kp[j]])}
+            for j, joint in enumerate(names)}
+    return PlantSetup(names, period, loop, reference, certificate_models=models,
+                      input_matrix=input_matrix)
 
 
 def _ltv_1988(p: Parameters) -> PlantSetup:

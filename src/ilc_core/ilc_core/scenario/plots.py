@@ -1,14 +1,26 @@
 """The pictures an engineer would draw: Nyquist of the contraction with the unit and
-margin circles, Bode of the learning filters, the error norm per trial on a log scale."""
+margin circles, Bode of the learning filters, the error norm per trial on a log scale.
+
+Every plot here and in the other plotting modules (learning, identification, design, the run's
+plots in ilc_bringup) reads at a glance: each axis says its unit in parentheses (a ratio or a
+contraction says ``dimensionless``), and a title or summary too long for its place is wrapped
+(:func:`wrapped`) instead of running off the figure."""
 
 from __future__ import annotations
 
 import pathlib
+import textwrap
 
 import numpy as np
 
 from ilc_core.peak_search import PEAK_FLOOR
-from ilc_core.trial import ILCInputError
+from ilc_core.trial import INJECTION_EFFORT, ILCInputError
+
+DIMENSIONLESS = "dimensionless"
+TRIAL_AXIS = "trial (index)"
+# DejaVu Sans, matplotlib's default face, averages about 0.55 em a character (lower case)
+_CHARACTER_WIDTH_EM = 0.55
+_TITLE_POINTS = 12.0   # matplotlib's default axes title size ("large")
 
 
 def _pyplot():
@@ -49,6 +61,36 @@ def _save(figure, path) -> pathlib.Path:
     finally:
         _pyplot().close(figure)
     return path
+
+
+def effort_unit(position_unit: str) -> str:
+    """The unit of an effort (the feedback u', an effort memory): N m on an arm whose positions are
+    in rad; the model's input units otherwise (Oh's linear time-varying example has none)."""
+    return "N m" if position_unit == "rad" else "input units"
+
+
+def memory_unit(injection: str, position_unit: str) -> str:
+    """The unit of a memory played as ``injection``: an effort, or a position-reference offset."""
+    return effort_unit(position_unit) if injection == INJECTION_EFFORT else position_unit
+
+
+def wrapped(text: str, width_inches: float, points: float = _TITLE_POINTS) -> str:
+    """``text`` broken into lines that fit ``width_inches`` at ``points``: a title or summary that
+    would otherwise run off the figure (matplotlib never breaks a line by itself)."""
+    per_line = max(16, int(width_inches * 72.0 / (_CHARACTER_WIDTH_EM * points)))
+    return "\n".join(textwrap.wrap(" ".join(text.split()), per_line)) or text
+
+
+def set_title(axes, text: str, points: float = _TITLE_POINTS) -> None:
+    """An axes title wrapped to the width of the axes' slot (an equal-aspect axes' box may be
+    narrower; its title may still use the slot)."""
+    width = axes.get_position(original=True).width * axes.get_figure().get_figwidth()
+    axes.set_title(wrapped(text, width, points), fontsize=points)
+
+
+def set_suptitle(figure, text: str, points: float = _TITLE_POINTS) -> None:
+    """A figure title (or a summary line) wrapped to the figure's width, margins left."""
+    figure.suptitle(wrapped(text, 0.96 * figure.get_figwidth(), points), fontsize=points)
 
 
 def _circles(axes, margin):
@@ -109,9 +151,10 @@ def plot_analysis(analysis, path) -> pathlib.Path:
         for entry in analysis.entries:
             axes.plot(entry.time, entry.rho, label=f"{entry.name} [{entry.model}]")
         axes.axhline(1.0, color="black", linewidth=1.0)
-        axes.set(xlabel="time in the trial (s)", ylabel="||I - Gamma C B(t)||",
-                 title=f"{scenario.name}: contraction along the trial "
-                       f"({analysis.verdict.replace('_', ' ')})")
+        axes.set(xlabel="time in the trial (s)",
+                 ylabel=f"||I - Gamma C B(t)|| ({DIMENSIONLESS})")
+        set_title(axes, f"{scenario.name}: contraction along the trial "
+                        f"({analysis.verdict.replace('_', ' ')})")
         axes.legend()
         return _save(figure, path)
 
@@ -128,8 +171,9 @@ def plot_analysis(analysis, path) -> pathlib.Path:
             entry = _entry(analysis, joint, model_name)
             if entry is not None:
                 _mark_on_nyquist(nyquist, entry, terms, model, period, line.get_color())
-    nyquist.set(xlabel="Re", ylabel="Im",
-                title="Nyquist of beta - alpha w: refined peaks (o), band edges (x)")
+    nyquist.set(xlabel=f"Re(beta - alpha w) ({DIMENSIONLESS})",
+                ylabel=f"Im(beta - alpha w) ({DIMENSIONLESS})")
+    set_title(nyquist, "Nyquist of beta - alpha w: refined peaks (o), band edges (x)")
     nyquist.set_aspect("equal", adjustable="datalim")
     nyquist.legend(fontsize=7)
 
@@ -140,12 +184,16 @@ def plot_analysis(analysis, path) -> pathlib.Path:
     magnitude.axhline(1.0, color="black", linewidth=1.0)
     magnitude.axhline(scenario.margin, color="grey", linestyle="--", linewidth=1.0)
     worst = max(analysis.entries, key=lambda entry: entry.max_contraction)
+    # the note goes on the side of the peak with room: left of a peak in the upper decades
+    leftward = worst.max_contraction_hz > np.sqrt(freqs[1] * freqs[-1])
     magnitude.annotate(f"{worst.max_contraction:.4g} at {worst.max_contraction_hz:.5g} Hz",
                        (worst.max_contraction_hz, worst.max_contraction),
-                       textcoords="offset points", xytext=(8, 8), fontsize=7)
-    magnitude.set(xscale="log", xlabel="frequency (Hz)", ylabel="|beta - alpha w|",
-                  title=f"contraction: {analysis.verdict.replace('_', ' ')} "
-                        "(bands above 1 shaded)")
+                       textcoords="offset points", xytext=(-8 if leftward else 8, 8),
+                       ha="right" if leftward else "left", fontsize=7)
+    magnitude.set(xscale="log", xlabel="frequency (Hz)",
+                  ylabel=f"|beta - alpha w| ({DIMENSIONLESS})")
+    set_title(magnitude, f"contraction: {analysis.verdict.replace('_', ' ')} "
+                         "(bands above 1 shaded)")
     magnitude.legend(fontsize=7)
 
     for joint in plant.joint_names:
@@ -158,8 +206,8 @@ def plot_analysis(analysis, path) -> pathlib.Path:
     low, high = bode.get_ylim()
     # a filter's -250 dB at Nyquist would flatten the rest
     bode.set_ylim(max(low, -80.0), max(high, 5.0))
-    bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)",
-             title="Bode magnitude of the filters")
+    bode.set(xscale="log", xlabel="frequency (Hz)", ylabel="gain (dB)")
+    set_title(bode, "Bode magnitude of the filters")
     bode.legend(fontsize=7)
 
     for entry in analysis.entries:
@@ -167,19 +215,23 @@ def plot_analysis(analysis, path) -> pathlib.Path:
             residual.plot(freqs[1:], entry.error_ratio[1:], label=f"{entry.name} [{entry.model}]")
     residual.axhline(0.01, color="grey", linestyle=":", linewidth=1.0)
     residual.axhline(0.5, color="grey", linestyle="--", linewidth=1.0)
-    residual.set(xscale="log", yscale="log", xlabel="frequency (Hz)", ylabel="|e_inf / e_0|",
-                 title="predicted converged error / error without learning (Kavli eq. 13)")
+    residual.set(xscale="log", yscale="log", xlabel="frequency (Hz)",
+                 ylabel=f"|e_inf / e_0| ({DIMENSIONLESS})")
+    set_title(residual, "predicted converged error / error without learning (Kavli eq. 13)")
     residual.legend(fontsize=7)
-    figure.suptitle(f"{scenario.name}: {analysis.summary}", fontsize=8)
+    # the certificate's summary runs to several hundred characters: wrapped, never cut
+    set_suptitle(figure, f"{scenario.name}: {analysis.summary}", points=9)
     return _save(figure, path)
 
 
 def plot_learning(run, path) -> pathlib.Path:
     """Error norm per trial (log scale), the error along the trial for a few trials, and
     how the effort moves from feedback to memory on the last trial (1989 Figs. 6-10)."""
+    from matplotlib.ticker import MaxNLocator
     pyplot = _pyplot()
     scenario = run.scenario
     names = scenario.plant.joint_names
+    unit = scenario.plant.unit
     trials = [summary.trial for summary in run.summaries]
     last = run.kept_trials[max(run.kept_trials)]
     has_effort = last.feedback_effort is not None
@@ -193,24 +245,53 @@ def plot_learning(run, path) -> pathlib.Path:
                        linestyle="--", label=f"{joint} max |e|")
     if scenario.tolerance:
         norms.axhline(scenario.tolerance, color="black", linewidth=1.0, label="tolerance")
-    norms.set(xlabel="trial", ylabel=f"tracking error ({scenario.plant.unit})",
-              title="error per trial")
+    norms.set(xlabel=TRIAL_AXIS, ylabel=f"tracking error ({unit})")
+    norms.xaxis.set_major_locator(MaxNLocator(integer=True))
+    set_title(norms, "error per trial")
     norms.legend(fontsize=7)
 
     errors = axes[1]
     time = scenario.plant.reference.time
     for index, trial in sorted(run.kept_trials.items()):
         errors.plot(time, trial.error[:, 0], label=f"trial {index}")
-    errors.set(xlabel="time (s)", ylabel=f"{names[0]} error ({scenario.plant.unit})",
-               title=f"{names[0]}: error along the trial")
+    errors.set(xlabel="time in the trial (s)", ylabel=f"{names[0]} error ({unit})")
+    set_title(errors, f"{names[0]}: error along the trial")
     errors.legend(fontsize=7)
 
     if has_effort:
-        effort = axes[2]
-        effort.plot(time, last.feedforward[:, 0], label=f"memory v (trial {last.trial_index})")
-        effort.plot(time, last.feedback_effort[:, 0], label="feedback u'")
-        effort.set(xlabel="time (s)", ylabel="effort",
-                   title=f"{names[0]}: feedback handed to the memory")
-        effort.legend(fontsize=7)
-    figure.suptitle(f"{scenario.name}: {scenario.description}", fontsize=8)
+        plot_memory_and_feedback(axes[2], time, last.feedforward[:, 0],
+                                 last.feedback_effort[:, 0], last.injection, unit,
+                                 memory_label=f"memory v (trial {last.trial_index})")
+        set_title(axes[2], f"{names[0]}: feedback handed to the memory")
+    set_suptitle(figure, f"{scenario.name}: {scenario.description}", points=9)
     return _save(figure, path)
+
+
+def plot_memory_and_feedback(axes, time, memory, feedback, injection: str, position_unit: str,
+                             memory_label: str, feedback_label: str = "feedback u'"):
+    """The memory v against the feedback u' on ``axes``, each in its unit: one effort axis when
+    the memory is an effort, else the memory (a position-reference offset) on a right-hand axis
+    of its own (a rad and an N m on one scale would flatten one of them). Returns the memory's
+    axes."""
+    effort = effort_unit(position_unit)
+    time_label = "time in the trial (s)"
+    if injection == INJECTION_EFFORT:
+        if memory is not None:
+            axes.plot(time, memory, linewidth=1.4, label=memory_label)
+        if feedback is not None:
+            axes.plot(time, feedback, linewidth=1.0, label=feedback_label)
+        axes.set(xlabel=time_label, ylabel=f"effort ({effort})")
+        axes.legend(fontsize=7)
+        return axes
+    if feedback is not None:
+        axes.plot(time, feedback, linewidth=1.0, color="C1", label=feedback_label)
+    axes.set(xlabel=time_label, ylabel=f"feedback u' ({effort})")
+    reference = axes.twinx()
+    if memory is not None:
+        reference.plot(time, memory, linewidth=1.4, color="C0", label=memory_label)
+    reference.set_ylabel(f"memory v ({memory_unit(injection, position_unit)})")
+    # one legend for both scales, every line of either, on the twin (drawn above axes' lines)
+    handles, labels = (sum(pair, []) for pair in zip(axes.get_legend_handles_labels(),
+                                                     reference.get_legend_handles_labels()))
+    reference.legend(handles, labels, fontsize=7)
+    return reference

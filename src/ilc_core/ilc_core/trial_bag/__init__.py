@@ -24,6 +24,12 @@ Bag layout (rosbag2 metadata version 9, MCAP by default or sqlite3; serializatio
   /ilc_controller/memory_played         ilc_msgs/msg/FeedforwardMemory   1
       the memory played, trial index and provenance (zeros when none)
 
+A runner that drives a joint_trajectory_controller (ilc_controller's trajectory_trials) knows no
+effort: its ``feedback_effort`` and ``effort_commands`` carry empty efforts (the reader skips
+them), and the trajectory it sent is one more topic, ``/<jtc>/joint_trajectory``
+(trajectory_msgs/msg/JointTrajectory, logged at its header stamp: ``TrialRecording``'s
+``extra_messages``, ``BagMessage``).
+
 N is the number of reference samples (sample n at n * sample_period); every per-step message of
 sample n carries the stamp of the joint state it answers (the robot's time, simulation time on
 the simulator) in ``header.stamp``, and the bag's
@@ -61,8 +67,14 @@ injection from which field of ``applied_feedforward`` is filled, the trial index
 from ``memory_played`` and, when recorded, ``trial_finished`` (ilc_msgs/msg/TrialFinished).
 Record with wall-clock log times (``ros2 bag record``'s default), not --use-sim-time: the
 simulation clock restarts at every reset.
+
+A position-controlled arm under ros2_control's joint_trajectory_controller is learned from its
+own ``ros2 bag record /joint_states /<jtc>/controller_state`` (``controller_state``: read from the
+bag's own message definitions, against the trajectory the arm was asked to play).
 """
 
+from ilc_core.trial_bag.controller_state import (CONTROLLER_STATE, PlayedTrajectory,
+                                                 controller_state_topic, read_controller_state)
 from ilc_core.trial_bag.reader import (TrialRecord, read_trial_bag, read_trial_bags,
                                        reference_from_bag, trial_index_of)
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TRAJECTORY,
@@ -70,10 +82,12 @@ from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, JOINT_STATE, JOINT_TR
                                        SCHEMA, SIGNAL_QOS, STORAGES, STREAM_QOS, TOPIC_QOS, TOPICS,
                                        TRIAL_FINISHED, TrialBagError, bag_name, typestore)
 from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, seal_bag, verify_bag
-from ilc_core.trial_bag.writer import (COMPRESSIONS, TrialRecording, custom_data, memory_message,
-                                       set_ros_distro, write_trial_bag)
+from ilc_core.trial_bag.writer import (COMPRESSIONS, BagMessage, TrialRecording, custom_data,
+                                       memory_message, set_ros_distro, write_trial_bag)
 
-__all__ = ["BagIntegrity", "COMPRESSIONS", "Integrity", "seal_bag", "verify_bag",
+__all__ = ["BagIntegrity", "BagMessage", "COMPRESSIONS", "CONTROLLER_STATE", "PlayedTrajectory",
+           "controller_state_topic", "read_controller_state",
+           "Integrity", "seal_bag", "verify_bag",
            "FEEDFORWARD_MEMORY", "JOINT_STATE", "JOINT_TRAJECTORY", "LATCHED_QOS",
            "OUTCOME_ABORTED", "OUTCOME_COMPLETE", "ROS_DISTRO", "SCHEMA", "SIGNAL_QOS", "STORAGES",
            "STREAM_QOS", "TOPIC_QOS", "TOPICS", "TRIAL_FINISHED", "TrialBagError", "TrialRecord",

@@ -18,6 +18,8 @@ from ilc_core.memory_message import memory_from_message
 from ilc_core.trial import (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, ILCInputError, Memory,
                             TrialData)
 from ilc_core import trajectories
+from ilc_core.trial_bag.controller_state import (CONTROLLER_STATE, PlayedTrajectory,
+                                                 controller_state_topic, read_controller_state)
 from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, load_metadata, verify_bag
 from ilc_core.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
                                        OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
@@ -53,12 +55,17 @@ class _JointStateBlock:
         self.arrays = arrays  # field -> (rows, count)
 
 
+_PADDING_BYTES = 8
+
+
 def _joint_state_layout(raw: bytes):
     """(names, [(offset, count) of position, velocity, effort], end of the fixed part) of a
-    little-endian serialized JointState, or None for anything else (then rosbags decodes it)."""
+    little-endian serialized JointState, or None for anything else (then rosbags decodes it).
+    Up to 8 bytes past the message's end are padding, not a mismatch: Fast-CDR (rclpy's, a C++
+    publisher's) pads a JointState with an empty array that way, and rosbags refuses it."""
     try:
         layout = JointStateLayout(raw)
-        if layout.endian != "<" or layout.end != len(raw):
+        if layout.endian != "<" or not 0 <= len(raw) - layout.end <= _PADDING_BYTES:
             return None
         return layout.names(raw), layout.arrays, layout.arrays[0][0]
     except CdrFormatError:
@@ -127,7 +134,8 @@ def _find_topics(reader, bag: pathlib.Path, overrides: Mapping[str, str]) -> Dic
     for role in ("reference", "joint_states", "applied_feedforward"):
         if role not in found:
             wanted = overrides.get(role, f"a topic named .../{role}")
-            raise TrialBagError(f"{bag}: no {role} topic ({wanted}, {TOPICS[role][1]}); topics "
+            raise TrialBagError(f"{bag}: no {role} topic ({wanted}, {TOPICS[role][1]}) and no "
+                                f"ros2_control controller_state ({CONTROLLER_STATE}); topics "
                                 f"are {sorted({c.topic for c in reader.connections})}")
     return found
 
@@ -287,7 +295,8 @@ def _memory_from_message(message) -> Memory:
 def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
                     actuated_joint_names: Optional[Sequence[str]] = None,
                     topics: Mapping[str, str] = None, allow_aborted: bool = False,
-                    require_digest: bool = False) -> List[TrialRecord]:
+                    require_digest: bool = False, played: Optional[PlayedTrajectory] = None,
+                    controller_state_topic_name: Optional[str] = None) -> List[TrialRecord]:
     """Every trial in a bag (a controller's trial bag holds one), oldest first.
 
     ``joint_names`` orders (and selects) the joints by name; by default the reference's order.
@@ -296,12 +305,18 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
     Raises TrialBagError naming the problem for a corrupt bag (a digest or CRC that does not
     match), a bag without a seal when ``require_digest``, a missing topic or samples, NaNs, or an
     aborted trial (unless ``allow_aborted``).
+    A ros2_control recording (a control_msgs/msg/JointTrajectoryControllerState topic, or the one
+    ``controller_state_topic_name`` names, and none of our reference topics) is one trial, read
+    by ``controller_state`` against ``played``, the trajectory the arm was asked to play.
     """
     bag = pathlib.Path(path)
     if not (bag / "metadata.yaml").is_file():
         raise TrialBagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
     information = load_metadata(bag)
     integrity = verify_bag(bag, require_digest=require_digest, information=information)
+    topic = controller_state_topic(bag, information, controller_state_topic_name)
+    if topic is not None:
+        return [_controller_state_record(bag, information, integrity, topic, played)]
     try:
         custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
         # rosbag2's own Reader (one bag: no merging of several, as AnyReader does), decoding with
@@ -332,6 +347,20 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
                                 "refuses such bags)")
         records.append(dataclasses.replace(record, integrity=integrity))
     return records
+
+
+def _controller_state_record(bag, information, integrity, topic, played) -> TrialRecord:
+    if played is None:
+        raise TrialBagError(f"{bag}: a ros2_control recording ({topic}): reading it needs the "
+                            "trajectory the arm played, the scenario's reference and the memory "
+                            "served (ilc learn BAG --params SCENARIO --store DIR)")
+    read = read_controller_state(bag, played, topic)
+    if not integrity.verified:
+        read.notes.append(f"unverified bag: {integrity.detail} (trial.require_digest refuses "
+                          "such bags)")
+    custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
+    return TrialRecord(read.trial, OUTCOME_COMPLETE, "", played.memory, custom, bag,
+                       read.trial.n_samples, read.notes, integrity)
 
 
 def trial_index_of(path) -> int:

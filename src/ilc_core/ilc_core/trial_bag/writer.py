@@ -63,6 +63,22 @@ class TrialRecording:
     # header stamp of memory_played: the controller's ROS clock when it published the memory live
     # (None: the trial's first sample stamp). Its log time in the bag is the first sample's stamp.
     memory_stamp_ns: Optional[int] = None
+    # more messages to record as they were sent (e.g. the trajectory_msgs/JointTrajectory a trial
+    # runner sent to a joint_trajectory_controller), each on a topic of its own
+    extra_messages: Sequence["BagMessage"] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class BagMessage:
+    """One serialized (CDR) message of type ``msgtype`` on ``topic``, logged at ``log_ns``.
+    ``feedback_effort`` / ``command`` of a TrialRecording may be None when the runner does not
+    know them (a joint_trajectory_controller's effort): their topics then carry empty efforts,
+    which the reader skips."""
+
+    topic: str
+    msgtype: str
+    log_ns: int
+    data: bytes
 
 
 def memory_message(store, memory: Memory, stamp_ns: int = 0):
@@ -102,7 +118,10 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
     path = pathlib.Path(path)
     n = int(recording.n_recorded)
     stamps = np.asarray(recording.stamps_ns, dtype=np.int64)[:n]
-    rows = lambda values: np.asarray(values, dtype=float)[:n]  # noqa: E731
+
+    def rows(values):  # None: a field the runner does not know, written empty
+        return None if values is None else np.asarray(values, dtype=float)[:n]
+
     reference, reference_velocity = (rows(recording.reference_position),
                                      rows(recording.reference_velocity))
     position, velocity, feedforward = (rows(recording.position), rows(recording.velocity),
@@ -141,6 +160,13 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
         for i, stamp in enumerate(stamps.tolist()):
             for target, messages in order:
                 writer.write(target, stamp, messages[i])
+        extra = {}
+        for message in recording.extra_messages:
+            if message.topic not in extra:
+                extra[message.topic] = writer.add_connection(
+                    message.topic, message.msgtype, typestore=store,
+                    offered_qos_profiles=[TOPIC_QOS["effort_commands"]])
+            writer.write(extra[message.topic], int(message.log_ns), bytes(message.data))
     set_ros_distro(path, storage)
     if compression == "zstd":
         compress_data_files(path)
