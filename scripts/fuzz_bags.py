@@ -22,6 +22,12 @@ exactly what the original gives: the same trial data (reader) or the same memory
 (learn, node). Bags without any check (a user's recording with neither our seal nor CRCs) are
 fuzzed apart: they must be refused under ``trial.require_digest``, and may otherwise be learned
 only with the "unverified bag" note. Exit 0 when every invariant held.
+
+Below the seal, the bulk reader of our own MCAP bags (``ilc_core.trial_bag.mcap_bulk``, which
+``reader`` goes through for a sealed bag) is fed every mutated MCAP file too, with no seal in
+front of it (``parser`` in the JSON): it must fall back to rosbags (counted as refused), or read
+exactly the messages of the original file or those rosbags' Reader reads from the mutated one;
+never crash.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ import shutil
 import sys
 import tempfile
 import time
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -53,6 +59,7 @@ from ilc_core.simulation import simulate_trial
 from ilc_core.trial import ILCInputError, Memory
 from ilc_core.trial_bag import read_trial_bag, write_trial_bag
 from ilc_core.trial_bag.from_trial import recording_from_trial
+from ilc_core.trial_bag.mcap_bulk import BulkMcapReader
 from ilc_core.trial_bag.mutations import KINDS, mutate, rewrite_as_rosbag2_mcap, unseal_bag
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -87,6 +94,9 @@ class Case:
     path: pathlib.Path
     outcomes: Dict[str, Outcome] = dataclasses.field(default_factory=dict)
     details: Dict[str, str] = dataclasses.field(default_factory=dict)
+    # the bulk MCAP parser fed the mutated file without the seal (None: no MCAP file)
+    parser: Optional[Outcome] = None
+    parser_detail: str = ""
 
 
 @dataclasses.dataclass
@@ -345,6 +355,50 @@ class NodeRig:
         self._domain.__exit__(None, None, None)
 
 
+# ------------------------------------------------------------------------------ below the seal
+def rosbags_messages(bag: pathlib.Path):
+    """[(topic, log time, data)] of a bag as rosbags' Reader yields them."""
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        return [(c.topic, log, bytes(raw)) for c, log, raw in reader.messages()]
+
+
+def bulk_messages(reader: BulkMcapReader):
+    return [(c.topic, log, raw) for c, log, raw in reader.messages(reader.connections)]
+
+
+def feed_parser(case: Case, originals: Dict[str, list]) -> None:
+    """The bulk parser on the case's MCAP file, the seal skipped (what only the seal otherwise
+    keeps from it)."""
+    files = sorted(case.path.glob("*.mcap"))
+    if case.base not in originals or len(files) != 1:
+        return
+    try:
+        reader = BulkMcapReader.from_file(files[0])
+        if reader is None:
+            case.parser, case.parser_detail = Outcome.REFUSED, "falls back to rosbags"
+            return
+        read = bulk_messages(reader)
+        for connection in reader.connections:  # the tables the trial reader takes too
+            table = reader.table([connection])
+            mine = [raw for c, _, raw in reader.messages([connection])]
+            if table is not None and [row.tobytes() for row in table.table] != mine:
+                raise AssertionError(f"{connection.topic}: table and messages differ")
+    except Exception as error:
+        case.parser, case.parser_detail = Outcome.CRASH, f"{type(error).__name__}: {error}"
+        return
+    if read == originals[case.base]:
+        case.parser = Outcome.IDENTICAL
+        return
+    try:
+        general = rosbags_messages(case.path)
+    except Exception as error:
+        general = f"rosbags refuses it: {type(error).__name__}"
+    case.parser = Outcome.IDENTICAL if read == general else Outcome.CHANGED
+    case.parser_detail = "as rosbags reads it" if read == general else (
+        f"{len(read)} messages, not the original's nor rosbags' ({str(general)[:200]})")
+
+
 # ------------------------------------------------------------------------------ the table
 def table(cases: List[Case], title: str) -> str:
     ways = list(dict.fromkeys(way for case in cases for way in case.outcomes))  # in the order fed
@@ -404,6 +458,7 @@ def main(argv=None) -> int:
     scenario = load_scenario([SCENARIO], list(SHORT))
     bases = write_bases(work, scenario)
     expected = expected_from(bases, scenario, work)
+    originals = {name: rosbags_messages(bases[name]) for name in ("mcap", "unverified")}
     cases = make_cases(work, bases, args.cases, args.seed)
     unverified = [_mutated(work, bases, "unverified", kind, args.cases + i, args.seed)
                   for i, kind in enumerate(KINDS * 2)]
@@ -422,6 +477,7 @@ def main(argv=None) -> int:
                 if time.perf_counter() - started > args.case_timeout:
                     slow.append(f"case {case.index} took {time.perf_counter() - started:.1f} s "
                                 f"in {way}")
+            feed_parser(case, originals)
             if (case.index + 1) % 50 == 0:
                 print(f"[fuzz] {case.index + 1} of {len(cases)} cases, "
                       f"{time.perf_counter() - began:.0f} s",
@@ -429,6 +485,7 @@ def main(argv=None) -> int:
         for case in unverified:
             feed_reader(case, expected)
             feed_reader(case, expected, require_digest=True)
+            feed_parser(case, originals)
     finally:
         if rig is not None:
             rig.close()
@@ -438,12 +495,18 @@ def main(argv=None) -> int:
     print(table(unverified, f"{len(unverified)} mutated bags with no check at all (a user's "
                             "recording: no seal, no CRC), read without and with "
                             "trial.require_digest"))
+    fed = collections.Counter(c.parser.value for c in cases + unverified if c.parser is not None)
+    print(f"\nthe bulk MCAP parser, fed {sum(fed.values())} mutated MCAP files without the seal: "
+          + ", ".join(f"{n} {outcome}" for outcome, n in sorted(fed.items())))
     violations = [f"case {c.index} ({c.base}, {c.kind}: {c.description}) {way}: {o.value}: "
                   f"{c.details.get(way, '')}"
                   for c in cases + unverified for way, o in c.outcomes.items() if o.violation]
     violations += [f"case {c.index} ({c.kind}) reader+require_digest: accepted"
                    for c in unverified
                    if c.outcomes["reader+require_digest"] is not Outcome.REFUSED]
+    violations += [f"case {c.index} ({c.base}, {c.kind}) bulk parser: {c.parser.value}: "
+                   f"{c.parser_detail}" for c in cases + unverified
+                   if c.parser is not None and c.parser.violation]
     violations += slow
     print(f"\n{len(cases) + len(unverified)} cases in {time.perf_counter() - began:.0f} s; "
           f"{len(violations)} invariant(s) broken")
@@ -455,7 +518,8 @@ def main(argv=None) -> int:
             "cases": [{"index": c.index, "base": c.base, "kind": c.kind,
                        "description": c.description,
                        "outcomes": {w: o.value for w, o in c.outcomes.items()},
-                       "details": c.details}
+                       "details": c.details,
+                       "parser": None if c.parser is None else c.parser.value}
                       for c in cases + unverified]}, indent=1))
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)

@@ -1,20 +1,50 @@
 """The simulator and the controller composed in one process, on one executor.
 
-This is how a controller manager hosts its controllers next to the hardware: in the lockstep
-loop every step is a state and a command, and within one process the two nodes exchange them
-without waking another process (measured: 2.6-5.0 s for the 9 s, 22,501-step trial of the 1989
-arm, against 12-25 s across two processes). Both are ordinary nodes on the graph (``ros2 node
-list`` shows /sim_bridge and /ilc_controller); each reads its own section of the parameter files
-(``--params-file params/sim_<robot>.yaml --params-file params/controller_<robot>.yaml``).
-The process spins rclpy's EventsExecutor unless ``-p executor:=single`` is given.
+This is how a controller manager hosts its controllers next to the hardware: the controller's
+loop reads the simulator's state, computes the command, writes it and steps the physics, each
+control period, with no message in between (hardware.port direct, the default here: the
+simulator's direct port, sim_bridge/direct_port.py, driven by ilc_controller/direct_drive.py);
+joint_states and /clock are still published for observers, at joint_states.publish_rate. With
+``-p hardware.port:=topics`` the two exchange joint_states and effort_commands over DDS as two
+processes would. Both are ordinary nodes on the graph (``ros2 node list`` shows /sim_bridge and
+/ilc_controller), with their services and parameters; each reads its own section of the
+parameter files (``--params-file params/sim_<robot>.yaml --params-file
+params/controller_<robot>.yaml``). The process spins rclpy's EventsExecutor unless
+``-p executor:=single`` is given.
 """
 
-from ilc_controller.controller_node import PROGRAM as CONTROLLER
-from ilc_ros.node_main import NodeProgram, main_for
-from sim_bridge.simulator_node import PROGRAM as SIMULATOR
+from __future__ import annotations
 
+from typing import Optional
+
+from ilc_controller.controller_node import PROGRAM as CONTROLLER, ControllerNode
+from ilc_ros.node_main import NodeProgram, main_for
+from sim_bridge.simulator_node import PROGRAM as SIMULATOR, SimulatorNode
+
+
+class Composition:
+    """The two factories of the program: the controller is handed the simulator built before it
+    (``SimulatorNode.direct_port``, taken only when hardware.port is direct; none for a simulator
+    that cannot be driven so: realtime, or commanded by trajectories). The one place that knows
+    both packages."""
+
+    def __init__(self):
+        self.simulator_node: Optional[SimulatorNode] = None
+
+    def simulator(self, **node_options) -> SimulatorNode:
+        self.simulator_node = SimulatorNode(**node_options)
+        return self.simulator_node
+
+    def controller(self, **node_options) -> ControllerNode:
+        simulator = self.simulator_node
+        hardware = (simulator.direct_port
+                    if simulator is not None and simulator.can_be_driven_directly else None)
+        return ControllerNode(hardware=hardware, **node_options)
+
+
+_COMPOSITION = Composition()
 PROGRAM = NodeProgram(
     "sim_and_controller", __doc__.split("\n\n")[0] + "\n\n" + __doc__.split("\n\n")[1],
-    (*SIMULATOR.factories, *CONTROLLER.factories), (*SIMULATOR.tables, *CONTROLLER.tables),
+    (_COMPOSITION.simulator, _COMPOSITION.controller), (*SIMULATOR.tables, *CONTROLLER.tables),
     default_executor="events")
 main = main_for(PROGRAM)

@@ -90,12 +90,16 @@ def names_of(entries):
     return {name for name, _ in entries}
 
 
-def assert_names_resolve_inside_the_namespace(probe):
+def assert_names_resolve_inside_the_namespace(probe, over_topics: bool):
+    """``over_topics``: the controller drives the simulator over topics (started alone); in the
+    composed process it drives it through the direct port: no reset client, no command topic."""
     ns = f"/{NAMESPACE}"
     clients = names_of(probe.get_client_names_and_types_by_node("ilc_controller", ns))
-    assert {f"{ns}/ilc_learner/get_next_memory", f"{ns}/sim_bridge/reset"} <= clients, clients
+    assert f"{ns}/ilc_learner/get_next_memory" in clients, clients
+    assert (f"{ns}/sim_bridge/reset" in clients) == over_topics, clients
     publishers = names_of(probe.get_publisher_names_and_types_by_node("ilc_controller", ns))
-    assert {f"{ns}/trial_finished", f"{ns}/effort_commands"} <= publishers, publishers
+    assert f"{ns}/trial_finished" in publishers, publishers
+    assert (f"{ns}/effort_commands" in publishers) == over_topics, publishers
     subscriptions = names_of(probe.get_subscriber_names_and_types_by_node("ilc_learner", ns))
     assert f"{ns}/trial_finished" in subscriptions, subscriptions
     services = names_of(probe.get_service_names_and_types_by_node("ilc_learner", ns))
@@ -153,7 +157,7 @@ def test_a_namespaced_learning_run_starts_with_its_files_and_learns_in_its_names
         assert_holds_its_files(probe, f"/{NAMESPACE}/ilc_learner", learner_files, processes)
         assert_holds_its_files(probe, f"/{NAMESPACE}/ilc_controller", composed_files, processes)
         assert_holds_its_files(probe, f"/{NAMESPACE}/sim_bridge", composed_files, processes)
-        assert_names_resolve_inside_the_namespace(probe)
+        assert_names_resolve_inside_the_namespace(probe, over_topics=False)
         wait_until(lambda: len(learned(run / "store")) >= 2, LEARN_SEC, "trials 1 and 2 learned",
                    processes)
     finally:
@@ -208,7 +212,7 @@ def test_the_learner_and_the_controller_alone_run_a_users_robot_in_its_namespace
         assert held == {"store.directory": str(store), "trial.directory": str(trials)}
         assert parameters_held(probe, f"/{NAMESPACE}/ilc_controller", ["trial.directory"],
                                processes) == {"trial.directory": str(trials)}
-        assert_names_resolve_inside_the_namespace(probe)
+        assert_names_resolve_inside_the_namespace(probe, over_topics=True)
         client = probe.create_client(Trigger, f"/{NAMESPACE}/ilc_controller/run_trial")
         wait_until(client.service_is_ready, START_SEC, "~/run_trial", processes)
         for trial in (1, 2):

@@ -12,12 +12,15 @@ Topics (names and QoS from ilc_formats.topics)
       played on the trial it names (or on the next one, trial_index 0) when the learner's service
       gives none.
   ~/reference, ~/feedback_effort, ~/applied_feedforward, ~/tracking_error (pub,
-      sensor_msgs/JointState, every step when trial.publish_signals): q_d/qdot_d, u', v_k as
-      applied, q_d - q / qdot_d - qdot.
+      sensor_msgs/JointState, when trial.publish_signals, at trial.signals_publish_rate): q_d /
+      qdot_d, u', v_k as applied, q_d - q / qdot_d - qdot.
   ~/memory_played (pub, ilc_msgs/FeedforwardMemory, latched): the memory of each trial (zeros,
       with the reason in its provenance, when there is none or it was refused).
   trial_finished (pub, ilc_msgs/TrialFinished, transient local, depth 10): bag path (absolute) and
       outcome.
+  With hardware.port direct (composed with the simulator, ilc_bringup sim_and_controller) neither
+  joint_states nor the command topic: the loop reads and steps the simulator itself
+  (hardware_port.py, direct_drive.py); the rest as above.
 Services
   ~/run_trial (std_srvs/Trigger): run the next trial. ~/abort_trial (std_srvs/Trigger): abort it.
 Clients
@@ -62,8 +65,7 @@ from __future__ import annotations
 
 import collections
 import functools
-import time
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from ilc_msgs.msg import FeedforwardMemory, TrialFinished
@@ -73,29 +75,30 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
 from ilc_formats import topics
 from ilc_formats.stamps import split_nanoseconds, to_nanoseconds
-from ilc_ros.joint_states import EffortCommandEncoder, Float64ArrayWriter
 from ilc_ros.messages import MESSAGE_CLASSES, duration_message
 from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
-from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
+from ilc_ros.qos import STATE_QOS, topic_qos
 
 from .bag_writer import BagWriter
 from .bags import finished_message, write_bag
-from .command_output import CommandInterface, command_order, commands_topic, forward_command_data
+from .command_publisher import command_publisher
+from .direct_drive import TICK_SECONDS, DirectDrive
+from .hardware_port import (HardwarePort, HardwarePortKind, hardware_port_kind, samples_between,
+                            signals_rate)
 from .node_parameters import (NODE_NAME, PARAMETERS, configuration_table, configuration_tables,
                               ignored_message)
 from .runtime_parameters import RuntimeParameters
-from .service_call import PendingCall
+from .service_call import OneCallAtATime
 from .settings import Controller, build_controller
 from .signals import SignalPublishers
 from .trial_loop import Phase, TrialLoop
-from .trial_port import Severity
+from .trial_port import Severity, log_line
 from .trial_runner import TrialRunner
 
 TICK_SEC = 0.02  # steady timer: watchdog, service deadlines, bags written
@@ -103,10 +106,17 @@ FINISHED_HISTORY = 100  # TrialFinished messages kept in ``finished``
 
 
 class ControllerNode(Node):
-    def __init__(self, node_name: str = NODE_NAME, **node_options):
+    """``hardware``: gives a robot in this process (hardware_port.HardwarePort), handed over by
+    the composing executable; called only with hardware.port direct (the default then)."""
+
+    def __init__(self, node_name: str = NODE_NAME,
+                 hardware: Optional[Callable[[], HardwarePort]] = None,
+                 **node_options):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=True,
                          **node_options)  # how ilc_ros.parameters sees the overrides
         self._ready = False
+        self._drive: Optional[DirectDrive] = None
+        self._hardware = hardware
         try:
             self._set_up()
         except BaseException:
@@ -124,10 +134,21 @@ class ControllerNode(Node):
         if self.ignored_parameters:  # another configuration's keys named with it, then typos
             self.get_logger().warning(ignored_message(self.ignored_parameters, values))
         self._built = build_controller(values, self._source, checked=True)
+        port = hardware_port_kind(values.get("hardware.port") or "", self._hardware is not None,
+                                  self._source)
+        rate = signals_rate(values.get("trial.signals_publish_rate"), port)
+        self._built.in_force.update({"hardware.port": port.value,
+                                     "trial.signals_publish_rate": rate})
+        self._signals_every = samples_between(rate, self._built.settings.sample_period)
         show_values_in_force(self, table, self._built.in_force, replace_overrides=True)
         self._runtime = RuntimeParameters(self, self._source)
         s = self.settings
-        self._make_command_publisher(s)
+        if port is HardwarePortKind.DIRECT:
+            self._drive = DirectDrive(self._hardware(), s.actuated_joints)
+            self._command_description = "written to the simulator directly, stepped in this loop"
+        else:
+            self._command_publisher, self._encode_command, self._command_description = (
+                command_publisher(self, s, self._source))
         self._memory_publisher = self.create_publisher(
             FeedforwardMemory, topics.MEMORY_PLAYED.name, topic_qos(topics.MEMORY_PLAYED))
         self._finished_publisher = self.create_publisher(
@@ -140,22 +161,27 @@ class ControllerNode(Node):
         # collected on the tick: EventsExecutor has no guard conditions
         self._bag_writer = BagWriter(write=functools.partial(write_bag, compression=s.compression))
         self._reset_client = (self.create_client(ResetJoints, s.reset_service)
-                              if s.reset_mode == "service" else None)
+                              if s.reset_mode == "service" and self._drive is None else None)
         self._learner_client = self.create_client(GetNextMemory, s.learner_service)
-        self._pending: Optional[PendingCall] = None
+        self._calls = OneCallAtATime()  # the learner's or the robot's call under way
         self._runner = TrialRunner(self._built, self, self._bag_writer,
                                    self.get_fully_qualified_name())
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._runner.on_state,
-                                 STATE_QOS, raw=True)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self._drive is None:
+            self.create_subscription(JointState, topics.JOINT_STATES.name, self._runner.on_state,
+                                     STATE_QOS, raw=True)
+        else:  # the update loop (direct_drive.py): no joint_states subscription, no commands out
+            self._drive.attach(self._runner)
+            self.create_timer(TICK_SECONDS, self._drive.run, clock=steady)
         self.create_subscription(FeedforwardMemory, topics.FEEDFORWARD.name, self._on_memory_topic,
                                  topic_qos(topics.FEEDFORWARD))
         self.create_service(Trigger, "~/run_trial", self._on_run_trial)
         self.create_service(Trigger, "~/abort_trial", self._on_abort_trial)
-        self.create_timer(TICK_SEC, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(TICK_SEC, self._on_tick, clock=steady)
         self._ready = True
         self.get_logger().info(
             f"{s.controller_type} on {list(s.joints)} -> commands to {list(s.actuated_joints)} "
-            f"on {self._command_publisher.topic_name} ({self._command_description}), "
+            f"{self._commands_to()} ({self._command_description}), "
             f"feedforward added to the {s.injection.replace('_', ' ')}; kp {list(s.kp)} N m/rad, "
             f"kd {list(s.kd)} N m s/rad; reference: "
             f"{self.reference.description or values['reference.type']} "
@@ -165,23 +191,15 @@ class ControllerNode(Node):
             f"{s.learner_fallback}); bags in "
             f"{s.directory} ({s.storage}); {s.trial_count} trial(s) from start-up")
 
-    def _make_command_publisher(self, s) -> None:
-        """The publisher of command.interface, and how a command row becomes its bytes."""
-        if s.command_interface is CommandInterface.FORWARD_COMMAND_CONTROLLER:
-            order, writer = (command_order(s.actuated_joints, s.command_joints, self._source),
-                             Float64ArrayWriter(len(s.command_joints)))
-            self._encode_command = lambda stamp, command: writer.write(
-                forward_command_data(command, order))
-            self._command_publisher = self.create_publisher(
-                Float64MultiArray, commands_topic(s.command_controller), COMMAND_QOS)
-            self._command_description = (f"std_msgs/Float64MultiArray of {list(s.command_joints)}"
-                                         ", unstamped")
-            return
-        encoder = EffortCommandEncoder(s.actuated_joints)
-        self._encode_command = encoder.encode
-        self._command_publisher = self.create_publisher(JointState, topics.EFFORT_COMMANDS.name,
-                                                        COMMAND_QOS)
-        self._command_description = "sensor_msgs/JointState, stamped"
+    def _commands_to(self) -> str:
+        if self._drive is not None:
+            return "through the direct hardware port (hardware.port direct)"
+        return f"on {self._command_publisher.topic_name}"
+
+    @property
+    def drive(self) -> Optional[DirectDrive]:
+        """The update loop over the direct hardware port (None: hardware.port topics)."""
+        return self._drive
 
     @property
     def settings(self):
@@ -274,18 +292,26 @@ class ControllerNode(Node):
 
     def request_reset(self, joint_names: Sequence[str], positions: Sequence[float],
                       timeout: float) -> None:
+        if self._drive is not None:  # a direct call, at the loop's next batch
+            self._drive.request_reset(joint_names, positions)
+            return
         request = ResetJoints.Request(joint_names=list(joint_names), positions=list(positions))
         self._call(self._reset_client, request, timeout, self._on_reset_answer,
                    lambda: self._runner.reset_silent(self._reset_client.srv_name))
 
     def cancel_request(self) -> None:
-        self._pending = None  # a late answer is ignored (_on_service_answer)
+        self._calls.cancel()  # a late answer is ignored
+        if self._drive is not None:
+            self._drive.cancel_reset()
 
     def publish_command(self, stamp: Tuple[int, int], command: np.ndarray) -> None:
+        if self._drive is not None:
+            self._drive.write_command(stamp, command)
+            return
         self._command_publisher.publish(self._encode_command(stamp, command))
 
     def publish_signals(self, loop: TrialLoop, n: int, stamp: Tuple[int, int]) -> None:
-        if self._signals is not None:
+        if self._signals is not None and n % self._signals_every == 0:
             self._signals.publish(loop, n, *stamp)
 
     def publish_memory_played(self, memory, stamp_ns: int) -> None:
@@ -299,14 +325,7 @@ class ControllerNode(Node):
         self.finished.append(message)
 
     def log(self, severity: Severity, text: str) -> None:
-        # a call site per severity: rclpy refuses one whose severity changes between calls
-        logger = self.get_logger()
-        if severity is Severity.INFO:
-            logger.info(text)
-        elif severity is Severity.WARNING:
-            logger.warning(text)
-        else:
-            logger.error(text)
+        log_line(self.get_logger(), severity, text)
 
     def ros_time_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -314,27 +333,11 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ services, timers
     def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
         """Call when the service is ready, asking again while it is silent (service_call.py)."""
-        self._pending = PendingCall.start(client, request, timeout, on_response, on_timeout)
-        self._poll_pending()
-
-    def _poll_pending(self) -> None:
-        pending = self._pending
-        if pending is None:
-            return
-        if pending.poll(time.monotonic(), self._on_service_answer) == "timeout":
-            self._pending = None  # not there, or silent: a late answer is ignored
-            pending.on_timeout()
+        self._calls.start(client, request, timeout, on_response, on_timeout)
 
     def _on_tick(self) -> None:
-        self._poll_pending()
+        self._calls.poll()
         self._runner.tick()
-
-    def _on_service_answer(self, future) -> None:
-        pending = self._pending
-        if pending is None or not pending.owns(future):
-            return  # answered after its deadline, or the trial was aborted meanwhile
-        self._pending = None
-        pending.on_response(future.result())
 
     def _on_memory_answer(self, response) -> None:
         self._runner.learner_answered(response.success, response.memory, response.message)

@@ -160,6 +160,16 @@ PARAMETERS = ParameterTable(NODE_NAME, [
       "given)", type=_T.STRING_ARRAY),
     P("trial.publish_signals", True, "publish reference, feedback_effort, applied_feedforward and "
       "tracking_error live every step (for ros2 bag record, plots); the bag has them either way"),
+    P("hardware.port", FROM_NODE, "topics: joint_states in, commands out over DDS (any robot) | "
+      "direct: the simulator composed in this process (ilc_bringup sim_and_controller) driven "
+      "by the controller's own loop, read state, command, step, with no message in between, "
+      "as a controller manager drives its hardware; refused in a controller alone (default: "
+      "direct when composed with the simulator, else topics)", type=_T.STRING),
+    P("trial.signals_publish_rate", FROM_NODE, "Hz of trial time of the live per-step signals "
+      "(trial.publish_signals), 0: every sample; default every sample over hardware.port "
+      "topics, 100 over direct, where four messages a step would cost that loop about half a "
+      "no-ROS trial's time at 2.5 kHz (the trial's bag has every sample either way)",
+      type=_T.DOUBLE, minimum=0.0),
     P("reset.mode", "service", "service: call reset.service | move: a quintic repositioning move "
       "with the PD (a real robot) | none", choices=RESET_MODES),
     P("reset.service", "sim_bridge/reset", "ilc_msgs/srv/ResetJoints service"),

@@ -61,3 +61,36 @@ class PendingCall:
         if due == "send":
             self.send(now, on_done)
         return due
+
+
+class OneCallAtATime:
+    """The node's call under way, at most one (a trial asks the learner, then the robot, never
+    both at once): started, polled by the node's timer, answered through ``on_answer`` (the
+    futures' done callback), or dropped (``cancel``) so that a late answer is ignored."""
+
+    def __init__(self, clock=time.monotonic):
+        self._pending: Optional[PendingCall] = None
+        self._clock = clock
+
+    def start(self, client, request, timeout: float, on_response, on_timeout) -> None:
+        self._pending = PendingCall.start(client, request, timeout, on_response, on_timeout,
+                                          clock=self._clock)
+        self.poll()
+
+    def cancel(self) -> None:
+        self._pending = None
+
+    def poll(self) -> None:
+        pending = self._pending
+        if pending is None:
+            return
+        if pending.poll(self._clock(), self.on_answer) == "timeout":
+            self._pending = None  # not there, or silent: a late answer is ignored
+            pending.on_timeout()
+
+    def on_answer(self, future) -> None:
+        pending = self._pending
+        if pending is None or not pending.owns(future):
+            return  # answered after its deadline, or the trial was aborted meanwhile
+        self._pending = None
+        pending.on_response(future.result())

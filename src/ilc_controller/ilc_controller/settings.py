@@ -293,6 +293,9 @@ def values_in_force(
         "controller.kp": list(settings.kp),
         "controller.kd": list(settings.kd),
         "trial.directory": settings.directory,
+        # a controller alone; the node says direct when it is handed a robot (hardware_port.py)
+        "hardware.port": values.get("hardware.port") or "topics",
+        "trial.signals_publish_rate": float(values.get("trial.signals_publish_rate") or 0.0),
         "excitation.trials": trials_in_force(
             trial_indices(values.get("excitation.trials", ()), source)
         ),

@@ -31,8 +31,7 @@ from __future__ import annotations
 
 import collections
 import functools
-import time
-from typing import Optional, Sequence
+from typing import Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from ilc_msgs.msg import TrialFinished
@@ -54,12 +53,12 @@ from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
 from .bag_writer import BagWriter
 from .bags import finished_message, write_bag
-from .service_call import PendingCall
+from .service_call import OneCallAtATime
 from .trajectory_parameters import (NODE_NAME, PARAMETERS, build_runner_config,
                                     configuration_table, configuration_tables)
 from .trajectory_points import PlannedTrajectory, trajectory_cdr
 from .trajectory_trial import TrajectoryPhase, TrajectoryTrials
-from .trial_port import Severity
+from .trial_port import Severity, log_line
 
 TICK_SEC = 0.02
 FINISHED_HISTORY = 100
@@ -113,7 +112,7 @@ class TrajectoryTrialsNode(Node):
         self._reset_client = (self.create_client(ResetJoints, s.reset_service)
                               if s.reset_mode == "service" else None)
         self._learner_client = self.create_client(GetNextMemory, s.learner_service)
-        self._pending: Optional[PendingCall] = None
+        self._calls = OneCallAtATime()  # the learner's or the robot's call under way
         self.runner = TrajectoryTrials(self.config, self, self._bag_writer,
                                        self.get_fully_qualified_name())
         self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, STATE_QOS,
@@ -157,7 +156,7 @@ class TrajectoryTrialsNode(Node):
                    lambda: self.runner.reset_silent(self._reset_client.srv_name))
 
     def cancel_request(self) -> None:
-        self._pending = None
+        self._calls.cancel()  # a late answer is ignored
 
     def send_trajectory(self, trajectory: PlannedTrajectory) -> bytes:
         message = trajectory_message(trajectory)
@@ -177,13 +176,7 @@ class TrajectoryTrialsNode(Node):
         self.finished.append(message)
 
     def log(self, severity: Severity, text: str) -> None:
-        logger = self.get_logger()
-        if severity is Severity.INFO:
-            logger.info(text)
-        elif severity is Severity.WARNING:
-            logger.warning(text)
-        else:
-            logger.error(text)
+        log_line(self.get_logger(), severity, text)
 
     # ------------------------------------------------------------------ callbacks
     def _on_state(self, data: bytes) -> None:
@@ -192,27 +185,12 @@ class TrajectoryTrialsNode(Node):
         self.runner.on_state(to_nanoseconds(sec, nanosec), names, positions, velocities)
 
     def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
-        self._pending = PendingCall.start(client, request, timeout, on_response, on_timeout)
-        self._poll_pending()
-
-    def _poll_pending(self) -> None:
-        pending = self._pending
-        if pending is None:
-            return
-        if pending.poll(time.monotonic(), self._on_service_answer) == "timeout":
-            self._pending = None
-            pending.on_timeout()
+        """Call when the service is ready, asking again while it is silent (service_call.py)."""
+        self._calls.start(client, request, timeout, on_response, on_timeout)
 
     def _on_tick(self) -> None:
-        self._poll_pending()
+        self._calls.poll()
         self.runner.tick()
-
-    def _on_service_answer(self, future) -> None:
-        pending = self._pending
-        if pending is None or not pending.owns(future):
-            return
-        self._pending = None
-        pending.on_response(future.result())
 
     def _on_memory_answer(self, response) -> None:
         self.runner.learner_answered(response.success, response.memory, response.message)

@@ -133,8 +133,8 @@ class TrialLoop:
         return self.position[self.count - 1].copy() if self.count else None
 
     def _index_joints(self, names: Sequence[str]) -> None:
-        self._tracked_index, self._fed_back_index = joint_indices(self.law, names)
-        self._names_seen = names
+        self._tracked_index, self._fed_back_index = joint_indices(self.law, list(names))
+        self._names_seen = names  # the caller's object: the next state's is the same one
 
     def step(self, stamp_ns: int, names: Sequence[str], positions, velocities,
              raw: Optional[bytes] = None) -> Optional[np.ndarray]:
@@ -152,8 +152,8 @@ class TrialLoop:
             raise TrialAborted(f"missed joint states: expected sample {self.count}, "
                                f"got sample {index} "
                                f"(t = {(stamp_ns - self._start_ns) * 1e-9:.6f} s)")
-        if names is not self._names_seen:
-            self._index_joints(list(names))
+        if names is not self._names_seen:  # a reader hands out one names object per layout
+            self._index_joints(names)
         positions, velocities = (np.asarray(positions, dtype=float),
                                  np.asarray(velocities, dtype=float))
         if velocities.size == 0 and positions.size == len(names):
@@ -167,7 +167,9 @@ class TrialLoop:
         q, qd = positions[self._tracked_index], velocities[self._tracked_index]
         reference_position, reference_velocity = (self.reference.position[n],
                                                   self.reference.velocity[n])
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        # count_nonzero: np.all/np.any cost microseconds each on arrays this small
+        if (np.count_nonzero(np.isfinite(q)) != q.size
+                or np.count_nonzero(np.isfinite(qd)) != qd.size):
             raise TrialAborted(f"joint_states at sample {n} has a non-finite position or velocity",
                                release=True)
         self.law.compute(reference_position, reference_velocity, q, qd,
@@ -179,7 +181,7 @@ class TrialLoop:
             self.raw_states.append(raw)
         self.count = n + 1
         bound = self.max_position_error
-        if bound is not None and np.any(np.abs(self.error[n]) > bound):
+        if bound is not None and np.count_nonzero(np.abs(self.error[n]) > bound):
             joint = int(np.argmax(np.abs(self.error[n]) - bound))
             raise TrialAborted(f"watchdog: tracking error {self.error[n, joint]:+.4f} rad of "
                                f"joint {self.law.tracked[joint]} at t = "

@@ -35,6 +35,16 @@ class Severity(enum.Enum):
     ERROR = "error"
 
 
+def log_line(logger, severity: Severity, text: str) -> None:
+    """``text`` in ``logger`` (an rclpy logger) at ``severity``: one call site per severity."""
+    if severity is Severity.INFO:
+        logger.info(text)
+    elif severity is Severity.WARNING:
+        logger.warning(text)
+    else:
+        logger.error(text)
+
+
 @dataclasses.dataclass(frozen=True)
 class Answer:
     """The runner's answer to a request of the operator's (~/abort_trial)."""

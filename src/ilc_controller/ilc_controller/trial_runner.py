@@ -12,6 +12,9 @@ trial plays anyway). States received while the reset is answered are kept: those
 reset's own state are the next samples. A start asked for while a bag is written starts once it
 is announced; an abort, or a bag not written, stops the ``trial.count`` sequence. Side effects go
 through the port (trial_port.py); time is the ``clock`` passed in (monotonic seconds).
+The states come as messages from joint_states (``on_state``; the reset's in its answer,
+``reset_done``) or, over the direct hardware port, as readings (``on_reading``,
+``reset_done_directly``: direct_drive.py), recorded then as arrays (state_samples.py).
 """
 
 from __future__ import annotations
@@ -22,14 +25,16 @@ from typing import TYPE_CHECKING, Callable, Dict, Optional
 import numpy as np
 
 from ilc_core.trial_bag import OUTCOME_ABORTED, OUTCOME_COMPLETE, TrialRecording
-from ilc_formats.joint_state_cdr import JointStateReader, read_stamp
-from ilc_formats.stamps import NANOSECONDS, split_nanoseconds
+from ilc_formats.joint_state_cdr import JointStateReader
+from ilc_formats.stamps import split_nanoseconds
 
 from .bag_writer import BagJob, BagWriter, WrittenBag
 from .bags import BagNotWritten
 from .between_trials import BetweenTrials, BetweenTrialsMode
 from .excitation_settings import describe as describe_excitation, excitation_of_trial
 from .feedforward import PLAYED, REFUSED, choose_memory, describe
+from .hardware_port import JointReading, StateLog
+from .state_samples import StateSample, sample_of_message, sample_of_reading, with_logged_states
 from .trial_loop import Phase, SilenceWatchdog, TrialAborted, TrialLoop, repositioning_loop
 from .trial_phases import (COMMANDING, UNDER_WAY, PhaseMachine, TrialInProgress, announcement,
                            not_recorded, said)
@@ -74,7 +79,8 @@ class TrialRunner:
         self.topic_memory = None              # the last FeedforwardMemory on the topic
         self._trial: Optional[TrialInProgress] = None
         self._held = None                     # the memory played last (learner.fallback hold)
-        self._latest_state: Optional[bytes] = None  # the last state outside a trial
+        self._latest_state: Optional[StateSample] = None  # the last state outside a trial
+        self._state_log: Optional[StateLog] = None  # a direct port's states of the trial
         self._start_requested = False         # a start asked for while the bag is written
         self._auto_start_at = clock() + s.start_delay if s.trial_count else None
 
@@ -192,7 +198,7 @@ class TrialRunner:
             trial.reset_stamp_ns = None
             self._watchdog.feed()
             if latest is not None:  # from where the arm is (a lockstep robot waits for a command)
-                self.on_state(latest)
+                self._on_sample(latest)
         else:
             self._begin_running(None, latest)
 
@@ -203,15 +209,21 @@ class TrialRunner:
         trial = self._expect(Phase.RESETTING, "a reset answer")
         # The same stamp on joint_states may also be a state from before the reset (the simulator
         # republishes its waiting state when a subscriber matches): from the service's copy on.
-        self._begin_running(stamp_ns, state)
+        self._begin_running(stamp_ns, sample_of_message(self._reader, state))
         # A robot that steps on its own clock (the simulator in realtime) went on while the answer
         # travelled: the states after the reset's copy are the trial's next samples.
         received = trial.during_reset
         trial.during_reset = []
-        for raw in received:
+        for sample in received:
             if self.phase is not Phase.RUNNING:
                 break
-            self.on_state(raw)
+            self._on_sample(sample)
+
+    def reset_done_directly(self, state: JointReading) -> None:
+        """The direct hardware port reset the robot; its ``state`` is sample 0. No copy of it
+        follows on a topic, and nothing stepped meanwhile."""
+        self._expect(Phase.RESETTING, "a reset answer")
+        self._begin_running(None, sample_of_reading(state))
 
     def reset_failed(self, message: str) -> None:
         self._expect(Phase.RESETTING, "a reset failure")
@@ -223,7 +235,7 @@ class TrialRunner:
         self._abort(f"reset service {service} did not answer within {timeout:g} s")
 
     def _begin_running(self, reset_stamp_ns: Optional[int],
-                       first_state: Optional[bytes] = None) -> None:
+                       first_state: Optional[StateSample] = None) -> None:
         s, trial = self.settings, self._trial
         k = trial.index
         excitation = excitation_of_trial(s.excitation, k)
@@ -237,25 +249,32 @@ class TrialRunner:
         trial.running_since = self._clock()
         self._watchdog.feed()
         self._latest_state = None
+        self._state_log = None
         if first_state is not None:
-            self.on_state(first_state)
+            self._on_sample(first_state)
         trial.reset_stamp_ns = reset_stamp_ns  # from now on, wait for the topic's copy of it
 
     # ------------------------------------------------------------------ per joint state
     def on_state(self, data: bytes) -> None:
-        """A serialized sensor_msgs/JointState from joint_states."""
-        sec, nanosec = read_stamp(data)
-        stamp_ns = sec * NANOSECONDS + nanosec
+        """A serialized sensor_msgs/JointState from joint_states (hardware.port topics)."""
+        self._on_sample(sample_of_message(self._reader, data))
+
+    def on_reading(self, reading: JointReading) -> None:
+        """A state read from the direct hardware port (hardware.port direct: direct_drive.py)."""
+        self._on_sample(sample_of_reading(reading))
+
+    def _on_sample(self, sample: StateSample) -> None:
+        stamp_ns = sample.stamp_ns
         phase, trial = self.phase, self._trial
         if phase is Phase.MOVING:
             self._watchdog.feed()
             if trial.loop is None:
-                _, names, (positions, _, _) = self._reader.read(data, fields=(0,))
                 s = self.settings
-                trial.loop = repositioning_loop(self.law, self.reference, names, positions,
-                                                s.move_duration, s.settle_time)
+                trial.loop = repositioning_loop(self.law, self.reference, sample.names,
+                                                sample.positions, s.move_duration,
+                                                s.settle_time)
             try:
-                self._step(data, stamp_ns, (sec, nanosec), record=False)
+                self._step(sample, record=False)
             except TrialAborted as error:  # a missed state or a bad value during the move
                 self._abort(str(error), release=error.release)
                 return
@@ -264,13 +283,13 @@ class TrialRunner:
                 self._begin_running(None)
             return
         if phase is not Phase.RUNNING:
-            self._latest_state = data
+            self._latest_state = sample
             if phase is Phase.RESETTING and len(trial.during_reset) < MAX_STATES_DURING_RESET:
-                trial.during_reset.append(data)
-            _, names, (positions, velocities, _) = self._reader.read(data, fields=(0, 1))
-            command = self._between.answer(stamp_ns, names, positions, velocities)
+                trial.during_reset.append(sample)
+            command = self._between.answer(stamp_ns, sample.names, sample.positions,
+                                           sample.velocities)
             if command is not None:
-                self._port.publish_command((sec, nanosec), command)
+                self._port.publish_command(sample.stamp, command)
             self._reset_when_handed_over()
             return
         if trial.reset_stamp_ns is not None:
@@ -282,24 +301,33 @@ class TrialRunner:
             trial.reset_stamp_ns = None
         self._watchdog.feed()
         try:
-            self._step(data, stamp_ns, (sec, nanosec), record=True)
+            self._step(sample, record=True)
         except TrialAborted as error:
             self._abort(str(error), release=error.release)
             return
         if trial.loop.finished:
             self._finish(OUTCOME_COMPLETE, "")
 
-    def _step(self, data: bytes, stamp_ns: int, stamp, record: bool) -> None:
-        _, names, (positions, velocities, _) = self._reader.read(data, fields=(0, 1))
+    def _step(self, sample: StateSample, record: bool) -> None:
         loop = self._trial.loop
         n = loop.count
-        command = loop.step(stamp_ns, names, positions, velocities, data if record else None)
+        try:
+            command = loop.step(sample.stamp_ns, sample.names, sample.positions,
+                                sample.velocities, sample.raw if record else None)
+        finally:
+            if record and sample.reading is not None and loop.count > n:
+                self._log_state(loop, sample.reading)  # recorded, even when it then aborts
         if command is None:
             return
-        self._port.publish_command(stamp, command)
-        self._between.commanded(stamp_ns)
+        self._port.publish_command(sample.stamp, command)
+        self._between.commanded(sample.stamp_ns)
         if record and self.settings.publish_signals:
-            self._port.publish_signals(loop, n, stamp)
+            self._port.publish_signals(loop, n, sample.stamp)
+
+    def _log_state(self, loop: TrialLoop, reading: JointReading) -> None:
+        if self._state_log is None:
+            self._state_log = StateLog(loop.n_samples, reading)
+        self._state_log.append(reading)
 
     # ------------------------------------------------------------------ the timer
     def tick(self) -> None:
@@ -364,6 +392,8 @@ class TrialRunner:
         self._hold_after_trial(outcome, release)
         recording = trial.hand_over(self.controller, self.phase is Phase.RUNNING, outcome, reason,
                                     self._node_name)
+        recording = with_logged_states(recording, self._state_log)  # (hardware_port.py)
+        self._state_log = None
         since = trial.running_since
         loop_wall = self._clock() - since if since is not None else 0.0
         self._enter(Phase.WRITING)

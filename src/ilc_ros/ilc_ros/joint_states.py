@@ -17,11 +17,12 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from ilc_formats.joint_state_cdr import CdrFormatError, JointStateWriter
+from ilc_formats.joint_state_cdr import CdrFormatError, JointStateLayout, JointStateWriter
 from ilc_formats.stamps import split_seconds
 from ilc_ros.messages import time_message
 
 _ENCAPSULATION = 4
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time after the encapsulation
 
 
 class JointStateEncoder:
@@ -70,9 +71,21 @@ class EffortCommandEncoder:
 
     def __init__(self, names: Sequence[str]):
         self._writer = JointStateWriter(list(names), (0, 0, len(names)))
+        # The per-step path writes the stamp and the efforts in place (a third of
+        # JointStateWriter.write's time, which handles any of the three arrays): same bytes.
+        self._buffer = bytearray(self._writer.write(0, 0, (), (), np.zeros(len(names))))
+        start = JointStateLayout(self._buffer).arrays[2][0]
+        self._efforts = slice(start, start + 8 * len(names))
+        self._size = 8 * len(names)
 
     def encode(self, stamp: Tuple[int, int], efforts: Sequence[float]) -> bytes:
-        return self._writer.write(stamp[0], stamp[1], (), (), efforts)
+        packed = np.asarray(efforts, dtype="<f8").tobytes()
+        if len(packed) != self._size:  # a slice assignment would silently resize the message
+            raise ValueError(f"expected {self._size // 8} efforts, got {len(packed) // 8}")
+        buffer = self._buffer
+        _STAMP.pack_into(buffer, _ENCAPSULATION, stamp[0], stamp[1])
+        buffer[self._efforts] = packed
+        return bytes(buffer)
 
 
 class Float64ArrayWriter:

@@ -137,6 +137,13 @@ NODE_SETTINGS = ParameterTable(NODE_NAME, [
       "names them (every joint once; = joint_names unless given)", type=_T.STRING_ARRAY),
     P("joint_states.publish_velocity", True, "false: joint_states' velocity array is left empty, "
       "as a joint_state_broadcaster of joints without a velocity state interface publishes it"),
+    P("joint_states.publish_rate", 100.0, "Hz of simulation time of joint_states (and /clock) "
+      "while a controller in this process drives the simulator directly (ilc_bringup "
+      "sim_and_controller, hardware.port direct), 0: every step, as a joint_state_broadcaster "
+      "at its controller manager's rate, which costs that loop a quarter more time at 2.5 kHz "
+      "(the trial's bag has every sample either way; observers, rviz and ros2 bag record "
+      "rarely need more than 100 Hz). Over the topics joint_states is the lockstep protocol: "
+      "every step", minimum=0.0),
     # command.interface joint_trajectory_controller: the arm's own position servo
     # (position_servo.py), a PD per joint of command.joints from the sampled setpoint.
     _per_joint("servo.kp", "N m/rad, the position servo's stiffness (needed, > 0, with "

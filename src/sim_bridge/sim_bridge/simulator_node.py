@@ -23,7 +23,8 @@ Topics
       (not serialized at all while nobody subscribes).
   /diagnostics (pub, diagnostic_msgs/DiagnosticArray): once a wall second: steps, steps per
       second, real time factor, wall time per step in the stepping callback, overruns, rejected
-      commands.
+      commands; in realtime the answers to the states since the last reset, on time, late and
+      missed (epoch_*, command_lateness.py).
 Services
   ~/reset (ilc_msgs/srv/ResetJoints): exact reset to a configuration; returns the state after it.
   ~/pause (std_srvs/srv/SetBool): true pauses (nothing steps; nothing is published but
@@ -54,7 +55,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Optional
+from typing import Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from ilc_msgs.srv import ResetJoints
@@ -69,14 +70,16 @@ from std_srvs.srv import SetBool
 
 from ilc_formats import topics
 from ilc_formats.joint_state_cdr import CdrFormatError, JointStateReader
-from ilc_formats.stamps import serialized_clock, stamp_to_seconds
+from ilc_formats.stamps import serialized_clock, split_seconds, stamp_to_seconds
 from ilc_ros.joint_states import JointStateEncoder, read_float64_array
 from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
 from ilc_ros.qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS, topic_qos
 
 from .command_interface import CommandInterface, commands_topic
+from .command_lateness import CommandLateness
 from .commands import command_time, forward_command_efforts
+from .direct_port import DirectPort, NodeHooks, open_direct_port
 from .errors import SimulatorInputError
 from .node_parameters import (DEFAULT_ROBOT, NODE_NAME, PARAMETERS, SIMULATOR_KEYS,
                               values_in_force)
@@ -128,6 +131,8 @@ class SimulatorNode(Node):
         self._restart_clock_on_reset = values["restart_clock_on_reset"]
         self._overrun_warning_period = values["overrun_warning_period"]
         self._realtime_factor = values["realtime_factor"]
+        self._direct_publish_rate = values["joint_states.publish_rate"]
+        self._direct: Optional[DirectPort] = None
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is true, but this node is the clock: "
                                       "its stepping timer runs on the steady wall clock "
@@ -143,6 +148,9 @@ class SimulatorNode(Node):
         self.missed_tick_count = 0
         self.rejected_command_count = 0
         self.future_stamp_count = 0
+        # realtime: the answers to each state on time, late or missed (command_lateness.py)
+        self.command_lateness = (None if self._lockstep else
+                                 CommandLateness(simulator.time_step, simulator.command_timeout))
         self._next_tick: Optional[float] = None
         self._state_subscribers = 0
 
@@ -228,6 +236,8 @@ class SimulatorNode(Node):
     def _apply_effort_command(self, data: bytes) -> None:
         stamp, names, (_, _, efforts) = self._command_reader.read(data, fields=(2,))
         self._simulator.set_efforts_by_name(names, efforts, self._command_stamp(stamp))
+        if self.command_lateness is not None:
+            self.command_lateness.command_arrived(stamp)
 
     def _apply_forward_command(self, data: bytes) -> None:
         # unstamped: sent on arrival (None), in lockstep as in realtime
@@ -318,6 +328,8 @@ class SimulatorNode(Node):
             if self._clock_publisher.get_subscription_count():
                 self._last_clock = now
                 self._clock_publisher.publish(serialized_clock(now))
+        if self.command_lateness is not None:
+            self.command_lateness.state_published(split_seconds(now))
         self._state_publisher.publish(self._encoder.encode(now, sample))
 
     def _on_state_subscriber_matched(self, info) -> None:
@@ -326,39 +338,69 @@ class SimulatorNode(Node):
         self._state_subscribers = info.current_count
         # Only while the loop waits for its first command: later, an extra state would put a second
         # command/state pair in flight for good.
-        if joined and self._lockstep and not self._paused and not self._stepped_since_reset:
+        if (joined and self._lockstep and not self._paused and not self._stepped_since_reset
+                and self._direct is None):
             self._publish_state(force_clock=True)
 
     # ---------------------------------------------------------------- services
     def _on_reset(self, request: ResetJoints.Request,
                   response: ResetJoints.Response) -> ResetJoints.Response:
+        response.success, response.message = self.reset_joints(
+            request.joint_names, request.positions, request.velocities)
+        response.state = self._encoder.message(self.published_time, self._simulator.state())
+        return response
+
+    def reset_joints(self, names: Sequence[str], positions: Sequence[float],
+                     velocities: Sequence[float] = ()) -> Tuple[bool, str]:
+        """What ~/reset does (and the direct port's reset): (success, the message)."""
         try:
-            positions, velocities = reset_targets(request.joint_names, request.positions,
-                                                  request.velocities)
+            targets, speeds = reset_targets(names, positions, velocities)
             elapsed = self._simulator.time
-            self._simulator.reset(positions or None, velocities)
+            self._simulator.reset(targets or None, speeds)
         except SimulatorInputError as error:
-            response.success = False
-            response.message = str(error)
-            response.state = self._encoder.message(self.published_time, self._simulator.state())
             self.get_logger().warning(str(error))
-            return response
+            return False, str(error)
         if not self._restart_clock_on_reset:
             # One period on, so that the reset state's stamp is new to a controller deduplicating
             # by stamp.
             self._clock_offset += elapsed + self._simulator.time_step
         self._last_clock = -math.inf
         self._stepped_since_reset = False
+        if self.command_lateness is not None:
+            self.command_lateness.new_epoch()  # the reset state is the next epoch's first
         if self.trajectory_servo is not None:
             self.trajectory_servo.hold_current()  # as the controller on activation
         state = self._simulator.state()
-        response.success = True
-        response.message = f"reset to {dict(zip(state.names, state.positions.tolist()))} at t = " \
-                           f"{self.published_time:g} s"
-        response.state = self._encoder.message(self.published_time, state)
         if not self._paused:
             self._publish_state(force_clock=True)
-        return response
+        return True, (f"reset to {dict(zip(state.names, state.positions.tolist()))} at t = "
+                      f"{self.published_time:g} s")
+
+    # ---------------------------------------------------------------- a controller in-process
+    @property
+    def can_be_driven_directly(self) -> bool:
+        """In lockstep with effort commands (not realtime, not trajectories)."""
+        return self._lockstep and self.trajectory_servo is None
+
+    def direct_port(self) -> DirectPort:
+        """The simulator as the hardware of a controller in this process (direct_port.py): from
+        now on it steps when that controller's loop says, and listens to no command topic."""
+        if self._direct is None:
+            self._direct = open_direct_port(self, NodeHooks(
+                self._simulator, lambda: self.published_time, self._command_stamp,
+                self._step_directly, self.reset_joints, lambda: self._paused,
+                lambda: self.destroy_subscription(self._command_subscription)),
+                self._direct_publish_rate)
+        return self._direct
+
+    def _step_directly(self, publish: bool) -> None:
+        begin = time.perf_counter()
+        self._simulator.step()
+        self.step_count += 1
+        self._stepped_since_reset = True
+        if publish:
+            self._publish_state()
+        self._callback_seconds += time.perf_counter() - begin
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         was_paused, self._paused = self._paused, bool(request.data)
@@ -384,6 +426,8 @@ class SimulatorNode(Node):
             missed_ticks=self.missed_tick_count, rejected_commands=rejected,
             stepping_mode=self.stepping_mode, paused=self._paused,
             sim_time=self.published_time, time_step=self._simulator.time_step)
+        if self.command_lateness is not None:
+            values.update(self.command_lateness.diagnostic_values())
         status = DiagnosticStatus(name=f"{self.get_name()}: stepping",
                                   hardware_id=self._simulator.spec.name)
         status.level = DiagnosticStatus.WARN if self.overrun_count else DiagnosticStatus.OK

@@ -59,6 +59,13 @@ without it: its CRCs; a bag with neither is read with an "unverified bag" note, 
 it unless asked (``allow_aborted``). ``compression="zstd"`` compresses the data file as rosbag2's
 file compression does (``<name>.mcap.zstd``).
 
+Our bags in bulk: the per-sample messages are laid out with numpy (``mcap_bulk_writer``: rosbags'
+Writer with an MCAP storage that takes a trial's rows at once; the file is byte for byte what
+rosbags writes message by message), and a sealed, uncompressed MCAP bag of ours is read with
+numpy after its seal is checked (``mcap_bulk``: the records found from the message indexes,
+every byte of every chunk accounted for); anything else (another writer's bag, sqlite3, a
+compressed file or chunk) is read through rosbags.
+
 Reading a user's recording: the topics are found by their last name component (``reference``,
 ``joint_states``, ...; several trials in one recording are told apart by the reference stamps
 restarting and by ``memory_played``, and a message belongs to the trial whose reference message

@@ -21,6 +21,7 @@ from ilc_core import trajectories
 from ilc_core.trial_bag.controller_state import (CONTROLLER_STATE, PlayedTrajectory,
                                                  controller_state_topic, read_controller_state)
 from ilc_core.trial_bag.integrity import BagIntegrity, Integrity, load_metadata, verify_bag
+from ilc_core.trial_bag.mcap_bulk import BulkMcapReader
 from ilc_core.trial_bag.schema import (JOINT_STATE, JOINT_TRAJECTORY, OUTCOME_ABORTED,
                                        OUTCOME_COMPLETE, TOPICS, TrialBagError, typestore)
 
@@ -87,27 +88,34 @@ def _joint_state_blocks(reader, connection_raws) -> List[_JointStateBlock]:
             by_length.setdefault(len(raw), []).append((log_ns, raw))
     blocks = []
     for length, items in by_length.items():
-        layout = _joint_state_layout(items[0][1])
         table = np.frombuffer(b"".join(raw for _, raw in items),
                               dtype=np.uint8).reshape(len(items), length)
-        logs = np.array([log for log, _ in items], dtype=np.int64)
-        same = np.zeros(len(items), dtype=bool)
-        if layout is not None:
-            names, arrays, fixed_end = layout
-            same = np.all(table[:, 12:fixed_end] == table[0, 12:fixed_end], axis=1)
-            rows = table[same]
-            stamps = (rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64) * 1_000_000_000
-                      + rows[:, 8:12].copy().view("<u4")[:, 0])
-            values = {field: rows[:, offset:offset + 8 * count].copy().view("<f8")
-                      .reshape(len(rows), count)
-                      for field, (offset, count) in zip(_FIELDS, arrays)}
-            blocks.append(_JointStateBlock(names, logs[same], stamps, values))
-        for index in np.flatnonzero(~same):  # odd ones out: decoded one by one
-            message = reader.deserialize(items[index][1], JOINT_STATE)
-            stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
-            blocks.append(_JointStateBlock(message.name, [logs[index]], [stamp], {
-                field: np.asarray(getattr(message, field), dtype=float).reshape(1, -1)
-                for field in _FIELDS}))
+        blocks += _table_blocks(reader, np.array([log for log, _ in items], dtype=np.int64),
+                                table)
+    return blocks
+
+
+def _table_blocks(reader, logs: np.ndarray, table: np.ndarray) -> List[_JointStateBlock]:
+    """The blocks of equal-length JointStates, one per row of ``table`` (logged at ``logs``)."""
+    blocks = []
+    layout = _joint_state_layout(table[0].tobytes())
+    same = np.zeros(len(table), dtype=bool)
+    if layout is not None:
+        names, arrays, fixed_end = layout
+        same = np.all(table[:, 12:fixed_end] == table[0, 12:fixed_end], axis=1)
+        rows = table[same]
+        stamps = (rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64) * 1_000_000_000
+                  + rows[:, 8:12].copy().view("<u4")[:, 0])
+        values = {field: rows[:, offset:offset + 8 * count].copy().view("<f8")
+                  .reshape(len(rows), count)
+                  for field, (offset, count) in zip(_FIELDS, arrays)}
+        blocks.append(_JointStateBlock(names, logs[same], stamps, values))
+    for index in np.flatnonzero(~same):  # odd ones out: decoded one by one
+        message = reader.deserialize(table[index].tobytes(), JOINT_STATE)
+        stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        blocks.append(_JointStateBlock(message.name, [logs[index]], [stamp], {
+            field: np.asarray(getattr(message, field), dtype=float).reshape(1, -1)
+            for field in _FIELDS}))
     return blocks
 
 
@@ -164,14 +172,21 @@ _NOT_READ = ("tracking_error",)
 def _read_messages(reader, found) -> Dict[str, list]:
     """role -> JointState blocks, or -> [_Message] for the other types."""
     found = {role: connections for role, connections in found.items() if role not in _NOT_READ}
+    # our own bags (mcap_bulk): each JointState topic as one table, no message by message
+    tables = {role: reader.table(connections) for role, connections in found.items()
+              if isinstance(reader, BulkMcapReader) and TOPICS[role][1] == JOINT_STATE}
+    tables = {role: table for role, table in tables.items() if table is not None}
     by_id = {c.id: role for role, connections in found.items() for c in connections}
-    raws: Dict[str, list] = {role: [] for role in found}
-    wanted = [c for connections in found.values() for c in connections]
+    raws: Dict[str, list] = {role: [] for role in found if role not in tables}
+    wanted = [c for role in raws for c in found[role]]
     for connection, log_ns, raw in reader.messages(connections=wanted):
         raws[by_id[connection.id]].append((log_ns, raw))
-    return {role: (_joint_state_blocks(reader, items) if TOPICS[role][1] == JOINT_STATE else
-                   [_Message(log, reader.deserialize(raw, TOPICS[role][1])) for log, raw in items])
-            for role, items in raws.items()}
+    return {role: (_table_blocks(reader, tables[role].logs, tables[role].table)
+                   if role in tables else
+                   _joint_state_blocks(reader, raws[role]) if TOPICS[role][1] == JOINT_STATE else
+                   [_Message(log, reader.deserialize(raw, TOPICS[role][1]))
+                    for log, raw in raws[role]])
+            for role in found}
 
 
 def _segments(reference: List[_JointStateBlock], memories: List[_Message]):
@@ -321,10 +336,15 @@ def read_trial_bags(path, joint_names: Optional[Sequence[str]] = None,
         custom = {str(k): str(v) for k, v in (information.get("custom_data") or {}).items()}
         # rosbag2's own Reader (one bag: no merging of several, as AnyReader does), decoding with
         # our type store; the per-message parsing of rosbags is most of the time of a 9 s trial
-        with Reader(bag) as reader:
-            decoder = _Decoder(reader, typestore())
-            found = _find_topics(decoder, bag, dict(topics or {}))
-            messages = _read_messages(decoder, found)
+        # our own sealed MCAP bags in bulk (mcap_bulk), after the seal was checked; else rosbags
+        bulk = BulkMcapReader.open(bag, information, integrity)
+        if bulk is not None:
+            messages = _read_messages(bulk, _find_topics(bulk, bag, dict(topics or {})))
+        else:
+            with Reader(bag) as reader:
+                decoder = _Decoder(reader, typestore())
+                found = _find_topics(decoder, bag, dict(topics or {}))
+                messages = _read_messages(decoder, found)
     except TrialBagError:
         raise
     except Exception as error:  # rosbags and yaml raise several kinds for damaged files

@@ -25,8 +25,10 @@ from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_core.memory_message import NANOSECONDS, build_memory_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
 from ilc_core.trial_bag.integrity import load_metadata, seal_bag, write_metadata
+from ilc_core.trial_bag.mcap_bulk import shared_typestore
+from ilc_core.trial_bag.mcap_bulk_writer import BulkWriter, joint_state_table
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA,
-                                       STORAGES, TOPIC_QOS, TOPICS, TrialBagError, typestore)
+                                       STORAGES, TOPIC_QOS, TOPICS, TrialBagError)
 
 
 @dataclasses.dataclass
@@ -104,16 +106,17 @@ def custom_data(recording: TrialRecording) -> Dict[str, str]:
 
 def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
                     topics: Mapping[str, str] = None, store=None,
-                    compression: str = "none") -> pathlib.Path:
+                    compression: str = "none", bulk: bool = True) -> pathlib.Path:
     """Write ``recording`` as a new rosbag2 directory at ``path``; returns the path.
     ``compression`` ``zstd``: the data file compressed as rosbag2's file compression does
-    (``<name>.mcap.zstd``)."""
+    (``<name>.mcap.zstd``). ``bulk``: the per-sample messages laid out with numpy
+    (``mcap_bulk_writer``, the same bytes); False: rosbags' Writer message by message."""
     if storage not in STORAGES:
         raise TrialBagError(f"bag storage must be one of {sorted(STORAGES)}, got {storage!r}")
     if compression not in COMPRESSIONS:
         raise TrialBagError(f"bag compression must be one of {list(COMPRESSIONS)}, got "
                             f"{compression!r}")
-    store = store or typestore()
+    store = store or shared_typestore()
     names = dict({role: topic for role, (topic, _) in TOPICS.items()}, **dict(topics or {}))
     path = pathlib.Path(path)
     n = int(recording.n_recorded)
@@ -128,24 +131,26 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
                                        rows(recording.feedforward))
     joints = recording.joint_names
     position_injection = recording.injection == INJECTION_POSITION_REFERENCE
+    # the bulk writer takes each topic as one table (joint_state_table: the same bytes)
+    serialize = joint_state_table if bulk else serialize_joint_states
     # A trial aborted before its first sample (a reset or a learner that did not answer) has none.
     streams = {role: [] for role in ("joint_states", "reference", "feedback_effort",
                                      "applied_feedforward", "tracking_error",
                                      "effort_commands")} if n == 0 else {
         "joint_states": (recording.joint_states_raw[:n] if recording.joint_states_raw is not None
-                         else serialize_joint_states(joints, stamps, position, velocity)),
-        "reference": serialize_joint_states(joints, stamps, reference, reference_velocity),
-        "feedback_effort": serialize_joint_states(joints, stamps,
-                                                  effort=rows(recording.feedback_effort)),
-        "applied_feedforward": serialize_joint_states(
+                         else serialize(joints, stamps, position, velocity)),
+        "reference": serialize(joints, stamps, reference, reference_velocity),
+        "feedback_effort": serialize(joints, stamps, effort=rows(recording.feedback_effort)),
+        "applied_feedforward": serialize(
             joints, stamps, position=feedforward if position_injection else None,
             effort=None if position_injection else feedforward),
-        "tracking_error": serialize_joint_states(joints, stamps, reference - position,
-                                                 reference_velocity - velocity),
-        "effort_commands": serialize_joint_states(recording.actuated_joint_names, stamps,
-                                                  effort=rows(recording.command)),
+        "tracking_error": serialize(joints, stamps, reference - position,
+                                    reference_velocity - velocity),
+        "effort_commands": serialize(recording.actuated_joint_names, stamps,
+                                     effort=rows(recording.command)),
     }
-    with Writer(path, version=9, storage_plugin=STORAGES[storage]) as writer:
+    with (BulkWriter if bulk else Writer)(path, version=9,
+                                          storage_plugin=STORAGES[storage]) as writer:
         for key, value in custom_data(recording).items():
             writer.set_custom_data(key, value)
         connection = {role: writer.add_connection(names[role], kind, typestore=store,
@@ -157,9 +162,13 @@ def write_trial_bag(path, recording: TrialRecording, storage: str = "mcap",
         writer.write(connection["memory_played"], start, bytes(store.serialize_cdr(
             memory_message(store, recording.memory, memory_stamp), FEEDFORWARD_MEMORY)))
         order = [(connection[role], messages) for role, messages in streams.items()]
-        for i, stamp in enumerate(stamps.tolist()):
-            for target, messages in order:
-                writer.write(target, stamp, messages[i])
+        if bulk:
+            writer.write_rows([target for target, _ in order], stamps,
+                              [messages for _, messages in order])
+        else:
+            for i, stamp in enumerate(stamps.tolist()):
+                for target, messages in order:
+                    writer.write(target, stamp, messages[i])
         extra = {}
         for message in recording.extra_messages:
             if message.topic not in extra:

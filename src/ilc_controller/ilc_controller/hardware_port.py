@@ -1,0 +1,151 @@
+"""Where the controller's joint states come from and its commands go (``hardware.port``). No
+rclpy here.
+
+* ``topics``: joint_states in, effort_commands (or a forward_command_controller's
+  Float64MultiArray) out, over DDS: any robot, in its own process or not. In lockstep the robot
+  steps when a command arrives, and the next state arrives as a message.
+* ``direct``: the robot lives in the same process and is handed to the controller as a
+  :class:`HardwarePort` by the executable that composes the two (ilc_bringup's
+  sim_and_controller), as a ros2_control controller manager shares one update loop with its
+  hardware components: read the state, compute the command, write it, step. No message passes
+  between the two (direct_drive.py runs the loop on the executor's thread); the robot still
+  publishes joint_states for observers, at its own rate. A controller started alone has no such
+  robot: ``direct`` there is refused at start-up.
+
+The lockstep contract keeps its meaning: one command per state, stamped with that state's
+stamp, and the robot steps once per command. The trial's bag holds the same joint_states bytes
+as over topics: the states the loop read are kept as arrays (:class:`StateLog`) and serialized
+in bulk when the trial ends (``ilc_formats.joint_state_cdr.serialize_joint_states``), the same
+layout the robot publishes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import List, NamedTuple, Protocol, Sequence
+
+import numpy as np
+
+from ilc_formats.joint_state_cdr import serialize_joint_states
+from ilc_formats.parameter_files import ParameterError
+
+
+class HardwarePortKind(enum.StrEnum):
+    """``hardware.port``: compares equal to its value."""
+
+    TOPICS = "topics"
+    DIRECT = "direct"
+
+
+HARDWARE_PORTS = tuple(kind.value for kind in HardwarePortKind)
+
+
+class JointReading(NamedTuple):
+    """One joint state as the robot publishes it: every joint of the robot in its published order,
+    ``velocities`` empty when it publishes none; ``stamp_ns`` its header stamp."""
+
+    stamp_ns: int
+    names: Sequence[str]
+    positions: np.ndarray
+    velocities: np.ndarray
+    efforts: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class ResetOutcome:
+    """The answer of :meth:`HardwarePort.reset`: as the ResetJoints service's."""
+
+    success: bool
+    message: str
+    state: JointReading
+
+
+class HardwarePort(Protocol):
+    """A robot in the controller's process, driven by the controller's loop (direct_drive.py).
+    sim_bridge's DirectPort satisfies it structurally (the node packages never import each other).
+    Every call is made on the executor's thread."""
+
+    def read_state(self) -> JointReading:
+        """The state after the last step (or reset)."""
+
+    def write_command(self, stamp_ns: int, names: Sequence[str], efforts: np.ndarray) -> None:
+        """The efforts of ``names`` from now on, answering the state stamped ``stamp_ns`` (the
+        robot measures the command's age from it, as from an effort command's stamp)."""
+
+    def step(self) -> None:
+        """Advance one control period with the efforts written (publishing to observers what is
+        due)."""
+
+    def can_step(self) -> bool:
+        """False while the robot is paused (~/pause): the loop waits, its command kept."""
+
+    def reset(self, names: Sequence[str], positions: Sequence[float]) -> ResetOutcome:
+        """Reset ``names`` to ``positions`` exactly, as the robot's ~/reset service does."""
+
+
+def hardware_port_kind(value: str, composed: bool, source: str) -> HardwarePortKind:
+    """The port in force for ``hardware.port`` = ``value`` ('' = the default: direct when the
+    executable handed the controller a robot, else topics); ParameterError for direct without
+    one."""
+    if not value:
+        return HardwarePortKind.DIRECT if composed else HardwarePortKind.TOPICS
+    if value not in HARDWARE_PORTS:
+        raise ParameterError(f"{source}: parameter 'hardware.port' must be one of "
+                             f"{list(HARDWARE_PORTS)}, got {value!r}")
+    kind = HardwarePortKind(value)
+    if kind is HardwarePortKind.DIRECT and not composed:
+        raise ParameterError(
+            f"{source}: parameter 'hardware.port' is direct, but this controller has no robot in "
+            "its process to drive: direct needs the composed executable (ilc_bringup "
+            "sim_and_controller, which hands it the simulator, in lockstep with effort "
+            "commands); use hardware.port topics")
+    return kind
+
+
+DIRECT_SIGNALS_RATE = 100.0  # Hz: the per-step signals' default over the direct port
+
+
+def signals_rate(given, kind: HardwarePortKind) -> float:
+    """trial.signals_publish_rate in force (Hz, 0: every sample): ``given``, else every sample
+    over the topics (as the robot's joint_states) and DIRECT_SIGNALS_RATE over the direct port
+    (as the simulator's joint_states.publish_rate)."""
+    if given is not None:
+        return float(given)
+    return DIRECT_SIGNALS_RATE if kind is HardwarePortKind.DIRECT else 0.0
+
+
+def samples_between(rate: float, sample_period: float) -> int:
+    """Samples from one publication to the next at ``rate`` Hz (0: every sample)."""
+    return 1 if rate <= 0.0 else max(1, int(round(1.0 / (rate * sample_period))))
+
+
+class StateLog:
+    """The states of a trial's samples as arrays, for its bag's joint_states topic: row n is the
+    state of sample n, as the robot published it."""
+
+    def __init__(self, n_samples: int, first: JointReading):
+        self.names = list(first.names)
+        n_joints, n_velocities = len(self.names), np.asarray(first.velocities).size
+        self.stamps_ns = np.zeros(n_samples, dtype=np.int64)
+        self.positions = np.zeros((n_samples, n_joints))
+        self.velocities = np.zeros((n_samples, n_velocities))
+        self.efforts = np.zeros((n_samples, n_joints))
+        self.count = 0
+
+    def append(self, reading: JointReading) -> None:
+        n = self.count
+        self.stamps_ns[n] = reading.stamp_ns
+        self.positions[n] = reading.positions
+        if self.velocities.shape[1]:
+            self.velocities[n] = reading.velocities
+        self.efforts[n] = reading.efforts
+        self.count = n + 1
+
+    def serialized(self) -> List[bytes]:
+        """The states as serialized sensor_msgs/JointState, byte for byte what the robot
+        publishes."""
+        n = self.count
+        return serialize_joint_states(self.names, self.stamps_ns[:n], self.positions[:n],
+                                      self.velocities[:n] if self.velocities.shape[1] else None,
+                                      self.efforts[:n])
