@@ -14,7 +14,8 @@ Run (workspace sourced): python bench/bench_core.py   (a few minutes on two core
   samples (the dense matrix would be 4 GB), and the 7-joint 10^4-sample scenario's whole analysis.
 * one norm-optimal update (banded solver, the 1989 effort loops of joints 2 and 3, default r) at
   the 1989 trial's 22,501 samples beside the alpha/beta update of the same trial and the dense
-  solution (lifted G, Cholesky) at 2,000 samples.
+  solution (lifted G, Cholesky) at 2,000 samples, and one constrained norm-optimal update
+  (norm_optimal_constrained, |v| <= half the unconstrained memory's peak per joint) at 22,501.
 Goals checked at the end: one update for 7 joints x 10^4 samples under 20 ms; the lifted test of
 22,501 samples on one joint under 10 s; the 22,501-sample norm-optimal update under 100 x the
 alpha/beta update.
@@ -29,7 +30,8 @@ import numpy as np
 import scipy.signal
 
 from ilc_core import certificate, filters, lifted, lifted_operator, systems
-from ilc_core.laws import FilterPairLaw, NormOptimal, ar_model, inverse_model_lowpass
+from ilc_core.laws import (FilterPairLaw, NormOptimal, NormOptimalConstrained, ar_model,
+                           inverse_model_lowpass)
 from ilc_core.trial import Memory, TrialData
 
 PERIOD = 0.001
@@ -283,6 +285,14 @@ def norm_optimal_benchmark(repeats: int = 5) -> float:
     banded.update(trial, memory)        # the first update factors the banded system
     first = time.perf_counter() - start
     full = best_time(lambda: banded.update(trial, memory), repeats)
+    # the memory bound at half the unconstrained memory's peak: about half the samples bounded
+    peaks = np.abs(banded.update(trial, memory).memory.values).max(axis=0)
+    bounded = NormOptimalConstrained(loops, max_abs=dict(zip(names, 0.5 * peaks)))
+    start = time.perf_counter()
+    bounded_result = bounded.update(trial, memory)
+    bounded_first = time.perf_counter() - start
+    assert np.all(np.abs(bounded_result.memory.values) <= 0.5 * peaks * (1 + 1e-12))
+    bounded_warm = best_time(lambda: bounded.update(trial, memory), repeats)
     short_trial, short_memory = case(2000)
     dense = NormOptimal(loops, solver="dense")
     start = time.perf_counter()
@@ -296,11 +306,15 @@ def norm_optimal_benchmark(repeats: int = 5) -> float:
           f"{'x alpha/beta':>14}")
     rows = (("alpha/beta (causal beta)", 22501, reference, reference),
             ("norm-optimal, banded", 22501, first, full),
+            ("norm-optimal, |v| <= peak / 2", 22501, bounded_first, bounded_warm),
             ("norm-optimal, dense", 2000, dense_first, dense_warm))
     for label, n_samples, cold, warm in rows:
         print(f"{label:<34}{n_samples:>7}{cold * 1e3:>10.2f}{warm * 1e3:>11.2f}"
               f"{warm / reference:>14.1f}")
     print(f"{'banded vs dense at 2,000':<34}{'relative difference':>28} {agreement:.1e}")
+    print(f"{'bounded samples, active-set LUs':<34}"
+          f"{str(bounded_result.diagnostics['bounded_samples']):>28} "
+          f"{bounded_result.diagnostics['active_set_iterations']}")
     return full / reference
 
 

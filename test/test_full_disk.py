@@ -66,7 +66,9 @@ def test_ilc_learn_on_a_full_store_says_so_in_one_line_and_learns_on_once_space_
     # space freed: the remaining bags are learned from where the store stood
     freed = seen["freed"]
     assert freed["returncode"] == 0, freed["stderr"]
-    rows = [line.split() for line in freed["stdout"].splitlines() if line.split()[0].isdigit()]
+    # the table's rows, not the last line's verdict ("2 of 2 bag(s) learned from ...")
+    rows = [words for words in map(str.split, freed["stdout"].splitlines())
+            if words and words[0].isdigit() and words[1:2] != ["of"]]
     assert [(row[0], row[5]) for row in rows] == [("2", "updated"), ("3", "updated")]
     assert seen["learned"] == [1, 2, 3] and seen["memory_in_force"] == 4
 

@@ -90,9 +90,39 @@ def names_of(entries):
     return {name for name, _ in entries}
 
 
-def assert_names_resolve_inside_the_namespace(probe, over_topics: bool):
+def wait_until_discovered(probe, ns: str, names=("ilc_learner", "ilc_controller", "sim_bridge"),
+                          timeout: float = 30.0) -> None:
+    """Discovery is asynchronous: a node that answered its parameters may not be in the probe's
+    graph yet (a busy machine). Bounded, so a node that never appears fails here by name."""
+    deadline = time.monotonic() + timeout
+    while True:
+        seen = set(probe.get_node_names_and_namespaces())
+        missing = [name for name in names if (name, ns) not in seen]
+        if not missing:
+            return
+        assert time.monotonic() < deadline, f"not discovered in {ns} within {timeout} s: {missing}"
+        time.sleep(0.1)
+
+
+def assert_names_resolve_inside_the_namespace(probe, over_topics: bool,
+                                              timeout: float = 30.0) -> None:
     """``over_topics``: the controller drives the simulator over topics (started alone); in the
-    composed process it drives it through the direct port: no reset client, no command topic."""
+    composed process it drives it through the direct port: no reset client, no command topic.
+    The endpoints are discovered after their nodes: checked again until they hold or
+    ``timeout``, then the last failure is raised."""
+    wait_until_discovered(probe, f"/{NAMESPACE}", timeout=timeout)
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            check_names_inside_the_namespace(probe, over_topics)
+            return
+        except AssertionError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def check_names_inside_the_namespace(probe, over_topics: bool) -> None:
     ns = f"/{NAMESPACE}"
     clients = names_of(probe.get_client_names_and_types_by_node("ilc_controller", ns))
     assert f"{ns}/ilc_learner/get_next_memory" in clients, clients

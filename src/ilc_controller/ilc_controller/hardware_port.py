@@ -21,12 +21,12 @@ layout the robot publishes.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
-from typing import List, NamedTuple, Protocol, Sequence
+from typing import List, Protocol, Sequence
 
 import numpy as np
 
+from ilc_formats.hardware_reading import JointReading, ResetOutcome
 from ilc_formats.joint_state_cdr import serialize_joint_states
 from ilc_formats.parameter_files import ParameterError
 
@@ -39,26 +39,6 @@ class HardwarePortKind(enum.StrEnum):
 
 
 HARDWARE_PORTS = tuple(kind.value for kind in HardwarePortKind)
-
-
-class JointReading(NamedTuple):
-    """One joint state as the robot publishes it: every joint of the robot in its published order,
-    ``velocities`` empty when it publishes none; ``stamp_ns`` its header stamp."""
-
-    stamp_ns: int
-    names: Sequence[str]
-    positions: np.ndarray
-    velocities: np.ndarray
-    efforts: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True)
-class ResetOutcome:
-    """The answer of :meth:`HardwarePort.reset`: as the ResetJoints service's."""
-
-    success: bool
-    message: str
-    state: JointReading
 
 
 class HardwarePort(Protocol):

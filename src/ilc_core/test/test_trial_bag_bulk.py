@@ -261,7 +261,7 @@ def test_the_bulk_parser_refuses_records_that_lie_about_themselves(tmp_path):
 @pytest.mark.parametrize("fields", [(True, True, False), (False, False, True), (True, False, True),
                                     (False, False, False)])
 def test_the_bulk_writers_tables_hold_the_messages_serialize_joint_states_gives(fields):
-    from ilc_core.trial_bag.mcap_bulk_writer import joint_state_table
+    from ilc_formats.joint_state_cdr import joint_state_table
     rng = np.random.default_rng(11)
     stamps = np.arange(50, dtype=np.int64) * 1_234_567 + 3_000_000_000
     arrays = [rng.standard_normal((50, 3)) if wanted else None for wanted in fields]

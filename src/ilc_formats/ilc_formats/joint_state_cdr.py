@@ -186,14 +186,15 @@ class JointStateWriter:
         return bytes(buffer)
 
 
-def serialize_joint_states(names: Sequence[str], stamps_ns, position=None, velocity=None,
-                           effort=None) -> List[bytes]:
-    """Many serialized JointStates with the same names, one per stamp (a whole trial for a bag).
+def joint_state_table(names: Sequence[str], stamps_ns, position=None, velocity=None,
+                      effort=None) -> np.ndarray:
+    """Many serialized JointStates with the same names, one per stamp (a whole trial for a bag),
+    as one (n, size) uint8 table: row i is message i.
 
     Every message has the same layout, so the stamps and values of all samples are written into
-    one (n, size) byte table built from ``serialized_template``: about a hundred times faster
-    than serializing message objects one by one. ``position``/``velocity``/``effort``: arrays of
-    shape (n, joints), or None for an empty field.
+    one byte table built from ``serialized_template``: about a hundred times faster than
+    serializing message objects one by one (and the bulk bag writer takes the table as it is).
+    ``position``/``velocity``/``effort``: arrays of shape (n, joints), or None for an empty field.
     """
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     n = stamps.size
@@ -209,4 +210,11 @@ def serialize_joint_states(names: Sequence[str], stamps_ns, position=None, veloc
     for (offset, count), values in zip(JointStateLayout(template).arrays, arrays):
         table[:, offset:offset + 8 * count] = (
             np.ascontiguousarray(values).view(np.uint8).reshape(n, -1))
-    return [row.tobytes() for row in table]
+    return table
+
+
+def serialize_joint_states(names: Sequence[str], stamps_ns, position=None, velocity=None,
+                           effort=None) -> List[bytes]:
+    """The rows of :func:`joint_state_table`, one bytes object a message."""
+    return [row.tobytes() for row in joint_state_table(names, stamps_ns, position, velocity,
+                                                       effort)]

@@ -20,33 +20,14 @@ against command_timeout from it, and the physics steps once per command.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, NamedTuple, Optional, Sequence, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ilc_formats.hardware_reading import JointReading, ResetOutcome
 from ilc_formats.stamps import NANOSECONDS, split_seconds
 
 from .errors import SimulatorInputError
-
-
-class DirectState(NamedTuple):
-    """A joint state as joint_states publishes it (the published order; ``velocities`` empty
-    with joint_states.publish_velocity false), stamped ``stamp_ns``."""
-
-    stamp_ns: int
-    names: Sequence[str]
-    positions: np.ndarray
-    velocities: np.ndarray
-    efforts: np.ndarray
-
-
-@dataclasses.dataclass(frozen=True)
-class DirectReset:
-    """What ``DirectPort.reset`` answers, as ~/reset does."""
-
-    success: bool
-    message: str
-    state: DirectState
 
 
 def publish_every(rate: float, time_step: float) -> int:
@@ -85,15 +66,16 @@ class DirectPort:
         self.every = int(every)
         self._since_published = 0
 
-    def read_state(self) -> DirectState:
+    def read_state(self) -> JointReading:
         sample, index = self._simulator.state(), self._index
         sec, nanosec = split_seconds(self._hooks.published_time())  # as joint_states' stamp
         positions, velocities, efforts = ((sample.positions, sample.velocities, sample.efforts)
                                           if index is None else
                                           (sample.positions[index], sample.velocities[index],
                                            sample.efforts[index]))
-        return DirectState(sec * NANOSECONDS + nanosec, self.names, positions,
-                           velocities if self._publish_velocity else self._no_velocities, efforts)
+        return JointReading(sec * NANOSECONDS + nanosec, self.names, positions,
+                            velocities if self._publish_velocity else self._no_velocities,
+                            efforts)
 
     def write_command(self, stamp_ns: int, names: Sequence[str], efforts) -> None:
         sent = self._hooks.command_time(divmod(int(stamp_ns), NANOSECONDS))
@@ -109,10 +91,10 @@ class DirectPort:
     def can_step(self) -> bool:
         return not self._hooks.paused()
 
-    def reset(self, names: Sequence[str], positions: Sequence[float]) -> DirectReset:
+    def reset(self, names: Sequence[str], positions: Sequence[float]) -> ResetOutcome:
         success, message = self._hooks.reset(names, positions)
         self._since_published = 0  # the reset state was published: the next one every steps on
-        return DirectReset(success, message, self.read_state())
+        return ResetOutcome(success, message, self.read_state())
 
 
 def open_direct_port(node, hooks: NodeHooks, publish_rate: float) -> DirectPort:

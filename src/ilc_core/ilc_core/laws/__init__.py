@@ -14,16 +14,18 @@ from .filter_pair import (DE_LUCA_PAESANO_ULIVI, KAVLI_ON_POSITION_REFERENCE, RE
 from .kavli import ar_model, inverse_ar_model, inverse_model_lowpass
 from .model_inverse import InverseModel, ModelInverse
 from .norm_optimal import NormOptimal, NormOptimalGain
+from .norm_optimal_constrained import NormOptimalConstrained
 from .oh_bien_suh import OhBienSuh
 
 LAWS = {
     DE_LUCA_PAESANO_ULIVI.law: FilterPairLaw.de_luca_paesano_ulivi,
     KAVLI_ON_POSITION_REFERENCE.law: FilterPairLaw.kavli,
     REFERENCE_LEARNING.law: FilterPairLaw.reference_learning,
-    **{law.name: law for law in (Arimoto, OhBienSuh, NormOptimal, ModelInverse)},
+    **{law.name: law for law in (Arimoto, OhBienSuh, NormOptimal, NormOptimalConstrained,
+                                 ModelInverse)},
 }
 
 __all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "InverseModel",
-           "LAWS", "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalGain", "OhBienSuh",
-           "StatefulLaw", "UpdateLaw", "UpdateResult", "ar_model", "inverse_ar_model",
-           "inverse_model_lowpass"]
+           "LAWS", "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalConstrained",
+           "NormOptimalGain", "OhBienSuh", "StatefulLaw", "UpdateLaw", "UpdateResult",
+           "ar_model", "inverse_ar_model", "inverse_model_lowpass"]

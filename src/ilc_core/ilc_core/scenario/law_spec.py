@@ -8,6 +8,9 @@
                            initial_covariance, forgetting, regression, forgetting_form
     norm_optimal           model (a certificate model name), q_weight, r_weight (per joint;
                            default relative_r q ||G||_inf^2), relative_r, solver
+    norm_optimal_constrained  model, q_weight, r_weight, relative_r (as norm_optimal, banded),
+                           max_abs (|u| bound), max_change (|u+ - u| bound), per joint, absent:
+                           unbounded; each trial's step optimised within them
     model_inverse          model (a certificate model name), beta, learning
 """
 
@@ -46,6 +49,19 @@ def _weights(section: Parameters, name: str, plant: PlantSetup, default):
     values = section.per_joint(name, len(plant.joint_names))
     if any(value < 0 for value in values):
         raise ParameterError(f"{section.source}: {section.prefix}.{name} must be >= 0")
+    if len(set(values)) == 1:
+        return values[0]
+    return dict(zip(plant.joint_names, values))
+
+
+def _limits(section: Parameters, name: str, plant: PlantSetup):
+    """A constrained law's bound: one number, or one per joint (a mapping by joint name), each
+    > 0; absent: None (unbounded)."""
+    if not section.has(name):
+        return None
+    values = section.per_joint(name, len(plant.joint_names))
+    if any(not value > 0 for value in values):
+        raise ParameterError(f"{section.source}: {section.prefix}.{name} must be > 0")
     if len(set(values)) == 1:
         return values[0]
     return dict(zip(plant.joint_names, values))
@@ -142,6 +158,15 @@ def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
                                                      choices=("auto", "banded", "dense")),
                                relative_r=section.number("relative_r", 0.01,
                                                          strictly_positive=True))
+    elif kind == "norm_optimal_constrained":
+        law = laws.NormOptimalConstrained(_certificate_model(section, plant),
+                                          _weights(section, "q_weight", plant, 1.0),
+                                          _weights(section, "r_weight", plant, None),
+                                          max_abs=_limits(section, "max_abs", plant),
+                                          max_change=_limits(section, "max_change", plant),
+                                          injection=injection,
+                                          relative_r=section.number("relative_r", 0.01,
+                                                                    strictly_positive=True))
     else:
         law = laws.ModelInverse(_certificate_model(section, plant),
                                 _filters(section, "beta", plant, 1.0),

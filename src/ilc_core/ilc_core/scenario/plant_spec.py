@@ -138,7 +138,8 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
     # Kavli's law and norm-optimal learn from the position error, which responds to an effort
     # memory through the loop from a feedforward effort to the position,
     # 1 / (J s^2 + (D + K_D) s + K_P).
-    effort_input = p.string("law.type", "") in ("kavli", "norm_optimal")
+    effort_input = p.string("law.type", "") in ("kavli", "norm_optimal",
+                                                "norm_optimal_constrained")
     if effort_input and modes.modes:
         raise ParameterError(f"{p.source}: certificate.unmodelled_modes are defined for the loop "
                              "from the position reference (law.type de_luca_paesano_ulivi), not "

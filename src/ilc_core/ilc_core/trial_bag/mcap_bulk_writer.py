@@ -27,38 +27,12 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
-from ilc_formats.joint_state_cdr import JointStateLayout, serialized_template
 
 # rosbags' McapWriter closes a chunk once a message takes it past this many bytes
 CHUNK_LIMIT = 1 << 20
 _MESSAGE, _CHUNK, _MESSAGE_INDEX = 0x05, 0x06, 0x07
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8      # opcode, length, channel, sequence, log, publish
 _U64, _U32 = struct.Struct("<Q"), struct.Struct("<I")
-
-
-_ENCAPSULATION = 4  # the CDR encapsulation header before a message's first field
-
-
-def joint_state_table(names: Sequence[str], stamps_ns, position=None, velocity=None,
-                      effort=None) -> np.ndarray:
-    """The messages ``ilc_formats.joint_state_cdr.serialize_joint_states`` gives, as one (n,
-    size) uint8 table (row i: message i, the same bytes), without cutting it into n bytes
-    objects that the bulk writer would join again."""
-    stamps = np.asarray(stamps_ns, dtype=np.int64)
-    n = stamps.size
-    arrays = [np.zeros((n, 0)) if values is None
-              else np.asarray(values, dtype="<f8").reshape(n, -1)
-              for values in (position, velocity, effort)]
-    template = serialized_template(names, tuple(values.shape[1] for values in arrays))
-    table = np.tile(np.frombuffer(template, dtype=np.uint8), (n, 1))
-    sec, nanosec = np.divmod(stamps, 1_000_000_000)
-    table[:, _ENCAPSULATION:_ENCAPSULATION + 4] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
-    table[:, _ENCAPSULATION + 4:_ENCAPSULATION + 8] = (
-        nanosec.astype("<u4").view(np.uint8).reshape(n, 4))
-    for (offset, count), values in zip(JointStateLayout(template).arrays, arrays):
-        table[:, offset:offset + 8 * count] = (
-            np.ascontiguousarray(values).view(np.uint8).reshape(n, -1))
-    return table
 
 
 def _record(opcode: int, body: bytes) -> bytes:

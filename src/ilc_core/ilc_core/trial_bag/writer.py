@@ -21,12 +21,12 @@ from typing import Dict, List, Mapping, Optional, Sequence
 import numpy as np
 from rosbags.rosbag2 import Writer
 
-from ilc_formats.joint_state_cdr import serialize_joint_states
+from ilc_formats.joint_state_cdr import joint_state_table, serialize_joint_states
 from ilc_core.memory_message import NANOSECONDS, build_memory_message
 from ilc_core.trial import INJECTION_EFFORT, INJECTION_POSITION_REFERENCE, Memory
 from ilc_core.trial_bag.integrity import load_metadata, seal_bag, write_metadata
 from ilc_core.trial_bag.mcap_bulk import shared_typestore
-from ilc_core.trial_bag.mcap_bulk_writer import BulkWriter, joint_state_table
+from ilc_core.trial_bag.mcap_bulk_writer import BulkWriter
 from ilc_core.trial_bag.schema import (FEEDFORWARD_MEMORY, OUTCOME_COMPLETE, ROS_DISTRO, SCHEMA,
                                        STORAGES, TOPIC_QOS, TOPICS, TrialBagError)
 
