@@ -135,9 +135,8 @@ def run_trajectory(make, call_service, realtime_factor):
     # it arrived in time: taken over at its start, from the position held since the reset
     assert servo.trajectories_started == 1
     assert servo.active.before_time == pytest.approx(TRAJECTORY_START - 2.5e-3, abs=1e-9)
-    states = {stamp: q for stamp, q in client.states.items() if stamp <= RECORD_UNTIL}
-    rig.close()
-    return states
+    rig.close()  # the spin thread joined: the states no longer change while they are read
+    return {stamp: q for stamp, q in client.states.items() if stamp <= RECORD_UNTIL}
 
 
 def test_the_arm_follows_the_trajectory_the_same_at_two_realtime_factors(
