@@ -144,25 +144,38 @@ def test_a_controller_alone_refuses_the_direct_port(ros_context, tmp_path):
 
 
 @pytest.mark.slow
-def test_ilc_run_learns_the_same_errors_over_the_direct_port_as_over_topics(ros_env, tmp_path):
+def test_every_layout_learns_the_same_errors_and_agrees_with_the_engine(ros_env, tmp_path):
+    """ilc run composed over the direct port (the default), composed over topics, and separate
+    (three processes over topics, lockstep) play the same trials to the last bit: the lockstep
+    loop makes the controller's step k see the simulator's state k whichever way it travels, and
+    the arithmetic is the same code. ``ilc simulate``'s numpy model of the arm agrees with them
+    within the 1 % the README states (the PyBullet arm integrates its own dynamics)."""
     import subprocess
+    layouts = {"direct": [], "topics": ["--sim-params", "topics.yaml"],
+               "separate": ["--processes", "separate"]}
+    # the composed process reads --sim-params files whole: a section for its controller too
+    (tmp_path / "topics.yaml").write_text("/**/ilc_controller:\n  ros__parameters:\n"
+                                          "    hardware:\n      port: topics\n")
     runs = {}
-    for port in ("direct", "topics"):
-        # the composed process reads --sim-params files whole: a section for its controller too
-        override = tmp_path / f"{port}.yaml"
-        override.write_text(f"/**/ilc_controller:\n  ros__parameters:\n"
-                            f"    hardware:\n      port: {port}\n")
-        extra = [] if port == "direct" else ["--sim-params", str(override)]  # direct: default
+    for layout, extra in layouts.items():
         result = subprocess.run(
             ["ilc", "run", str(PARAMS / "deluca_paesano_ulivi_1989.yaml"), "--trials", "3",
-             "--out", str(tmp_path / port), *extra, "--json"],
-            env=ros_env, capture_output=True, text=True, timeout=1200)
+             "--out", str(tmp_path / layout), *extra, "--json"],
+            env=ros_env, capture_output=True, text=True, timeout=1200, cwd=tmp_path)
         assert result.returncode == 0, result.stderr
-        runs[port] = json.loads(result.stdout)["trials"]
-        log = (tmp_path / port / "logs" / "sim_and_controller.log").read_text()
-        assert ("through the direct hardware port" in log) == (port == "direct")
+        runs[layout] = json.loads(result.stdout)["trials"]
+        if layout != "separate":
+            log = (tmp_path / layout / "logs" / "sim_and_controller.log").read_text()
+            assert ("through the direct hardware port" in log) == (layout == "direct")
     assert len(runs["direct"]) == 3
-    # the same errors, to the last bit: the same trials were played
-    for key in ("rms", "max_abs"):
-        assert [t[key] for t in runs["direct"]] == [t[key] for t in runs["topics"]], key
-    assert [t["action"] for t in runs["direct"]] == [t["action"] for t in runs["topics"]]
+    for layout in ("topics", "separate"):
+        for key in ("rms", "max_abs"):
+            assert [t[key] for t in runs["direct"]] == [t[key] for t in runs[layout]], \
+                (layout, key)
+        assert [t["action"] for t in runs["direct"]] == [t["action"] for t in runs[layout]]
+    engine = json.loads(subprocess.run(
+        ["ilc", "simulate", str(PARAMS / "deluca_paesano_ulivi_1989.yaml"), "--trials", "3",
+         "--json"], env=ros_env, capture_output=True, text=True, check=True).stdout)["trials"]
+    for ros_trial, engine_trial in zip(runs["direct"], engine):
+        for joint, rms in engine_trial["rms"].items():
+            assert ros_trial["rms"][joint] == pytest.approx(rms, rel=0.01), (joint, ros_trial)

@@ -88,14 +88,7 @@ def test_a_short_run_of_each_robot_scenario_converges(scenario, ros_env, tmp_pat
     assert {p.name for p in (run / "logs").iterdir()} == {"learner.log", "sim_and_controller.log"}
     assert "[trial 3 of 3]" in result.stderr  # progress on stderr with --json
     assert not processes_of(run)
-    # the PyBullet arm is built from Table 1, as the engine's model
-    if scenario == "deluca_paesano_ulivi_1989":
-        engine = json.loads(ilc("simulate", PARAMS / f"{scenario}.yaml", "--trials", 3, "--json",
-                                env=ros_env).stdout)
-        for ros_trial, engine_trial in zip(summary["trials"], engine["trials"]):
-            for joint in summary["joints"]:
-                assert ros_trial["rms"][joint] == pytest.approx(engine_trial["rms"][joint],
-                                                                rel=0.02)
+    # every layout against the engine: test_direct_port.py
 
 
 def test_a_scenario_without_a_simulated_robot_points_to_ilc_simulate(ros_env, tmp_path):

@@ -26,6 +26,7 @@ from ilc_core.commands.common import print_json, trial_count
 from .config_files import params_search_path
 from .processes import ChildDied, Children
 from .run_monitor import RunMonitor, RunStopped
+from .run_plots import RunPlotter
 from .run_plan import LAYOUTS, LEARNER_RESTARTS, RunPlan, plan_new_run, plan_run
 
 HELP = ("run the learning over ROS: simulator, controller and learner nodes, K trials, table and "
@@ -123,12 +124,13 @@ def run(args) -> int:
     def request_stop(signum, frame):
         stop["signal"] = signal.Signals(signum).name
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    plotter = RunPlotter(plan, scenario)
     try:
         monitor = RunMonitor(plan, scenario, out, lambda: stop["signal"])
         plan.first_trial = monitor.next_trial()
         if plan.first_trial > plan.trials:
             print(f"{plan.directory}: all {plan.trials} trials are done", file=out)
-            return _finish(plan, scenario, monitor, args, out)
+            return _finish(monitor, plotter, args, out)
         plan.write()
         print(f"{scenario.name}: {plan.trials} trials ({plan.layout} processes) in "
               f"{plan.directory}"
@@ -139,7 +141,8 @@ def run(args) -> int:
             for spec in plan.processes():
                 children.start(spec)
             try:
-                monitor.follow(children)
+                # the certificate's plot is drawn while trial 2 on runs (the learner is idle)
+                monitor.follow(children, on_report=lambda report: plotter.start())
             except RunStopped as stopped:
                 children.stop_all()
                 done = monitor.completed()
@@ -152,17 +155,17 @@ def run(args) -> int:
                 print(f"ilc run: {monitor.completed()} of {plan.trials} trials completed; go on "
                       f"with `ilc run --resume {plan.directory}`", file=sys.stderr)
                 return 1
-        return _finish(plan, scenario, monitor, args, out)
+        return _finish(monitor, plotter, args, out)
     finally:
+        plotter.join()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 
 
-def _finish(plan, scenario, monitor, args, out) -> int:
-    reports = monitor.reports()
+def _finish(monitor, plotter, args, out) -> int:
+    plan, reports = monitor.plan, monitor.reports()
     monitor.print_table(reports)
-    from .run_plots import plot_run
-    for path in plot_run(plan, scenario, reports):
+    for path in plotter.finish(reports):
         print(f"plot: {path}", file=out)
     summary = monitor.summary(reports)
     (plan.directory / "summary.json").write_text(json.dumps(summary, indent=1))

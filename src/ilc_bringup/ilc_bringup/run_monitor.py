@@ -10,6 +10,7 @@ import time
 from typing import Callable, List, Optional
 
 from ilc_core.commands.common import fmt
+from ilc_core.commands.learn import floor_json, floor_line
 from ilc_core.learning import Action, LearningReport
 
 from .processes import ChildDied
@@ -63,7 +64,10 @@ class RunMonitor:
         return max(learned) + 1 if learned else 1
 
     # ------------------------------------------------------------------ following
-    def follow(self, children) -> None:
+    def follow(self, children, on_report: Optional[Callable[[LearningReport], None]] = None
+               ) -> None:
+        """Print every trial's line and progress until the last trial is learned; ``on_report``
+        is called with each new report after its line."""
         started, first = time.monotonic(), self.plan.first_trial
         self._header()
         for report in self.reports():  # a resumed run shows what was done before
@@ -83,6 +87,8 @@ class RunMonitor:
                 report = self._report(k)
                 self._line(report)
                 self._progress(k, first, started)
+                if on_report is not None:
+                    on_report(report)
                 deadline = time.monotonic() + self._trial_bound()
                 if report.action == Action.REJECTED:  # it would be rejected again on every trial
                     self._name_a_dying_child(children)
@@ -125,6 +131,8 @@ class RunMonitor:
               file=self.out, flush=True)
         if report.action != Action.UPDATED:
             print(f"       {report.action.value}: {report.reason}", file=self.out, flush=True)
+        if report.floor is not None:  # the learner's measured noise floor, once it has one
+            print(f"       floor: {floor_line(report, self.joints)}", file=self.out, flush=True)
 
     def _progress(self, k: int, first: int, started: float) -> None:
         done = k - first + 1
@@ -163,6 +171,9 @@ class RunMonitor:
             # a rejected trial (aborted) has no errors
             if tolerance and report.action != Action.REJECTED:
                 entry["within_tolerance"] = max(report.max_abs().values()) <= tolerance
+            if report.floor is not None:  # as ilc learn --json: the learner's measured floor
+                entry["floor"] = floor_json(report.floor, self.joints)
+                entry["at_floor"] = dict(zip(self.joints, report.at_floor))
             trials.append(entry)
         reached = next((t["trial"] for t in trials if t.get("within_tolerance")), None)
         return {"scenario": self.scenario.name, "description": self.scenario.description,
@@ -173,4 +184,8 @@ class RunMonitor:
                 "tolerance": tolerance or None,
                 "tolerance_on": self.scenario.tolerance_on, "trials_to_tolerance": reached,
                 "layout": self.plan.layout, "run_directory": str(self.plan.directory),
+                # the floor the learner measured after the last trial (None: no noise measured)
+                "floor": next((floor_json(report.floor, self.joints)
+                               for report in reversed(reports) if report.floor is not None),
+                              None),
                 "trials": trials}

@@ -6,7 +6,8 @@ A run directory holds all of one run::
     params/                  the parameter files given (copies); learner.yaml, the learner's
                              parameters (the scenario on the controller's trajectory, see
                              ``learner_parameters``); run.yaml, the controller's run settings
-                             (and the scenario's excitation.*, when it excites trials)
+                             (and the scenario's excitation.*, when it excites trials), and the
+                             simulator's: the scenario's noise.*, the first trial's index
     trials/                  the controller's trial bags (trial_0001, ...)
     store/                   the learner's memory store
     logs/<process>.log       every process's output
@@ -30,11 +31,13 @@ from ilc_core.learning.admission import identity_of
 from ilc_core.scenario import merge_parameters, scenario_from_parameters
 from ilc_core.trial import INJECTION_EFFORT, ILCInputError
 from ilc_formats.parameter_files import load_parameter_file, nest
+from ilc_formats.trial_noise import NoiseSpec
 
 from .processes import ProcessSpec
 
 LAYOUTS = ("composed", "separate")
 EXCITATION_PREFIX = "excitation."
+NOISE_PREFIX = "noise."
 RUN_FILE = "run.json"
 WAIT_FOR_LEARNER_SEC = 600.0
 # how often a learner that died is started again, by default (ilc run, the launch file)
@@ -134,6 +137,19 @@ def controller_excitation(learner: dict) -> dict:
     return flat
 
 
+def simulator_settings(learner: dict, first_trial: int) -> dict:
+    """The simulator's share of the scenario (flat): its noise.*, which the simulated arm draws
+    trial by trial as the engine does (sim_bridge/trial_noise_source.py), and the index of the
+    trial its first reset starts, so that trial k (also of a resumed run) draws trial k's
+    realisation. The learner keeps noise.* among its scenario parameters (it learns on that
+    scenario); the controller is not given them."""
+    given = {key: value for key, value in learner.items() if key.startswith(NOISE_PREFIX)}
+    # as ROS parameters take them (doubles, not a YAML file's integers), every key once given
+    settings = NoiseSpec.from_flat(given, NOISE_PREFIX).to_flat(NOISE_PREFIX) if given else {}
+    settings["trial.first_index"] = int(first_trial)
+    return settings
+
+
 @dataclasses.dataclass
 class RunPlan:
     directory: pathlib.Path
@@ -197,11 +213,14 @@ class RunPlan:
         excitation = controller_excitation(self.learner)
         if excitation:  # the identification trials: the controller adds the scenario's excitation
             run["/**/ilc_controller"]["ros__parameters"].update(nest(excitation))
+        # after the robot's file and --sim-params: the scenario's noise.* wins
+        simulator = nest(simulator_settings(self.learner, self.first_trial))
         if self.layout == "separate":
             # Each lockstep step crosses the processes twice; the EventsExecutor spends a fraction
             # of the SingleThreadedExecutor's CPU per wake-up (the composed process spins it too).
             run["/**/ilc_controller"]["ros__parameters"]["executor"] = "events"
-            run["/**/sim_bridge"] = {"ros__parameters": {"executor": "events"}}
+            simulator["executor"] = "events"
+        run["/**/sim_bridge"] = {"ros__parameters": simulator}
         learner = dict(self.learner, **{"store.directory": str(self.store_directory),
                                         "trial.directory": str(self.trial_directory),
                                         "service.wait_timeout": WAIT_FOR_LEARNER_SEC})

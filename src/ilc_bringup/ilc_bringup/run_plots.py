@@ -5,8 +5,8 @@
 from __future__ import annotations
 
 import pathlib
-from typing import List
-
+import threading
+from typing import List, Optional
 
 from ilc_core.learning.plots import plot_reports
 from ilc_core.scenario.analysis import analyze
@@ -81,14 +81,56 @@ def plot_memory_against_feedback(bags: _Trials, scenario, last: int, path) -> pa
     return _save(figure, path)
 
 
+class RunPlotter:
+    """The run's plots. The certificate's needs no trial, so ``start`` draws it in a thread while
+    the trials run: on the 2-core machine the composed process keeps one core busy and the
+    learner waits between updates, so the analysis and matplotlib's start-up (seconds) come off
+    the end of the run. ``finish`` joins that thread and draws the plots of the trials."""
+
+    def __init__(self, plan, scenario):
+        self._plan, self._scenario = plan, scenario
+        self._thread: Optional[threading.Thread] = None
+        self._certificate: Optional[pathlib.Path] = None
+        self._failure: Optional[BaseException] = None
+
+    def start(self) -> None:
+        """Draw the certificate in the background (once; later calls do nothing)."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._draw_certificate,
+                                            name="ilc-run-certificate-plot")
+            self._thread.start()
+
+    def _draw_certificate(self) -> None:
+        try:
+            self._certificate = plot_analysis(analyze(self._scenario),
+                                              self._plan.plot_directory / "certificate.png")
+        except BaseException as failure:  # raised again by finish, in the main thread
+            self._failure = failure
+
+    def join(self) -> None:
+        """Wait for the background plot (a stopped run leaves no thread behind)."""
+        if self._thread is not None:
+            self._thread.join()
+
+    def finish(self, reports) -> List[pathlib.Path]:
+        if not reports:
+            self.join()
+            return []
+        self.start()  # a run of one trial, or a resumed run with nothing left to run
+        self.join()
+        if self._failure is not None:
+            raise self._failure
+        plan, scenario = self._plan, self._scenario
+        directory = plan.plot_directory
+        last, bags = reports[-1].trial_index, _Trials(plan)
+        return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png",
+                             scenario.plant.unit),
+                plot_error_profiles(bags, scenario, last, directory / "error_along_trial.png"),
+                plot_memory_against_feedback(bags, scenario, last,
+                                             directory / "memory_vs_feedback.png"),
+                self._certificate]
+
+
 def plot_run(plan, scenario, reports) -> List[pathlib.Path]:
-    if not reports:
-        return []
-    directory = plan.plot_directory
-    last, bags = reports[-1].trial_index, _Trials(plan)
-    return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png",
-                         scenario.plant.unit),
-            plot_error_profiles(bags, scenario, last, directory / "error_along_trial.png"),
-            plot_memory_against_feedback(bags, scenario, last,
-                                         directory / "memory_vs_feedback.png"),
-            plot_analysis(analyze(scenario), directory / "certificate.png")]
+    """Every plot of a run, drawn now (``ilc run`` draws the certificate's during the run)."""
+    return RunPlotter(plan, scenario).finish(reports)

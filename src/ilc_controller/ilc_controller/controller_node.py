@@ -69,7 +69,6 @@ from typing import Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from ilc_msgs.msg import FeedforwardMemory, TrialFinished
-from ilc_msgs.srv import GetNextMemory, ResetJoints
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -79,7 +78,7 @@ from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
 from ilc_formats import topics
-from ilc_formats.stamps import split_nanoseconds, to_nanoseconds
+from ilc_formats.stamps import split_nanoseconds
 from ilc_ros.messages import MESSAGE_CLASSES, duration_message
 from ilc_ros.node_main import NodeProgram, main_for
 from ilc_ros.parameters import declare_table, show_values_in_force, unknown_overrides
@@ -94,12 +93,12 @@ from .hardware_port import (HardwarePort, HardwarePortKind, hardware_port_kind, 
 from .node_parameters import (NODE_NAME, PARAMETERS, configuration_table, configuration_tables,
                               ignored_message)
 from .runtime_parameters import RuntimeParameters
-from .service_call import OneCallAtATime
 from .settings import Controller, build_controller
 from .signals import SignalPublishers
 from .trial_loop import Phase, TrialLoop
 from .trial_port import Severity, log_line
 from .trial_runner import TrialRunner
+from .trial_services import TrialServiceClients, answer_trigger
 
 TICK_SEC = 0.02  # steady timer: watchdog, service deadlines, bags written
 FINISHED_HISTORY = 100  # TrialFinished messages kept in ``finished``
@@ -160,12 +159,13 @@ class ControllerNode(Node):
         self.finished: collections.deque = collections.deque(maxlen=FINISHED_HISTORY)
         # collected on the tick: EventsExecutor has no guard conditions
         self._bag_writer = BagWriter(write=functools.partial(write_bag, compression=s.compression))
-        self._reset_client = (self.create_client(ResetJoints, s.reset_service)
-                              if s.reset_mode == "service" and self._drive is None else None)
-        self._learner_client = self.create_client(GetNextMemory, s.learner_service)
-        self._calls = OneCallAtATime()  # the learner's or the robot's call under way
+        self._trial_services = TrialServiceClients(
+            self, s.learner_service,
+            s.reset_service if s.reset_mode == "service" and self._drive is None else None,
+            reset_state=lambda state: (serialize_message(state),))
         self._runner = TrialRunner(self._built, self, self._bag_writer,
                                    self.get_fully_qualified_name())
+        self._trial_services.serve(self._runner)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self._drive is None:
             self.create_subscription(JointState, topics.JOINT_STATES.name, self._runner.on_state,
@@ -286,21 +286,17 @@ class ControllerNode(Node):
         return self._built
 
     def request_memory(self, trial_index: int, joint_names: Sequence[str], timeout: float) -> None:
-        request = GetNextMemory.Request(trial_index=trial_index, joint_names=list(joint_names))
-        self._call(self._learner_client, request, timeout, self._on_memory_answer,
-                   lambda: self._runner.learner_silent(self._learner_client.srv_name))
+        self._trial_services.request_memory(trial_index, joint_names, timeout)
 
     def request_reset(self, joint_names: Sequence[str], positions: Sequence[float],
                       timeout: float) -> None:
         if self._drive is not None:  # a direct call, at the loop's next batch
             self._drive.request_reset(joint_names, positions)
             return
-        request = ResetJoints.Request(joint_names=list(joint_names), positions=list(positions))
-        self._call(self._reset_client, request, timeout, self._on_reset_answer,
-                   lambda: self._runner.reset_silent(self._reset_client.srv_name))
+        self._trial_services.request_reset(joint_names, positions, timeout)
 
     def cancel_request(self) -> None:
-        self._calls.cancel()  # a late answer is ignored
+        self._trial_services.cancel()  # a late answer is ignored
         if self._drive is not None:
             self._drive.cancel_reset()
 
@@ -331,24 +327,9 @@ class ControllerNode(Node):
         return self.get_clock().now().nanoseconds
 
     # ------------------------------------------------------------------ services, timers
-    def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
-        """Call when the service is ready, asking again while it is silent (service_call.py)."""
-        self._calls.start(client, request, timeout, on_response, on_timeout)
-
     def _on_tick(self) -> None:
-        self._calls.poll()
+        self._trial_services.poll()
         self._runner.tick()
-
-    def _on_memory_answer(self, response) -> None:
-        self._runner.learner_answered(response.success, response.memory, response.message)
-
-    def _on_reset_answer(self, response) -> None:
-        if not response.success:
-            self._runner.reset_failed(response.message)
-            return
-        stamp = response.state.header.stamp
-        self._runner.reset_done(to_nanoseconds(stamp.sec, stamp.nanosec),
-                                serialize_message(response.state))
 
     def _on_memory_topic(self, message: FeedforwardMemory) -> None:
         self._runner.topic_memory_received(message)
@@ -356,13 +337,7 @@ class ControllerNode(Node):
                                f"{self.resolve_topic_name(topics.FEEDFORWARD.name)}")
 
     def _on_run_trial(self, request, response):
-        try:
-            response.message = self.start_trial()
-            response.success = True
-        except RuntimeError as error:
-            response.message = str(error)
-            response.success = False
-        return response
+        return answer_trigger(response, self.start_trial)
 
     def _on_abort_trial(self, request, response):
         answer = self._runner.abort_by_operator()

@@ -35,7 +35,6 @@ from typing import Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from ilc_msgs.msg import TrialFinished
-from ilc_msgs.srv import GetNextMemory, ResetJoints
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -53,11 +52,11 @@ from ilc_ros.qos import COMMAND_QOS, STATE_QOS, topic_qos
 
 from .bag_writer import BagWriter
 from .bags import finished_message, write_bag
-from .service_call import OneCallAtATime
 from .trajectory_parameters import (NODE_NAME, PARAMETERS, build_runner_config,
                                     configuration_table, configuration_tables)
 from .trajectory_points import PlannedTrajectory, trajectory_cdr
 from .trajectory_trial import TrajectoryPhase, TrajectoryTrials
+from .trial_services import TrialServiceClients, answer_trigger
 from .trial_port import Severity, log_line
 
 TICK_SEC = 0.02
@@ -109,12 +108,11 @@ class TrajectoryTrialsNode(Node):
         self.sent: collections.deque = collections.deque(maxlen=FINISHED_HISTORY)
         self._bag_writer = BagWriter(write=functools.partial(write_bag,
                                                              compression=s.compression))
-        self._reset_client = (self.create_client(ResetJoints, s.reset_service)
-                              if s.reset_mode == "service" else None)
-        self._learner_client = self.create_client(GetNextMemory, s.learner_service)
-        self._calls = OneCallAtATime()  # the learner's or the robot's call under way
+        self._trial_services = TrialServiceClients(
+            self, s.learner_service, s.reset_service if s.reset_mode == "service" else None)
         self.runner = TrajectoryTrials(self.config, self, self._bag_writer,
                                        self.get_fully_qualified_name())
+        self._trial_services.serve(self.runner)
         self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, STATE_QOS,
                                  raw=True)
         self.create_service(Trigger, "~/run_trial", self._on_run_trial)
@@ -145,18 +143,14 @@ class TrajectoryTrialsNode(Node):
 
     # ------------------------------------------------------------------ the runner's port
     def request_memory(self, trial_index: int, joint_names: Sequence[str], timeout: float) -> None:
-        request = GetNextMemory.Request(trial_index=trial_index, joint_names=list(joint_names))
-        self._call(self._learner_client, request, timeout, self._on_memory_answer,
-                   lambda: self.runner.learner_silent(self._learner_client.srv_name))
+        self._trial_services.request_memory(trial_index, joint_names, timeout)
 
     def request_reset(self, joint_names: Sequence[str], positions: Sequence[float],
                       timeout: float) -> None:
-        request = ResetJoints.Request(joint_names=list(joint_names), positions=list(positions))
-        self._call(self._reset_client, request, timeout, self._on_reset_answer,
-                   lambda: self.runner.reset_silent(self._reset_client.srv_name))
+        self._trial_services.request_reset(joint_names, positions, timeout)
 
     def cancel_request(self) -> None:
-        self._calls.cancel()  # a late answer is ignored
+        self._trial_services.cancel()  # a late answer is ignored
 
     def send_trajectory(self, trajectory: PlannedTrajectory) -> bytes:
         message = trajectory_message(trajectory)
@@ -184,37 +178,15 @@ class TrajectoryTrialsNode(Node):
         sec, nanosec = stamp
         self.runner.on_state(to_nanoseconds(sec, nanosec), names, positions, velocities)
 
-    def _call(self, client, request, timeout: float, on_response, on_timeout) -> None:
-        """Call when the service is ready, asking again while it is silent (service_call.py)."""
-        self._calls.start(client, request, timeout, on_response, on_timeout)
-
     def _on_tick(self) -> None:
-        self._calls.poll()
+        self._trial_services.poll()
         self.runner.tick()
 
-    def _on_memory_answer(self, response) -> None:
-        self.runner.learner_answered(response.success, response.memory, response.message)
-
-    def _on_reset_answer(self, response) -> None:
-        if not response.success:
-            self.runner.reset_failed(response.message)
-            return
-        stamp = response.state.header.stamp
-        self.runner.reset_done(to_nanoseconds(stamp.sec, stamp.nanosec))
-
     def _on_run_trial(self, request, response):
-        try:
-            response.message, response.success = self.runner.start_trial(), True
-        except RuntimeError as error:
-            response.message, response.success = str(error), False
-        return response
+        return answer_trigger(response, self.runner.start_trial)
 
     def _on_abort_trial(self, request, response):
-        try:
-            response.message, response.success = self.runner.abort_by_operator(), True
-        except RuntimeError as error:
-            response.message, response.success = str(error), False
-        return response
+        return answer_trigger(response, self.runner.abort_by_operator)
 
 
 PROGRAM = NodeProgram(

@@ -29,7 +29,11 @@ import numpy as np
 from scipy import signal
 from scipy.linalg import expm
 
+from ilc_formats.trial_noise import NoiseSpec
+
 from .control import JointPD
+from .measured_loop import (active_noise, disturbance_samples, refuse_both, sensor_noise_input,
+                            trial_noise_for)
 from .models.arm_1989 import Arm1989
 from .models.elastic_1992 import ElasticArm1992
 from .models.integration import integrate_step
@@ -111,12 +115,17 @@ class Arm1989Loop:
     interpolated linearly between samples; it needs the linear arm.
     ``initial_jitter`` (rad, seeded) perturbs the start position per trial,
     standing in for the paper's friction-induced non-repeatable resets.
+    ``noise`` (a NoiseSpec, sampled PD on the rigid arm) adds the non-repeating parts of
+    :mod:`~.measured_loop`; additive noise keeps the linear arm's fast path (the sensor noise
+    enters as the input -(kp n_q + kd n_v), the disturbance adds to it), quantisation runs the
+    stepwise loop.
     """
 
     injection = INJECTION_EFFORT
 
     def __init__(self, arm: Optional[Arm1989] = None, pd: Optional[JointPD] = None,
-                 feedback_timing: str = "sampled", initial_jitter: float = 0.0):
+                 feedback_timing: str = "sampled", initial_jitter: float = 0.0,
+                 noise: Optional[NoiseSpec] = None):
         self.arm = arm if arm is not None else Arm1989()
         p = self.arm.parameters
         self.pd = pd if pd is not None else JointPD(p.kp, p.kd, effort_limit=p.effort_limit,
@@ -136,14 +145,30 @@ class Arm1989Loop:
         self.feedback_timing = feedback_timing
         self.linear = linear
         self.initial_jitter = float(initial_jitter)
+        self.noise = active_noise(noise)
+        if self.noise is not None:
+            if feedback_timing != "sampled" or p.transmission:
+                raise ILCInputError("noise is simulated under the sampled PD on the rigid arm (no "
+                                    "continuous feedback_timing, no transmission modes)")
+            refuse_both("initial_jitter", self.initial_jitter, self.noise, "start_std")
+            refuse_both("the arm's position_resolution (plant.quantisation.position)",
+                        p.position_resolution, self.noise, "position_resolution")
+            refuse_both("the arm's velocity_resolution (plant.quantisation.velocity)",
+                        p.velocity_resolution, self.noise, "velocity_resolution")
         self.joint_names = self.arm.joint_names
         self.sample_period = p.sample_period
 
-    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng,
+             trial_noise=None) -> _Run:
         n = self.arm.n_joints
         x0 = np.concatenate([reference.position[0], np.zeros(n)])
         if self.initial_jitter:
             x0[:n] += rng.normal(0.0, self.initial_jitter, n)
+        if trial_noise is not None:
+            x0[:n] += trial_noise.start_offset
+            if self.linear and not self.noise.quantised:
+                return self._run_linear(reference, feedforward, x0, trial_noise)
+            return self._run_stepwise(reference, feedforward, x0, trial_noise)
         if self.arm.parameters.transmission:
             return self._run_compliant(reference, feedforward, x0)
         if self.linear:
@@ -168,11 +193,16 @@ class Arm1989Loop:
         phi, gamma0, gamma1 = exponential[:2, :2], exponential[:2, 2], exponential[:2, 3] / period
         return phi, phi @ gamma1 + gamma0 - gamma1, gamma1
 
-    def _run_linear(self, reference, feedforward, x0) -> _Run:
+    def _run_linear(self, reference, feedforward, x0, trial_noise=None) -> _Run:
         period = reference.sample_period
         position_ref, velocity_ref = _extend(reference.position), _extend(reference.velocity)
         v = _extend(feedforward)
         w = self.pd.kp * position_ref + self.pd.kd * velocity_ref + v
+        if trial_noise is not None:
+            position_noise, velocity_noise, noise_effort = sensor_noise_input(
+                trial_noise, self.pd.kp, self.pd.kd, reference.n_samples)
+            disturbance = disturbance_samples(trial_noise, reference.n_samples, period)
+            w = w + _extend(noise_effort) + disturbance
         states = np.empty((w.shape[0], 2 * self.arm.n_joints))
         n = self.arm.n_joints
         for j in range(n):
@@ -186,6 +216,15 @@ class Arm1989Loop:
             states[:, n + j] = qdot
         recorded = states[:-1]
         q, qdot = recorded[:, :n], recorded[:, n:]
+        if trial_noise is not None:  # what the sensors read, as TrialNoise.measure adds it
+            measured, measured_velocity = q + position_noise, qdot + velocity_noise
+            feedback = (self.pd.kp * (reference.position - measured)
+                        + self.pd.kd * (reference.velocity - measured_velocity))
+            command = feedback + feedforward
+            acceleration = ((command + disturbance[:-1] - self.arm.damping * qdot)
+                            / self.arm.inertia)
+            return _Run(measured, states, feedforward.copy(), command, feedback,
+                        measured_velocity, acceleration, np.zeros(q.shape, dtype=bool))
         feedback = self.pd.kp * (reference.position - q) + self.pd.kd * (reference.velocity - qdot)
         command = feedback + feedforward
         acceleration = (command - self.arm.damping * qdot) / self.arm.inertia
@@ -220,9 +259,13 @@ class Arm1989Loop:
         return _Run(q, states, feedforward.copy(), feedback + feedforward, feedback, qdot,
                     acceleration, np.zeros(q.shape, dtype=bool))
 
-    def _run_stepwise(self, reference, feedforward, x0) -> _Run:
+    def _run_stepwise(self, reference, feedforward, x0, trial_noise=None) -> _Run:
         n_samples, n = reference.n_samples, self.arm.n_joints
         period = reference.sample_period
+        disturbance = (None if trial_noise is None
+                       else disturbance_samples(trial_noise, n_samples, period))
+        if trial_noise is not None:  # drawn at once: the same rows TrialNoise.measure draws
+            position_noise, velocity_noise = trial_noise.draw_sensor_noise(n_samples)
         states = np.empty((n_samples + 1, 2 * n))
         position, velocity = np.empty((n_samples, n)), np.empty((n_samples, n))
         feedback, command = np.empty((n_samples, n)), np.empty((n_samples, n))
@@ -231,10 +274,16 @@ class Arm1989Loop:
         q, qdot = x0[:n], x0[n:]
         arm, pd = self.arm, self.pd
         for k in range(n_samples):
-            q_meas, qdot_meas = arm.measure_split(q, qdot)
+            if trial_noise is None:
+                q_meas, qdot_meas = arm.measure_split(q, qdot)
+            else:  # noise then either resolution (never both: refused at construction)
+                q_meas, qdot_meas = arm.measure_split(*trial_noise.quantise(
+                    q + position_noise[k], qdot + velocity_noise[k]))
             u_fb = pd.feedback(reference.position[k], reference.velocity[k], q_meas, qdot_meas,
                                out=feedback[k])
             u = pd.command(u_fb, feedforward[k], out=command[k])
+            if disturbance is not None:  # at the joint, after the effort limit
+                u = u + disturbance[k]
             states[k, :n], states[k, n:] = q, qdot
             position[k], velocity[k] = q_meas, qdot_meas
             saturated[k] = pd.saturated
@@ -399,12 +448,16 @@ class TorqueLoop:
     reference, which tracks q_d + mu with the velocity qdot_d + mu' (mu' by finite differences),
     as a position-controlled arm's servo follows a trajectory q_d + mu sent to its
     joint_trajectory_controller; the nominal torque, if any, stays that of q_d.
+
+    ``noise`` (a NoiseSpec) adds the non-repeating parts of :mod:`~.measured_loop`: the PD acts
+    on the measured state, which is what is recorded; the disturbance torque is sampled at the
+    control instants and interpolated (held) as the feedforward is.
     """
 
     def __init__(self, plant, nominal: Optional[Callable[[Reference], np.ndarray]] = None,
                  pd: Optional[JointPD] = None, input_hold: str = "foh", integrator: str = "rk4",
                  substeps: int = 1, sample_period: float = 0.001,
-                 injection: str = INJECTION_EFFORT):
+                 injection: str = INJECTION_EFFORT, noise: Optional[NoiseSpec] = None):
         if input_hold not in ("foh", "zoh"):
             raise ILCInputError(f"input_hold must be 'foh' or 'zoh', got {input_hold!r}")
         if injection not in (INJECTION_EFFORT, INJECTION_POSITION_REFERENCE):
@@ -419,8 +472,10 @@ class TorqueLoop:
         self.input_hold, self.integrator, self.substeps = input_hold, integrator, int(substeps)
         self.joint_names = tuple(plant.joint_names)
         self.sample_period = float(sample_period)
+        self.noise = active_noise(noise)
 
-    def _run(self, reference: Reference, feedforward: np.ndarray, rng) -> _Run:
+    def _run(self, reference: Reference, feedforward: np.ndarray, rng,
+             trial_noise=None) -> _Run:
         n_samples, n = reference.n_samples, len(self.joint_names)
         period = reference.sample_period
         nominal = (np.zeros_like(feedforward) if self.nominal is None
@@ -437,26 +492,38 @@ class TorqueLoop:
                 np.gradient(feedforward, period, axis=0) if n_samples > 1
                 else np.zeros_like(feedforward))
         state = np.concatenate([reference.position[0], reference.velocity[0]])
+        # the torque at the joint: open loop plus, with noise, the disturbance (not commanded)
+        acting = open_loop
+        if trial_noise is not None:
+            state[:n] += trial_noise.start_offset
+            acting = open_loop + disturbance_samples(trial_noise, n_samples, period)
+            measured = np.empty((n_samples, 2 * n))
         states = np.empty((n_samples + 1, 2 * n))
         feedback = np.zeros((n_samples, n))
         command = np.empty((n_samples, n))
         acceleration = np.empty((n_samples, n))
         for k in range(n_samples):
-            u_fb = (self.pd.feedback(target[k], target_velocity[k], state[:n], state[n:])
+            sensed = state
+            if trial_noise is not None:
+                sensed = measured[k]
+                sensed[:n], sensed[n:] = trial_noise.measure(state[:n], state[n:])
+            u_fb = (self.pd.feedback(target[k], target_velocity[k], sensed[:n], sensed[n:])
                     if self.pd is not None else np.zeros(n))
             u = u_fb + open_loop[k]
             states[k], feedback[k], command[k] = state, u_fb, u
+            if trial_noise is not None:
+                u = u_fb + acting[k]
             acceleration[k] = self.plant.derivatives(state, u, k * period)[n:]
             if self.input_hold == "foh":
                 # feedback held, feedforward on the straight line to the next sample
-                slope, t0 = (open_loop[k + 1] - open_loop[k]) / period, k * period
+                slope, t0 = (acting[k + 1] - acting[k]) / period, k * period
                 effort = (lambda t, base=u, slope=slope, t0=t0: base + slope * (t - t0))
             else:
                 effort = u
             state = integrate_step(self.plant.derivatives, state, effort, k * period, period,
                                    self.integrator, self.substeps)
         states[n_samples] = state
-        recorded = states[:-1]
+        recorded = states[:-1] if trial_noise is None else measured  # what the sensors read
         if on_reference:
             command = target  # the reference played, as the elastic arm's loop records it
         return _Run(recorded[:, :n], states, feedforward.copy(), command, feedback,
@@ -498,7 +565,10 @@ def simulate_trial_record(loop, reference: Reference, memory: Optional[Memory] =
     """Run one trial; returns the TrialData plus the full state history."""
     feedforward = _check_inputs(loop, reference, memory)
     rng = np.random.default_rng(seed)
-    run = loop._run(reference, np.array(feedforward, dtype=float), rng)
+    # the loop's noise (NoiseSpec.for_trial): drawn from (noise.seed, trial_index), not from seed
+    trial_noise = trial_noise_for(getattr(loop, "noise", None), trial_index, loop.joint_names)
+    extra = {} if trial_noise is None else {"trial_noise": trial_noise}
+    run = loop._run(reference, np.array(feedforward, dtype=float), rng, **extra)
     if trial_index is None:
         trial_index = memory.trial_index if memory is not None else 1
     trial = TrialData(
@@ -514,7 +584,8 @@ def simulate_trial(loop, reference: Reference, memory: Optional[Memory] = None, 
                    seed=None, trial_index: Optional[int] = None) -> TrialData:
     """Run one trial from the repositioned initial state and return what was recorded.
 
-    ``memory`` None plays zeros. ``seed`` seeds every random effect of the
-    loop (noise, reset jitter), so a trial is reproducible.
+    ``memory`` None plays zeros. ``seed`` seeds the loop's older random effects (Kavli's
+    resolver noise, the reset jitter), so a trial is reproducible; a loop's ``noise`` (NoiseSpec)
+    draws trial ``trial_index``'s realisation (None: 0) from its own seed.
     """
     return simulate_trial_record(loop, reference, memory, seed=seed, trial_index=trial_index).trial

@@ -18,6 +18,7 @@ from ilc_ros.node_main import executor_parameters
 
 from ilc_core.learning.envelope import EnvelopeAction
 from ilc_core.learning.guard import GuardSettings
+from ilc_core.scenario.law_spec import FLOOR_PARAMETERS
 
 NODE_NAME = "ilc_learner"
 _GUARD = GuardSettings()
@@ -52,6 +53,10 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
       "this counts as growth", minimum=1.0, maximum=100.0, read_only=False),
     P("guard.growth_trials", _GUARD.growth_trials, "growing trials in a row before the guard "
       "rolls back to the best memory", minimum=1, maximum=1000, read_only=False),
+    P("guard.growth_spreads", _GUARD.growth_spreads, "once the noise floor is measured, a rise "
+      "is growth only when it is also above the best memory's error norm by more than this many "
+      "measured non-repeating spreads (the standard deviation of one trial's error norm that "
+      "the non-repeating part causes); 0 = off", minimum=0.0, maximum=1000.0, read_only=False),
     P("guard.narrowing_factor", _GUARD.narrowing_factor, "each narrowing multiplies the learning "
       "bandwidth by this", minimum=0.01, maximum=0.99, read_only=False),
     P("guard.max_narrowings", _GUARD.max_narrowings, "narrowings at most", minimum=0, maximum=60,
@@ -86,6 +91,7 @@ LEARNER_PARAMETERS = ParameterTable(NODE_NAME, [
 ])
 
 GUARD_KEYS = {"guard.growth_tolerance": "growth_tolerance", "guard.growth_trials": "growth_trials",
+              "guard.growth_spreads": "growth_spreads",
               "guard.narrowing_factor": "narrowing_factor",
               "guard.max_narrowings": "max_narrowings", "guard.max_rollbacks": "max_rollbacks",
               "guard.allow_may_diverge": "allow_may_diverge",
@@ -104,8 +110,18 @@ def guard_settings(values) -> GuardSettings:
                             if key in values})
 
 
+# floor.* (how the law approaches the noise floor) described and bounded as ilc simulate checks it
+FLOOR_SPECS = {spec.name: spec for spec in FLOOR_PARAMETERS}
+
+
 def scenario_parameter(name: str, value) -> ParameterSpec:
     """A table entry for a scenario parameter the node was given (typed by its value)."""
+    if name in FLOOR_SPECS:
+        spec = FLOOR_SPECS[name]
+        # typed by the value as every scenario parameter (a whole number for a double is what
+        # the scenario files may hold), with the key's description and constraints
+        return ParameterSpec(name, value, f"{spec.description} ({SCENARIO_DESCRIPTION})",
+                             choices=spec.choices, minimum=spec.minimum, maximum=spec.maximum)
     settable = name.startswith(SETTABLE_SCENARIO_PREFIXES)
     return ParameterSpec(name, value,
                          SCENARIO_DESCRIPTION + ("; settable at run time" if settable else ""),

@@ -57,5 +57,15 @@ def report_message(report: LearningReport, stamp) -> TrialReport:
         # the memory served next: the trial it was learned for
         next_memory_trial_index=int(report.memory_in_force),
         certificate=certificate_message(report.certificate))
+    floor = report.floor
+    if floor is not None:  # no estimate yet: the arrays stay empty
+        message.floor_rms = [float(v) for v in floor.floor_rms]
+        message.nonrepeating_rms = [float(v) for v in floor.nonrepeating_rms]
+        message.nonrepeating_rms_low = [float(v) for v in floor.nonrepeating_rms_low]
+        message.nonrepeating_rms_high = [float(v) for v in floor.nonrepeating_rms_high]
+        message.repeating_rms = [float(v) for v in floor.repeating_rms]
+        message.at_floor = [bool(v) for v in report.at_floor]
+        message.floor_trials = int(floor.trials_used)
+        message.floor_error_norm_spread = float(floor.error_norm_spread)
     message.header.stamp = stamp
     return message

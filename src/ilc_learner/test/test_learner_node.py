@@ -174,17 +174,32 @@ def test_a_restarted_learner_serves_the_same_memory_and_republishes_its_reports(
                                                                                 tmp_path):
     learner, controller = rig()
     scenario, bags = short_1989(), tmp_path / "bags"
-    for k in (1, 2):
+    for k in range(1, 6):  # 3 settling trials, then 2: the first noise floor estimate
         _, bag = play(controller, scenario, k, bags)
         controller.trial_done(k, bag)
-    before = controller.call("get_next_memory", trial_index=3)
+    before = controller.call("get_next_memory", trial_index=6)
+    floor = learner.session.floor.record
+    assert floor is not None and floor.trials_used == 2
     learner.destroy_node()
     again, late = rig()
-    after = late.call("get_next_memory", trial_index=3)
+    after = late.call("get_next_memory", trial_index=6)
     np.testing.assert_array_equal(np.asarray(after.memory.values.data),
                                   np.asarray(before.memory.values.data))
-    wait_until(lambda: len(late.reports) >= 2, 20.0, "the reports of the earlier trials")
-    assert sorted({r.trial_index for r in late.reports}) == [1, 2]
+    # the estimator's state came back from the store with the memories
+    assert again.session.floor.record == floor
+    wait_until(lambda: len(late.reports) >= 5, 20.0, "the reports of the earlier trials")
+    reports = {r.trial_index: r for r in late.reports}
+    assert sorted(reports) == [1, 2, 3, 4, 5]
+    # the measured floor in the reports: none while settling, then per joint
+    assert all(len(reports[k].floor_rms) == 0 and reports[k].floor_trials == 0
+               and len(reports[k].at_floor) == 0 for k in (1, 2, 3, 4))
+    last = reports[5]
+    assert last.floor_trials == 2 and len(last.at_floor) == 2
+    np.testing.assert_allclose(last.floor_rms, floor.floor_rms)
+    np.testing.assert_allclose(last.repeating_rms, floor.repeating_rms)
+    assert np.all(np.asarray(last.nonrepeating_rms_low) <= np.asarray(last.nonrepeating_rms))
+    assert np.all(np.asarray(last.nonrepeating_rms) <= np.asarray(last.nonrepeating_rms_high))
+    assert last.floor_error_norm_spread == pytest.approx(floor.error_norm_spread)
 
 
 def test_a_watched_directory_is_learned_from_in_trial_order(rig, tmp_path):
@@ -212,6 +227,10 @@ def test_the_law_and_the_guard_are_settable_at_run_time_and_checked(rig):
                                                  value=0.5)])[0].successful
     assert learner.set_parameters([Parameter("guard.growth_tolerance", value=1.5)])[0].successful
     assert learner.session.guard.growth_tolerance == 1.5
+    assert learner.set_parameters([Parameter("guard.growth_spreads", value=5.0)])[0].successful
+    assert learner.session.guard.growth_spreads == 5.0
+    assert not learner.set_parameters([Parameter("guard.growth_spreads",
+                                                 value=-1.0)])[0].successful
     # read-only
     assert not learner.set_parameters([Parameter("joints", value=["a", "b"])])[0].successful
 

@@ -25,4 +25,29 @@ string[] notes
 # Trial index of the memory the learner will serve next.
 uint32 next_memory_trial_index
 
+# The noise floor the learner measures (ilc_core.noise_floor): per joint in joint_names order, in
+# the error's unit. Every array is empty (and floor_trials 0) while there is no estimate yet: the
+# first trials after a start, a rollback or a retuned law settle first.
+# floor_rms: the RMS error a trial keeps with the memory in force,
+# sqrt(repeating_rms^2 + nonrepeating_rms^2).
+float64[] floor_rms
+# nonrepeating_rms: one trial's part that does not repeat (sensor noise, quantisation, a
+# disturbance or start pose that differs in every trial), from consecutive trials' differences;
+# nonrepeating_rms_low/high: its 90 % interval from the trial count and the noise's bandwidth.
+float64[] nonrepeating_rms
+float64[] nonrepeating_rms_low
+float64[] nonrepeating_rms_high
+# repeating_rms: the part that repeats (the trials' mean less the noise a mean keeps), which
+# learning can still remove.
+float64[] repeating_rms
+# at_floor: this trial's RMS error is within the floor's uncertainty (not above it by more than a
+# trial's own spread and the estimate's, one-sided 95 %).
+bool[] at_floor
+# floor_trials: the trials the estimate rests on.
+uint32 floor_trials
+# floor_error_norm_spread: the standard deviation of one trial's error norm (RMS over joints and
+# samples) that the non-repeating part causes: the unit of guard.growth_spreads. 0 without an
+# estimate.
+float64 floor_error_norm_spread
+
 ConvergenceCertificate certificate

@@ -12,6 +12,7 @@ simulator is read-only: the PyBullet world is built once at start-up.
 from __future__ import annotations
 
 from ilc_formats.parameter_table import FROM_NODE, ParameterSpec, ParameterTable, ParameterType
+from ilc_formats.trial_noise import NoiseSpec
 from ilc_ros.node_main import executor_parameters
 
 from .command_interface import COMMAND_INTERFACES, DEFAULT_CONTROLLER
@@ -60,13 +61,17 @@ SIMULATOR_PARAMETERS = ParameterTable(NODE_NAME, [
       "share of gravity carried by springs (the robot's own unless given)", type=_T.DOUBLE,
       minimum=0.0, maximum=1.0),
     P("disturbances.measurement_noise.enabled", MeasurementNoise.enabled,
-      "Gaussian noise on published positions and velocities"),
+      "Gaussian noise on published positions and velocities, re-seeded with the same seed at "
+      "every reset: the same noise in every trial, a repeating error the learner learns (noise.* "
+      "for noise that differs from trial to trial)"),
     _per_joint("disturbances.measurement_noise.position_std", "rad", minimum=0.0),
     _per_joint("disturbances.measurement_noise.velocity_std", "rad/s", minimum=0.0),
     P("disturbances.measurement_noise.seed", MeasurementNoise.seed,
-      "noise seed, re-used at every reset", minimum=0),
+      "noise seed, re-used at every reset (the noise repeats)", minimum=0),
     P("disturbances.quantisation.enabled", Quantisation.enabled,
-      "resolver/tachometer quantisation"),
+      "resolver/tachometer quantisation in bits (with clipping at velocity_full_scale); "
+      "noise.position_resolution and noise.velocity_resolution give the steps instead, as the "
+      "engine's scenarios do"),
     P("disturbances.quantisation.position_bits", Quantisation.position_bits,
       "counts per revolution = 2^bits", minimum=1, maximum=62),
     P("disturbances.quantisation.velocity_bits", Quantisation.velocity_bits,
@@ -101,6 +106,30 @@ SIMULATOR_PARAMETERS = ParameterTable(NODE_NAME, [
     P(DAMPING_SCALE, 1.0,
       "> 0, factor on each joint's true viscous damping D_i, one for all joints or one per "
       "joint (joint_names order)", type=_T.NUMBER_OR_LIST),
+    # noise.*: the non-repeating part, the keys and the realisation of the engine's scenarios
+    # (ilc_formats.trial_noise, trial_noise_source.py); every part 0 = off
+    P("noise.seed", NoiseSpec.seed, "trial k's noise is drawn from numpy default_rng([seed, k]): "
+      "a new realisation every trial (k counts the resets, from trial.first_index), reproducible",
+      minimum=0),
+    _per_joint("noise.position_std", "rad, white noise on the measured position, a new draw "
+               "every sample and every trial", minimum=0.0),
+    _per_joint("noise.velocity_std", "rad/s, white noise on the measured velocity", minimum=0.0),
+    P("noise.position_resolution", NoiseSpec.position_resolution, "rad, quantisation step of the "
+      "measured position, after the noise (0: off; 2 pi / 2^16 for a 16-bit resolver)",
+      minimum=0.0),
+    P("noise.velocity_resolution", NoiseSpec.velocity_resolution, "rad/s, quantisation step of "
+      "the measured velocity, after the noise (0: off; 1 / 2^11 for the 1989 tachometer)",
+      minimum=0.0),
+    _per_joint("noise.disturbance_std", "N m, std of a band-limited random torque added to the "
+               "effort, evaluated at every physics step's time since the reset, a new "
+               "realisation every trial", minimum=0.0),
+    P("noise.disturbance_band_hz", list(NoiseSpec.disturbance_band_hz),
+      "Hz [low, high], the disturbance's flat band", type=_T.DOUBLE_ARRAY, minimum=0.0),
+    _per_joint("noise.start_std", "rad, std of a random start-pose error added to the reset's "
+               "target, a new one every trial", minimum=0.0),
+    P("trial.first_index", 1, "the trial index the first reset starts (the controller's "
+      "trial.first_index; ilc run sets it): the n-th reset starts trial first_index + n - 1, "
+      "whose noise.* realisation it draws", minimum=1),
 ])
 
 # How the simulator is driven and published, not what it simulates.

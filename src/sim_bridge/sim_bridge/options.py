@@ -7,6 +7,8 @@ from typing import Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ilc_formats.trial_noise import NoiseSpec
+
 from .disturbances import Disturbances
 from .perturbation import Perturbation
 
@@ -33,6 +35,10 @@ class SimulatorOptions:
     # true J and D differ from the robot's nominal ones
     perturbation: Perturbation = Perturbation()
     urdf_search_dirs: Tuple[str, ...] = ()
+    # noise.*: a new realisation every trial, the engine's (trial_noise_source.py); the n-th
+    # reset starts trial first_trial + n - 1
+    noise: NoiseSpec = NoiseSpec()
+    first_trial: int = 1
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,6 +12,9 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, Mapping, Tuple
 
+from ilc_formats.errors import ILCInputError
+from ilc_formats.trial_noise import NOISE_KEYS, NoiseSpec
+
 from .command_interface import CommandInterface
 from .disturbances import (Disturbances, ExternalTorque, JointFriction, MeasurementNoise,
                            Quantisation)
@@ -36,6 +39,9 @@ _SECTIONS = {
                                  "smoothing_velocity", "stribeck_velocity", "stick_velocity"}),
 }
 _PERTURBATION = {INERTIA_SCALE: "inertia_scale", DAMPING_SCALE: "damping_scale"}
+# noise.* (ilc_formats.trial_noise) and the index of the trial the first reset starts
+NOISE_PREFIX = "noise."
+FIRST_TRIAL = "trial.first_index"
 
 
 def _flatten(params: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
@@ -73,7 +79,7 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
     known = set(_TOP_LEVEL) | set(NODE_KEYS) | {
         f"disturbances.{section}.{field}" for section, (_, fields) in _SECTIONS.items()
         for field in fields
-    } | set(_PERTURBATION)
+    } | set(_PERTURBATION) | {NOISE_PREFIX + key for key in NOISE_KEYS} | {FIRST_TRIAL}
     unknown = sorted(set(flat) - known)
     if unknown and not ignore_unknown:
         raise SimulatorInputError(f"unknown sim_bridge parameter(s) {unknown}")
@@ -95,6 +101,11 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
     perturbation = Perturbation(**{field: tuple(flat[key]) if isinstance(flat[key], list)
                                    else flat[key]
                                    for key, field in _PERTURBATION.items() if key in flat})
+    try:
+        noise = NoiseSpec.from_flat({key: value for key, value in flat.items() if key in known},
+                                    NOISE_PREFIX)
+    except ILCInputError as error:
+        raise SimulatorInputError(str(error)) from None
 
     def optional(key, convert=lambda v: v):
         value = flat.get(key)
@@ -119,6 +130,8 @@ def options_from_parameters(params: Mapping[str, Any], ignore_unknown: bool = Fa
         gravity_compensation_fraction=optional("gravity_compensation_fraction", float),
         disturbances=disturbances,
         perturbation=perturbation,
+        noise=noise,
+        first_trial=flat.get(FIRST_TRIAL, 1),
     )
     node = {key: flat[key] for key in NODE_KEYS if key in flat}
     node.setdefault("stepping_mode", mode)

@@ -8,7 +8,8 @@ Per physics step the simulator
   2. sums the joint torques: the motor command u (held over the control period,
      zeroed when stale, saturated at the effort limit), the robot's intrinsic
      viscous damping, spring gravity compensation, elastic transmission
-     springs, external torque and friction,
+     springs, external torque and friction (and the trial's noise.* disturbance,
+     trial_noise_source.py, added to u),
   3. adds reflected rotor inertia A (armature) where the robot has it and
      treats damping (slope B) implicitly, by solving (M(q) + A + h B) qdd =
      tau - bias(q, qd) and applying tau - (A + h B) qdd: PyBullet's
@@ -48,6 +49,7 @@ from .joint_torques import JointTorques
 from .options import JointStateSample, JointValues, SimulatorOptions
 from .perturbation import JointScales
 from .robots import RobotSpec
+from .trial_noise_source import TrialNoiseSource
 
 __all__ = ["ALLOWED_CONTROL_PERIODS_NOTE", "ArmSimulator", "JointStateSample", "SimulatorOptions"]
 
@@ -96,6 +98,12 @@ class ArmSimulator:
             disturbances = options.disturbances
             self._sensor = SensorModel(disturbances.measurement_noise, disturbances.quantisation,
                                        published)
+            timing = arm.timing
+            self._trial_noise = TrialNoiseSource(options.noise, published, options.first_trial,
+                                                 timing.control_period, timing.substeps,
+                                                 timing.physics_time_step)
+            # the sensors change nothing: the true sample is the measured one
+            self._exact = self._sensor.exact and not self._trial_noise.measures
             external = (ExternalTorqueProfile(disturbances.external_torque, published)
                         if disturbances.external_torque.enabled else None)
             friction = (FrictionModel(disturbances.friction, published)
@@ -162,6 +170,11 @@ class ArmSimulator:
     @property
     def motor_joint_names(self) -> Tuple[str, ...]:
         return self.description.joints.motor_joint_names
+
+    @property
+    def trial_noise(self) -> TrialNoiseSource:
+        """noise.*: the trial the arm is in and its realisation (trial_noise_source.py)."""
+        return self._trial_noise
 
     @property
     def perturbation(self) -> JointScales:
@@ -237,15 +250,19 @@ class ArmSimulator:
                     motor_torque = drives.advance(applied)
                 else:
                     motor_torque[joints.actuated] = drives.advance(applied)
-            self._physics_step(motor_torque, now + substep * timing.physics_time_step)
+            self._physics_step(motor_torque, now + substep * timing.physics_time_step, substep)
         state.step_count += 1
         # what acts on the joints: the command, or the drives' torque at the end of the step
         state.applied = applied if drives is None else drives.acting(applied)
         self._sample()
         return state.measured
 
-    def _physics_step(self, motor_torque: np.ndarray, time: float) -> None:
+    def _physics_step(self, motor_torque: np.ndarray, time: float, substep: int) -> None:
         q, qd = self._read_true_state()
+        # noise.*: this trial's disturbance adds to the effort (trial_noise_source.py)
+        disturbance = self._trial_noise.disturbance(self._state.step_count, substep)
+        if disturbance is not None:
+            motor_torque = motor_torque + self.description.joints.internal(disturbance)
         torque = self._torques(q, qd, motor_torque, time)
         call, body = self._bullet.call, self.description.body
         call(p.setJointMotorControlArray, body, self._bullet_indices, p.TORQUE_CONTROL,
@@ -277,7 +294,7 @@ class ArmSimulator:
             efforts.flags.writeable = False
             state.true = JointStateSample(self.time, joints.joint_names, q, qd, efforts,
                                           state.saturated, state.timed_out)
-            state.measured = (state.true if self._sensor.exact
+            state.measured = (state.true if self._exact
                               else self._measured_sample(q, qd, efforts))
             return
         efforts = np.zeros(len(q))
@@ -293,11 +310,14 @@ class ArmSimulator:
             array.flags.writeable = False
         state.true = JointStateSample(self.time, joints.joint_names, positions, velocities,
                                       published_efforts, state.saturated, state.timed_out)
-        state.measured = (state.true if self._sensor.exact
+        state.measured = (state.true if self._exact
                           else self._measured_sample(positions, velocities, published_efforts))
 
     def _measured_sample(self, positions, velocities, efforts) -> JointStateSample:
-        measured_q, measured_qd = self._sensor.measure(positions, velocities)
+        # noise.* first (this trial's row), then disturbances.measurement_noise and quantisation
+        measured_q, measured_qd = self._trial_noise.measure(positions, velocities)
+        if not self._sensor.exact:
+            measured_q, measured_qd = self._sensor.measure(measured_q, measured_qd)
         measured_q.flags.writeable = False
         measured_qd.flags.writeable = False
         return JointStateSample(self.time, self.joint_names, measured_q, measured_qd, efforts,
@@ -310,9 +330,13 @@ class ArmSimulator:
     # ----------------------------------------------------------------- reset
     def reset(self, positions: Optional[JointValues] = None,
               velocities: Optional[JointValues] = None,
-              seed: Optional[int] = None) -> JointStateSample:
+              seed: Optional[int] = None,
+              trial_index: Optional[int] = None) -> JointStateSample:
         """Put the arm at ``positions`` (default: the initial configuration) with
         ``velocities`` (default zero), time 0, no command, noise re-seeded.
+
+        A reset starts a trial of ``options.noise`` (trial_noise_source.py): ``trial_index``, or
+        the one after the last; its start offset is added to the target positions.
 
         A mapping may name a subset: other link joints take the initial
         configuration; motors of an elastic arm left out are put at the static
@@ -327,6 +351,10 @@ class ArmSimulator:
         speed = {name: 0.0 for name in joints.joint_names}
         if velocities is not None:
             speed.update(joints.joint_values(velocities, "velocities", allow_subset=True))
+        self._trial_noise.begin(trial_index)  # the targets are valid: a trial starts
+        for name, offset in self._trial_noise.start_offsets().items():
+            if name in target:  # a motor left out follows its link at equilibrium
+                target[name] += offset
         internal = joints.internal_names
         q = np.zeros(len(internal))
         for name, value in target.items():

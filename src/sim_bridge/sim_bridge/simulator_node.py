@@ -27,6 +27,7 @@ Topics
       missed (epoch_*, command_lateness.py).
 Services
   ~/reset (ilc_msgs/srv/ResetJoints): exact reset to a configuration; returns the state after it.
+      Each reset starts the next trial of noise.* (its start error added, trial_noise_source.py).
   ~/pause (std_srvs/srv/SetBool): true pauses (nothing steps; nothing is published but
       /diagnostics, which says "paused"), false resumes.
 Stepping modes
@@ -87,6 +88,7 @@ from .parameters import interface_options, interface_values_in_force, simulator_
 from .perturbation import describe as describe_perturbation
 from .stepping_report import SteppingWindow, reset_targets, stepping_values
 from .trajectory_servo import trajectory_servo_port
+from .trial_noise_source import describe as describe_noise
 
 WARNING_THROTTLE_SEC = 1.0
 DIAGNOSTICS_PERIOD_SEC = 1.0
@@ -190,6 +192,8 @@ class SimulatorNode(Node):
             self.get_logger().info(describe_perturbation(simulator.perturbation,
                                                          info["joint_inertia"],
                                                          info["viscous_damping"]))
+        if simulator.trial_noise.enabled:
+            self.get_logger().info(describe_noise(simulator.trial_noise))
         self._publish_state(force_clock=True)
 
     def _on_parameter_change(self, name: str, value) -> Optional[str]:

@@ -16,6 +16,11 @@ learned as the trial the store expects next, against the memory in force
 
 A store that cannot be written (a full disk) stops the command with one line and status 2; every
 trial learned before it stays committed, and learning the remaining bags later goes on from there.
+
+Each trial's line is followed by the noise floor the learner has measured so far, once it has one
+(``ilc_core.learning.floor_tracking``), and ``--json`` carries it per trial (``trials[].floor``,
+``trials[].at_floor``) and as it stands after the last bag (``floor``), per joint in the error's
+unit.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import dataclasses
 import enum
 import pathlib
 import sys
-from typing import Dict, Sequence
+from typing import Dict, Optional, Sequence
 
 from ilc_core.cli import INPUT_ERROR_STATUS
 from ilc_core.commands.common import check_plot_argument, fmt, print_json
@@ -180,6 +185,8 @@ def run(args) -> int:
         verdict = report.certificate.verdict if report.certificate is not None else "-"
         print(f"{report.trial_index:5d}  {cells}  {report.action.value:<12} {verdict}", file=out,
               flush=True)
+        if report.floor is not None:
+            print(f"       floor: {floor_line(report, names)}", file=out)
         if report.action.value != "updated":
             print(f"       {report.action.value}: {report.reason}", file=out)
         for note in report.notes:
@@ -204,6 +211,8 @@ def run(args) -> int:
                     "next_trial_index": session.store.state.next_trial_index,
                     "memory_in_force": served.memory_id,
                     "outcome": outcome.to_dict(),
+                    # the learner's measured noise floor now (None: not enough settled trials)
+                    "floor": floor_json(session.floor.record, names),
                     "trials": [_trial_json(report) for report in reports]})
     return outcome.status
 
@@ -214,4 +223,37 @@ def _trial_json(report) -> dict:
             "verdict": report.certificate.verdict if report.certificate is not None else None,
             "next_trial_index": report.next_trial_index, "memory_in_force": report.memory_in_force,
             "learning_bandwidth_hz": report.learning_bandwidth_hz,
-            "update_seconds": report.update_seconds, "notes": list(report.notes)}
+            "update_seconds": report.update_seconds, "notes": list(report.notes),
+            "floor": floor_json(report.floor, report.joint_names),
+            "at_floor": (dict(zip(report.joint_names, report.at_floor)) if report.at_floor
+                         else None)}
+
+
+def floor_json(record, names) -> Optional[dict]:
+    """A measured floor (``FloorRecord``) per joint name, in the error's unit; None: none."""
+    if record is None:
+        return None
+    names = list(names)
+    return {"trials_used": record.trials_used,
+            "floor_rms": dict(zip(names, record.floor_rms)),
+            "repeating_rms": dict(zip(names, record.repeating_rms)),
+            "nonrepeating_rms": dict(zip(names, record.nonrepeating_rms)),
+            "nonrepeating_rms_interval": {name: [low, high] for name, low, high in zip(
+                names, record.nonrepeating_rms_low, record.nonrepeating_rms_high)},
+            "at_floor_rms": dict(zip(names, record.at_floor_rms)),
+            "below_floor_rms": dict(zip(names, record.below_floor_rms)),
+            "settled": dict(zip(names, record.settled)),
+            "bands_hz": [list(band) for band in record.bands_hz],
+            "nonrepeating_band_rms": {name: [row[j] for row in record.nonrepeating_band_rms]
+                                      for j, name in enumerate(names)},
+            "floor_norm": record.floor_norm, "error_norm_spread": record.error_norm_spread}
+
+
+def floor_line(report, names) -> str:
+    """The measured floor of a report in one line (``ilc learn``, ``ilc run``)."""
+    floor = report.floor
+    parts = [f"{name} {fmt(floor.floor_rms[j])} (non-repeating {fmt(floor.nonrepeating_rms[j])}, "
+             f"90 % {fmt(floor.nonrepeating_rms_low[j])}..{fmt(floor.nonrepeating_rms_high[j])})"
+             + (" at floor" if report.at_floor and report.at_floor[j] else "")
+             for j, name in enumerate(names)]
+    return "; ".join(parts) + f" from {floor.trials_used} trials"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 from ilc_core.commands.common import (add_scenario_arguments, check_plot_argument, fmt, print_json,
                                       trial_count)
 from ilc_core.scenario import load_scenario
@@ -50,6 +52,20 @@ def run(args) -> int:
     for name in names:
         print(f"{name}: rms error trial {result.summaries[-1].trial} / trial 1 = "
               f"{fmt(result.error_ratio(name))}", file=out)
+    if result.floor is not None:
+        unit = scenario.plant.unit
+        first = result.first_at_floor
+        for entry in result.floor.joints:
+            reached = first[entry.joint]
+            if not np.isfinite(entry.predicted):
+                print(f"{entry.joint}: no predicted floor: the noise the law learns does not "
+                      f"settle in the memory (non-repeating part alone "
+                      f"{fmt(entry.nonrepeating_alone)} {unit} RMS)", file=out)
+                continue
+            print(f"{entry.joint}: predicted floor {fmt(entry.predicted)} {unit} RMS "
+                  f"(non-repeating part alone {fmt(entry.nonrepeating_alone)} {unit}, the law "
+                  f"amplifies it {entry.amplification:.3g}x); "
+                  + (f"first at it on trial {reached}" if reached else "not reached"), file=out)
     if scenario.tolerance:
         reached = result.trials_to_tolerance
         print(f"tolerance {scenario.tolerance:g} ({scenario.tolerance_on}): "

@@ -5,12 +5,15 @@ built by the papers' names: ``FilterPairLaw.de_luca_paesano_ulivi``, ``.kavli``,
 ``.reference_learning``).
 
 ``LAWS`` maps every law's name (the scenario files' ``law.type``, ``law.name``) to what builds it.
+Any of them may be wrapped by ``floor_reaching.FloorReaching`` (``floor.strategy``), which
+changes how it approaches the noise floor, not the law.
 """
 
 from .arimoto import Arimoto
 from .base import ContractionTerms, StatefulLaw, UpdateLaw, UpdateResult
 from .filter_pair import (DE_LUCA_PAESANO_ULIVI, KAVLI_ON_POSITION_REFERENCE, REFERENCE_LEARNING,
                           FilterPairForm, FilterPairLaw, LearnedSignal)
+from .floor_reaching import FloorReaching, FloorSettings, FloorStrategy
 from .kavli import ar_model, inverse_ar_model, inverse_model_lowpass
 from .model_inverse import InverseModel, ModelInverse
 from .norm_optimal import NormOptimal, NormOptimalGain
@@ -25,7 +28,8 @@ LAWS = {
                                  ModelInverse)},
 }
 
-__all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "InverseModel",
+__all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "FloorReaching",
+           "FloorSettings", "FloorStrategy", "InverseModel",
            "LAWS", "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalConstrained",
            "NormOptimalGain", "OhBienSuh", "StatefulLaw", "UpdateLaw", "UpdateResult",
            "ar_model", "inverse_ar_model", "inverse_model_lowpass"]

@@ -7,6 +7,9 @@ the Q-filter of the ILC literature. Its contraction is |Q| |M - L P|, so above Q
 iteration contracts whatever the plant does there (an unmodelled mode, a delay), at the price of
 not learning that band. The n-th narrowing puts Q's cut-off at factor^n times the law's own
 bandwidth (M's -3 dB frequency, or Nyquist when M passes everything, as beta = 1 does).
+
+A law under a floor-reaching wrapper (``floor.strategy``) is narrowed inside it: the wrapper
+stays around the narrowed law and keeps its schedule.
 """
 
 from __future__ import annotations
@@ -19,17 +22,19 @@ import numpy as np
 from ilc_core import filters, systems
 from ilc_core.laws import FilterPairLaw
 from ilc_core.laws.base import PerJoint
+from ilc_core.laws.floor_reaching import FloorReaching, unwrapped
 
 Q_ORDER = 2  # Butterworth, applied forwards and backwards: |Q|^2, -6 dB at the cut-off
 
 
 def is_narrowable(law) -> bool:
-    return isinstance(law, FilterPairLaw)
+    return isinstance(unwrapped(law), FilterPairLaw)
 
 
-def law_bandwidth_hz(law: FilterPairLaw, sample_period: float, joints) -> float:
+def law_bandwidth_hz(law, sample_period: float, joints) -> float:
     """The band the law learns: the lowest -3 dB frequency of M over the joints (Nyquist if
     none)."""
+    law = unwrapped(law)
     nyquist = 0.5 / sample_period
     freqs = np.linspace(0.0, nyquist, 4001)
     lowest = nyquist
@@ -58,8 +63,10 @@ def _cascaded(per_joint: PerJoint, q: filters.Filter):
             for joint, value in per_joint.mapping.items()}
 
 
-def narrowed(law: FilterPairLaw, cutoff_hz: float) -> FilterPairLaw:
+def narrowed(law, cutoff_hz: float):
     """``law`` with Q(cutoff_hz) after both of its filters (the paper's name is kept)."""
+    if isinstance(law, FloorReaching):
+        return law.around(narrowed(law.inner, cutoff_hz))
     q = q_filter(cutoff_hz)
     return FilterPairLaw(law.form, _cascaded(law.memory_filter, q),
                          _cascaded(law.learning_filter, q))

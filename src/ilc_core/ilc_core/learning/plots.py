@@ -1,5 +1,7 @@
 """The learner's reports as a picture: the error per trial on a log scale, per joint, with the
-action the learner took (a rejected trial is a gap, a hold or a rollback is marked)."""
+action the learner took (a rejected trial is a gap, a hold or a rollback is marked) and, once the
+learner has measured it, the noise floor it estimated after each trial (dashed, the joint's
+colour): where the RMS meets that line, more trials of this law will not help."""
 
 from __future__ import annotations
 
@@ -14,6 +16,18 @@ from ilc_core.scenario.plots import TRIAL_AXIS, _pyplot, _save, set_suptitle, se
 _MARKERS = {Action.HELD: ("s", "held"), Action.ROLLED_BACK: ("X", "rolled back")}
 
 
+def _draw_floor(axes, learned: Sequence[LearningReport], index: int, joint: str,
+                color) -> None:
+    """The estimated floor of ``joint`` after each trial that has one (FloorRecord)."""
+    estimated = [report for report in learned
+                 if report.floor is not None and index < len(report.floor.floor_rms)]
+    if estimated:
+        axes.semilogy([report.trial_index for report in estimated],
+                      [report.floor.floor_rms[index] for report in estimated],
+                      linestyle="--", drawstyle="steps-mid", color=color, linewidth=1.2,
+                      label=f"{joint} floor (estimated)")
+
+
 def plot_reports(reports: Sequence[LearningReport], joints, path,
                  unit: str = "rad") -> pathlib.Path:
     pyplot = _pyplot()
@@ -21,10 +35,12 @@ def plot_reports(reports: Sequence[LearningReport], joints, path,
     learned = [report for report in reports if report.action != Action.REJECTED]
     for axes, norm, title in ((rms_axes, "rms", "RMS tracking error"),
                               (max_axes, "max_abs", "max |error|")):
-        for joint in joints:
+        for index, joint in enumerate(joints):
             values = [getattr(report, norm)()[joint] for report in learned]
-            axes.semilogy([report.trial_index for report in learned], values, marker="o",
-                          markersize=3, label=joint)
+            line, = axes.semilogy([report.trial_index for report in learned], values,
+                                  marker="o", markersize=3, label=joint)
+            if norm == "rms":
+                _draw_floor(axes, learned, index, joint, line.get_color())
         for action, (marker, label) in _MARKERS.items():
             marked = [report for report in learned if report.action == action]
             if marked:

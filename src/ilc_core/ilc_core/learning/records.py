@@ -17,6 +17,7 @@ import numpy as np
 
 from ilc_core.certificate import VERDICTS
 from ilc_core.learning.envelope import EnvelopeRecord
+from ilc_core.learning.floor_tracking import FloorRecord
 
 
 class Action(enum.Enum):
@@ -115,6 +116,10 @@ class LearningReport:
     notes: Tuple[str, ...] = ()
     # the safety envelope's check of the memory learned (None: none made)
     envelope: Optional[EnvelopeRecord] = None
+    # the measured noise floor after this trial (None: not enough settled trials yet), and per
+    # joint whether this trial's RMS error is at it (empty without an estimate)
+    floor: Optional[FloorRecord] = None
+    at_floor: Tuple[bool, ...] = ()
 
     @property
     def error_norm(self) -> float:
@@ -132,6 +137,7 @@ class LearningReport:
         data["action"] = self.action.value
         data["certificate"] = None if self.certificate is None else self.certificate.to_dict()
         data["envelope"] = None if self.envelope is None else self.envelope.to_dict()
+        data["floor"] = None if self.floor is None else self.floor.to_dict()
         return data
 
     @classmethod
@@ -143,7 +149,10 @@ class LearningReport:
         # reports stored before the safety envelope have no "envelope"
         values["envelope"] = (None if values.get("envelope") is None
                               else EnvelopeRecord.from_dict(values["envelope"]))
-        for key in ("joint_names", "rms_error", "max_abs_error", "notes"):
+        # reports stored before the noise floor have no "floor"
+        values["floor"] = (None if values.get("floor") is None
+                           else FloorRecord.from_dict(values["floor"]))
+        for key in ("joint_names", "rms_error", "max_abs_error", "notes", "at_floor"):
             values[key] = tuple(values.get(key, ()))
         return cls(**values)
 

@@ -9,7 +9,9 @@ For each trial k, in order:
    period, length, injection and reference. Otherwise the trial is REJECTED, with the reason,
    and the memory in force stays;
 2. the error norm e_k (RMS over joints and samples) is compared with the best trial's: above
-   ``growth_tolerance`` times it for ``growth_trials`` trials in a row, the guard ROLLS BACK: the
+   ``growth_tolerance`` times it (and, once the noise floor is measured, above the best memory's
+   by more than ``growth_spreads`` measured non-repeating spreads: ``guard``) for
+   ``growth_trials`` trials in a row, the guard ROLLS BACK: the
    best memory is in force again, and the learning bandwidth is narrowed (``bandwidth``) once,
    and further until the certificate no longer says may_diverge. A memory whose trial grew is
    never served again. After ``max_rollbacks`` rollbacks learning stops: the best memory is HELD
@@ -22,7 +24,9 @@ For each trial k, in order:
    and max_change from the memory the trial played): outside it, the update is HELD, or with
    guard.envelope_action clip the memory is clipped into it (UPDATED, the reason says which
    limits);
-5. the new memory, its report and provenance, and the guard's state are committed together.
+5. the new memory, its report and provenance, and the guard's state are committed together,
+   with the noise floor estimator's state (``floor_tracking``): every report carries the floor
+   measured so far and whether the trial is at it.
 
 An identification trial (its bag records ``ilc.excitation``) is learned from the input it applied,
 memory + excitation: an ILC step from that input, whose excitation share the law's contraction
@@ -47,6 +51,7 @@ from ilc_core.learning.admission import (BagRefused, confine, identity_of, misma
                                          parameters_digest, played_memory, played_trajectory,
                                          reordered, with_applied_values)
 from ilc_core.learning.envelope import EnvelopeOutcome, EnvelopeResult, SafetyEnvelope
+from ilc_core.learning.floor_tracking import FloorTracker
 from ilc_core.learning.guard import GuardSettings, default_max_abs
 from ilc_core.learning.records import Action, CertificateRecord, LearningReport
 from ilc_core.learning.retention import RetentionPolicy, apply_retention
@@ -103,6 +108,13 @@ class LearningSession:
                                    if bandwidth.is_narrowable(scenario.law) else None)
         self._laws: Dict[int, object] = {0: scenario.law}
         self._certificates: Dict[int, CertificateRecord] = {}
+        # the measured noise floor, as committed; what the trial being learned makes of it waits
+        # in _pending_floor until the trial is committed
+        self.floor = FloorTracker(self._joints, plant.sample_period)
+        floor_state = self.store.floor_state()
+        if floor_state is not None:
+            self.floor.load_state(floor_state)
+        self._pending_floor: Optional[FloorTracker] = None
         law_state = self.store.law_state()
         if law_state is not None:
             if not isinstance(scenario.law, StatefulLaw):
@@ -278,14 +290,22 @@ class LearningSession:
         # What the trial played is what was served unless the controller fell back (zeros after a
         # timeout, a refusal): then the error says nothing about the served memory.
         played_ours = np.array_equal(played.values, self.store.memory(served_id).values)
+        prior_floor = self.floor.record  # what the guard judges this trial against
+        # an identification trial's error holds its excitation's response: no noise
+        tracker = (self.floor.observed(trial.error) if played_ours and excitation is None
+                   else self.floor)
+        floor = tracker.record
         best = state.best
         if played_ours and (best is None or error_norm < best.error_norm):
-            best = BestMemory(served_id, k, error_norm)
-        grows = (state.best is not None
-                 and error_norm > self.guard.growth_tolerance * state.best.error_norm)
+            best = BestMemory(served_id, k, error_norm,
+                              floor_norm=None if floor is None else floor.floor_norm,
+                              spread=None if floor is None else floor.error_norm_spread)
+        grows, growth_reason = self.guard.growth(error_norm, state.best, prior_floor)
         streak = state.growth_streak + 1 if grows else 0
         common = dict(trial_index=k, bag_path=bag_path, joint_names=self._joints, rms_error=rms,
-                      max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints))
+                      max_abs_error=tuple(norms["max_abs"][joint] for joint in self._joints),
+                      floor=floor, at_floor=() if floor is None else floor.at_floor(rms))
+        self._pending_floor = tracker
         notes = tuple(bag_notes) + (() if played_ours else (
             f"trial {k} did not play the memory served for it "
             f"({self.describe_memory(served_id)})",))
@@ -293,7 +313,13 @@ class LearningSession:
             notes += (f"identification trial ({excitation.kind.value}, seed {excitation.seed}): "
                       "an update starts from the input it applied, memory + excitation",)
         if grows and streak >= self.guard.growth_trials:
-            return self._roll_back(state, common, error_norm, streak, best, notes, began, dry_run)
+            # the memory goes back: the floor is measured afresh (and the report says what the
+            # trial was judged against)
+            self._pending_floor = self.floor.restarted()
+            common.update(floor=prior_floor,
+                          at_floor=() if prior_floor is None else prior_floor.at_floor(rms))
+            return self._roll_back(state, common, growth_reason, streak, best, notes, began,
+                                   dry_run)
         if state.frozen:
             new_state = self._advance(state, k, state.memory_in_force, best, streak,
                                       state.narrowings)
@@ -361,15 +387,13 @@ class LearningSession:
             notes=notes + (reason,), envelope=checked.record)
         return self._commit(new_state, report, None, dry_run)
 
-    def _roll_back(self, state: StoreState, common: dict, error_norm: float, streak: int, best,
+    def _roll_back(self, state: StoreState, common: dict, growth_reason: str, streak: int, best,
                    notes, began, dry_run) -> LearningReport:
         """The best memory back in force, the band narrowed until it certifies (or learning
         stopped)."""
         k, previous = common["trial_index"], state.best
         rollbacks = state.rollbacks + 1
-        reason = (f"error norm {error_norm:.4g} grew above {self.guard.growth_tolerance:g} x "
-                  f"the best {previous.error_norm:.4g} (trial {previous.trial_index}) "
-                  f"for {streak} trial(s): "
+        reason = (f"{growth_reason} (trial {previous.trial_index}) for {streak} trial(s): "
                   f"{self.describe_memory(previous.memory_id)} is back in force")
         narrowings = state.narrowings
         if self.narrowable and narrowings < self.guard.max_narrowings:
@@ -458,6 +482,7 @@ class LearningSession:
 
     def _reject(self, k: int, bag_path: str, reason: str, began: float,
                 dry_run: bool) -> LearningReport:
+        self._pending_floor = None  # a rejected trial is no measurement of the floor
         state = self.store.state
         report = LearningReport(trial_index=k, bag_path=bag_path, action=Action.REJECTED,
                                 reason=reason, next_trial_index=state.next_trial_index,
@@ -478,11 +503,15 @@ class LearningSession:
 
     def _commit(self, state: StoreState, report: LearningReport, memory: Optional[Memory],
                 dry_run: bool) -> LearningReport:
+        floor, self._pending_floor = self._pending_floor, None
         if not dry_run:
             law = self.scenario.law
             law_state = law.state() if isinstance(law, StatefulLaw) else None
             previous = self.store.state
-            self.store.commit(state, report, memory, law_state=law_state)
+            self.store.commit(state, report, memory, law_state=law_state,
+                              floor_state=None if floor is None else floor.state())
+            if floor is not None:
+                self.floor = floor
             try:
                 apply_retention(self.retention, self.store, previous, self.trial_directory)
             except StoreError:
@@ -499,8 +528,11 @@ class LearningSession:
             raise ILCInputError(f"no memory was in force for trial {trial_index}; known trials: "
                                 f"{sorted(state.memory_for)}")
         memory_id = state.memory_for[trial_index]
+        floor = self.floor.restarted()  # another memory: its floor is measured afresh
         self.store.commit(dataclasses.replace(
-            state, memory_for={**state.memory_for, state.next_trial_index: memory_id}))
+            state, memory_for={**state.memory_for, state.next_trial_index: memory_id}),
+            floor_state=floor.state())
+        self.floor = floor
         return f"{self.describe_memory(memory_id)} (in force for trial {trial_index}) " \
                f"is in force for trial {state.next_trial_index}"
 
@@ -544,12 +576,14 @@ class LearningSession:
         self._laws, self._certificates = {0: scenario.law}, {0: certificate}
         self.parameters_digest = parameters_digest(scenario.parameters)
         state = self.store.state
+        # the floor estimate stays: the memory in force and the arm's noise are what they were
         self.store.commit(dataclasses.replace(state, narrowings=0, rollbacks=0, frozen=False,
                                               growth_streak=0))
         return f"law retuned for the next update: certificate {self.certificate(0).summary}"
 
     def reset(self) -> str:
         self.store.reset()
+        self.floor.reset()
         if isinstance(self.scenario.law, StatefulLaw):
             self.scenario.law.reset()
         return "memory store emptied: the next trial plays the zero memory"

@@ -10,6 +10,8 @@ Layout of a store directory::
     reports/trial_0002.json    what the learner made of trial 2 (LearningReport)
     law_state/after_0002.npz   the law's own estimate after learning from trial 2, for the laws
                                that keep one (Oh-Bien-Suh's recursive least squares)
+    floor_state/after_0002.npz the noise floor estimator's state after trial 2
+                               (``ilc_core.noise_floor.FloorEstimator.state``)
 
 Every write is atomic: a file is written under a temporary name, fsynced, renamed over its
 final name, and the directory fsynced; a memory bag is written as a temporary directory and
@@ -47,7 +49,9 @@ from ilc_core.trial_bag.writer import memory_message
 SCHEMA = "ilc_memory_store/1"
 MANIFEST = "store.json"
 MEMORY_TOPIC = "/feedforward_memory"
-SUBDIRECTORIES = ("memories", "reports", "law_state")
+SUBDIRECTORIES = ("memories", "reports", "law_state", "floor_state")
+# written the same way as the law's state: named by the manifest, one file per commit
+STATE_FILES = ("law_state", "floor_state")
 
 
 class StoreError(ILCInputError):
@@ -66,6 +70,10 @@ class BestMemory:
     memory_id: int
     trial_index: int
     error_norm: float
+    # the measured floor's error norm, and the spread of one trial's norm, when this trial was
+    # learned (None: no estimate yet): the guard's reference and unit (``guard``)
+    floor_norm: Optional[float] = None
+    spread: Optional[float] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +95,8 @@ class StoreState:
     frozen: bool = False
     # file under law_state/ with the law's estimate, if it keeps one
     law_state: Optional[str] = None
+    # file under floor_state/ with the noise floor estimator's state
+    floor_state: Optional[str] = None
 
     @property
     def memory_in_force(self) -> int:
@@ -98,7 +108,8 @@ class StoreState:
                 "learned": list(self.learned), "memories": list(self.memories),
                 "best": None if self.best is None else dataclasses.asdict(self.best),
                 "growth_streak": self.growth_streak, "narrowings": self.narrowings,
-                "rollbacks": self.rollbacks, "frozen": self.frozen, "law_state": self.law_state}
+                "rollbacks": self.rollbacks, "frozen": self.frozen, "law_state": self.law_state,
+                "floor_state": self.floor_state}
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "StoreState":
@@ -110,7 +121,7 @@ class StoreState:
                    growth_streak=int(data.get("growth_streak", 0)),
                    narrowings=int(data.get("narrowings", 0)),
                    rollbacks=int(data.get("rollbacks", 0)), frozen=bool(data.get("frozen", False)),
-                   law_state=data.get("law_state"))
+                   law_state=data.get("law_state"), floor_state=data.get("floor_state"))
 
 
 # ------------------------------------------------------------------------------- atomic writes
@@ -261,23 +272,32 @@ class MemoryStore:
             if not self.memory_path(memory_id).is_dir():
                 raise StoreError(f"memory store {self.directory}: "
                                  f"committed memory {self.memory_path(memory_id)} is missing")
-        if (state.law_state is not None
-                and not (self.directory / "law_state" / state.law_state).is_file()):
-            raise StoreError(f"memory store {self.directory}: "
-                             f"committed law state {state.law_state} is missing")
+        for kind in STATE_FILES:
+            name = getattr(state, kind)
+            if name is not None and not (self.directory / kind / name).is_file():
+                raise StoreError(f"memory store {self.directory}: "
+                                 f"committed {kind.replace('_', ' ')} {name} is missing")
         return state
 
     def law_state(self) -> Optional[Dict[str, np.ndarray]]:
         """The law's own estimate as committed last (None for a law that keeps none)."""
-        if self.state.law_state is None:
+        return self._state_arrays("law_state")
+
+    def floor_state(self) -> Optional[Dict[str, np.ndarray]]:
+        """The noise floor estimator's state as committed last (None: none committed)."""
+        return self._state_arrays("floor_state")
+
+    def _state_arrays(self, kind: str) -> Optional[Dict[str, np.ndarray]]:
+        name = getattr(self.state, kind)
+        if name is None:
             return None
-        path = self.directory / "law_state" / self.state.law_state
+        path = self.directory / kind / name
         try:
             with np.load(path, allow_pickle=False) as data:
                 return {key: data[key] for key in data.files}
         except (OSError, ValueError) as error:
-            raise StoreError(f"memory store {self.directory}: "
-                             f"cannot read the law state {path} ({error})") from None
+            raise StoreError(f"memory store {self.directory}: cannot read the "
+                             f"{kind.replace('_', ' ')} {path} ({error})") from None
 
     def memory_path(self, memory_id: int) -> pathlib.Path:
         return self.directory / "memories" / f"memory_{memory_id:04d}"
@@ -312,17 +332,21 @@ class MemoryStore:
     # -------------------------------------------------------------------- committing
     def commit(self, state: StoreState, report: Optional[LearningReport] = None,
                memory: Optional[Memory] = None, stamp_ns: int = 0,
-               law_state: Optional[Mapping[str, np.ndarray]] = None) -> None:
-        """Make ``state`` (and the new ``report``/``memory``/``law_state`` it names) the store's
-        content, atomically. A write that fails raises StoreError and changes nothing committed."""
+               law_state: Optional[Mapping[str, np.ndarray]] = None,
+               floor_state: Optional[Mapping[str, np.ndarray]] = None) -> None:
+        """Make ``state`` (and the new ``report``/``memory``/``law_state``/``floor_state`` it
+        names) the store's content, atomically. A write that fails raises StoreError and changes
+        nothing committed."""
         if memory is not None and memory.trial_index in self.state.memories:
             raise StoreError(f"memory store {self.directory}: "
                              f"a memory for trial {memory.trial_index} is already committed; "
                              "committed memories are never overwritten")
-        if law_state is not None:
-            state = dataclasses.replace(
-                state,
-                law_state=f"after_{report.trial_index if report is not None else 0:04d}.npz")
+        arrays = {kind: value for kind, value in (("law_state", law_state),
+                                                  ("floor_state", floor_state))
+                  if value is not None}
+        for kind in arrays:
+            state = dataclasses.replace(state, **{
+                kind: f"after_{report.trial_index if report is not None else 0:04d}.npz"})
         # written by this commit, named by no committed manifest
         uncommitted: List[pathlib.Path] = []
         target = self.directory / MANIFEST
@@ -340,11 +364,12 @@ class MemoryStore:
                 if report.trial_index not in self.state.learned:
                     uncommitted.append(target)
                 atomic_write_text(target, json.dumps(report.to_dict(), indent=1))
-            if law_state is not None:
-                target = self.directory / "law_state" / state.law_state
-                if state.law_state != self.state.law_state:
+            for kind, values in arrays.items():
+                target = self.directory / kind / getattr(state, kind)
+                if getattr(state, kind) != getattr(self.state, kind):
                     uncommitted.append(target)
-                _atomic_write_arrays(target, law_state)
+                target.parent.mkdir(exist_ok=True)  # a store made before it had this directory
+                _atomic_write_arrays(target, values)
             target = self.directory / MANIFEST
             atomic_write_text(target, self._manifest_text(state))
         except OSError as error:
@@ -399,9 +424,10 @@ class MemoryStore:
             for memory_id in gone:
                 self._memories.pop(memory_id, None)
                 _remove(self.memory_path(memory_id))
-        for old in (self.directory / "law_state").glob("after_*.npz"):
-            if old.name != self.state.law_state:
-                _remove(old)
+        for kind in STATE_FILES:
+            for old in (self.directory / kind).glob("after_*.npz"):
+                if old.name != getattr(self.state, kind):
+                    _remove(old)
         return len(gone)
 
     def reset(self) -> None:

@@ -12,6 +12,11 @@
                            max_abs (|u| bound), max_change (|u+ - u| bound), per joint, absent:
                            unbounded; each trial's step optimised within them
     model_inverse          model (a certificate model name), beta, learning
+
+Whatever the law, ``floor.*`` (``FLOOR_PARAMETERS``) chooses how it approaches the noise floor
+(``laws.floor_reaching``): ``floor.strategy`` fixed_gain (default: the law as configured, bit for
+bit), decreasing_gain, average or stop_at_floor, and the strategy's schedule. The same keys in a
+scenario file (``ilc simulate``) and in the learner's parameters.
 """
 
 from __future__ import annotations
@@ -19,11 +24,39 @@ from __future__ import annotations
 import numpy as np
 
 from ilc_core import laws
+from ilc_core.laws.floor_reaching import FloorSettings, FloorStrategy, floor_reaching
 from ilc_formats.parameter_files import ParameterError, Parameters
+from ilc_formats.parameter_table import ParameterSpec, ParameterType
 from ilc_core.scenario.filter_spec import build_filters
 from ilc_core.scenario.plant_spec import PlantSetup
 
 LAW_TYPES = tuple(sorted(laws.LAWS))
+_FLOOR = FloorSettings()
+# floor.* once, for the scenario files and the learner's descriptors (name: FloorSettings field)
+FLOOR_PARAMETERS = (
+    ParameterSpec("floor.strategy", _FLOOR.strategy.value,
+                  "how the law approaches the noise floor: fixed_gain (the law as configured), "
+                  "decreasing_gain (at the floor, the update's change times "
+                  "1/(1 + j/floor.gain_decay_trials) after j trials there), average (at the "
+                  "floor, learn once from the average of floor.average_trials trials played at "
+                  "one memory) or stop_at_floor (hold the memory at the floor, learn again above "
+                  "it)", choices=[strategy.value for strategy in FloorStrategy]),
+    ParameterSpec("floor.settle_trials", _FLOOR.settle_trials, "trials after a (re)start the "
+                  "floor estimate ignores (the memory still moving)", minimum=0, maximum=10_000),
+    ParameterSpec("floor.window", _FLOOR.window, "the last trials the floor estimate rests on",
+                  minimum=2, maximum=10_000),
+    ParameterSpec("floor.confirm_trials", _FLOOR.confirm_trials, "trials in a row at the floor "
+                  "(within its uncertainty) before it counts as reached", minimum=1,
+                  maximum=10_000),
+    ParameterSpec("floor.resume_trials", _FLOOR.resume_trials, "trials in a row above the "
+                  "floor's upper bound before it counts as left: the law learns at its full gain "
+                  "again", minimum=1, maximum=10_000),
+    ParameterSpec("floor.gain_decay_trials", _FLOOR.gain_decay_trials, "decreasing_gain: the "
+                  "trials at the floor over which the gain halves, gamma_j = 1/(1 + j/this)",
+                  type=ParameterType.DOUBLE, minimum=1e-3, maximum=1e6),
+    ParameterSpec("floor.average_trials", _FLOOR.average_trials, "average: the trials at one "
+                  "memory averaged before each update", minimum=2, maximum=10_000),
+)
 
 
 def _filters(section: Parameters, name: str, plant: PlantSetup, default=None):
@@ -128,7 +161,28 @@ def _oh_bien_suh(parameters: Parameters, plant: PlantSetup) -> laws.OhBienSuh:
                           forgetting_form=section.string("forgetting_form", "paper"))
 
 
+def floor_settings(parameters: Parameters) -> FloorSettings:
+    """``floor.*`` as settings (every key checked as the learner's descriptor checks it; an
+    unknown floor key refused, so a typo does not silently leave the fixed gain on)."""
+    specs = {spec.name: spec for spec in FLOOR_PARAMETERS}
+    unknown = parameters.section("floor").unused([spec.name.split(".", 1)[1]
+                                                  for spec in FLOOR_PARAMETERS])
+    if unknown:
+        raise ParameterError(f"{parameters.source}: unknown parameter(s) {unknown}; floor.* "
+                             f"has {sorted(specs)}")
+    values = {name.split(".", 1)[1]: spec.check(parameters.raw(name, spec.default),
+                                                parameters.source)
+              for name, spec in specs.items()}
+    values["strategy"] = FloorStrategy(values["strategy"])
+    return FloorSettings(**values)
+
+
 def build_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
+    """The law as configured (``law.*``), approaching the floor as ``floor.*`` says."""
+    return floor_reaching(_configured_law(parameters, plant), floor_settings(parameters))
+
+
+def _configured_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw:
     section = parameters.section("law")
     kind = section.string("type", choices=LAW_TYPES)
     injection = plant.loop.injection

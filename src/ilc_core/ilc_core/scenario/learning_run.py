@@ -15,6 +15,8 @@ import numpy as np
 
 from ilc_core.identification.excitation import CUSTOM_DATA_KEY
 from ilc_core.laws import StatefulLaw
+from ilc_core.noise_floor.predicted import (PredictedFloor, has_noise, law_is_covered,
+                                            predict_floor)
 from ilc_core.simulation import simulate_trial
 from ilc_core.trial import ILCInputError, Memory, TrialData
 from ilc_core.trial_bag import bag_name, write_trial_bag
@@ -29,6 +31,8 @@ class TrialSummary:
     # max-norm of [position error, velocity error], when recorded
     max_abs_state: Optional[float]
     within_tolerance: Optional[bool]
+    # {joint: the trial's RMS within the predicted floor's band}, when the run predicts a floor
+    at_floor: Optional[dict] = None
 
     def to_dict(self) -> dict:
         data = {"trial": self.trial, "rms": self.rms, "max_abs": self.max_abs}
@@ -36,6 +40,8 @@ class TrialSummary:
             data["max_abs_state"] = self.max_abs_state
         if self.within_tolerance is not None:
             data["within_tolerance"] = self.within_tolerance
+        if self.at_floor is not None:
+            data["at_floor"] = self.at_floor
         return data
 
 
@@ -46,6 +52,18 @@ class LearningRun:
     errors: list                      # the error series of every trial, (n_samples, n_joints)
     kept_trials: dict                 # trial index -> TrialData, for plots (first, a few, last)
     final_memory: Memory
+    # the predicted floor (noise_floor.predicted), when the scenario has noise and the law is one
+    # the formula covers; None otherwise
+    floor: Optional[PredictedFloor] = None
+
+    @property
+    def first_at_floor(self) -> Optional[dict]:
+        """{joint: the first trial at the predicted floor (None: never)}, or None without one."""
+        if self.floor is None:
+            return None
+        return {joint: next((summary.trial for summary in self.summaries
+                             if summary.at_floor and summary.at_floor[joint]), None)
+                for joint in self.floor.floor()}
 
     @property
     def trials_to_tolerance(self) -> Optional[int]:
@@ -63,7 +81,7 @@ class LearningRun:
 
     def to_dict(self) -> dict:
         scenario = self.scenario
-        return {"scenario": scenario.name, "description": scenario.description,
+        data = {"scenario": scenario.name, "description": scenario.description,
                 "sources": list(scenario.sources), "law": scenario.law.name,
                 "joints": list(scenario.plant.joint_names), "unit": scenario.plant.unit,
                 "sample_period": scenario.plant.sample_period,
@@ -71,6 +89,11 @@ class LearningRun:
                 "tolerance": scenario.tolerance or None, "tolerance_on": scenario.tolerance_on,
                 "trials_to_tolerance": self.trials_to_tolerance,
                 "trials": [summary.to_dict() for summary in self.summaries]}
+        if self.floor is not None:
+            data["floor"] = self.floor.floor()
+            data["floor_detail"] = self.floor.to_dict()
+            data["first_at_floor"] = self.first_at_floor
+        return data
 
 
 def _summary(trial: TrialData, index: int, scenario) -> TrialSummary:
@@ -122,11 +145,42 @@ def bag_path(directory, trial_index: int) -> pathlib.Path:
     return path
 
 
+def scenario_floor(scenario) -> Optional[PredictedFloor]:
+    """The predicted floor of the scenario's law (the law as configured: a floor-reaching
+    wrapper's inner law), or None when the scenario has no non-repeating part or its law is not
+    one the formula covers."""
+    law = getattr(scenario.law, "inner", scenario.law)
+    if not (has_noise(scenario.plant) and law_is_covered(law)):
+        return None
+    return predict_floor(scenario, law=law)
+
+
+def _settled_spread(summaries, joints) -> dict:
+    """{joint: the trial-to-trial standard deviation of the RMS over the run's second half}
+    (empty with fewer than 4 trials there)."""
+    settled = summaries[len(summaries) // 2:]
+    if len(settled) < 4:
+        return {}
+    return {joint: float(np.std([summary.rms[joint] for summary in settled], ddof=1))
+            for joint in joints}
+
+
+def mark_at_floor(summaries, floor: PredictedFloor) -> None:
+    """Set every summary's ``at_floor``: its RMS within the floor's band, the band from the
+    predicted spread and the run's own trial-to-trial spread, the larger."""
+    spread = _settled_spread(summaries, floor.floor())
+    for summary in summaries:
+        summary.at_floor = floor.at_floor(summary.rms, spread)
+
+
 def run_learning(scenario, trials: Optional[int] = None,
                  on_trial: Optional[Callable[[TrialSummary], None]] = None,
-                 record=None) -> LearningRun:
+                 record=None, predict: bool = True) -> LearningRun:
     """``trials`` learning trials on the scenario's plant; ``record``: a directory to write each
-    trial's bag into, as the controller does (``ilc simulate --record``)."""
+    trial's bag into, as the controller does (``ilc simulate --record``); ``predict``: on a noisy
+    scenario with a filter-pair law, predict the floor (``LearningRun.floor``) and mark each
+    trial's ``at_floor`` (a few extra trials at a fixed memory, before the run)."""
+    floor = scenario_floor(scenario) if predict else None
     trials = scenario.trials if trials is None else int(trials)
     if record is not None:
         for index in range(1, trials + 1):  # refused before the first trial, not after the fifth
@@ -152,4 +206,6 @@ def run_learning(scenario, trials: Optional[int] = None,
         if on_trial is not None:
             on_trial(summary)
         memory = scenario.law.update(trial, played).memory
-    return LearningRun(scenario, summaries, errors, kept, memory)
+    if floor is not None:
+        mark_at_floor(summaries, floor)
+    return LearningRun(scenario, summaries, errors, kept, memory, floor)

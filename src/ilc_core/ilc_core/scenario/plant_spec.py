@@ -29,10 +29,17 @@ from ilc_core.scenario.reference_spec import REFERENCES, build_reference
 from ilc_core.simulation import Arm1989Loop, ElasticArmLoop, KavliLoop, TorqueLoop
 from ilc_core.trial import ILCInputError
 from ilc_formats.parameter_files import ParameterError, Parameters
+from ilc_formats.trial_noise import NoiseSpec
 
 PLANT_MODELS = ("geared_arm_1989", "kavli_ar4_servo", "elastic_arm_1992", "two_link_1988",
                 "ltv_1988")
 REFERENCE_TYPES = tuple(REFERENCES)  # reference_spec's registry, keyed by reference.type
+# the plants whose loops apply noise.* (measured_loop): a PD on measured joint states
+NOISE_PLANTS = ("geared_arm_1989", "two_link_1988")
+# older keys that are one part of noise.*: giving both is refused
+_NOISE_COUNTERPARTS = (("plant.initial_jitter", "start_std"),
+                       ("plant.quantisation.position", "position_resolution"),
+                       ("plant.quantisation.velocity", "velocity_resolution"))
 
 
 @dataclasses.dataclass
@@ -50,6 +57,8 @@ class PlantSetup:
     unit: str = "rad"
     # an IdentifiedLoop (plant.identified): the certificate's model
     identified: Optional[object] = None
+    # the non-repeating parts the loop applies (noise.*); None when the scenario has none
+    noise: Optional[NoiseSpec] = None
 
 
 def _joint_names(parameters: Parameters, default) -> tuple:
@@ -58,6 +67,22 @@ def _joint_names(parameters: Parameters, default) -> tuple:
         raise ParameterError(f"{parameters.source}: 'joints' must be distinct names, got "
                              f"{list(names)}")
     return names
+
+
+def noise_spec(p: Parameters, names: tuple) -> Optional[NoiseSpec]:
+    """``noise.*`` (ilc_formats.trial_noise): None when absent or all zero; its per-joint lists
+    checked against the joints; an older key given with its noise.* counterpart refused."""
+    flat = p.section("noise").as_dict()
+    try:
+        spec = NoiseSpec.from_flat(flat)
+        spec.for_trial(0, names)
+    except ILCInputError as error:
+        raise ParameterError(f"{p.source}: {error}") from None
+    for old, new in _NOISE_COUNTERPARTS:
+        if p.raw(old, 0.0) and getattr(spec, new) and any(np.atleast_1d(getattr(spec, new))):
+            raise ParameterError(f"{p.source}: {old} and noise.{new} both given; they are the "
+                                 f"same effect: give noise.{new} only")
+    return spec if spec.enabled else None
 
 
 def _optional_per_joint(section: Parameters, name: str, n: int):
@@ -126,9 +151,11 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
             transmission=transmission_modes(plant))
         arm = Arm1989(nominal)
         simulated = Arm1989(_perturbed(nominal, plant.section("perturbation")))
+        noise = noise_spec(p, names)
         loop = Arm1989Loop(simulated,
                            feedback_timing=controller.string("feedback_timing", "sampled"),
-                           initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0))
+                           initial_jitter=plant.number("initial_jitter", 0.0, minimum=0.0),
+                           noise=noise)
     except ILCInputError as error:
         raise ParameterError(f"{p.source}: {error}") from None
     delay = p.number("certificate.unmodelled_delay", 0.0, minimum=0.0)
@@ -157,7 +184,7 @@ def _geared_arm_1989(p: Parameters) -> PlantSetup:
             models[joint][f"nominal with {mode.describe()}"] = systems.TransferFunction(
                 *arm.closed_loop_transfer(index, transmission=TransmissionChain((mode,))))
     return PlantSetup(names, period, loop, build_reference(p.section("reference"), names, period),
-                      models)
+                      models, noise=noise)
 
 
 def _coefficients(section: Parameters, name: str, count: int, what: str) -> list:
@@ -297,12 +324,13 @@ def _two_link_1988(p: Parameters) -> PlantSetup:
                      joint_names=names)
     injection = controller.string("injection", "effort",
                                   choices=("effort", "position_reference"))
+    noise = noise_spec(p, names)
     try:
         loop = TorqueLoop(true_arm, nominal=nominal, pd=pd,
                           input_hold=simulation.string("input_hold", "foh"),
                           integrator=simulation.string("integrator", "rk4"),
                           substeps=simulation.integer("substeps", 1, minimum=1),
-                          sample_period=period, injection=injection)
+                          sample_period=period, injection=injection, noise=noise)
     except ILCInputError as error:
         raise ParameterError(f"{p.source}: controller.injection {injection}: {error} "
                              "(controller.kp, controller.kd)") from None
@@ -323,7 +351,7 @@ def _two_link_1988(p: Parameters) -> PlantSetup:
             [pd.kd[j], pd.kp[j]], [inertia[j, j], pd.kd[j], pd.kp[j]])}
             for j, joint in enumerate(names)}
     return PlantSetup(names, period, loop, reference, certificate_models=models,
-                      input_matrix=input_matrix)
+                      input_matrix=input_matrix, noise=noise)
 
 
 def _ltv_1988(p: Parameters) -> PlantSetup:
@@ -350,6 +378,10 @@ _BUILDERS = {"geared_arm_1989": _geared_arm_1989, "kavli_ar4_servo": _kavli_ar4_
 
 def build_plant(parameters: Parameters) -> PlantSetup:
     model = parameters.string("plant.model", choices=PLANT_MODELS)
+    if model not in NOISE_PLANTS and parameters.section("noise").names():
+        raise ParameterError(f"{parameters.source}: noise.* is simulated for plant.model "
+                             f"{' and '.join(NOISE_PLANTS)} (a PD on measured joint states), "
+                             f"not {model}")
     if model != "geared_arm_1989":
         _refuse_modes(parameters, model)
         if parameters.section("plant.perturbation").names():

@@ -224,6 +224,20 @@ def plot_analysis(analysis, path) -> pathlib.Path:
     return _save(figure, path)
 
 
+def _draw_floor(axes, floor, joint: str, unit: str, color) -> None:
+    """The predicted floor of ``joint`` (noise_floor.predicted) as two horizontal lines in the
+    joint's colour: the law's floor, and the floor of the non-repeating part alone."""
+    if floor is None:
+        return
+    entry = next((item for item in floor.joints if item.joint == joint), None)
+    if entry is None or not np.isfinite(entry.predicted):
+        return
+    axes.axhline(entry.predicted, color=color, linestyle="-.", linewidth=1.2,
+                 label=f"{joint} predicted floor {entry.predicted:.3g} {unit} RMS")
+    axes.axhline(entry.nonrepeating_alone, color=color, linestyle=":", linewidth=1.2,
+                 label=f"{joint} non-repeating alone {entry.nonrepeating_alone:.3g} {unit} RMS")
+
+
 def plot_learning(run, path) -> pathlib.Path:
     """Error norm per trial (log scale), the error along the trial for a few trials, and
     how the effort moves from feedback to memory on the last trial (1989 Figs. 6-10)."""
@@ -239,10 +253,11 @@ def plot_learning(run, path) -> pathlib.Path:
                                    figsize=(16 if has_effort else 11, 4.5))
     norms = axes[0]
     for joint in names:
-        norms.semilogy(trials, [summary.rms[joint] for summary in run.summaries], marker="o",
-                       label=f"{joint} RMS")
+        line, = norms.semilogy(trials, [summary.rms[joint] for summary in run.summaries],
+                               marker="o", label=f"{joint} RMS")
         norms.semilogy(trials, [summary.max_abs[joint] for summary in run.summaries], marker=".",
                        linestyle="--", label=f"{joint} max |e|")
+        _draw_floor(norms, getattr(run, "floor", None), joint, unit, line.get_color())
     if scenario.tolerance:
         norms.axhline(scenario.tolerance, color="black", linewidth=1.0, label="tolerance")
     norms.set(xlabel=TRIAL_AXIS, ylabel=f"tracking error ({unit})")
