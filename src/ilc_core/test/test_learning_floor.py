@@ -47,7 +47,8 @@ def test_reports_carry_the_floor_and_a_restarted_learner_keeps_it(tmp_path):
     store = MemoryStore(tmp_path, identity_of(scenario), create=False)
     assert store.report(12).floor == last.floor and store.report(12).at_floor == last.at_floor
     assert store.state.floor_state == "after_0012.npz"
-    assert (tmp_path / "floor_state" / "after_0012.npz").is_file()
+    # only the state in force is kept: each is megabytes on a long trial, and no history
+    assert [path.name for path in (tmp_path / "floor_state").iterdir()] == ["after_0012.npz"]
     # a learner started again goes on with the same estimate, as if it had never stopped
     again = LearningSession(noisy(), tmp_path)
     assert again.floor.record == last.floor

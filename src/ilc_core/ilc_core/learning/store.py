@@ -376,7 +376,14 @@ class MemoryStore:
             raise self._failed_commit(state, target, error, uncommitted) from None
         if memory is not None:
             self._memories[memory.trial_index] = memory
+        superseded = self.state.floor_state
         self.state = state
+        # The floor estimator's state is no history (a memory is): only the one the manifest
+        # names is ever read again, and each is megabytes on a long trial. The superseded one
+        # goes once the manifest no longer names it (a crash before leaves a file nothing
+        # names, which ``prune`` removes).
+        if superseded is not None and superseded != state.floor_state:
+            _remove(self.directory / "floor_state" / superseded)
 
     def _failed_commit(self, state: StoreState, target: pathlib.Path, error: OSError,
                        uncommitted: List[pathlib.Path]) -> StoreError:
