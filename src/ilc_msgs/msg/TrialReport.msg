@@ -40,8 +40,9 @@ float64[] nonrepeating_rms_high
 # repeating_rms: the part that repeats (the trials' mean less the noise a mean keeps), which
 # learning can still remove.
 float64[] repeating_rms
-# at_floor: this trial's RMS error is within the floor's uncertainty (not above it by more than a
-# trial's own spread and the estimate's, one-sided 95 %).
+# at_floor: this trial is at the floor: its RMS error within the floor's band (not above it by
+# more than a trial's own spread and the estimate's, one-sided 95 %, nor below by 99.5 %) and its
+# error no longer falling (the newest two trial-to-trial differences do not point the same way).
 bool[] at_floor
 # floor_trials: the trials the estimate rests on.
 uint32 floor_trials
