@@ -16,6 +16,8 @@ Run (workspace sourced): python bench/bench_core.py   (a few minutes on two core
   the 1989 trial's 22,501 samples beside the alpha/beta update of the same trial and the dense
   solution (lifted G, Cholesky) at 2,000 samples, and one constrained norm-optimal update
   (norm_optimal_constrained, |v| <= half the unconstrained memory's peak per joint) at 22,501.
+* one coupled norm-optimal update (norm_optimal_coupled, the 1988 two-link arm's MIMO
+  linearisation, 1001 samples) beside the same law per joint.
 Goals checked at the end: one update for 7 joints x 10^4 samples under 20 ms; the lifted test of
 22,501 samples on one joint under 10 s; the 22,501-sample norm-optimal update under 100 x the
 alpha/beta update.
@@ -30,8 +32,11 @@ import numpy as np
 import scipy.signal
 
 from ilc_core import certificate, filters, lifted, lifted_operator, systems
-from ilc_core.laws import (FilterPairLaw, NormOptimal, NormOptimalConstrained, ar_model,
-                           inverse_model_lowpass)
+from ilc_core.laws import (FilterPairLaw, NormOptimal, NormOptimalConstrained,
+                           NormOptimalCoupled, ar_model, inverse_model_lowpass)
+from ilc_core.models.two_link_1988 import MODELED_PARAMETERS, TwoLinkArm1988
+from ilc_core.models.two_link_linearised import linearise_torque_loop
+from ilc_core.trajectories import oh_1988_two_link_reference
 from ilc_core.trial import Memory, TrialData
 
 PERIOD = 0.001
@@ -185,6 +190,7 @@ def main():
 
     lifted_seconds = lifted_1989_benchmarks()
     norm_optimal_ratio = norm_optimal_benchmark()
+    coupled_norm_optimal_benchmark()
     for law, seconds in goal.items():
         verdict = "met" if seconds < GOAL_SECONDS else "NOT met"
         print(f"goal: {law} update for 7 joints x 10^4 samples in {seconds * 1e3:.2f} ms "
@@ -316,6 +322,29 @@ def norm_optimal_benchmark(repeats: int = 5) -> float:
           f"{str(bounded_result.diagnostics['bounded_samples']):>28} "
           f"{bounded_result.diagnostics['active_set_iterations']}")
     return full / reference
+
+
+def coupled_norm_optimal_benchmark(repeats: int = 3) -> None:
+    """One coupled norm-optimal update (MIMO banded, laws.norm_optimal_coupled) of the 1988
+    two-link arm's 1001-sample trial, beside the same law per joint (G_ii only)."""
+    reference = oh_1988_two_link_reference(0.001)
+    start = time.perf_counter()
+    model = linearise_torque_loop(TwoLinkArm1988(MODELED_PARAMETERS), reference)
+    linearise = time.perf_counter() - start
+    names, n_samples = model.joint_names, model.n_samples
+    error = np.cumsum(np.random.default_rng(2).standard_normal((n_samples, 2)), axis=0) * 1e-4
+    trial = TrialData(names, 0.001, np.zeros_like(error), -error, np.zeros_like(error))
+    memory = Memory.zeros(names, 0.001, n_samples)
+    print(f"{'1988 two-link update, 2 joints':<34}{'N':>7}{'first ms':>10}{'update ms':>11}")
+    print(f"{'linearisation along eq. (28)':<34}{n_samples:>7}{linearise * 1e3:>10.1f}")
+    for coupling in ("coupled", "per_joint"):
+        law = NormOptimalCoupled(model, 1.0, None, coupling, relative_r=1e-6)
+        start = time.perf_counter()
+        law.update(trial, memory)         # ||G||_2 (svds) and the banded LU
+        first = time.perf_counter() - start
+        warm = best_time(lambda: law.update(trial, memory), repeats)
+        print(f"{'norm-optimal MIMO, ' + coupling:<34}{n_samples:>7}{first * 1e3:>10.1f}"
+              f"{warm * 1e3:>11.2f}")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import pathlib
 import signal
 import subprocess
 import time
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Set
 
 from ilc_core.trial import ILCInputError
 
@@ -103,6 +103,7 @@ class Children:
         self.specs: Dict[str, ProcessSpec] = {}
         self.restarts_allowed, self.restarted, self.say = int(restarts), 0, say
         self._stopping = False
+        self._interrupted: Set[str] = set()  # sent SIGINT (interrupt_all)
 
     def __enter__(self) -> "Children":
         return self
@@ -157,14 +158,21 @@ class Children:
                             f"the last lines of "
                             f"{self.logs[name]}:\n{self.tail(name)}")
 
-    def stop_all(self, timeout: float = STOP_TIMEOUT_SEC) -> Dict[str, int]:
-        """SIGINT to every process (newest first), SIGKILL to what is left after ``timeout``."""
+    def interrupt_all(self) -> None:
+        """SIGINT to every process still running (newest first), once, without waiting: they stop
+        while the caller goes on (the run's plots); ``stop_all`` then waits for them."""
         self._stopping = True
-        codes: Dict[str, int] = {}
         for name, process in reversed(list(self.running.items())):
-            if process.poll() is None:
+            if name not in self._interrupted and process.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(process.pid, signal.SIGINT)
+                self._interrupted.add(name)
+
+    def stop_all(self, timeout: float = STOP_TIMEOUT_SEC) -> Dict[str, int]:
+        """SIGINT to every process not sent one yet (newest first), SIGKILL to what is left after
+        ``timeout``."""
+        self.interrupt_all()
+        codes: Dict[str, int] = {}
         deadline = time.monotonic() + timeout
         for name, process in self.running.items():
             try:

@@ -141,8 +141,10 @@ def run(args) -> int:
             for spec in plan.processes():
                 children.start(spec)
             try:
-                # the certificate's plot is drawn while trial 2 on runs (the learner is idle)
-                monitor.follow(children, on_report=lambda report: plotter.start())
+                # the certificate's plot is drawn, and the bags the plots show are read,
+                # while the trials run (run_plots.RunPlotter, at the lowest priority)
+                monitor.follow(children,
+                               on_report=lambda report: plotter.learned(report.trial_index))
             except RunStopped as stopped:
                 children.stop_all()
                 done = monitor.completed()
@@ -155,7 +157,10 @@ def run(args) -> int:
                 print(f"ilc run: {monitor.completed()} of {plan.trials} trials completed; go on "
                       f"with `ilc run --resume {plan.directory}`", file=sys.stderr)
                 return 1
-        return _finish(monitor, plotter, args, out)
+            # every trial is learned: the processes stop (SIGINT) while the table and the plots
+            # are made, and leaving the block waits for them
+            children.interrupt_all()
+            return _finish(monitor, plotter, args, out)
     finally:
         plotter.join()
         for signum, handler in previous.items():

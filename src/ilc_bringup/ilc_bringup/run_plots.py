@@ -4,7 +4,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import pathlib
+import queue
 import threading
 from typing import List, Optional
 
@@ -14,6 +17,10 @@ from ilc_core.scenario.plots import (_pyplot, _save, plot_analysis, plot_memory_
                                      set_suptitle)
 from ilc_core.trial import ILCInputError
 from ilc_core.trial_bag import bag_name, read_trial_bag
+
+
+PREREAD_TRIALS = (1, 3, 6)  # the trials the end's plots show, but for the last
+LOWEST_PRIORITY = 19        # nice
 
 
 class _Trials:
@@ -82,35 +89,57 @@ def plot_memory_against_feedback(bags: _Trials, scenario, last: int, path) -> pa
 
 
 class RunPlotter:
-    """The run's plots. The certificate's needs no trial, so ``start`` draws it in a thread while
-    the trials run: on the 2-core machine the composed process keeps one core busy and the
-    learner waits between updates, so the analysis and matplotlib's start-up (seconds) come off
-    the end of the run. ``finish`` joins that thread and draws the plots of the trials."""
+    """The run's plots. What needs no later trial is done in one background thread while the
+    trials run: the certificate's plot (it needs no trial; the analysis and matplotlib's start-up
+    take seconds) and the reading of the bags the end's plots show (trials 1, 3 and 6, a third
+    of a second each), so that both come off the end of the run. The thread runs at the lowest
+    scheduling priority (nice 19, where the system lets a thread have its own): on the 2-core
+    machine the composed process keeps one core busy, and its trial must not wait for plots.
+    ``finish`` joins the thread and draws the plots of the trials."""
 
     def __init__(self, plan, scenario):
         self._plan, self._scenario = plan, scenario
+        self._bags = _Trials(plan)
         self._thread: Optional[threading.Thread] = None
+        self._queue: "queue.SimpleQueue[Optional[int]]" = queue.SimpleQueue()
         self._certificate: Optional[pathlib.Path] = None
         self._failure: Optional[BaseException] = None
 
     def start(self) -> None:
         """Draw the certificate in the background (once; later calls do nothing)."""
         if self._thread is None:
-            self._thread = threading.Thread(target=self._draw_certificate,
-                                            name="ilc-run-certificate-plot")
+            self._thread = threading.Thread(target=self._work, name="ilc-run-plots")
             self._thread.start()
 
-    def _draw_certificate(self) -> None:
+    def learned(self, k: int) -> None:
+        """Trial ``k`` is learned (its bag is written): the certificate is drawn, and the bag
+        read ahead if the end's plots show it."""
+        self.start()
+        if k in PREREAD_TRIALS:
+            self._queue.put(k)
+
+    def _work(self) -> None:
+        with contextlib.suppress(AttributeError, OSError):  # per thread on Linux only
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
         try:
-            self._certificate = plot_analysis(analyze(self._scenario),
+            # the plot draws the frequency test only: the lifted test of the whole trial would
+            # cost the trials CPU for nothing drawn (minutes for norm-optimal at 22,501 samples)
+            self._certificate = plot_analysis(analyze(self._scenario, lifted=False),
                                               self._plan.plot_directory / "certificate.png")
         except BaseException as failure:  # raised again by finish, in the main thread
             self._failure = failure
+        while True:
+            k = self._queue.get()
+            if k is None:
+                return
+            self._bags[k]  # a bag that cannot be read is None, as at the end
 
     def join(self) -> None:
-        """Wait for the background plot (a stopped run leaves no thread behind)."""
+        """Wait for the background work (a stopped run leaves no thread behind)."""
         if self._thread is not None:
+            self._queue.put(None)
             self._thread.join()
+            self._thread = None
 
     def finish(self, reports) -> List[pathlib.Path]:
         if not reports:
@@ -122,7 +151,7 @@ class RunPlotter:
             raise self._failure
         plan, scenario = self._plan, self._scenario
         directory = plan.plot_directory
-        last, bags = reports[-1].trial_index, _Trials(plan)
+        last, bags = reports[-1].trial_index, self._bags
         return [plot_reports(reports, scenario.plant.joint_names, directory / "trials.png",
                              scenario.plant.unit),
                 plot_error_profiles(bags, scenario, last, directory / "error_along_trial.png"),

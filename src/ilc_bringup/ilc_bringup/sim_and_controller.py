@@ -15,6 +15,7 @@ params/controller_<robot>.yaml``). The process spins rclpy's EventsExecutor unle
 
 from __future__ import annotations
 
+import gc
 from typing import Optional
 
 from ilc_controller.controller_node import PROGRAM as CONTROLLER, ControllerNode
@@ -39,7 +40,12 @@ class Composition:
         simulator = self.simulator_node
         hardware = (simulator.direct_port
                     if simulator is not None and simulator.can_be_driven_directly else None)
-        return ControllerNode(hardware=hardware, **node_options)
+        controller = ControllerNode(hardware=hardware, **node_options)
+        # What start-up made (rclpy, numpy, PyBullet, the nodes: ~100,000 objects) lives as long
+        # as the process: kept out of the garbage collector's sight, a full collection during a
+        # trial (about 0.1 s of the loop's time here) traverses only what the trials made.
+        gc.freeze()
+        return controller
 
 
 _COMPOSITION = Composition()

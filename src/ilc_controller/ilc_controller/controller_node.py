@@ -77,6 +77,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ilc_core.memory_message import build_memory_message
+from ilc_core.trial_bag.mcap_bulk import shared_typestore
 from ilc_formats import topics
 from ilc_formats.stamps import split_nanoseconds
 from ilc_ros.messages import MESSAGE_CLASSES, duration_message
@@ -190,6 +191,10 @@ class ControllerNode(Node):
             f"{s.learner_service} (timeout {s.learner_timeout:g} s, fallback "
             f"{s.learner_fallback}); bags in "
             f"{s.directory} ({s.storage}); {s.trial_count} trial(s) from start-up")
+        # rosbags parses every .msg file into the bags' type store once a process (~0.4 s): done
+        # now, while trial.start_delay runs, not when the first trial's bag is written, on the
+        # way from trial 1 to trial 2
+        shared_typestore()
 
     def _commands_to(self) -> str:
         if self._drive is not None:

@@ -24,7 +24,10 @@ from .hardware_port import HardwarePort
 if TYPE_CHECKING:
     from .trial_runner import TrialRunner
 
-BATCH_SECONDS = 0.005  # wall time of cycles per call: the executor's latency for the rest
+# Wall time of cycles per call: the executor's latency for the rest (services, the runner's
+# 20 ms tick). Each batch ends with a gap of about half a TICK_SECONDS (the executor's turn,
+# the timer's next period): 5 ms batches lost some 3 % of a trial's wall time to them.
+BATCH_SECONDS = 0.02
 TICK_SECONDS = 0.001   # the node's timer: how soon a command written outside a batch is stepped
 
 

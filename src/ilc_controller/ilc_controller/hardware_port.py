@@ -14,7 +14,7 @@ rclpy here.
 
 The lockstep contract keeps its meaning: one command per state, stamped with that state's
 stamp, and the robot steps once per command. The trial's bag holds the same joint_states bytes
-as over topics: the states the loop read are kept as arrays (:class:`StateLog`) and serialized
+as over topics: the states the loop read are kept (:class:`StateLog`) and serialized
 in bulk when the trial ends (``ilc_formats.joint_state_cdr.serialize_joint_states``), the same
 layout the robot publishes.
 """
@@ -47,7 +47,8 @@ class HardwarePort(Protocol):
     Every call is made on the executor's thread."""
 
     def read_state(self) -> JointReading:
-        """The state after the last step (or reset)."""
+        """The state after the last step (or reset): a snapshot, whose arrays the port does not
+        change afterwards (the trial's StateLog keeps them until its bag is made)."""
 
     def write_command(self, stamp_ns: int, names: Sequence[str], efforts: np.ndarray) -> None:
         """The efforts of ``names`` from now on, answering the state stamped ``stamp_ns`` (the
@@ -101,31 +102,36 @@ def samples_between(rate: float, sample_period: float) -> int:
 
 
 class StateLog:
-    """The states of a trial's samples as arrays, for its bag's joint_states topic: row n is the
-    state of sample n, as the robot published it."""
+    """The states of a trial's samples, for its bag's joint_states topic: row n is the state of
+    sample n, as the robot published it. Each reading's stamp and arrays are appended to lists
+    (writing them into rows of arrays cost the loop some 4 % of a no-ROS trial; keeping the
+    readings themselves, tuples, would grow what the garbage collector traverses), and stacked
+    into arrays once, when the trial's bag is made: a port's readings are snapshots
+    (read_state)."""
 
     def __init__(self, n_samples: int, first: JointReading):
         self.names = list(first.names)
-        n_joints, n_velocities = len(self.names), np.asarray(first.velocities).size
-        self.stamps_ns = np.zeros(n_samples, dtype=np.int64)
-        self.positions = np.zeros((n_samples, n_joints))
-        self.velocities = np.zeros((n_samples, n_velocities))
-        self.efforts = np.zeros((n_samples, n_joints))
-        self.count = 0
+        self._has_velocities = np.asarray(first.velocities).size > 0
+        self._stamps_ns: List[int] = []
+        self._positions: list = []
+        self._velocities: list = []
+        self._efforts: list = []
 
     def append(self, reading: JointReading) -> None:
-        n = self.count
-        self.stamps_ns[n] = reading.stamp_ns
-        self.positions[n] = reading.positions
-        if self.velocities.shape[1]:
-            self.velocities[n] = reading.velocities
-        self.efforts[n] = reading.efforts
-        self.count = n + 1
+        self._stamps_ns.append(reading.stamp_ns)
+        self._positions.append(reading.positions)
+        self._velocities.append(reading.velocities)
+        self._efforts.append(reading.efforts)
+
+    @property
+    def count(self) -> int:
+        return len(self._stamps_ns)
 
     def serialized(self) -> List[bytes]:
         """The states as serialized sensor_msgs/JointState, byte for byte what the robot
         publishes."""
-        n = self.count
-        return serialize_joint_states(self.names, self.stamps_ns[:n], self.positions[:n],
-                                      self.velocities[:n] if self.velocities.shape[1] else None,
-                                      self.efforts[:n])
+        velocities = (np.array(self._velocities, dtype=float) if self._has_velocities
+                      else None)
+        return serialize_joint_states(self.names, np.array(self._stamps_ns, dtype=np.int64),
+                                      np.array(self._positions, dtype=float), velocities,
+                                      np.array(self._efforts, dtype=float))

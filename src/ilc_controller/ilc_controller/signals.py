@@ -25,13 +25,20 @@ class SignalPublishers:
                              JointStateWriter(joints, sizes[name])) for name in ORDER]
 
     def publish(self, loop, n: int, sec: int, nanosec: int) -> None:
-        """Sample ``n`` of the TrialLoop ``loop``, stamped (sec, nanosec)."""
+        """Sample ``n`` of the TrialLoop ``loop``, stamped (sec, nanosec), on each topic someone
+        listens to: the topics are volatile, so a message no reader is matched to reaches no one,
+        and serializing it cost the loop more than asking (four messages per sample over
+        hardware.port topics)."""
         (reference, r), (feedback, f), (feedforward, v), (error, e) = self._publishers
-        reference.publish(r.write(sec, nanosec, loop.reference.position[n],
-                                  loop.reference.velocity[n], ()))
-        feedback.publish(f.write(sec, nanosec, (), (), loop.feedback[n]))
-        applied = loop.feedforward[n]
-        feedforward.publish(v.write(sec, nanosec, applied, (), ()) if self._position_field
-                            else v.write(sec, nanosec, (), (), applied))
-        error.publish(e.write(sec, nanosec, loop.error[n],
-                              loop.reference.velocity[n] - loop.velocity[n], ()))
+        if reference.get_subscription_count():
+            reference.publish(r.write(sec, nanosec, loop.reference.position[n],
+                                      loop.reference.velocity[n], ()))
+        if feedback.get_subscription_count():
+            feedback.publish(f.write(sec, nanosec, (), (), loop.feedback[n]))
+        if feedforward.get_subscription_count():
+            applied = loop.feedforward[n]
+            feedforward.publish(v.write(sec, nanosec, applied, (), ()) if self._position_field
+                                else v.write(sec, nanosec, (), (), applied))
+        if error.get_subscription_count():
+            error.publish(e.write(sec, nanosec, loop.error[n],
+                                  loop.reference.velocity[n] - loop.velocity[n], ()))

@@ -51,6 +51,10 @@ EIGS_TOLERANCE = 1e-12
 # EIGS_MIN_PRODUCTS products
 EIGS_SAMPLE_PRODUCTS = 70_000_000
 EIGS_MIN_PRODUCTS = 3000
+# A map is taken as symmetric when T x and T^T x agree to this (relative) on every probe;
+# norm-optimal's banded solves are refined to ~1e-12, a non-symmetric map misses by O(1).
+SYMMETRY_TOLERANCE = 1e-9
+SYMMETRY_PROBES = 2
 # A wrong transpose misses by O(1); lfilter's own rounding through poles near z = 1 (a 400 us
 # loop) reaches 1e-7 of the inner products on random trials, in the dense matrices alike.
 _ADJOINT_TOLERANCE = 1e-6
@@ -464,6 +468,21 @@ def _largest_eigenvalue_magnitude(operator: TrialOperator):
     return float(np.max(np.abs(values))), "eigs (ARPACK)"
 
 
+def is_symmetric(operator: TrialOperator) -> bool:
+    """Whether T = T^T, probed: (T - T^T) x = 0 for random x only if T - T^T = 0 (with
+    probability 1). Norm-optimal's T = I - q G (G^T q G + R)^{-1} G^T on its own model is
+    symmetric; ARPACK on it crowds (its eigenvalues pile up near 1) and took minutes at
+    22,501 samples, where Lanczos' sigma_max is the radius."""
+    rng = np.random.default_rng(1)
+    for _ in range(SYMMETRY_PROBES):
+        probe = rng.standard_normal(operator.n_samples)
+        forward = operator.forward(probe)
+        scale = float(np.linalg.norm(forward)) + float(np.linalg.norm(probe))
+        if np.linalg.norm(forward - operator.transpose(probe)) > SYMMETRY_TOLERANCE * scale:
+            return False
+    return True
+
+
 def _largest_singular_value(operator: TrialOperator):
     estimate = spectral_norm.largest_singular_value(operator.forward, operator.transpose,
                                                     operator.n_samples)
@@ -495,14 +514,22 @@ def lifted_figures(operator: TrialOperator,
         matrix = operator.forward(np.eye(n_samples))
         return LiftedFigures(n_samples, lifted.spectral_radius(matrix),
                              lifted.max_singular_value(matrix), structure, "dense", "dense")
+    symmetric = False
     if operator.lower_triangular:
         radius, radius_method = float(np.max(np.abs(operator.diagonal()))), "diagonal (exact)"
     elif n_samples <= dense_eigenvalue_limit:
         radius = lifted.spectral_radius(operator.forward(np.eye(n_samples)))
         radius_method = "dense eigenvalues (LAPACK)"
+    elif is_symmetric(operator):
+        symmetric = True
     else:
         radius, radius_method = _largest_eigenvalue_magnitude(operator)
     sigma, sigma_method, steps = _largest_singular_value(operator)
+    if symmetric:
+        # a symmetric map's eigenvalues are its singular values up to sign: rho = sigma_max
+        radius = sigma
+        radius_method = ("sigma_max (a symmetric map: T x = T^T x on random probes to "
+                         f"{SYMMETRY_TOLERANCE:g})")
     return LiftedFigures(n_samples, radius, sigma, structure, radius_method, sigma_method, steps)
 
 

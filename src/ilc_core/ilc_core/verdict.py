@@ -4,7 +4,9 @@
                              everywhere);
   'converges'                spectral radius < 1 and contraction < 1, but sigma_max >= 1 (edge
                              transients), or a spectral radius of exactly 1 (marginal: a memory
-                             sample the learning signal never sees is kept, not learned);
+                             sample the learning signal never sees is kept, not learned), or a
+                             contraction of 1 at isolated frequencies (no gain there) and no
+                             lifted proof;
   'may_diverge'              spectral radius > 1, or contraction > 1 somewhere and no lifted proof
                              of monotone convergence (expect growth in that band).
 """
@@ -36,7 +38,11 @@ def judge(name: str, model: str, peak: float, peak_hz: float, above_1: Sequence,
     """Verdict and one-line summary of an entry from its frequency test (refined peak, bands) and
     its lifted figures (None when the lifted test did not run). ``unstable``: why the plant model
     itself is unstable (then |M - L P(jw)| means nothing: the loop diverges without learning)."""
-    frequency_ok = peak < 1.0
+    # a contraction of 1 (to rounding) at isolated frequencies and above it nowhere: where the
+    # loop has no gain (a hold's zero at Nyquist, an identified numerator's zero) nothing is
+    # learned and nothing grows; 1 - |K P|^2 rounds to exactly 1 there
+    frequency_marginal = not peak < 1.0 and peak <= 1.0 + MARGINAL and not above_1
+    frequency_ok = peak < 1.0 or frequency_marginal
     marginal = rho is not None and abs(rho - 1.0) <= MARGINAL
     if unstable:
         verdict = "may_diverge"
@@ -78,6 +84,10 @@ def judge(name: str, model: str, peak: float, peak_hz: float, above_1: Sequence,
                       "cannot correct is kept at gain 1 (typically the first or last samples of "
                       "a delayed loop; whatever the learning filter adds there accumulates trial "
                       f"after trial); sigma_max {sigma:.4g}")
+    elif frequency_marginal:
+        verdict = "converges"
+        reason = (f"contraction reaches 1 (to rounding) at {peak_hz:.5g} Hz and exceeds it "
+                  "nowhere: the error there is kept, not learned")
     else:
         verdict = "converges_monotonically"
         reason = f"contraction < 1 at every frequency (max {peak:.4g} at {peak_hz:.5g} Hz)"

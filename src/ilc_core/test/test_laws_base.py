@@ -26,7 +26,7 @@ def test_update_packs_the_next_memory_with_provenance():
     assert result.diagnostics["update_max_abs"]["joint_0"] == pytest.approx(0.25)
     assert set(LAWS) == {"de_luca_paesano_ulivi", "kavli", "reference_learning", "arimoto",
                          "oh_bien_suh", "norm_optimal", "norm_optimal_constrained",
-                         "model_inverse"}
+                         "norm_optimal_coupled", "model_inverse"}
 
 
 def test_per_joint_filters_equal_separate_runs_and_a_missing_joint_is_named():

@@ -210,3 +210,23 @@ def test_a_seven_joint_ten_thousand_sample_trial_gets_both_lifted_figures():
     off = analyze(load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml"],
                                 ["certificate.max_lifted_samples=0"]))
     assert all(entry.lifted is None for entry in off.entries) and "off" in off.lifted_note
+
+
+def test_a_symmetric_map_gets_its_radius_from_sigma_max_and_it_is_the_dense_radius():
+    """Norm-optimal on its own model: T = I - q G (G^T q G + R)^{-1} G^T is symmetric, so rho is
+    sigma_max (ARPACK on its eigenvalues, crowded near 1, took minutes at 22,501 samples); a
+    non-symmetric map (a running sum) is not taken for one."""
+    setup = load_scenario([PARAMS / "deluca_paesano_ulivi_1989.yaml"],
+                          ["law.type=norm_optimal", "law.model=nominal"])
+    terms = setup.law.contraction_terms("joint2")
+    model = setup.plant.certificate_models["joint2"]["nominal"]
+    operator = lifted_operator.trial_map_operator(terms.memory_filter, terms.learning_filter,
+                                                  model, 1500, setup.plant.sample_period)
+    figures = lifted_operator.lifted_figures(operator)
+    assert figures.structure == "full" and figures.spectral_radius_method.startswith("sigma_max")
+    dense = operator.forward(np.eye(1500))
+    np.testing.assert_allclose(dense, dense.T, atol=1e-9)
+    assert figures.spectral_radius == pytest.approx(lifted.spectral_radius(dense), abs=1e-6)
+    skewed = lifted_operator.TrialOperator(1500, lambda x: np.cumsum(x) * 0.5,
+                                           lambda x: np.cumsum(x[::-1])[::-1] * 0.5, False, None)
+    assert not lifted_operator.is_symmetric(skewed)

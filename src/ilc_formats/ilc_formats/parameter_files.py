@@ -141,6 +141,20 @@ def load_parameter_file(path, node_name: Optional[str] = None) -> dict:
     return merged
 
 
+def _exponent_hint(value) -> str:
+    """YAML 1.1 (PyYAML) reads an exponent without a dot, 1e-6, as a string: say how to write
+    it."""
+    if isinstance(value, str):
+        try:
+            number = float(value)
+        except ValueError:
+            return ""
+        mantissa, exponent_mark, exponent = value.strip().lower().partition("e")
+        if math.isfinite(number) and exponent_mark and "." not in mantissa:
+            return f" (YAML reads {value} as a string: write {mantissa}.0e{exponent})"
+    return ""
+
+
 class Parameters:
     """Typed access to a flat parameter mapping, with errors that name the key.
 
@@ -202,7 +216,8 @@ class Parameters:
         if (isinstance(value, bool) or not isinstance(value, (int, float))
                 or not math.isfinite(value)):
             raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "
-                                 f"must be a finite number, got {value!r}")
+                                 f"must be a finite number, got {value!r}"
+                                 + _exponent_hint(value))
         value = float(value)
         if strictly_positive and value <= 0:
             raise ParameterError(f"{self.source}: parameter {self._key(name)!r} "

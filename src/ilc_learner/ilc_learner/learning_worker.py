@@ -21,6 +21,7 @@ from typing import Callable, Deque, Optional, Protocol
 from ilc_core.laws import StatefulLaw
 from ilc_core.learning import Action, LearningReport
 from ilc_core.learning.store import StoreWriteError
+from ilc_core.trial_bag.mcap_bulk import shared_typestore
 from ilc_core.trial import ILCInputError
 
 from .work_model import BagAnswered, HandOff, SharedSession, StoreProblem, TrialLearned
@@ -65,6 +66,10 @@ class LearningWorker:
                                                            thread_name_prefix="learning")
         self._pending: Deque[PendingTrial] = collections.deque()
         self._store_problem = ""  # why the first pending trial is not learned ("": none held back)
+        # rosbags parses every .msg file into the bags' type store once a process (~0.4 s): W
+        # does it first, while the first trial runs, not when that trial's bag is read (on the
+        # way from trial 1 to trial 2); a failure shows again at that read
+        self._pool.submit(shared_typestore)
 
     # ------------------------------------------------------------------ E: queue work
     # Each returns the queued work's future (done once W is done with it), None once shut down.

@@ -25,7 +25,7 @@ from typing import Callable, Optional, Sequence, Tuple
 import numpy as np
 
 from ilc_formats.hardware_reading import JointReading, ResetOutcome
-from ilc_formats.stamps import NANOSECONDS, split_seconds
+from ilc_formats.stamps import NANOSECONDS
 
 from .errors import SimulatorInputError
 
@@ -68,12 +68,13 @@ class DirectPort:
 
     def read_state(self) -> JointReading:
         sample, index = self._simulator.state(), self._index
-        sec, nanosec = split_seconds(self._hooks.published_time())  # as joint_states' stamp
+        # joint_states' stamp: split_seconds' rounding, in nanoseconds
+        stamp_ns = round(self._hooks.published_time() * NANOSECONDS)
         positions, velocities, efforts = ((sample.positions, sample.velocities, sample.efforts)
                                           if index is None else
                                           (sample.positions[index], sample.velocities[index],
                                            sample.efforts[index]))
-        return JointReading(sec * NANOSECONDS + nanosec, self.names, positions,
+        return JointReading(stamp_ns, self.names, positions,
                             velocities if self._publish_velocity else self._no_velocities,
                             efforts)
 

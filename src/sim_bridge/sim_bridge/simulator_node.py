@@ -334,7 +334,10 @@ class SimulatorNode(Node):
                 self._clock_publisher.publish(serialized_clock(now))
         if self.command_lateness is not None:
             self.command_lateness.state_published(split_seconds(now))
-        self._state_publisher.publish(self._encoder.encode(now, sample))
+        # Driven directly, joint_states are for observers only: with none matched (volatile) the
+        # message would reach no one, and encoding it costs the controller's loop (direct_port.py).
+        if self._direct is None or self._state_publisher.get_subscription_count():
+            self._state_publisher.publish(self._encoder.encode(now, sample))
 
     def _on_state_subscriber_matched(self, info) -> None:
         # The count, not current_count_change: the EventsExecutor reports the change as 0.

@@ -18,6 +18,7 @@ from .kavli import ar_model, inverse_ar_model, inverse_model_lowpass
 from .model_inverse import InverseModel, ModelInverse
 from .norm_optimal import NormOptimal, NormOptimalGain
 from .norm_optimal_constrained import NormOptimalConstrained
+from .norm_optimal_coupled import NormOptimalCoupled
 from .oh_bien_suh import OhBienSuh
 
 LAWS = {
@@ -25,11 +26,12 @@ LAWS = {
     KAVLI_ON_POSITION_REFERENCE.law: FilterPairLaw.kavli,
     REFERENCE_LEARNING.law: FilterPairLaw.reference_learning,
     **{law.name: law for law in (Arimoto, OhBienSuh, NormOptimal, NormOptimalConstrained,
-                                 ModelInverse)},
+                                 ModelInverse, NormOptimalCoupled)},
 }
 
 __all__ = ["Arimoto", "ContractionTerms", "FilterPairForm", "FilterPairLaw", "FloorReaching",
            "FloorSettings", "FloorStrategy", "InverseModel",
            "LAWS", "LearnedSignal", "ModelInverse", "NormOptimal", "NormOptimalConstrained",
+           "NormOptimalCoupled",
            "NormOptimalGain", "OhBienSuh", "StatefulLaw", "UpdateLaw", "UpdateResult",
            "ar_model", "inverse_ar_model", "inverse_model_lowpass"]

@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg.lapack
 
 from ..trial import ILCInputError
-from .norm_optimal_solver import MAX_REFINEMENTS, REFINEMENT_TOLERANCE, BandedNormOptimal
+from .norm_optimal_solver import BandedNormOptimal, norm, put_plant_constraints, refine
 
 # Active-set iterations before giving up (each is one banded LU); the method usually stops in
 # a handful, and a cycle (possible for a matrix that is not an M-matrix) is reported, not hidden.
@@ -54,11 +54,15 @@ class BoxStep:
     active: int
 
 
+class ActiveSetNotSettled(ILCInputError):
+    """The active sets did not settle (they cycle): the caller may use another method."""
+
+
 def _factor_fixed(banded: BandedNormOptimal, fixed: np.ndarray):
     """The banded optimality system (``BandedNormOptimal._factor``'s layout: unknowns
     (x~_t, y_t, l_t) by time, x = x~ * input_scale) with the x rows of ``fixed`` replaced by
     x~_t = value, LU-factored."""
-    n, m, band, scale = banded.n_samples, banded.plant.order, banded.band, banded.input_scale
+    n, band, scale = banded.n_samples, banded.band, banded.input_scale
     storage = np.zeros((3 * band + 1, 3 * n))
 
     def put(rows, columns, values):
@@ -68,15 +72,8 @@ def _factor_fixed(banded: BandedNormOptimal, fixed: np.ndarray):
     free = ~fixed
     put(3 * times, 3 * times, np.where(fixed, 1.0, banded.r_diagonal * scale ** 2))
     put(3 * times + 1, 3 * times + 1, banded.q_diagonal)
-    for lag in range(m + 1):
-        later = times[lag:]
-        earlier = later - lag
-        a_value, b_value = banded.plant.den[lag], -scale * banded.plant.num[lag]
-        put(3 * later + 2, 3 * earlier + 1, a_value)
-        put(3 * earlier + 1, 3 * later + 2, a_value)
-        put(3 * later + 2, 3 * earlier, b_value)
-        # the x row of a fixed sample is x~_t = value only: no multiplier in it
-        put(3 * earlier, 3 * later + 2, np.where(free[earlier], b_value, 0.0))
+    # the x row of a fixed sample is x~_t = value only: no multiplier in it
+    put_plant_constraints(put, banded.plant, n, scale, free)
     lu, pivots, info = scipy.linalg.lapack.dgbtrf(storage, band, band, overwrite_ab=1)
     if info != 0:
         raise ILCInputError(f"norm-optimal (bounded): the reduced optimality system is singular "
@@ -100,31 +97,21 @@ def _solve_fixed(banded, factor, fixed, target, linear, values):
     return scale * np.ascontiguousarray(solution[0::3])
 
 
-def _norm(series):
-    # einsum, not BLAS's ddot (numpy.linalg.norm): profiled on the loaded 2-core machine, ddot
-    # right after a LAPACK call took ~8 ms per norm of 22,501 samples (its threads' wake-up)
-    return float(np.sqrt(np.einsum("i,i->", series, series)))
-
-
 def _refine(banded, factor, fixed, step, gradient_target):
     """Iterative refinement of a reduced solution on the reduced normal equations (the LU's
     relative error is the difference equation's conditioning, ~1e-7 on the 1989 loop)."""
-    previous = np.inf
-    for _ in range(MAX_REFINEMENTS):
+    def correction_of(step):
         residual = gradient_target - banded.normal_operator(step[:, None])[:, 0]
         residual[fixed] = 0.0
         correction = _solve_fixed(banded, factor, fixed, None, residual, np.zeros_like(step))
         correction[fixed] = 0.0
-        step += correction
-        size = _norm(correction) / max(_norm(step), np.finfo(float).tiny)
-        if size < REFINEMENT_TOLERANCE or size > 0.5 * previous:
-            break
-        previous = size
-    return step
+        return correction
+    return refine(step, correction_of)
 
 
 def bounded_step(banded: BandedNormOptimal, error: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray) -> BoxStep:
+                 upper: np.ndarray, initial=None,
+                 max_iterations: int = MAX_ACTIVE_SET_ITERATIONS) -> BoxStep:
     """argmin ||e - G x||_Q^2 + ||x||_R^2 over lower <= x <= upper, for one joint.
 
     Parameters
@@ -135,6 +122,11 @@ def bounded_step(banded: BandedNormOptimal, error: np.ndarray, lower: np.ndarray
         e_k.
     lower, upper : numpy.ndarray, shape (N,)
         The box; lower <= 0 <= upper is not required, lower <= upper is.
+    initial : (numpy.ndarray, numpy.ndarray) of bool, or None
+        A first guess of the samples at the upper and at the lower bound (a warm start, as
+        ``norm_optimal_rate`` gives it); None: the unconstrained step's.
+    max_iterations : int, optional
+        Active-set iterations before giving up.
 
     Returns
     -------
@@ -143,22 +135,27 @@ def bounded_step(banded: BandedNormOptimal, error: np.ndarray, lower: np.ndarray
     Raises
     ------
     ILCInputError
-        An empty box, or the active sets did not settle within ``MAX_ACTIVE_SET_ITERATIONS``.
+        An empty box; ActiveSetNotSettled (an ILCInputError) when the active sets did not
+        settle within ``MAX_ACTIVE_SET_ITERATIONS``.
     """
     error = np.asarray(error, dtype=float)
     if np.any(lower > upper):
         raise ILCInputError("norm-optimal (bounded): a lower bound above its upper bound")
     gradient_target = banded.plant.apply((banded.q_diagonal * error)[::-1])[::-1]  # g = G^T Q e
-    step = banded.gain(error)
-    at_upper, at_lower = step > upper, step < lower
-    if not (at_upper.any() or at_lower.any()):
-        return BoxStep(step, 0, 0)
-    scale = _norm(gradient_target)
+    if initial is None:
+        step = banded.gain(error)
+        at_upper, at_lower = step > upper, step < lower
+        if not (at_upper.any() or at_lower.any()):
+            return BoxStep(step, 0, 0)
+    else:
+        at_upper, at_lower = (np.asarray(initial[0], dtype=bool),
+                              np.asarray(initial[1], dtype=bool) & ~np.asarray(initial[0]))
+    scale = norm(gradient_target)
     # The sets are sought on the LU's solution alone while the number of samples that change
     # set falls, then on refined solutions: the LU's rounding can flip samples that sit at a
     # bound with a multiplier near 0 back and forth. A settled set is always checked refined.
     refine, changed = False, at_upper.size + 1
-    for iteration in range(1, MAX_ACTIVE_SET_ITERATIONS + 1):
+    for iteration in range(1, max_iterations + 1):
         fixed = at_upper | at_lower
         bounds = np.where(at_upper, upper, lower)
         factor = _factor_fixed(banded, fixed)
@@ -184,5 +181,5 @@ def bounded_step(banded: BandedNormOptimal, error: np.ndarray, lower: np.ndarray
         if settled:
             return BoxStep(np.clip(step, lower, upper), iteration, int(np.count_nonzero(fixed)))
         at_upper, at_lower = next_upper, next_lower
-    raise ILCInputError(f"norm-optimal (bounded): the active set did not settle in "
-                        f"{MAX_ACTIVE_SET_ITERATIONS} iterations (|g| = {scale:.3g})")
+    raise ActiveSetNotSettled(f"norm-optimal (bounded): the active set did not settle in "
+                              f"{max_iterations} iterations (|g| = {scale:.3g})")

@@ -23,9 +23,17 @@ A memory that starts outside max_abs (a limit lowered under a stored memory) can
 bounds on the samples where |u_k| > max_abs + max_change: there the memory bound wins, the step
 goes to the memory bound and is larger than max_change.
 
-Not done: the rate bound |v[n+1] - v[n]| / T <= limit. It bounds a difference of the memory,
-not a box on x; it would need a splitting (ADMM or a dual method with the banded solve as the
-x-step), and is not claimed here.
+ADMM (``norm_optimal_rate``) is the fallback where the active set method does not settle (its
+sets can cycle for a tiny r_weight): it converges for any r > 0, and is polished by the active
+set method started from the sets its multipliers point at. ``diagnostics['method']`` says per
+joint which answered ('active_set' or 'admm').
+
+Not offered: a rate bound |u_{k+1}[n+1] - u_{k+1}[n]| / T <= max_rate. It bounds a difference of
+the next memory, not a box on x; ``norm_optimal_rate.rate_step`` solves that QP (ADMM with the
+banded solve as its x-step, polished exactly by ``norm_optimal_rate_polish``) and agrees with a
+dense KKT point at 1,000 samples, but on the 1989 loop at 22,501 samples the polish settled on
+the first two trials only (the third ran past 1,900 ADMM iterations, measured), so the law does
+not take the key.
 
 Certificate: ``contraction_terms`` are the unconstrained law's (the learning operator
 K = (G^T Q G + R)^{-1} G^T Q), so the frequency and lifted certificates cover the unconstrained
@@ -56,7 +64,8 @@ from ..trial import INJECTION_EFFORT, ILCInputError
 from . import norm_optimal_solver as solver_module
 from .base import PerJoint
 from .norm_optimal import NormOptimal
-from .norm_optimal_box import bounded_step
+from .norm_optimal_box import ActiveSetNotSettled, bounded_step
+from .norm_optimal_rate import box_step
 
 
 def _limit(value, what):
@@ -108,7 +117,7 @@ class NormOptimalConstrained(NormOptimal):
         ------
         ILCInputError
             A limit that is not > 0; at update time, a plant the banded solver cannot take,
-            or an active set that did not settle.
+            or a fallback ADMM that did not converge.
         """
         super().__init__(plant, q_weight, r_weight, injection=injection, solver="banded",
                          relative_r=relative_r)
@@ -125,17 +134,34 @@ class NormOptimalConstrained(NormOptimal):
         return {**super().parameters(), "max_abs": listed(self.max_abs),
                 "max_change": listed(self.max_change)}
 
+    def _joint_step(self, banded, joint, error, memory):
+        """(step, method) of one joint."""
+        max_abs = self.abs_limits.for_joint(joint)
+        max_change = self.change_limits.for_joint(joint)
+        lower, upper = step_box(memory, max_abs, max_change)
+        try:
+            return bounded_step(banded, error, lower, upper), "active_set"
+        except ActiveSetNotSettled:
+            # the active sets cycle (a tiny r_weight): ADMM converges for any r > 0
+            return box_step(banded, error, lower, upper), "admm"
+
     def _next_values(self, trial, memory):
         values = memory.values.copy()
-        iterations, active = {}, {}
+        iterations, active, methods, admm_iterations = {}, {}, {}, {}
         for gain, columns in self.gains.groups(trial.joint_names):
             banded = gain.banded(trial.n_samples, trial.sample_period)
             for column in columns:
                 joint = trial.joint_names[column]
-                lower, upper = step_box(memory.values[:, column],
-                                        self.abs_limits.for_joint(joint),
-                                        self.change_limits.for_joint(joint))
-                step = bounded_step(banded, trial.error[:, column], lower, upper)
+                step, method = self._joint_step(banded, joint, trial.error[:, column],
+                                                memory.values[:, column])
                 values[:, column] += step.step
-                iterations[joint], active[joint] = step.iterations, step.active
-        return values, {"active_set_iterations": iterations, "bounded_samples": active}
+                methods[joint], active[joint] = method, step.active
+                if method == "active_set":
+                    iterations[joint] = step.iterations
+                else:
+                    admm_iterations[joint] = step.iterations
+        diagnostics = {"active_set_iterations": iterations, "bounded_samples": active,
+                       "method": methods}
+        if admm_iterations:
+            diagnostics["admm_iterations"] = admm_iterations
+        return values, diagnostics

@@ -155,6 +155,46 @@ def default_r_weight(plant: CausalPlant, q_weight: float,
     return float(relative_r) * float(q_weight) * gain ** 2
 
 
+def norm(series: np.ndarray) -> float:
+    """The 2-norm without BLAS: numpy.linalg.norm's ddot right after a LAPACK call took ~8 ms
+    per 22,501 samples on the loaded 2-core machine (OpenBLAS's threads waking up)."""
+    return float(np.sqrt(np.square(series).sum()))
+
+
+def refine(solution: np.ndarray, correction_of, max_refinements: int = MAX_REFINEMENTS
+           ) -> np.ndarray:
+    """Iterative refinement: ``solution += correction_of(solution)`` (the LU's solve of the
+    normal equations' residual) until the correction is below ``REFINEMENT_TOLERANCE`` of the
+    solution or stops halving, at most ``max_refinements`` times."""
+    previous = np.inf
+    for _ in range(max_refinements):
+        correction = correction_of(solution)
+        solution += correction
+        size = norm(correction) / max(norm(solution), np.finfo(float).tiny)
+        if size < REFINEMENT_TOLERANCE or size > 0.5 * previous:
+            break
+        previous = size
+    return solution
+
+
+def put_plant_constraints(put, plant: CausalPlant, n_samples: int, input_scale: float,
+                          free: Optional[np.ndarray] = None) -> None:
+    """The plant's rows of the banded optimality system (unknowns (x~_t, y_t, l_t) by time):
+    constraint t, sum_j a_j y_{t-j} - b_j x_{t-j} = 0, and its transpose in the y and x rows.
+    ``put(rows, columns, values)`` writes into the band storage; ``free`` False marks samples
+    whose x row holds x~_t = value only (no multiplier in it: ``norm_optimal_box``)."""
+    times = np.arange(n_samples)
+    for lag in range(plant.order + 1):
+        later = times[lag:]                                 # constraint rows t >= lag
+        earlier = later - lag
+        a_value, b_value = plant.den[lag], -input_scale * plant.num[lag]
+        put(3 * later + 2, 3 * earlier + 1, a_value)
+        put(3 * earlier + 1, 3 * later + 2, a_value)
+        put(3 * later + 2, 3 * earlier, b_value)
+        put(3 * earlier, 3 * later + 2,
+            b_value if free is None else np.where(free[earlier], b_value, 0.0))
+
+
 class BandedNormOptimal:
     """The factored optimality system of one trial length and one set of diagonal weights.
 
@@ -184,7 +224,7 @@ class BandedNormOptimal:
         self._lu, self._pivots = self._factor(q_diagonal, r_diagonal)
 
     def _factor(self, q_diagonal, r_diagonal):
-        n, m, band, scale = self.n_samples, self.plant.order, self.band, self.input_scale
+        n, band, scale = self.n_samples, self.band, self.input_scale
         size = 3 * n
         # LAPACK band storage with room for the LU's fill: entry (i, j) at [2 band + i - j, j]
         storage = np.zeros((3 * band + 1, size))
@@ -195,15 +235,7 @@ class BandedNormOptimal:
         times = np.arange(n)
         put(3 * times, 3 * times, r_diagonal * scale ** 2)      # x_t row: R x
         put(3 * times + 1, 3 * times + 1, q_diagonal)           # y_t row: Q y
-        for lag in range(m + 1):
-            later = times[lag:]                                 # constraint rows t >= lag
-            earlier = later - lag
-            a_value, b_value = self.plant.den[lag], -scale * self.plant.num[lag]
-            # constraint t: sum_j a_j y_{t-j} - b_j x_{t-j}; its transpose in the y, x rows
-            put(3 * later + 2, 3 * earlier + 1, a_value)
-            put(3 * earlier + 1, 3 * later + 2, a_value)
-            put(3 * later + 2, 3 * earlier, b_value)
-            put(3 * earlier, 3 * later + 2, b_value)
+        put_plant_constraints(put, self.plant, n, scale)
         lu, pivots, info = scipy.linalg.lapack.dgbtrf(storage, band, band, overwrite_ab=1)
         if info != 0:
             raise ILCInputError("norm-optimal: the optimality system is singular (dgbtrf "
@@ -245,16 +277,9 @@ class BandedNormOptimal:
             rhs += self.plant.apply((self.q_diagonal[:, None] * target)[::-1])[::-1]
         if linear is not None:
             rhs += linear
-        solution = self._banded_solve(target, linear, shape)
-        previous = np.inf
-        for _ in range(MAX_REFINEMENTS):
-            correction = self._banded_solve(None, rhs - self.normal_operator(solution), shape)
-            solution += correction
-            size = np.linalg.norm(correction) / max(np.linalg.norm(solution),
-                                                    np.finfo(float).tiny)
-            if size < REFINEMENT_TOLERANCE or size > 0.5 * previous:
-                break
-            previous = size
+        solution = refine(self._banded_solve(target, linear, shape),
+                          lambda solution: self._banded_solve(
+                              None, rhs - self.normal_operator(solution), shape))
         return solution.reshape(given.shape)
 
     def gain(self, error: np.ndarray) -> np.ndarray:

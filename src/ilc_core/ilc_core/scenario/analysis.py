@@ -6,7 +6,8 @@ plant's model set (and Kavli's amplitude/phase window when asked) on one grid th
 every joint's filters and models, plus the lifted finite-trial test at the trial's full length
 (matrix-free, up to ``certificate.max_lifted_samples``); laws on time-varying multivariable
 plants (Oh-Bien-Suh, Arimoto on the 1988 plants) get the time-domain condition
-||I - Gamma C B(t)|| < 1.
+||I - Gamma C B(t)|| < 1, and coupled norm-optimal the lifted MIMO test of the whole trial on
+the true loop's linearisation.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import numpy as np
 
 from ilc_core import certificate, frequency_grid, laws, time_varying
 from ilc_core.certificate import AmplitudePhaseWindow, Certificate
+from ilc_core.laws.norm_optimal_coupled_certificate import certify_coupled
+from ilc_core.models.two_link_linearised import linearise_loop
 from ilc_formats.parameter_files import ParameterError
 
 # The lifted test runs matrix-free in O(N) per product: a 10^5-sample trial (100 s at 1 kHz)
@@ -152,8 +155,21 @@ def _linear(scenario, lifted: bool) -> Analysis:
                     "; ".join(text for text in notes if text), grid.composition)
 
 
+def _coupled(scenario) -> Analysis:
+    """A coupled norm-optimal law: the lifted MIMO test on the true loop's linearisation along
+    the reference (``laws.norm_optimal_coupled_certificate``)."""
+    plant, law = scenario.plant, scenario.law
+    true_loop = linearise_loop(plant.loop, plant.reference, description="linearised true loop")
+    result = certify_coupled(law, true_loop, scenario.margin)
+    return Analysis(scenario, result.entries, result.verdict, result.summary,
+                    lifted_note="time-varying multivariable plant: the lifted MIMO test of the "
+                                "whole trial, no frequency test")
+
+
 def _time_varying(scenario) -> Analysis:
     plant, law = scenario.plant, scenario.law
+    if isinstance(law, laws.NormOptimalCoupled):
+        return _coupled(scenario)
     if plant.input_matrix is None:
         raise ParameterError(f"{scenario.parameters.source}: law {law.name!r} on this plant has "
                              "no certificate")

@@ -9,9 +9,13 @@
     norm_optimal           model (a certificate model name), q_weight, r_weight (per joint;
                            default relative_r q ||G||_inf^2), relative_r, solver
     norm_optimal_constrained  model, q_weight, r_weight, relative_r (as norm_optimal, banded),
-                           max_abs (|u| bound), max_change (|u+ - u| bound), per joint, absent:
-                           unbounded; each trial's step optimised within them
+                           max_abs (|u| bound), max_change (|u+ - u| bound), per joint,
+                           absent: unbounded; each trial's step optimised within them
     model_inverse          model (a certificate model name), beta, learning
+    norm_optimal_coupled   model (linearised_modeled | linearised_true: the two-link loop
+                           linearised along the reference, MIMO), coupling (coupled |
+                           per_joint: G_ii only), q_weight, r_weight (per joint; default
+                           relative_r q ||G||_2^2), relative_r
 
 Whatever the law, ``floor.*`` (``FLOOR_PARAMETERS``) chooses how it approaches the noise floor
 (``laws.floor_reaching``): ``floor.strategy`` fixed_gain (default: the law as configured, bit for
@@ -25,6 +29,7 @@ import numpy as np
 
 from ilc_core import laws
 from ilc_core.laws.floor_reaching import FloorSettings, FloorStrategy, floor_reaching
+from ilc_core.models.two_link_linearised import linearise_loop
 from ilc_formats.parameter_files import ParameterError, Parameters
 from ilc_formats.parameter_table import ParameterSpec, ParameterType
 from ilc_core.scenario.filter_spec import build_filters
@@ -112,6 +117,19 @@ def _certificate_model(section: Parameters, plant: PlantSetup) -> dict:
                                  f"of {sorted(models)}")
         joint_models[joint] = models[name]
     return joint_models
+
+
+def _linearised_model(section: Parameters, parameters: Parameters, plant: PlantSetup):
+    """norm_optimal_coupled's G: the two-link loop (its PD, hold, integrator) linearised along
+    the reference, with the modelled arm (what a controller knows) or the true one."""
+    loop = plant.loop
+    if plant.arms is None or loop.injection != "effort":
+        raise ParameterError(f"{section.source}: law norm_optimal_coupled has a model of the "
+                             "two-link arm (plant.model two_link_1988, effort injection) only")
+    which = section.string("model", "linearised_modeled",
+                           choices=("linearised_modeled", "linearised_true"))
+    arm = plant.arms["true" if which == "linearised_true" else "modeled"]
+    return linearise_loop(loop, plant.reference, arm, description=which)
 
 
 def _matrix(section: Parameters, name: str, shape) -> np.ndarray:
@@ -213,6 +231,12 @@ def _configured_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw
                                relative_r=section.number("relative_r", 0.01,
                                                          strictly_positive=True))
     elif kind == "norm_optimal_constrained":
+        if section.has("max_rate"):
+            # a safety bound silently ignored would be worse than none
+            raise ParameterError(f"{section.source}: {section.prefix}.max_rate is not offered: "
+                                 "the rate-bounded step's solver does not converge on long "
+                                 "trials (laws/norm_optimal_rate.py); the learner's envelope "
+                                 "guard.max_rate holds or clips a memory over a rate instead")
         law = laws.NormOptimalConstrained(_certificate_model(section, plant),
                                           _weights(section, "q_weight", plant, 1.0),
                                           _weights(section, "r_weight", plant, None),
@@ -221,6 +245,15 @@ def _configured_law(parameters: Parameters, plant: PlantSetup) -> laws.UpdateLaw
                                           injection=injection,
                                           relative_r=section.number("relative_r", 0.01,
                                                                     strictly_positive=True))
+    elif kind == "norm_optimal_coupled":
+        law = laws.NormOptimalCoupled(_linearised_model(section, parameters, plant),
+                                      _weights(section, "q_weight", plant, 1.0),
+                                      _weights(section, "r_weight", plant, None),
+                                      coupling=section.string("coupling", "coupled",
+                                                              choices=("coupled", "per_joint")),
+                                      relative_r=section.number("relative_r", 0.01,
+                                                                strictly_positive=True),
+                                      injection=injection)
     else:
         law = laws.ModelInverse(_certificate_model(section, plant),
                                 _filters(section, "beta", plant, 1.0),

@@ -59,6 +59,9 @@ class PlantSetup:
     identified: Optional[object] = None
     # the non-repeating parts the loop applies (noise.*); None when the scenario has none
     noise: Optional[NoiseSpec] = None
+    # the two-link arms by role ('true': the simulated one, 'modeled': what the controller
+    # knows), for laws that linearise them (norm_optimal_coupled); None for other plants
+    arms: Optional[Dict[str, object]] = None
 
 
 def _joint_names(parameters: Parameters, default) -> tuple:
@@ -351,7 +354,7 @@ def _two_link_1988(p: Parameters) -> PlantSetup:
             [pd.kd[j], pd.kp[j]], [inertia[j, j], pd.kd[j], pd.kp[j]])}
             for j, joint in enumerate(names)}
     return PlantSetup(names, period, loop, reference, certificate_models=models,
-                      input_matrix=input_matrix, noise=noise)
+                      input_matrix=input_matrix, noise=noise, arms=arms)
 
 
 def _ltv_1988(p: Parameters) -> PlantSetup:

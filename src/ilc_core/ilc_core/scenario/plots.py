@@ -140,12 +140,30 @@ def _mark_on_nyquist(axes, entry, terms, model, period, color) -> None:
         axes.plot(values.real, values.imag, "x", color=color, markersize=5)
 
 
+def _plot_singular_values(analysis, path) -> pathlib.Path:
+    """The lifted MIMO test: every singular value of Q^1/2 (I - G_true K) Q^-1/2, largest
+    first (below 1: that direction of the error contracts every trial)."""
+    pyplot = _pyplot()
+    figure, axes = pyplot.subplots(1, 1, figsize=(7, 4))
+    for entry in analysis.entries:
+        axes.semilogy(np.arange(1, entry.singular_values.size + 1), entry.singular_values,
+                      label=f"{entry.name} [{entry.model}]: sigma_max {entry.max_contraction:.6g}")
+    axes.axhline(1.0, color="black", linewidth=1.0)
+    axes.set(xlabel="index, largest first", ylabel=f"singular value of I - G K ({DIMENSIONLESS})")
+    set_title(axes, f"{analysis.scenario.name}: lifted MIMO test "
+                    f"({analysis.verdict.replace('_', ' ')})")
+    axes.legend(fontsize=8)
+    return _save(figure, path)
+
+
 def plot_analysis(analysis, path) -> pathlib.Path:
     """Nyquist of beta - alpha w, |beta - alpha w| against frequency, Bode of the filters."""
     from ilc_core import certificate, filters
     pyplot = _pyplot()
     scenario = analysis.scenario
     plant, law = scenario.plant, scenario.law
+    if analysis.freqs_hz is None and hasattr(analysis.entries[0], "singular_values"):
+        return _plot_singular_values(analysis, path)
     if analysis.freqs_hz is None:  # time-domain condition only
         figure, axes = pyplot.subplots(1, 1, figsize=(7, 4))
         for entry in analysis.entries:
